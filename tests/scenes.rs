@@ -301,7 +301,7 @@ fn study_writes_its_table_and_files() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("observed order") && table.contains("to be within 1 %"), "{table}");
-    for f in ["study.csv", "study.json", "study.svg"] {
+    for f in ["study.csv", "study.json", "study.svg", "study.png"] {
         assert!(dir.join("st").join(f).exists(), "{f}");
     }
     let csv = std::fs::read_to_string(dir.join("st/study.csv")).unwrap();
@@ -318,4 +318,26 @@ fn study_writes_its_table_and_files() {
     // The probe (mean tip displacement) converges: finer levels change it less.
     let q: Vec<f64> = rows.iter().take(3).map(|r| r["qoi"].as_f64().unwrap()).collect();
     assert!((q[2] - q[1]).abs() < (q[1] - q[0]).abs(), "{q:?}");
+}
+
+/// A clamp "x ≤ h/2" holds one node plane of the coarse box but two of the refined one: the
+/// study says so, since its error estimates would otherwise measure a changing problem.
+#[test]
+fn study_warns_when_a_selection_changes_with_refinement() {
+    let text = GOOD.replace("side = \"x_min\"", "half_space = { point = [0.05, 0, 0], normal = [1, 0, 0] }");
+    let dir = out_dir("study-drift");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, &text).unwrap();
+    let out = tetfem(&["study", path.to_str().unwrap(), "--levels", "2", "--quiet", "--out", "st"], &dir);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("warning: selection \"left\" spans x 0.000000…0.050000 at level 1"), "{table}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("st/study.json")).unwrap()).unwrap();
+    assert_eq!(json["warnings"].as_array().unwrap().len(), 1, "{json}");
+    // The side-based original refines the same problem: no warning.
+    std::fs::write(&path, GOOD).unwrap();
+    let out = tetfem(&["study", path.to_str().unwrap(), "--levels", "2", "--quiet", "--out", "st2"], &dir);
+    assert!(!String::from_utf8_lossy(&out.stdout).contains("warning"));
 }

@@ -34,7 +34,7 @@ enum Command {
     /// or TetGen.
     Mesh(meshfile::MeshArgs),
     /// Run a scene at several mesh resolutions and settings, and report what accuracy each
-    /// costs in time and memory (study.csv, study.json, study.svg).
+    /// costs in time and memory (study.csv, study.json, study.svg, study.png).
     Study(study::StudyArgs),
     /// Describe a tet mesh: counts, volume, quality, regions, markers, problems.
     Info(meshfile::InfoArgs),

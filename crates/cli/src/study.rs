@@ -67,6 +67,7 @@ struct Row {
     error_vs_finest: Option<f64>,
     error_richardson: Option<f64>,
     observed_order: Option<f64>,
+    order_used: Option<f64>,
 }
 
 /// The scene at refinement `level` (mesh size h / 2^level).
@@ -141,6 +142,56 @@ fn node_counts(scene: &Scene, base: &Path) -> Result<Vec<Option<usize>>> {
         .collect()
 }
 
+/// A selection's name and the min and max corners of its nodes.
+type Extent = (String, [f64; 3], [f64; 3]);
+
+/// Extent of each selection's nodes; selections that resolve to no nodes are left out
+/// (their users report them when the scene runs).
+fn selection_extents(scene: &Scene, base: &Path) -> Result<Vec<Extent>> {
+    let data = crate::model::build_mesh(scene, base)?;
+    let sel = crate::model::Selections::new(scene, &data, base);
+    let mut out = Vec::new();
+    for name in scene.selection.keys() {
+        let Ok(nodes) = sel.nodes(name, "tetfem study") else { continue };
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for &n in &nodes {
+            let p = data.mesh.vertices()[n];
+            for c in 0..3 {
+                lo[c] = lo[c].min(p[c]);
+                hi[c] = hi[c].max(p[c]);
+            }
+        }
+        out.push((name.clone(), lo, hi));
+    }
+    Ok(out)
+}
+
+/// Warnings for selections whose node sets cover a different region at a finer level than
+/// at level 0: a shape the coarse mesh does not resolve (a slab thinner than a cell, a box
+/// edge between two node rows) changes the problem as the mesh refines, and the error
+/// estimates then measure that change, not the discretization error.
+fn selection_drift(coarse: &[Extent], fine: &[Extent], level: usize, size: f64) -> Vec<String> {
+    let axis = ["x", "y", "z"];
+    let mut warnings = Vec::new();
+    for (name, lo, hi) in fine {
+        let Some((_, lo0, hi0)) = coarse.iter().find(|c| &c.0 == name) else { continue };
+        for c in 0..3 {
+            let d = (lo[c] - lo0[c]).abs().max((hi[c] - hi0[c]).abs());
+            if d > 1e-6 * size {
+                warnings.push(format!(
+                    "selection \"{name}\" spans {} {:.6}…{:.6} at level {level} but {:.6}…{:.6} at level 0: \
+                     its shape is finer than the coarse mesh, so refining changes the problem and the error \
+                     estimates include that change; select by `side`, or put the shape's edges on the coarse \
+                     mesh's node planes",
+                    axis[c], lo[c], hi[c], lo0[c], hi0[c]
+                ));
+                break;
+            }
+        }
+    }
+    warnings
+}
+
 fn absolute(base: &Path, p: &Path) -> PathBuf {
     let joined = base.join(p);
     std::fs::canonicalize(&joined).unwrap_or(joined)
@@ -180,6 +231,23 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     let rtols = if args.rtol.is_empty() { vec![scene.analysis.rtol] } else { args.rtol.clone() };
     let probe = args.probe.clone().or_else(|| scene.output.probe.clone());
     let exe = std::env::current_exe().context("finding the tetfem executable")?;
+    let mut warnings = Vec::new();
+    if args.levels > 1 {
+        let coarse = selection_extents(&scene, &base)?;
+        let size = crate::model::build_mesh(&scene, &base)
+            .map(|d| {
+                let (lo, hi) = d.mesh.bounding_box();
+                (hi - lo).norm()
+            })
+            .unwrap_or(1.0);
+        for level in 1..args.levels {
+            let s = refined(&scene, &base, level, &out)?;
+            warnings.extend(selection_drift(&coarse, &selection_extents(&s, &base)?, level, size));
+        }
+        for w in &warnings {
+            eprintln!("warning: {w}");
+        }
+    }
     let mut rows: Vec<Row> = Vec::new();
     for &model in &models {
         for &rtol in &rtols {
@@ -253,65 +321,162 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                     error_vs_finest: None,
                     error_richardson: None,
                     observed_order: None,
+                    order_used: None,
                 });
             }
         }
     }
-    estimate_errors(&mut rows);
+    let estimates = estimate_errors(&mut rows);
     write_csv(&out.join("study.csv"), &rows)?;
     tetfem_io::write_atomic(out.join("study.json"), |w| {
-        serde_json::to_writer_pretty(&mut *w, &serde_json::json!({ "scene": args.scene, "rows": rows }))?;
+        serde_json::to_writer_pretty(
+            &mut *w,
+            &serde_json::json!({
+                "scene": args.scene,
+                "warnings": warnings,
+                "rows": rows,
+                "estimates": estimates.iter().map(|e| serde_json::json!({
+                    "knob": e.knob,
+                    "trust": format!("{:?}", e.trust),
+                    "observed_order": e.observed_order,
+                    "order_used": e.order_used,
+                    "note": e.trust.describe(e.observed_order),
+                })).collect::<Vec<_>>(),
+            }),
+        )?;
         w.write_all(b"\n")
     })?;
-    crate::plot::error_vs_time(&out.join("study.svg"), &rows_for_plot(&rows))?;
-    print!("{}", table(&rows));
-    println!("wrote {}/study.csv, study.json and study.svg", out.display());
+    crate::plot::error_vs_time(&out.join("study.svg"), &out.join("study.png"), &rows_for_plot(&rows))?;
+    print!("{}", table(&rows, &estimates));
+    for w in &warnings {
+        println!("warning: {w}");
+    }
+    println!("wrote {}/study.csv, study.json, study.svg and study.png", out.display());
     Ok(ExitCode::SUCCESS)
 }
 
+/// Order of convergence theory predicts for displacement quantities with linear (P1) tets.
+const EXPECTED_ORDER: f64 = 2.0;
+
+/// How far the error estimate of one knob can be trusted.
+#[derive(Debug, Clone, PartialEq)]
+enum Trust {
+    /// Fewer than three levels: only the difference to the finest level.
+    TooFewLevels,
+    /// The last two differences change sign (or vanish): the sequence is not yet in the
+    /// asymptotic range and Richardson extrapolation does not apply.
+    Oscillating,
+    /// The differences grow: the finest levels do not converge.
+    Diverging,
+    /// Richardson with the observed order, which lies within a factor 2 of the expected one.
+    Asymptotic,
+    /// The observed order is far from the expected one, so the expected order is used
+    /// instead; a guess until another level confirms it.
+    OrderOutOfRange,
+}
+
+impl Trust {
+    fn describe(&self, observed: Option<f64>) -> String {
+        let p = observed.map(|p| format!("{p:.2}")).unwrap_or_else(|| "-".into());
+        match self {
+            Trust::TooFewLevels => "error estimates need at least 3 levels (run with --levels 3 or more)".into(),
+            Trust::Oscillating => "the last two changes of the QoI have opposite signs: not yet in the asymptotic \
+                                   range, so there is no Richardson estimate; the error vs the finest level is a \
+                                   lower bound only. Add a level, or choose a smoother QoI (--probe SELECTION)"
+                .into(),
+            Trust::Diverging => "the QoI changes more between the finest levels than before: not converging \
+                                 (a singular QoI, or an unconverged solve)"
+                .into(),
+            Trust::Asymptotic => format!(
+                "observed order {p} (expected {EXPECTED_ORDER} for P1 displacements); Richardson extrapolation of \
+                 the finest three levels"
+            ),
+            Trust::OrderOutOfRange => format!(
+                "observed order {p} is more than a factor 2 from the expected {EXPECTED_ORDER}: Richardson \
+                 extrapolation uses the expected order; treat the estimate as rough until another level agrees"
+            ),
+        }
+    }
+}
+
+/// The error model of one knob: how its estimates were made.
+#[derive(Debug, Clone)]
+struct Estimate {
+    knob: String,
+    trust: Trust,
+    observed_order: Option<f64>,
+    /// The order the Richardson estimates and the level extrapolation use.
+    order_used: Option<f64>,
+}
+
 /// Errors against the finest level and by Richardson extrapolation, per knob.
-fn estimate_errors(rows: &mut [Row]) {
+fn estimate_errors(rows: &mut [Row]) -> Vec<Estimate> {
     let knobs: Vec<String> = rows.iter().map(|r| r.knob.clone()).fold(Vec::new(), |mut v, k| {
         if !v.contains(&k) {
             v.push(k);
         }
         v
     });
+    let mut estimates = Vec::new();
     for knob in knobs {
         let idx: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].knob == knob).collect();
         let q: Vec<f64> = idx.iter().map(|&i| rows[i].qoi).collect();
         let finest = *q.last().unwrap();
         let n = q.len();
-        let extrapolated = (n >= 3).then(|| {
-            let (a, b, c) = (q[n - 3], q[n - 2], q[n - 1]);
-            let ratio = (a - b) / (b - c);
-            let p = ratio.abs().log2();
-            (c + (c - b) / (2f64.powf(p) - 1.0), p)
-        });
+        let mut e = Estimate { knob: knob.clone(), trust: Trust::TooFewLevels, observed_order: None, order_used: None };
+        if n >= 3 {
+            let (d1, d2) = (q[n - 3] - q[n - 2], q[n - 2] - q[n - 1]);
+            // NaN products count as oscillating too: no estimate from them.
+            if d1 * d2 <= 0.0 || (d1 * d2).is_nan() {
+                e.trust = Trust::Oscillating;
+            } else {
+                let p = (d1 / d2).log2();
+                e.observed_order = Some(p);
+                if p <= 0.0 {
+                    e.trust = Trust::Diverging;
+                } else if (EXPECTED_ORDER / 2.0..=EXPECTED_ORDER * 2.0).contains(&p) {
+                    e.trust = Trust::Asymptotic;
+                    e.order_used = Some(p);
+                } else {
+                    e.trust = Trust::OrderOutOfRange;
+                    e.order_used = Some(EXPECTED_ORDER);
+                }
+            }
+        }
+        let q_inf = e.order_used.map(|p| finest - (q[n - 2] - finest) / (2f64.powf(p) - 1.0));
         for (k, &i) in idx.iter().enumerate() {
             if k + 1 < n {
                 rows[i].error_vs_finest = Some(((q[k] - finest) / finest).abs());
             }
-            if let Some((q_inf, p)) = extrapolated {
-                if q_inf.is_finite() && p.is_finite() && p > 0.0 {
-                    rows[i].error_richardson = Some(((q[k] - q_inf) / q_inf).abs());
-                    rows[i].observed_order = Some(p);
-                }
+            rows[i].observed_order = e.observed_order;
+            rows[i].order_used = e.order_used;
+            if let Some(q_inf) = q_inf.filter(|v| v.is_finite() && *v != 0.0) {
+                rows[i].error_richardson = Some(((q[k] - q_inf) / q_inf).abs());
             }
         }
+        estimates.push(e);
     }
+    estimates
 }
 
+/// The plot's curves: Richardson errors where the knob has them, else (labelled so) the
+/// difference to the finest level, which is only a lower bound.
 fn rows_for_plot(rows: &[Row]) -> Vec<(String, Vec<(f64, f64)>)> {
     let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for r in rows {
-        let Some(err) = r.error_richardson.or(r.error_vs_finest) else { continue };
+        let richardson = rows.iter().any(|o| o.knob == r.knob && o.error_richardson.is_some());
+        let (err, label) = if richardson {
+            (r.error_richardson, r.knob.clone())
+        } else {
+            (r.error_vs_finest, format!("{} (vs finest level)", r.knob))
+        };
+        let Some(err) = err else { continue };
         if err.is_nan() || err <= 0.0 {
             continue;
         }
-        match series.iter_mut().find(|s| s.0 == r.knob) {
+        match series.iter_mut().find(|s| s.0 == label) {
             Some(s) => s.1.push((r.time_total_s, err)),
-            None => series.push((r.knob.clone(), vec![(r.time_total_s, err)])),
+            None => series.push((label, vec![(r.time_total_s, err)])),
         }
     }
     series
@@ -324,12 +489,12 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
             w,
             "knob,level,relative_h,vertices,tets,free_dofs,converged,newton_iterations,time_total_s,time_assembly_s,\
              time_factorization_s,time_solve_s,peak_memory_bytes,qoi_name,qoi,max_displacement_m,max_von_mises_pa,\
-             reaction_n,error_vs_finest,error_richardson,observed_order"
+             reaction_n,error_vs_finest,error_richardson,observed_order,order_used"
         )?;
         for r in rows {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{}",
+                "{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
                 r.knob,
                 r.level,
                 r.relative_h,
@@ -350,7 +515,8 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
                 r.reaction_n,
                 opt(r.error_vs_finest),
                 opt(r.error_richardson),
-                opt(r.observed_order)
+                opt(r.observed_order),
+                opt(r.order_used)
             )?;
         }
         Ok(())
@@ -367,7 +533,7 @@ fn mb(bytes: f64) -> String {
 }
 
 /// The table a person reads, and the cost of each accuracy target.
-fn table(rows: &[Row]) -> String {
+fn table(rows: &[Row], estimates: &[Estimate]) -> String {
     let mut s = String::new();
     let qoi = rows.first().map(|r| r.qoi_name.clone()).unwrap_or_default();
     s.push_str(&format!("quantity of interest: {qoi}\n"));
@@ -387,19 +553,10 @@ fn table(rows: &[Row]) -> String {
             if r.converged { "" } else { "  NOT CONVERGED" }
         ));
     }
-    let mut knobs: Vec<&str> = Vec::new();
-    for r in rows {
-        if !knobs.contains(&r.knob.as_str()) {
-            knobs.push(&r.knob);
-        }
-    }
-    for knob in knobs {
-        let rs: Vec<&Row> = rows.iter().filter(|r| r.knob == knob).collect();
-        let Some(p) = rs.iter().find_map(|r| r.observed_order) else {
-            s.push_str(&format!("{knob}: error estimates need at least 3 levels (run with --levels 3 or more)\n"));
-            continue;
-        };
-        s.push_str(&format!("{knob}: observed order {p:.2} (Richardson extrapolation of the finest three levels)\n"));
+    for est in estimates {
+        let rs: Vec<&Row> = rows.iter().filter(|r| r.knob == est.knob).collect();
+        s.push_str(&format!("{}: {}\n", est.knob, est.trust.describe(est.observed_order)));
+        let Some(p) = est.order_used else { continue };
         let last = rs.last().unwrap();
         let prev = rs[rs.len() - 2];
         let time_growth = (last.time_total_s / prev.time_total_s).max(1.0);
@@ -426,4 +583,91 @@ fn table(rows: &[Row]) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows(qs: &[f64]) -> Vec<Row> {
+        qs.iter()
+            .enumerate()
+            .map(|(level, &qoi)| Row {
+                knob: "k".into(),
+                level,
+                relative_h: 1.0 / (1usize << level) as f64,
+                vertices: 0,
+                tets: 0,
+                free_dofs: 0,
+                converged: true,
+                newton_iterations: 0,
+                time_total_s: 10f64.powi(level as i32),
+                time_assembly_s: 0.0,
+                time_factorization_s: 0.0,
+                time_solve_s: 0.0,
+                peak_memory_bytes: 1 << (20 + 3 * level),
+                qoi_name: "q".into(),
+                qoi,
+                max_displacement_m: 0.0,
+                max_von_mises_pa: 0.0,
+                reaction_n: 0.0,
+                error_vs_finest: None,
+                error_richardson: None,
+                observed_order: None,
+                order_used: None,
+            })
+            .collect()
+    }
+
+    /// q = 1 + h²: Richardson recovers the limit 1 exactly and the order 2.
+    #[test]
+    fn richardson_recovers_a_second_order_sequence() {
+        let mut r = rows(&[1.0 + 1.0, 1.0 + 0.25, 1.0 + 0.0625]);
+        let e = estimate_errors(&mut r);
+        assert_eq!(e[0].trust, Trust::Asymptotic);
+        assert!((e[0].observed_order.unwrap() - 2.0).abs() < 1e-12);
+        for (row, exact) in r.iter().zip([1.0, 0.25, 0.0625]) {
+            assert!((row.error_richardson.unwrap() - exact).abs() < 1e-12, "{:?}", row.error_richardson);
+        }
+        // 6.25 % at level 2; order 2 reaches 1 % two levels on (0.39 %) and 0.1 % three on (0.098 %),
+        // with time ×10 and memory ×8 per level.
+        let t = table(&r, &e);
+        assert!(t.contains("within 1 %: level 4, 10000.000 s"), "{t}");
+        assert!(t.contains("within 0.1 %: level 5, 100000.000 s"), "{t}");
+    }
+
+    /// The linear course beam's max |u| (0.1294, 0.12475, 0.12483): no Richardson estimate.
+    #[test]
+    fn oscillating_sequences_get_no_richardson_estimate() {
+        let mut r = rows(&[1.294301e-1, 1.247511e-1, 1.248277e-1]);
+        let e = estimate_errors(&mut r);
+        assert_eq!(e[0].trust, Trust::Oscillating);
+        assert!(r.iter().all(|r| r.error_richardson.is_none()));
+        assert!(r[0].error_vs_finest.unwrap() > 0.03);
+        let t = table(&r, &e);
+        assert!(t.contains("not yet in the asymptotic range") && !t.contains("to be within"), "{t}");
+    }
+
+    #[test]
+    fn diverging_and_out_of_range_orders_are_flagged() {
+        let mut r = rows(&[1.0, 1.1, 1.3]);
+        assert_eq!(estimate_errors(&mut r)[0].trust, Trust::Diverging);
+        // Differences 1 and 1/64: order 6, so the expected order 2 is used instead.
+        let mut r = rows(&[2.0 + 1.0 / 64.0, 1.0 + 1.0 / 64.0, 1.0]);
+        let e = estimate_errors(&mut r);
+        assert_eq!(e[0].trust, Trust::OrderOutOfRange);
+        assert!((e[0].observed_order.unwrap() - 6.0).abs() < 1e-12);
+        assert_eq!(e[0].order_used, Some(EXPECTED_ORDER));
+        let q_inf = 1.0 - (1.0 / 64.0) / 3.0;
+        assert!((r[2].error_richardson.unwrap() - (1.0 - q_inf) / q_inf).abs() < 1e-14);
+    }
+
+    #[test]
+    fn two_levels_give_only_the_difference_to_the_finest() {
+        let mut r = rows(&[1.0, 2.0]);
+        let e = estimate_errors(&mut r);
+        assert_eq!(e[0].trust, Trust::TooFewLevels);
+        assert_eq!(r[0].error_vs_finest, Some(0.5));
+        assert!(r[1].error_vs_finest.is_none() && r[0].error_richardson.is_none());
+    }
 }
