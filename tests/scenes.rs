@@ -341,3 +341,60 @@ fn study_warns_when_a_selection_changes_with_refinement() {
     let out = tetfem(&["study", path.to_str().unwrap(), "--levels", "2", "--quiet", "--out", "st2"], &dir);
     assert!(!String::from_utf8_lossy(&out.stdout).contains("warning"));
 }
+
+/// The default scene with conjugate gradients: both models agree with the direct solver to
+/// far better than the discretization error, and the summary says how CG went.
+#[test]
+fn conjugate_gradient_scene_matches_the_direct_solver() {
+    let text = std::fs::read_to_string(repo().join("data/scenes/beam.toml")).unwrap();
+    let dir = out_dir("cg");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cg_text = text.replace("[analysis]\n", "[analysis]\nsolver = \"conjugate_gradient\"\n");
+    assert_ne!(cg_text, text);
+    std::fs::write(dir.join("direct.toml"), &text).unwrap();
+    std::fs::write(dir.join("cg.toml"), &cg_text).unwrap();
+    let mut summaries = Vec::new();
+    for name in ["direct", "cg"] {
+        let scene = dir.join(format!("{name}.toml"));
+        let out = tetfem(&["run", "--quiet", scene.to_str().unwrap(), "--out", name], &dir);
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(name).join("summary.json")).unwrap()).unwrap();
+        summaries.push(s);
+    }
+    for model in ["linear", "nonlinear"] {
+        let (d, c) = (analysis(&summaries[0], model), analysis(&summaries[1], model));
+        assert_eq!(c["solver"], "conjugate_gradient");
+        assert!(c["cg_iterations"].as_u64().unwrap() > 0 && d["cg_iterations"].as_u64().unwrap() == 0);
+        assert!(f(&c["cg_max_relative_residual"]) <= 1e-9, "{model}: {}", c["cg_max_relative_residual"]);
+        let (ud, uc) = (f(&d["max_displacement_m"]), f(&c["max_displacement_m"]));
+        assert!((ud - uc).abs() < 1e-9 * ud, "{model}: {ud} vs {uc}");
+        assert!(f(&c["load_imbalance_relative"]) < 1e-8);
+    }
+    let out = tetfem(&["check", dir.join("cg.toml").to_str().unwrap()], &dir);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("conjugate gradients"), "{out:?}");
+}
+
+/// `--solvers direct,cg` makes two knobs with the same answers at every level.
+#[test]
+fn study_compares_solvers() {
+    let dir = out_dir("study-solvers");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, GOOD).unwrap();
+    let out = tetfem(
+        &["study", path.to_str().unwrap(), "--levels", "2", "--solvers", "direct,cg", "--quiet", "--out", "st"],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("st/study.json")).unwrap()).unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    // GOOD runs the default (nonlinear) analysis.
+    let (direct, cg): (Vec<_>, Vec<_>) = rows.iter().partition(|r| r["knob"] == "nonlinear direct");
+    assert!(cg.iter().all(|r| r["knob"] == "nonlinear cg" && r["cg_iterations"].as_u64().unwrap() > 0), "{json}");
+    for (d, c) in direct.iter().zip(&cg) {
+        assert!((f(&d["qoi"]) - f(&c["qoi"])).abs() < 1e-9 * f(&d["qoi"]), "{d} {c}");
+    }
+}

@@ -13,7 +13,10 @@ use std::time::Instant;
 use tetfem_assembly::{Assembler, DofMap, ReducedMatrix};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit};
-use tetfem_solve::{solve_linear, solve_newton, Ordering, StaticOptions, StaticSolution, Status, Timings};
+use tetfem_solve::{
+    solve_linear, solve_newton, CgOptions, LinearSolver, Ordering, Preconditioner, StaticOptions, StaticSolution,
+    Status, Timings,
+};
 
 /// `--dump-k` refuses matrices larger than this: a dense text matrix grows as n².
 const DUMP_K_MAX_DOFS: usize = 3000;
@@ -34,6 +37,17 @@ pub enum Split {
     Conforming,
     /// The course code's split, the same in every cube (not conforming).
     Legacy5,
+}
+
+/// `--solver`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SolverArg {
+    /// Sparse Cholesky.
+    Direct,
+    /// Conjugate gradients with incomplete Cholesky.
+    Cg,
+    /// Conjugate gradients with Jacobi.
+    CgJacobi,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -73,6 +87,13 @@ pub struct BeamArgs {
     /// Fill-reducing ordering of the sparse Cholesky factorization.
     #[arg(long, value_enum, default_value_t = OrderingArg::Auto)]
     ordering: OrderingArg,
+    /// Linear solver: sparse Cholesky, or conjugate gradients (incomplete Cholesky or
+    /// Jacobi preconditioner).
+    #[arg(long, value_enum, default_value_t = SolverArg::Direct)]
+    solver: SolverArg,
+    /// Conjugate gradients: relative residual tolerance per linear solve.
+    #[arg(long, default_value_t = 1e-10)]
+    cg_rtol: f64,
     /// Relative residual tolerance of Newton's method.
     #[arg(long, default_value_t = 1e-9)]
     rtol: f64,
@@ -126,6 +147,8 @@ struct Summary<'a> {
     grid: [usize; 3],
     ordering: Ordering,
     factor_nonzeros: usize,
+    solver: LinearSolver,
+    cg_iterations: usize,
     iterations: usize,
     final_residual_n: f64,
     max_displacement_m: f64,
@@ -199,6 +222,16 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
             OrderingArg::Nd => Ordering::NestedDissection,
             OrderingArg::Amd => Ordering::Amd,
         },
+        solver: if args.solver == SolverArg::Direct { LinearSolver::Direct } else { LinearSolver::ConjugateGradient },
+        cg: CgOptions {
+            rtol: args.cg_rtol,
+            preconditioner: if args.solver == SolverArg::CgJacobi {
+                Preconditioner::Jacobi
+            } else {
+                Preconditioner::IncompleteCholesky
+            },
+            ..CgOptions::default()
+        },
         ..StaticOptions::default()
     };
     let solution = match args.model {
@@ -248,6 +281,8 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         grid: [nx, ny, nz],
         ordering: solution.ordering,
         factor_nonzeros: solution.factor_len,
+        solver: solution.solver,
+        cg_iterations: solution.cg_iterations,
         iterations: solution.newton_iterations,
         final_residual_n: solution.residual,
         max_displacement_m: max_u,

@@ -123,6 +123,9 @@ struct AnalysisSummary<'a> {
     wall_time_s: serde_json::Value,
     ordering: tetfem_solve::Ordering,
     factor_nonzeros: usize,
+    solver: tetfem_solve::LinearSolver,
+    cg_iterations: usize,
+    cg_max_relative_residual: f64,
     newton_log: &'a [tetfem_solve::IterationLog],
     files: Vec<String>,
 }
@@ -224,13 +227,7 @@ fn run_analysis(
     let asm = assembler_for(data, setup, analysis)?;
     let f_dead = setup.dead_load(&asm);
     let build_time = t.elapsed().as_secs_f64();
-    let options = StaticOptions {
-        rtol: scene.analysis.rtol,
-        max_iterations: scene.analysis.max_iterations,
-        load_steps: scene.analysis.load_steps,
-        ordering: scene.analysis.ordering,
-        ..StaticOptions::default()
-    };
+    let options: StaticOptions = scene.analysis.static_options();
     let pressures = Pressures(&setup.pressures);
     let has_nonlinear = setup.materials.iter().any(|m| m.model == crate::scene::MaterialModel::Neohookean);
     let note = match analysis {
@@ -357,12 +354,22 @@ fn run_analysis(
         }),
         ordering: solution.ordering,
         factor_nonzeros: solution.factor_len,
+        solver: solution.solver,
+        cg_iterations: solution.cg_iterations,
+        cg_max_relative_residual: solution.cg_max_relative_residual,
         newton_log: &solution.iterations,
         files,
     };
+    let cg = match solution.solver {
+        tetfem_solve::LinearSolver::ConjugateGradient => format!(
+            ", {} CG iterations (worst relative residual {:.1e})",
+            solution.cg_iterations, solution.cg_max_relative_residual
+        ),
+        tetfem_solve::LinearSolver::Direct => String::new(),
+    };
     progress.println(format!(
         "{analysis:?}: max displacement {max_u:.4e} m at vertex {max_v}, max von Mises {max_vm:.4e} Pa in element {max_e}, \
-         reaction imbalance {:.1e}",
+         reaction imbalance {:.1e}{cg}",
         summary.load_imbalance_relative
     ));
     Ok((serde_json::to_value(&summary)?, converged))
@@ -474,7 +481,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     );
     for a in scene.analysis.model.to_vec() {
         let what = match a {
-            AnalysisModel::Linear => "one assembly and one sparse solve".to_string(),
+            AnalysisModel::Linear => "one assembly and one linear solve".to_string(),
             AnalysisModel::Nonlinear => {
                 format!("Newton, {} load step(s), rtol {:e}", scene.analysis.load_steps, scene.analysis.rtol)
             }
@@ -485,14 +492,28 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     let mut k = asm.new_stiffness();
     asm.stiffness(asm.rest_positions(), &mut k)?;
     let reduced = tetfem_assembly::ReducedMatrix::new(&k, &setup.dofs);
-    let chol = tetfem_solve::Cholesky::analyze(reduced.as_csmat(), scene.analysis.ordering)?;
-    println!(
-        "factorization: {:?} ordering, nnz(L) = {}, about {:.2} GB for L (symbolic analysis took {:.2} s)",
-        chol.ordering(),
-        chol.factor_len(),
-        chol.factor_len() as f64 * 8.0 / 1e9,
-        start.elapsed().as_secs_f64()
-    );
+    match scene.analysis.solver {
+        tetfem_solve::LinearSolver::Direct => {
+            let chol = tetfem_solve::Cholesky::analyze(reduced.as_csmat(), scene.analysis.ordering)?;
+            println!(
+                "factorization: {:?} ordering, nnz(L) = {}, about {:.2} GB for L (symbolic analysis took {:.2} s)",
+                chol.ordering(),
+                chol.factor_len(),
+                chol.factor_len() as f64 * 8.0 / 1e9,
+                start.elapsed().as_secs_f64()
+            );
+        }
+        tetfem_solve::LinearSolver::ConjugateGradient => {
+            let nnz = reduced.as_csmat().nnz();
+            println!(
+                "conjugate gradients ({:?} preconditioner, rtol {:e}): nnz(K) = {nnz}, about {:.2} GB for K and \
+                 the preconditioner; no factorization",
+                scene.analysis.preconditioner,
+                scene.analysis.cg_rtol,
+                (nnz as f64 * 12.0 + (nnz as f64 / 2.0) * 16.0) / 1e9
+            );
+        }
+    }
     for w in &setup.warnings {
         println!("warning: {w}");
     }

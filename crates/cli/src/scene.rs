@@ -330,6 +330,44 @@ pub struct AnalysisSpec {
     /// Ordering of the sparse Cholesky: `auto`, `nested_dissection` or `amd`.
     #[serde(default)]
     pub ordering: tetfem_solve::Ordering,
+    /// Linear solver: `direct` (sparse Cholesky) or `conjugate_gradient`.
+    #[serde(default)]
+    pub solver: tetfem_solve::LinearSolver,
+    /// Conjugate gradients: relative residual tolerance of each linear solve.
+    #[serde(default = "default_cg_rtol")]
+    pub cg_rtol: f64,
+    /// Conjugate gradients: iterations allowed per linear solve.
+    #[serde(default = "default_cg_max_iterations")]
+    pub cg_max_iterations: usize,
+    /// Conjugate gradients: `incomplete_cholesky` or `jacobi`.
+    #[serde(default)]
+    pub preconditioner: tetfem_solve::Preconditioner,
+}
+
+fn default_cg_rtol() -> f64 {
+    tetfem_solve::CgOptions::default().rtol
+}
+fn default_cg_max_iterations() -> usize {
+    tetfem_solve::CgOptions::default().max_iterations
+}
+
+impl AnalysisSpec {
+    /// The solver settings this table asks for.
+    pub fn static_options(&self) -> tetfem_solve::StaticOptions {
+        tetfem_solve::StaticOptions {
+            rtol: self.rtol,
+            max_iterations: self.max_iterations,
+            load_steps: self.load_steps,
+            ordering: self.ordering,
+            solver: self.solver,
+            cg: tetfem_solve::CgOptions {
+                rtol: self.cg_rtol,
+                max_iterations: self.cg_max_iterations,
+                preconditioner: self.preconditioner,
+            },
+            ..tetfem_solve::StaticOptions::default()
+        }
+    }
 }
 
 impl Default for AnalysisSpec {
@@ -341,6 +379,10 @@ impl Default for AnalysisSpec {
             rtol: default_rtol(),
             max_iterations: default_max_iterations(),
             ordering: tetfem_solve::Ordering::Auto,
+            solver: tetfem_solve::LinearSolver::Direct,
+            cg_rtol: default_cg_rtol(),
+            cg_max_iterations: default_cg_max_iterations(),
+            preconditioner: tetfem_solve::Preconditioner::IncompleteCholesky,
         }
     }
 }

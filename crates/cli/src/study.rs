@@ -10,6 +10,7 @@ use clap::Args;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
+use tetfem_solve::LinearSolver;
 
 /// Arguments of `tetfem study`.
 #[derive(Debug, Args)]
@@ -25,6 +26,9 @@ pub struct StudyArgs {
     /// Newton tolerances to compare (default: the scene's).
     #[arg(long, value_delimiter = ',')]
     rtol: Vec<f64>,
+    /// Linear solvers to compare: direct, cg (default: the scene's).
+    #[arg(long, value_delimiter = ',', value_enum)]
+    solvers: Vec<SolverArg>,
     /// A node selection whose mean displacement is the quantity of interest (default: the
     /// scene's `[output] probe`, else the largest displacement).
     #[arg(long)]
@@ -35,6 +39,12 @@ pub struct StudyArgs {
     /// No progress lines.
     #[arg(long, short)]
     quiet: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SolverArg {
+    Direct,
+    Cg,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -54,6 +64,7 @@ struct Row {
     free_dofs: usize,
     converged: bool,
     newton_iterations: usize,
+    cg_iterations: usize,
     time_total_s: f64,
     time_assembly_s: f64,
     time_factorization_s: f64,
@@ -249,16 +260,35 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
         }
     }
     let mut rows: Vec<Row> = Vec::new();
+    let solvers: Vec<LinearSolver> = if args.solvers.is_empty() {
+        vec![scene.analysis.solver]
+    } else {
+        args.solvers
+            .iter()
+            .map(|s| if *s == SolverArg::Direct { LinearSolver::Direct } else { LinearSolver::ConjugateGradient })
+            .collect()
+    };
+    let mut knobs = Vec::new();
     for &model in &models {
         for &rtol in &rtols {
             if model == AnalysisModel::Linear && rtol != rtols[0] {
                 continue;
             }
-            let knob = match model {
-                AnalysisModel::Linear => "linear".to_string(),
-                AnalysisModel::Nonlinear if rtols.len() > 1 => format!("nonlinear rtol={rtol:e}"),
-                AnalysisModel::Nonlinear => "nonlinear".to_string(),
-            };
+            for &solver in &solvers {
+                let mut name = match model {
+                    AnalysisModel::Linear => "linear".to_string(),
+                    AnalysisModel::Nonlinear if rtols.len() > 1 => format!("nonlinear rtol={rtol:e}"),
+                    AnalysisModel::Nonlinear => "nonlinear".to_string(),
+                };
+                if solvers.len() > 1 {
+                    name.push_str(if solver == LinearSolver::Direct { " direct" } else { " cg" });
+                }
+                knobs.push((name, model, rtol, solver));
+            }
+        }
+    }
+    {
+        for (knob, model, rtol, solver) in knobs {
             for level in 0..args.levels {
                 let tag = format!("{}-level{level}", knob.replace([' ', '='], "_"));
                 let dir = out.join(&tag);
@@ -266,6 +296,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 let mut s = refined(&scene, &base, level, &out)?;
                 s.analysis.model = OneOrMany::One(model);
                 s.analysis.rtol = rtol;
+                s.analysis.solver = solver;
                 s.output.directory = dir.clone();
                 s.output.vtu = false;
                 s.output.surface_stl = false;
@@ -308,6 +339,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                     free_dofs: a["free_dofs"].as_u64().unwrap_or(0) as usize,
                     converged: a["status"]["status"] == "converged",
                     newton_iterations: a["newton_iterations"].as_u64().unwrap_or(0) as usize,
+                    cg_iterations: a["cg_iterations"].as_u64().unwrap_or(0) as usize,
                     time_total_s: get(&v, &["wall_time_s", "total"]),
                     time_assembly_s: get(a, &["wall_time_s", "assembly"]),
                     time_factorization_s: get(a, &["wall_time_s", "factorization"]),
@@ -487,14 +519,14 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
     tetfem_io::write_atomic(path, |w| {
         writeln!(
             w,
-            "knob,level,relative_h,vertices,tets,free_dofs,converged,newton_iterations,time_total_s,time_assembly_s,\
+            "knob,level,relative_h,vertices,tets,free_dofs,converged,newton_iterations,cg_iterations,time_total_s,time_assembly_s,\
              time_factorization_s,time_solve_s,peak_memory_bytes,qoi_name,qoi,max_displacement_m,max_von_mises_pa,\
              reaction_n,error_vs_finest,error_richardson,observed_order,order_used"
         )?;
         for r in rows {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
                 r.knob,
                 r.level,
                 r.relative_h,
@@ -503,6 +535,7 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
                 r.free_dofs,
                 r.converged,
                 r.newton_iterations,
+                r.cg_iterations,
                 r.time_total_s,
                 r.time_assembly_s,
                 r.time_factorization_s,
@@ -601,6 +634,7 @@ mod tests {
                 free_dofs: 0,
                 converged: true,
                 newton_iterations: 0,
+                cg_iterations: 0,
                 time_total_s: 10f64.powi(level as i32),
                 time_assembly_s: 0.0,
                 time_factorization_s: 0.0,

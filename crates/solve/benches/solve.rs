@@ -1,4 +1,4 @@
-//! Factorization, solve and one Newton iteration on the course beam.
+//! Factorization, solve, conjugate gradients and one Newton iteration on the course beam.
 //!
 //! `cargo bench -p tetfem-solve`; the 80×32×32 size is left to `bench/beam.sh`, which
 //! measures it once with peak memory (a criterion sample of it takes minutes).
@@ -8,7 +8,7 @@ use std::sync::Arc;
 use tetfem_assembly::{Assembler, DofMap, ReducedMatrix};
 use tetfem_material::{Lame, LinearElastic, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit};
-use tetfem_solve::{solve_newton, Cholesky, Ordering, StaticOptions};
+use tetfem_solve::{solve_newton, CgOptions, Cholesky, Ordering, Pcg, Preconditioner, StaticOptions};
 
 fn clamped(asm: &Assembler, h: f64) -> DofMap {
     let x0 = asm.rest_positions();
@@ -41,6 +41,21 @@ fn bench(c: &mut Criterion) {
                     let mut x = rhs.clone();
                     chol.solve_in_place(&mut x);
                     x
+                })
+            });
+        }
+        // Conjugate gradients on the same system to rtol 1e-10: setup (the counterpart of
+        // factor) and the whole iteration (of solve).
+        for pre in [Preconditioner::IncompleteCholesky, Preconditioner::Jacobi] {
+            let name = format!("{id}/{pre:?}");
+            let opts = CgOptions { preconditioner: pre, ..CgOptions::default() };
+            let mut cg = Pcg::new(a, &opts).unwrap();
+            group.bench_function(BenchmarkId::new("cg_setup", &name), |b| b.iter(|| cg.setup(a, 0.0).unwrap()));
+            let rhs: Vec<f64> = (0..a.rows()).map(|i| if i % 3 == 2 { -1.0 } else { 0.0 }).collect();
+            group.bench_function(BenchmarkId::new("cg_solve", &name), |b| {
+                b.iter(|| {
+                    let mut x = vec![0.0; rhs.len()];
+                    cg.solve(a, &rhs, &mut x).unwrap()
                 })
             });
         }

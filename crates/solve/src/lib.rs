@@ -10,6 +10,12 @@
 //!   potential energy, rejection of steps that invert elements, a diagonal-shift
 //!   safeguard for indefinite tangents, and load stepping ([`StaticOptions`]).
 //!
+//! - [`Pcg`]: preconditioned conjugate gradients (incomplete Cholesky or Jacobi), the
+//!   iterative alternative ([`LinearSolver`]): memory O(nnz(K)) instead of nnz(L), an
+//!   answer to its tolerance, time set by the conditioning. Written here rather than taken
+//!   from a crate because it must share the Newton safeguards (indefinite directions
+//!   trigger the same diagonal shift) and sum in a fixed order.
+//!
 //! - [`unrestrained_parts`]: which rigid motions the fixes leave free, per connected part,
 //!   so a person hears "free to slide along y" instead of "factorization failed".
 //!
@@ -43,14 +49,16 @@
 #![deny(missing_docs)]
 
 mod cholesky;
+mod iterative;
 mod rigid;
 mod statics;
 
 pub use cholesky::{Cholesky, Ordering, AUTO_NESTED_DISSECTION_MIN};
+pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
 pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};
 pub use statics::{
-    solve_linear, solve_newton, solve_newton_with, FollowerLoad, IterationLog, StaticOptions, StaticSolution, Status,
-    Timings,
+    solve_linear, solve_newton, solve_newton_with, FollowerLoad, IterationLog, LinearSolver, StaticOptions,
+    StaticSolution, Status, Timings,
 };
 
 use tetfem_assembly::AssemblyError;

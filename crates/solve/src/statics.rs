@@ -2,6 +2,7 @@
 //! potential energy.
 
 use crate::cholesky::{Cholesky, Ordering};
+use crate::iterative::{CgOptions, CgReport, Pcg};
 use crate::SolveError;
 use std::time::Instant;
 use tetfem_assembly::{Assembler, AssemblyError, DofMap, ReducedMatrix, StiffnessMatrix};
@@ -28,6 +29,22 @@ pub struct StaticOptions {
     pub armijo: f64,
     /// Step halvings allowed in one line search.
     pub max_halvings: usize,
+    /// How each linear system (K u = r) is solved.
+    pub solver: LinearSolver,
+    /// Settings of the conjugate-gradient solver, when it is the one used.
+    pub cg: CgOptions,
+}
+
+/// How a static solve solves its linear systems.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinearSolver {
+    /// Sparse Cholesky: exact to roundoff, memory nnz(L).
+    #[default]
+    Direct,
+    /// Preconditioned conjugate gradients ([`CgOptions`]): memory O(nnz(K)), accurate to
+    /// its tolerance, time set by the conditioning.
+    ConjugateGradient,
 }
 
 impl Default for StaticOptions {
@@ -39,6 +56,8 @@ impl Default for StaticOptions {
             ordering: Ordering::Auto,
             armijo: 1e-4,
             max_halvings: 40,
+            solver: LinearSolver::Direct,
+            cg: CgOptions::default(),
         }
     }
 }
@@ -93,9 +112,9 @@ pub struct Timings {
     pub residual: f64,
     /// Symbolic analysis and ordering.
     pub analysis: f64,
-    /// Numeric factorizations.
+    /// Numeric factorizations (or preconditioner setups).
     pub factorization: f64,
-    /// Triangular solves.
+    /// Triangular solves (or conjugate-gradient iterations).
     pub solve: f64,
 }
 
@@ -114,10 +133,16 @@ pub struct StaticSolution {
     pub timings: Timings,
     /// The ordering used by the factorization.
     pub ordering: Ordering,
-    /// Stored values in the Cholesky factor.
+    /// Stored values in the Cholesky factor (or the preconditioner).
     pub factor_len: usize,
     /// Newton iterations in all (0 for a linear solve).
     pub newton_iterations: usize,
+    /// The linear solver used.
+    pub solver: LinearSolver,
+    /// Conjugate-gradient iterations in all (0 for the direct solver).
+    pub cg_iterations: usize,
+    /// The largest relative residual any conjugate-gradient solve ended with.
+    pub cg_max_relative_residual: f64,
 }
 
 impl StaticSolution {
@@ -135,6 +160,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// The factorization, or the iterative solver with its preconditioner.
+enum Backend {
+    Direct(Box<Cholesky>),
+    Cg(Pcg),
+}
+
 /// The pieces of a static problem shared by the linear and Newton solvers.
 struct Problem<'a> {
     asm: &'a Assembler,
@@ -142,16 +173,26 @@ struct Problem<'a> {
     f_ext: &'a [f64],
     k_full: StiffnessMatrix,
     k_red: Option<ReducedMatrix>,
-    chol: Option<Cholesky>,
+    backend: Option<Backend>,
     timings: Timings,
     ordering: Ordering,
+    solver: LinearSolver,
+    cg_options: CgOptions,
+    cg_iterations: usize,
+    cg_worst: f64,
+    cg_unconverged: Option<CgReport>,
     scratch: Vec<f64>,
     follower: Option<&'a dyn FollowerLoad>,
     follower_scratch: Vec<f64>,
 }
 
 impl<'a> Problem<'a> {
-    fn new(asm: &'a Assembler, dofs: &'a DofMap, f_ext: &'a [f64], ordering: Ordering) -> Result<Self, SolveError> {
+    fn new(
+        asm: &'a Assembler,
+        dofs: &'a DofMap,
+        f_ext: &'a [f64],
+        options: &StaticOptions,
+    ) -> Result<Self, SolveError> {
         let n = asm.num_dofs();
         if dofs.num_dofs() != n || f_ext.len() != n {
             return Err(SolveError::InvalidMatrix {
@@ -172,9 +213,14 @@ impl<'a> Problem<'a> {
             f_ext,
             k_full: asm.new_stiffness(),
             k_red: None,
-            chol: None,
+            backend: None,
             timings: Timings::default(),
-            ordering,
+            ordering: options.ordering,
+            solver: options.solver,
+            cg_options: options.cg,
+            cg_iterations: 0,
+            cg_worst: 0.0,
+            cg_unconverged: None,
             scratch: vec![0.0; n],
             follower: None,
             follower_scratch: Vec::new(),
@@ -220,21 +266,49 @@ impl<'a> Problem<'a> {
             self.timings.assembly += start.elapsed().as_secs_f64();
         }
         let k = self.k_red.as_ref().expect("assembled above").as_csmat();
-        if self.chol.is_none() {
+        if self.backend.is_none() {
             let start = Instant::now();
-            self.chol = Some(Cholesky::analyze(k, self.ordering)?);
+            self.backend = Some(match self.solver {
+                LinearSolver::Direct => Backend::Direct(Box::new(Cholesky::analyze(k, self.ordering)?)),
+                LinearSolver::ConjugateGradient => Backend::Cg(Pcg::new(k, &self.cg_options)?),
+            });
             self.timings.analysis += start.elapsed().as_secs_f64();
         }
         let start = Instant::now();
-        let result = self.chol.as_mut().expect("analyzed above").factor_shifted(k, shift);
+        let result = match self.backend.as_mut().expect("analyzed above") {
+            Backend::Direct(chol) => chol.factor_shifted(k, shift),
+            Backend::Cg(cg) => cg.setup(k, shift),
+        };
         self.timings.factorization += start.elapsed().as_secs_f64();
         result
     }
 
-    fn solve(&mut self, rhs: &mut [f64]) {
+    /// Overwrites `rhs` with the solution of K u = rhs for the last factored K.
+    ///
+    /// The direct solver cannot fail here; conjugate gradients report a matrix found
+    /// indefinite on the way, and record a solve that stopped short of its tolerance.
+    fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolveError> {
         let start = Instant::now();
-        self.chol.as_ref().expect("factored before solving").solve_in_place(rhs);
+        let result = match self.backend.as_ref().expect("factored before solving") {
+            Backend::Direct(chol) => {
+                chol.solve_in_place(rhs);
+                Ok(())
+            }
+            Backend::Cg(cg) => {
+                let k = self.k_red.as_ref().expect("assembled").as_csmat();
+                let mut x = vec![0.0; rhs.len()];
+                cg.solve(k, rhs, &mut x).map(|report| {
+                    rhs.copy_from_slice(&x);
+                    self.cg_iterations += report.iterations;
+                    self.cg_worst = self.cg_worst.max(report.relative_residual);
+                    if !report.converged {
+                        self.cg_unconverged = Some(report);
+                    }
+                })
+            }
+        };
         self.timings.solve += start.elapsed().as_secs_f64();
+        result
     }
 
     /// Mean |K_ii| of the reduced tangent: the scale of diagonal shifts.
@@ -270,10 +344,20 @@ impl<'a> Problem<'a> {
             status,
             iterations,
             residual,
-            ordering: self.chol.as_ref().map_or(self.ordering, |c| c.ordering()),
-            factor_len: self.chol.as_ref().map_or(0, |c| c.factor_len()),
+            ordering: match &self.backend {
+                Some(Backend::Direct(c)) => c.ordering(),
+                _ => self.ordering,
+            },
+            factor_len: match &self.backend {
+                Some(Backend::Direct(c)) => c.factor_len(),
+                Some(Backend::Cg(cg)) => cg.preconditioner_len(),
+                None => 0,
+            },
             timings: self.timings,
             newton_iterations: newton,
+            solver: self.solver,
+            cg_iterations: self.cg_iterations,
+            cg_max_relative_residual: self.cg_worst,
         }
     }
 }
@@ -291,13 +375,13 @@ pub fn solve_linear(
     f_ext: &[f64],
     options: &StaticOptions,
 ) -> Result<StaticSolution, SolveError> {
-    let mut p = Problem::new(asm, dofs, f_ext, options.ordering)?;
+    let mut p = Problem::new(asm, dofs, f_ext, options)?;
     let mut x = dofs.prescribed_positions(asm.rest_positions());
     p.factor(asm.rest_positions(), 0.0)?;
     let mut u = p.residual(&x, 1.0)?;
     let r0 = norm(&u);
     let reference = norm(&dofs.restrict(f_ext)).max(r0);
-    p.solve(&mut u);
+    p.solve(&mut u)?;
     dofs.add_free(&mut x, &u, 1.0);
     let r = p.residual(&x, 1.0)?;
     let residual = norm(&r);
@@ -315,7 +399,13 @@ pub fn solve_linear(
         note: note.into(),
     };
     let iterations = vec![log(0, r0, 1.0, 1.0, "rest state"), log(1, residual, min_j, 0.0, "linear solve")];
-    let status = if residual <= tol.max(1e-6 * reference) {
+    let status = if let Some(cg) = p.cg_unconverged {
+        Status::NotConverged(format!(
+            "conjugate gradients stopped after {} iterations at relative residual {:.2e} (tolerance {:e}); \
+             allow more iterations (cg_max_iterations) or use the direct solver",
+            cg.iterations, cg.relative_residual, options.cg.rtol
+        ))
+    } else if residual <= tol.max(1e-6 * reference) {
         Status::Converged
     } else {
         Status::NotConverged(format!(
@@ -375,7 +465,7 @@ pub fn solve_newton_with(
     follower: Option<&dyn FollowerLoad>,
     options: &StaticOptions,
 ) -> Result<StaticSolution, SolveError> {
-    let mut p = Problem::new(asm, dofs, f_ext, options.ordering)?;
+    let mut p = Problem::new(asm, dofs, f_ext, options)?;
     p.follower = follower;
     // The rest-state tangent of a held body is positive definite; a failure here is a
     // modelling error, not something a shift should paper over.
@@ -437,8 +527,12 @@ pub fn solve_newton_with(
                 return Ok(p.finish(x, Status::NotConverged(reason), log, residual, newton));
             }
             // Tangent, shifted if it is not positive definite.
+            // Conjugate gradients find indefiniteness while solving, so the solve is part
+            // of the retry; the direct solver finds it while factoring.
             let mut shift = 0.0;
+            let mut d = r.clone();
             let mut factored = if std::mem::take(&mut tangent_current) { Ok(()) } else { p.factor(&x, 0.0) };
+            factored = factored.and_then(|()| p.solve(&mut d));
             let mut tries = 0;
             while let Err(SolveError::NotPositiveDefinite { .. }) = factored {
                 shift = if shift == 0.0 { 1e-8 * p.mean_diagonal() } else { shift * 10.0 };
@@ -446,7 +540,8 @@ pub fn solve_newton_with(
                 if tries > 30 {
                     break;
                 }
-                factored = p.factor(&x, shift);
+                d.copy_from_slice(&r);
+                factored = p.factor(&x, shift).and_then(|()| p.solve(&mut d));
             }
             if let Err(e) = factored {
                 entry.note = format!("tangent could not be factored: {e}");
@@ -454,8 +549,6 @@ pub fn solve_newton_with(
                 return Ok(p.finish(x, Status::NotConverged(format!("load step {step}: {e}")), log, residual, newton));
             }
             entry.shift = shift;
-            let mut d = r.clone();
-            p.solve(&mut d);
             // ∇Π = −r, so the directional derivative along d is −r·d (< 0 for a PD tangent).
             let slope = -dot(&r, &d);
             let mut alpha = 1.0;

@@ -4,7 +4,10 @@ use std::sync::Arc;
 use tetfem_assembly::{Assembler, DofMap};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, TetMesh};
-use tetfem_solve::{solve_linear, solve_newton, Cholesky, Ordering, SolveError, StaticOptions, Status};
+use tetfem_solve::{
+    solve_linear, solve_newton, CgOptions, Cholesky, LinearSolver, Ordering, Preconditioner, SolveError, StaticOptions,
+    Status,
+};
 
 const E: f64 = 1e6;
 const NU: f64 = 0.3;
@@ -207,4 +210,105 @@ fn indefinite_tangent_is_shifted_and_newton_still_converges() {
     assert!(sol.iterations.iter().any(|i| i.note.contains("not positive definite")));
     assert!(sol.status.is_converged(), "{:?}", sol.status);
     assert!(sol.iterations.iter().all(|i| i.min_j > 0.0));
+}
+
+/// A cantilever of 20×8×8 vertices (ν = 0.45), clamped at x = 0, pulled down at its end.
+fn cantilever(material: Arc<dyn Material>) -> (Assembler, DofMap, Vec<f64>) {
+    let mesh = box_mesh([20, 8, 8], 0.025, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, material);
+    let x0 = asm.rest_positions().to_vec();
+    let dofs =
+        DofMap::new(asm.num_dofs(), (0..asm.num_dofs()).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0))).unwrap();
+    let f: Vec<f64> = (0..asm.num_dofs()).map(|d| if d % 3 == 2 && x0[d - 2] > 0.47 { -50.0 } else { 0.0 }).collect();
+    (asm, dofs, f)
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+/// Conjugate gradients with either preconditioner reproduce the direct solution to the
+/// accuracy their tolerance promises, and incomplete Cholesky needs far fewer iterations.
+#[test]
+fn conjugate_gradients_match_the_direct_solver() {
+    let lame = Lame::from_youngs_poisson(1e7, 0.45).unwrap();
+    let (asm, dofs, f) = cantilever(Arc::new(LinearElastic::new(lame)));
+    let direct = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+    let umax = direct.displacement(asm.rest_positions()).iter().fold(0.0f64, |m, u| m.max(u.abs()));
+    let mut iterations = Vec::new();
+    for pre in [Preconditioner::IncompleteCholesky, Preconditioner::Jacobi] {
+        let options = StaticOptions {
+            solver: LinearSolver::ConjugateGradient,
+            cg: CgOptions { rtol: 1e-10, preconditioner: pre, ..CgOptions::default() },
+            ..Default::default()
+        };
+        let cg = solve_linear(&asm, &dofs, &f, &options).unwrap();
+        assert!(cg.status.is_converged(), "{pre:?}: {:?}", cg.status);
+        assert_eq!(cg.solver, LinearSolver::ConjugateGradient);
+        assert!(cg.cg_max_relative_residual <= 1e-9, "{pre:?}: {}", cg.cg_max_relative_residual);
+        // Measured: 2.2e-13 (IC) and 1.5e-13 (Jacobi) of max |u|; the bound leaves room
+        // for a few hundred times that (the error bound itself is rtol times κ(K)).
+        let diff = max_abs_diff(&cg.positions, &direct.positions);
+        assert!(diff < 1e-10 * umax, "{pre:?}: {diff:e} against {umax:e}");
+        iterations.push(cg.cg_iterations);
+    }
+    // Measured at 3648 unknowns: IC(0) 127 iterations, Jacobi 376.
+    assert!(iterations[0] * 2 < iterations[1], "{iterations:?}");
+}
+
+/// Newton with conjugate-gradient directions converges to the same Neo-Hookean
+/// equilibrium as with the direct solver, in the same number of steps.
+#[test]
+fn newton_with_conjugate_gradients_converges() {
+    let lame = Lame::from_youngs_poisson(1e7, 0.45).unwrap();
+    let (asm, dofs, f) = cantilever(Arc::new(NeoHookean::new(lame)));
+    let direct = solve_newton(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+    let options = StaticOptions { solver: LinearSolver::ConjugateGradient, ..Default::default() };
+    let cg = solve_newton(&asm, &dofs, &f, &options).unwrap();
+    assert!(direct.status.is_converged() && cg.status.is_converged(), "{:?}", cg.status);
+    let umax = direct.displacement(asm.rest_positions()).iter().fold(0.0f64, |m, u| m.max(u.abs()));
+    assert!(max_abs_diff(&cg.positions, &direct.positions) < 1e-7 * umax);
+    assert!(
+        cg.newton_iterations <= direct.newton_iterations + 1,
+        "{} vs {}",
+        cg.newton_iterations,
+        direct.newton_iterations
+    );
+    assert!(cg.cg_iterations > 0);
+}
+
+/// The iterates are bitwise the same for any thread count.
+#[test]
+fn conjugate_gradients_are_deterministic_across_threads() {
+    let lame = Lame::from_youngs_poisson(1e7, 0.45).unwrap();
+    let (asm, dofs, f) = cantilever(Arc::new(LinearElastic::new(lame)));
+    let options = StaticOptions { solver: LinearSolver::ConjugateGradient, ..Default::default() };
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| solve_linear(&asm, &dofs, &f, &options).unwrap())
+    };
+    let (one, three) = (run(1), run(3));
+    assert_eq!(one.positions, three.positions);
+    assert_eq!(one.cg_iterations, three.cg_iterations);
+}
+
+/// An unheld body: CG meets the zero-curvature rigid mode or stalls, and the linear
+/// solve says so rather than returning garbage as a solution.
+#[test]
+fn conjugate_gradients_on_an_unheld_body_do_not_pass_as_converged() {
+    let mesh = box_mesh([4, 2, 2], 0.1, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame())));
+    let dofs = DofMap::new(asm.num_dofs(), [(0, 0.0)]).unwrap();
+    let mut f = vec![0.0; asm.num_dofs()];
+    f[asm.num_dofs() - 1] = 1.0;
+    let options = StaticOptions {
+        solver: LinearSolver::ConjugateGradient,
+        cg: CgOptions { max_iterations: 500, ..CgOptions::default() },
+        ..Default::default()
+    };
+    match solve_linear(&asm, &dofs, &f, &options) {
+        Err(SolveError::NotPositiveDefinite { .. }) => {}
+        Ok(sol) => assert!(!sol.status.is_converged(), "{:?}", sol.status),
+        Err(e) => panic!("unexpected error {e}"),
+    }
 }
