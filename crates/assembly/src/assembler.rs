@@ -1,5 +1,6 @@
 use crate::element::{deformation_gradient, element_force, element_stiffness, TetRest};
 use crate::pattern::BlockPattern;
+use crate::quadratic;
 use crate::AssemblyError;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -7,7 +8,7 @@ use sprs::CsMat;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use tetfem_material::{Material, MaterialError};
-use tetfem_mesh::TetMesh;
+use tetfem_mesh::{QuadraticNodes, TetMesh};
 
 /// Elements per task in the deterministic energy sum: chunk boundaries must not depend on
 /// the thread count.
@@ -32,16 +33,38 @@ impl StiffnessMatrix {
     }
 }
 
-/// Precomputed P1 elements of a mesh with their materials: evaluates the elastic energy
-/// E(x), force f(x) = −∂E/∂x and tangent stiffness K(x) = −∂f/∂x.
+/// Polynomial order of the elements' displacement field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ElementOrder {
+    /// 4-node tets, linear displacement, constant strain (P1): cheap, but they lock in
+    /// bending and near incompressibility.
+    #[default]
+    Linear,
+    /// 10-node tets with straight edges, quadratic displacement (P2), 4-point Gauss rule:
+    /// about 7× the unknowns of P1 on the same mesh, and far more accurate per unknown
+    /// in bending.
+    Quadratic,
+}
+
+/// How elements connect to nodes.
+enum Topology {
+    Linear(BlockPattern<4>),
+    Quadratic { elements: Vec<[usize; quadratic::NODES]>, pattern: BlockPattern<{ quadratic::NODES }> },
+}
+
+/// Precomputed elements (4-node or 10-node tets) of a mesh with their materials: evaluates
+/// the elastic energy E(x), force f(x) = −∂E/∂x and tangent stiffness K(x) = −∂f/∂x.
 ///
-/// Positions `x` are flat, `x[3·v + c]` for vertex `v`, component `c`.
+/// Positions `x` are flat, `x[3·n + c]` for node `n`, component `c`. The nodes are the
+/// mesh's vertices, followed for [`ElementOrder::Quadratic`] by its edge nodes
+/// ([`QuadraticNodes`]).
 pub struct Assembler {
     tets: Vec<[usize; 4]>,
     rest: Vec<TetRest>,
     material_of: Vec<u32>,
     materials: Vec<Arc<dyn Material>>,
-    pattern: BlockPattern<4>,
+    topology: Topology,
     pattern_id: u64,
     rest_positions: Vec<f64>,
 }
@@ -50,7 +73,8 @@ impl std::fmt::Debug for Assembler {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Assembler")
             .field("tets", &self.tets.len())
-            .field("nodes", &self.pattern.num_nodes())
+            .field("nodes", &self.num_nodes())
+            .field("order", &self.order())
             .field("materials", &self.materials.len())
             .finish()
     }
@@ -72,6 +96,59 @@ impl Assembler {
         materials: Vec<Arc<dyn Material>>,
         material_of: Vec<usize>,
     ) -> Result<Self, AssemblyError> {
+        let (rest, material_of) = Self::prepare(mesh, &materials, material_of)?;
+        let pattern = BlockPattern::new(mesh.num_vertices(), mesh.tets());
+        Ok(Assembler {
+            tets: mesh.tets().to_vec(),
+            rest,
+            material_of,
+            materials,
+            topology: Topology::Linear(pattern),
+            pattern_id: NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed),
+            rest_positions: mesh.vertices().iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
+        })
+    }
+
+    /// 10-node tets on `mesh`, with the edge nodes of `nodes` (built from the same mesh);
+    /// tet `t` gets `materials[material_of[t]]`.
+    ///
+    /// # Errors
+    /// As [`with_materials`](Self::with_materials), and
+    /// [`AssemblyError::MaterialAssignment`] if `nodes` belongs to another mesh.
+    pub fn quadratic(
+        mesh: &TetMesh,
+        nodes: &QuadraticNodes,
+        materials: Vec<Arc<dyn Material>>,
+        material_of: Vec<usize>,
+    ) -> Result<Self, AssemblyError> {
+        if nodes.num_vertices() != mesh.num_vertices()
+            || nodes.elements().len() != mesh.num_tets()
+            || nodes.elements().iter().zip(mesh.tets()).any(|(e, t)| e[..4] != t[..])
+        {
+            return Err(AssemblyError::MaterialAssignment {
+                reason: "the quadratic nodes were built from another mesh".into(),
+            });
+        }
+        let (rest, material_of) = Self::prepare(mesh, &materials, material_of)?;
+        let elements = nodes.elements().to_vec();
+        let pattern = BlockPattern::new(nodes.num_nodes(), &elements);
+        Ok(Assembler {
+            tets: mesh.tets().to_vec(),
+            rest,
+            material_of,
+            materials,
+            topology: Topology::Quadratic { elements, pattern },
+            pattern_id: NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed),
+            rest_positions: nodes.positions(mesh).iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
+        })
+    }
+
+    /// Checks the material assignment and computes the rest data of every tet.
+    fn prepare(
+        mesh: &TetMesh,
+        materials: &[Arc<dyn Material>],
+        material_of: Vec<usize>,
+    ) -> Result<(Vec<TetRest>, Vec<u32>), AssemblyError> {
         if material_of.len() != mesh.num_tets() {
             return Err(AssemblyError::MaterialAssignment {
                 reason: format!("{} material ids for {} tets", material_of.len(), mesh.num_tets()),
@@ -88,21 +165,49 @@ impl Assembler {
             .par_iter()
             .map(|t| TetRest::new(t.map(|i| v[i])).expect("a validated TetMesh has no degenerate tets"))
             .collect();
-        let pattern = BlockPattern::new(mesh.num_vertices(), mesh.tets());
-        Ok(Assembler {
-            tets: mesh.tets().to_vec(),
-            rest,
-            material_of: material_of.into_iter().map(|m| m as u32).collect(),
-            materials,
-            pattern,
-            pattern_id: NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed),
-            rest_positions: v.iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
-        })
+        Ok((rest, material_of.into_iter().map(|m| m as u32).collect()))
     }
 
-    /// Number of DOFs (3 per vertex).
+    /// The elements' order.
+    pub fn order(&self) -> ElementOrder {
+        match self.topology {
+            Topology::Linear(_) => ElementOrder::Linear,
+            Topology::Quadratic { .. } => ElementOrder::Quadratic,
+        }
+    }
+
+    /// Nodes per element: 4 or 10.
+    pub fn nodes_per_element(&self) -> usize {
+        match self.topology {
+            Topology::Linear(_) => 4,
+            Topology::Quadratic { .. } => quadratic::NODES,
+        }
+    }
+
+    /// Number of nodes (vertices, plus edge nodes for quadratic elements).
+    pub fn num_nodes(&self) -> usize {
+        match &self.topology {
+            Topology::Linear(p) => p.num_nodes(),
+            Topology::Quadratic { pattern, .. } => pattern.num_nodes(),
+        }
+    }
+
+    /// The nodes of element `e`: its corners, then (quadratic) its edge nodes in the order
+    /// of [`tetfem_mesh::TET_EDGES`].
+    ///
+    /// # Panics
+    /// If `e` is out of range.
+    #[track_caller]
+    pub fn element_nodes(&self, e: usize) -> &[usize] {
+        match &self.topology {
+            Topology::Linear(_) => &self.tets[e],
+            Topology::Quadratic { elements, .. } => &elements[e],
+        }
+    }
+
+    /// Number of DOFs (3 per node).
     pub fn num_dofs(&self) -> usize {
-        3 * self.pattern.num_nodes()
+        3 * self.num_nodes()
     }
 
     /// Number of elements.
@@ -110,12 +215,13 @@ impl Assembler {
         self.tets.len()
     }
 
-    /// The elements, as vertex indices, positively oriented; element `e` is `tets()[e]`.
+    /// The elements' corner tets, as vertex indices, positively oriented; element `e` is
+    /// `tets()[e]`.
     pub fn tets(&self) -> &[[usize; 4]] {
         &self.tets
     }
 
-    /// Rest positions, flat.
+    /// Rest positions of all nodes, flat.
     pub fn rest_positions(&self) -> &[f64] {
         &self.rest_positions
     }
@@ -140,22 +246,48 @@ impl Assembler {
     }
 
     #[inline]
+    fn quadratic_positions(
+        elements: &[[usize; quadratic::NODES]],
+        x: &[f64],
+        e: usize,
+    ) -> [Vector3<f64>; quadratic::NODES] {
+        elements[e].map(|v| Vector3::new(x[3 * v], x[3 * v + 1], x[3 * v + 2]))
+    }
+
+    #[inline]
     fn material(&self, e: usize) -> &dyn Material {
         self.materials[self.material_of[e] as usize].as_ref()
     }
 
-    /// Deformation gradient of element `e` at positions `x`.
+    /// Deformation gradient of element `e` at positions `x` (at its centroid for quadratic
+    /// elements, where F varies).
     ///
     /// # Panics
     /// If `x` has the wrong length or `e` is out of range.
     #[track_caller]
     pub fn deformation_gradient(&self, x: &[f64], e: usize) -> Matrix3<f64> {
         assert_eq!(x.len(), self.num_dofs());
-        deformation_gradient(&self.rest[e], self.element_positions(x, e))
+        match &self.topology {
+            Topology::Linear(_) => deformation_gradient(&self.rest[e], self.element_positions(x, e)),
+            Topology::Quadratic { elements, .. } => {
+                quadratic::centroid_deformation_gradient(&self.rest[e], &Self::quadratic_positions(elements, x, e))
+            }
+        }
     }
 
-    /// The smallest J = det F over all elements, and the element where it occurs (the
-    /// first one on ties).
+    /// J = det F of element `e`: its value for linear elements, the smallest over the
+    /// quadrature points for quadratic ones (where the energy is evaluated).
+    fn element_min_j(&self, x: &[f64], e: usize) -> f64 {
+        match &self.topology {
+            Topology::Linear(_) => deformation_gradient(&self.rest[e], self.element_positions(x, e)).determinant(),
+            Topology::Quadratic { elements, .. } => {
+                quadratic::min_jacobian(&self.rest[e], &Self::quadratic_positions(elements, x, e))
+            }
+        }
+    }
+
+    /// The smallest J = det F over all elements (over the quadrature points of quadratic
+    /// ones), and the element where it occurs (the first one on ties).
     ///
     /// # Panics
     /// If `x` has the wrong length.
@@ -164,7 +296,7 @@ impl Assembler {
         assert_eq!(x.len(), self.num_dofs());
         (0..self.tets.len())
             .into_par_iter()
-            .map(|e| (self.deformation_gradient(x, e).determinant(), e))
+            .map(|e| (self.element_min_j(x, e), e))
             .reduce(|| (f64::INFINITY, usize::MAX), |a, b| if b.0 < a.0 || (b.0 == a.0 && b.1 < a.1) { b } else { a })
     }
 
@@ -183,9 +315,16 @@ impl Assembler {
             .map(|start| {
                 let end = (start + ENERGY_CHUNK).min(self.tets.len());
                 (start..end)
-                    .map(|e| {
-                        let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
-                        self.rest[e].volume * self.material(e).energy_density(&f)
+                    .map(|e| match &self.topology {
+                        Topology::Linear(_) => {
+                            let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
+                            self.rest[e].volume * self.material(e).energy_density(&f)
+                        }
+                        Topology::Quadratic { elements, .. } => quadratic::element_energy(
+                            &self.rest[e],
+                            self.material(e),
+                            &Self::quadratic_positions(elements, x, e),
+                        ),
                     })
                     .fold(0.0, |s, t| s + t)
             })
@@ -193,28 +332,42 @@ impl Assembler {
         chunks.iter().fold(0.0, |s, t| s + t)
     }
 
-    /// Runs `kernel` on every element into `width` values each, in parallel, and reports the
-    /// first inadmissible element (lowest index).
+    /// Runs `kernel(e, out)` on every element into `width` values each, in parallel, and
+    /// reports the first inadmissible element (lowest index).
     fn per_element(
         &self,
-        x: &[f64],
         width: usize,
-        kernel: impl Fn(&TetRest, &dyn Material, &Matrix3<f64>, &mut [f64]) -> Result<(), MaterialError> + Sync,
+        kernel: impl Fn(usize, &mut [f64]) -> Result<(), MaterialError> + Sync,
     ) -> Result<Vec<f64>, AssemblyError> {
-        assert_eq!(x.len(), self.num_dofs(), "position vector length");
         let mut buffer = vec![0.0; width * self.tets.len()];
         let first_bad = buffer
             .par_chunks_mut(width)
             .enumerate()
-            .filter_map(|(e, out)| {
-                let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
-                kernel(&self.rest[e], self.material(e), &f, out).err().map(|err| (e, err))
-            })
+            .filter_map(|(e, out)| kernel(e, out).err().map(|err| (e, err)))
             .min_by_key(|(e, _)| *e);
         match first_bad {
             Some((element, MaterialError::Inverted { j })) => Err(AssemblyError::Inverted { element, j }),
             Some((element, source)) => Err(AssemblyError::Material { element, source }),
             None => Ok(buffer),
+        }
+    }
+
+    /// Element force vectors (3 values per element node).
+    fn element_forces(&self, x: &[f64]) -> Result<Vec<f64>, AssemblyError> {
+        assert_eq!(x.len(), self.num_dofs(), "position vector length");
+        match &self.topology {
+            Topology::Linear(_) => self.per_element(12, |e, out| {
+                let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
+                element_force(&self.rest[e], self.material(e), &f, out)
+            }),
+            Topology::Quadratic { elements, .. } => self.per_element(3 * quadratic::NODES, |e, out| {
+                quadratic::element_force(
+                    &self.rest[e],
+                    self.material(e),
+                    &Self::quadratic_positions(elements, x, e),
+                    out,
+                )
+            }),
         }
     }
 
@@ -229,22 +382,28 @@ impl Assembler {
     #[track_caller]
     pub fn force(&self, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
         assert_eq!(out.len(), self.num_dofs(), "force vector length");
-        let per_element = self.per_element(x, 12, element_force)?;
-        self.pattern.gather_vector(&per_element, out);
+        let per_element = self.element_forces(x)?;
+        self.gather_element_vectors(&per_element, out);
         Ok(())
     }
 
-    /// Sums per-element nodal vectors (12 values each, node-major) into `out`, which is
-    /// overwritten; each node sums its elements in increasing element order.
+    /// Sums per-element nodal vectors (3 values per element node, node-major) into `out`,
+    /// which is overwritten; each node sums its elements in increasing element order.
     pub(crate) fn gather_element_vectors(&self, per_element: &[f64], out: &mut [f64]) {
-        debug_assert_eq!(per_element.len(), 12 * self.tets.len());
+        debug_assert_eq!(per_element.len(), 3 * self.nodes_per_element() * self.tets.len());
         debug_assert_eq!(out.len(), self.num_dofs());
-        self.pattern.gather_vector(per_element, out);
+        match &self.topology {
+            Topology::Linear(p) => p.gather_vector(per_element, out),
+            Topology::Quadratic { pattern, .. } => pattern.gather_vector(per_element, out),
+        }
     }
 
     /// A zero stiffness matrix with this assembler's pattern.
     pub fn new_stiffness(&self) -> StiffnessMatrix {
-        let (indptr, indices) = self.pattern.dof_structure();
+        let (indptr, indices) = match &self.topology {
+            Topology::Linear(p) => p.dof_structure(),
+            Topology::Quadratic { pattern, .. } => pattern.dof_structure(),
+        };
         let n = self.num_dofs();
         let data = vec![0.0; indices.len()];
         StiffnessMatrix { matrix: CsMat::new((n, n), indptr, indices, data), pattern_id: self.pattern_id }
@@ -264,12 +423,29 @@ impl Assembler {
     #[track_caller]
     pub fn stiffness(&self, x: &[f64], k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
         assert_eq!(k.pattern_id, self.pattern_id, "stiffness matrix from another assembler");
-        let per_element = self.per_element(x, 144, element_stiffness)?;
-        self.pattern.gather_matrix(&per_element, k.matrix.data_mut());
+        assert_eq!(x.len(), self.num_dofs(), "position vector length");
+        match &self.topology {
+            Topology::Linear(pattern) => {
+                let per_element = self.per_element(144, |e, out| {
+                    let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
+                    element_stiffness(&self.rest[e], self.material(e), &f, out)
+                })?;
+                pattern.gather_matrix(&per_element, k.matrix.data_mut());
+            }
+            Topology::Quadratic { elements, pattern } => {
+                let m = 3 * quadratic::NODES;
+                let per_element = self.per_element(m * m, |e, out| {
+                    let xe = Self::quadratic_positions(elements, x, e);
+                    quadratic::element_stiffness(&self.rest[e], self.material(e), &xe, out)
+                })?;
+                pattern.gather_matrix(&per_element, k.matrix.data_mut());
+            }
+        }
         Ok(())
     }
 
-    /// Per-element values of a deformation-dependent quantity, computed in parallel.
+    /// Per-element values of a deformation-dependent quantity, computed in parallel from
+    /// each element's F ([`deformation_gradient`](Self::deformation_gradient)).
     ///
     /// # Panics
     /// If `x` has the wrong length.
@@ -280,9 +456,6 @@ impl Assembler {
         f: impl Fn(usize, &Matrix3<f64>, &dyn Material) -> T + Sync,
     ) -> Vec<T> {
         assert_eq!(x.len(), self.num_dofs());
-        (0..self.tets.len())
-            .into_par_iter()
-            .map(|e| f(e, &deformation_gradient(&self.rest[e], self.element_positions(x, e)), self.material(e)))
-            .collect()
+        (0..self.tets.len()).into_par_iter().map(|e| f(e, &self.deformation_gradient(x, e), self.material(e))).collect()
     }
 }

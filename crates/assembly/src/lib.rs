@@ -52,12 +52,13 @@ mod element;
 mod loads;
 mod pattern;
 mod postprocess;
+mod quadratic;
 
-pub use assembler::{Assembler, StiffnessMatrix};
+pub use assembler::{Assembler, ElementOrder, StiffnessMatrix};
 pub use dofs::{DofMap, ReducedMatrix};
 pub use loads::{
-    body_force_load, pressure_load, pressure_load_jacobian, pressure_potential, reactions, surface_area,
-    surface_traction_load,
+    body_force_load, pressure_load, pressure_load_jacobian, pressure_potential, quadratic_pressure_load,
+    quadratic_surface_traction_load, reactions, surface_area, surface_traction_load,
 };
 pub use postprocess::{element_stresses, ElementStress};
 
@@ -115,3 +116,5 @@ pub enum AssemblyError {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_quadratic;

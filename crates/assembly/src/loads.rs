@@ -186,10 +186,104 @@ pub fn pressure_potential(positions: &[f64], faces: &[[usize; 3]], pressure: f64
     pressure * volume
 }
 
+#[track_caller]
+fn check_faces6(positions: &[f64], faces: &[[usize; 6]]) {
+    assert_eq!(positions.len() % 3, 0, "position vector length {} is not a multiple of 3", positions.len());
+    let n = positions.len() / 3;
+    if let Some((f, face)) = faces.iter().enumerate().find(|(_, face)| face.iter().any(|&v| v >= n)) {
+        panic!("face {f} {face:?} names a node beyond the {n} nodes of the positions");
+    }
+}
+
+/// Adds the consistent nodal loads of a constant traction on flat 6-node triangles
+/// `[a, b, c, ab, bc, ca]` (the faces of quadratic tets, edge nodes at the midpoints) into
+/// `out`: ∫N_a dA is 0 at the corners and A/3 at each edge node, so the edge nodes carry
+/// the whole `traction·A`.
+///
+/// # Panics
+/// As [`surface_traction_load`].
+#[track_caller]
+pub fn quadratic_surface_traction_load(
+    positions: &[f64],
+    faces: &[[usize; 6]],
+    traction: Vector3<f64>,
+    out: &mut [f64],
+) {
+    check_faces6(positions, faces);
+    check_out(positions, out);
+    for face in faces {
+        let corners = [face[0], face[1], face[2]];
+        let share = traction * (double_area_vector(positions, &corners).norm() / 6.0);
+        for &v in &face[3..] {
+            add_at(out, v, &share);
+        }
+    }
+}
+
+/// Dunavant's 6-point rule on the unit triangle (degree 4): barycentric point, weight
+/// (weights sum to 1; multiply by the reference area 1/2).
+const TRI6: [([f64; 3], f64); 6] = {
+    const A1: f64 = 0.445_948_490_915_965;
+    const W1: f64 = 0.223_381_589_678_011;
+    const A2: f64 = 0.091_576_213_509_771;
+    const W2: f64 = 0.109_951_743_655_322;
+    [
+        ([A1, A1, 1.0 - 2.0 * A1], W1),
+        ([A1, 1.0 - 2.0 * A1, A1], W1),
+        ([1.0 - 2.0 * A1, A1, A1], W1),
+        ([A2, A2, 1.0 - 2.0 * A2], W2),
+        ([A2, 1.0 - 2.0 * A2, A2], W2),
+        ([1.0 - 2.0 * A2, A2, A2], W2),
+    ]
+};
+
+/// Adds the nodal loads of a uniform follower pressure on 6-node triangles
+/// `[a, b, c, ab, bc, ca]` at `positions` (which may curve them) into `out`:
+/// f_a = −p ∫ N_a (x_ξ × x_η) dξ dη, integrated exactly (degree 4) by a 6-point rule.
+/// On a flat face this is −p n A/3 at each edge node and nothing at the corners.
+///
+/// # Panics
+/// As [`pressure_load`].
+#[track_caller]
+pub fn quadratic_pressure_load(positions: &[f64], faces: &[[usize; 6]], pressure: f64, out: &mut [f64]) {
+    check_faces6(positions, faces);
+    check_out(positions, out);
+    for face in faces {
+        let x = face.map(|v| vertex(positions, v));
+        let mut f = [Vector3::zeros(); 6];
+        for (l, w) in &TRI6 {
+            // λ = (1 − ξ − η, ξ, η); N and ∂N/∂ξ, ∂N/∂η for the six nodes.
+            let n = [
+                l[0] * (2.0 * l[0] - 1.0),
+                l[1] * (2.0 * l[1] - 1.0),
+                l[2] * (2.0 * l[2] - 1.0),
+                4.0 * l[0] * l[1],
+                4.0 * l[1] * l[2],
+                4.0 * l[2] * l[0],
+            ];
+            let dxi = [1.0 - 4.0 * l[0], 4.0 * l[1] - 1.0, 0.0, 4.0 * (l[0] - l[1]), 4.0 * l[2], -4.0 * l[2]];
+            let deta = [1.0 - 4.0 * l[0], 0.0, 4.0 * l[2] - 1.0, -4.0 * l[1], 4.0 * l[1], 4.0 * (l[0] - l[2])];
+            let (mut x_xi, mut x_eta) = (Vector3::zeros(), Vector3::zeros());
+            for a in 0..6 {
+                x_xi += x[a] * dxi[a];
+                x_eta += x[a] * deta[a];
+            }
+            let area_vector = x_xi.cross(&x_eta) * (0.5 * w);
+            for a in 0..6 {
+                f[a] -= area_vector * (pressure * n[a]);
+            }
+        }
+        for (v, fa) in face.iter().zip(&f) {
+            add_at(out, *v, fa);
+        }
+    }
+}
+
 /// Adds the body force of a constant acceleration field `acceleration` (e.g. gravity,
-/// m/s²) into `out`: element e contributes ρ_e V_e g / 4 to each of its four vertices, with
-/// ρ_e = `density_of_element[e]` the rest (mass per rest volume) density and V_e its rest
-/// volume, consistent for P1. It is a dead load: it does not depend on the positions.
+/// m/s²) into `out`: the consistent nodal loads ρ_e g ∫N_a dV, with ρ_e =
+/// `density_of_element[e]` the rest (mass per rest volume) density: ρ_e V_e g / 4 at each
+/// vertex of a linear tet; −ρ_e V_e g / 20 at each corner and ρ_e V_e g / 5 at each edge
+/// node of a quadratic one. It is a dead load: it does not depend on the positions.
 ///
 /// Element vectors are computed in parallel and summed per node in increasing element
 /// order, so the bits do not depend on the thread count.
@@ -201,11 +295,14 @@ pub fn pressure_potential(positions: &[f64], faces: &[[usize; 3]], pressure: f64
 pub fn body_force_load(asm: &Assembler, density_of_element: &[f64], acceleration: Vector3<f64>, out: &mut [f64]) {
     assert_eq!(density_of_element.len(), asm.num_elements(), "one density per element");
     assert_eq!(out.len(), asm.num_dofs(), "load vector length");
-    let mut per_element = vec![0.0; 12 * asm.num_elements()];
-    per_element.par_chunks_mut(12).enumerate().for_each(|(e, dst)| {
-        let share = acceleration * (density_of_element[e] * asm.rest_volume(e) / 4.0);
-        for node in dst.chunks_mut(3) {
-            node.copy_from_slice(share.as_slice());
+    let width = 3 * asm.nodes_per_element();
+    let quadratic = asm.order() == crate::ElementOrder::Quadratic;
+    let mut per_element = vec![0.0; width * asm.num_elements()];
+    per_element.par_chunks_mut(width).enumerate().for_each(|(e, dst)| {
+        let mass = density_of_element[e] * asm.rest_volume(e);
+        for (a, node) in dst.chunks_mut(3).enumerate() {
+            let weight = if quadratic { crate::quadratic::BODY_FORCE_WEIGHTS[a] } else { 0.25 };
+            node.copy_from_slice((acceleration * (mass * weight)).as_slice());
         }
     });
     let mut load = vec![0.0; asm.num_dofs()];

@@ -14,6 +14,7 @@
 //! - [`TetMesh::quality`]: dihedral angles, aspect ratios and volumes
 //!   ([`TetMesh::dihedral_angles`], [`TetMesh::aspect_ratio`]) summed up in [`QualityStats`].
 //! - [`TetMesh::components`]: connected [`Components`] of tets sharing a vertex.
+//! - [`QuadraticNodes`]: the edge nodes and 10-node elements of second-order tets.
 //! - [`Region`] (with [`Side`]): named geometric selections of nodes
 //!   ([`TetMesh::select_nodes`]), boundary faces ([`TetMesh::select_boundary_faces`]) and
 //!   tets ([`TetMesh::select_tets`]).
@@ -39,6 +40,7 @@
 mod boundary;
 mod boxmesh;
 mod components;
+mod quadratic;
 mod quality;
 mod refine;
 mod select;
@@ -52,6 +54,7 @@ pub use boundary::FaceUsage;
 pub use boxmesh::{box_mesh, BoxSplit};
 pub use components::Components;
 pub use nalgebra::Vector3;
+pub use quadratic::{QuadraticNodes, TET_EDGES};
 pub use quality::QualityStats;
 pub use refine::{Refinement, UnknownEdge};
 pub use select::{Region, Side};
