@@ -1,3 +1,4 @@
+use crate::QuadraticNodes;
 use crate::{MeshError, TetMesh};
 use nalgebra::Vector3;
 
@@ -164,6 +165,27 @@ impl TetMesh {
                 })
                 .map(|(i, _)| i)
                 .collect(),
+        })
+    }
+
+    /// The nodes of 10-node tets ([`QuadraticNodes`] of this mesh) in `region`, sorted:
+    /// [`select_nodes`](Self::select_nodes)'s vertices, and the edge nodes whose midpoint
+    /// lies in a geometric region, or (for [`Region::Nodes`]) whose two ends are listed.
+    ///
+    /// # Errors
+    /// As [`TetMesh::select_nodes`].
+    pub fn select_quadratic_nodes(&self, nodes: &QuadraticNodes, region: &Region) -> Result<Vec<usize>, MeshError> {
+        let vertices = self.select_nodes(region)?;
+        let (resolved, _) = self.resolve(region)?;
+        Ok(match resolved {
+            Resolved::Nodes(_) => nodes.extend_selection(&vertices),
+            _ => {
+                let nv = self.num_vertices();
+                let edge_nodes = nodes.edges().iter().enumerate().filter_map(|(k, [a, b])| {
+                    resolved.contains(&((self.vertices()[*a] + self.vertices()[*b]) / 2.0)).then_some(nv + k)
+                });
+                vertices.into_iter().chain(edge_nodes).collect()
+            }
         })
     }
 

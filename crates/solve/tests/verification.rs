@@ -11,6 +11,9 @@
 //!   model is not.
 //! - `legacy_split_error`: the course beam with the non-conforming course split and the
 //!   conforming one, against a refined reference.
+//! - `patch_test_quadratic`, `manufactured_solution_*_quadratic_elements`,
+//!   `cantilever_quadratic_elements`: the same for 10-node tets (a quadratic field exact,
+//!   rates 3 and 2, no locking in bending).
 //!
 //! Every tolerance states the value measured when it was set (`cargo test -p tetfem-solve
 //! --test verification -- --nocapture` prints them).
@@ -22,7 +25,7 @@ use std::sync::Arc;
 use std::time::Instant;
 use tetfem_assembly::{element_stresses, surface_area, surface_traction_load, Assembler, DofMap};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
-use tetfem_mesh::{box_mesh, BoxSplit, TetMesh};
+use tetfem_mesh::{box_mesh, BoxSplit, QuadraticNodes, TetMesh};
 use tetfem_solve::{solve_linear, solve_newton, StaticOptions, StaticSolution};
 
 // ---------------------------------------------------------------------------------------
@@ -781,4 +784,291 @@ fn legacy_split_error() {
     // error is the larger, as the brief expected.
     assert!(err_legacy > err_conforming, "legacy {err_legacy} vs conforming {err_conforming}");
     eprintln!("legacy_split_error: {:.2} s", start.elapsed().as_secs_f64());
+}
+
+// ---------------------------------------------------------------------------------------
+// 7. Quadratic (10-node) tets
+// ---------------------------------------------------------------------------------------
+
+/// Barycentric gradients ∇λ_i of the tet with corners `xs`: rows of Dm⁻¹ for i = 1..3,
+/// minus their sum for i = 0 (written here, not taken from the crate).
+fn barycentric_grads(xs: &[Vector3<f64>; 4]) -> [Vector3<f64>; 4] {
+    let dm = Matrix3::from_columns(&[xs[1] - xs[0], xs[2] - xs[0], xs[3] - xs[0]]);
+    let inv = dm.try_inverse().unwrap();
+    let g = [1, 2, 3].map(|r| inv.row(r - 1).transpose());
+    [-(g[0] + g[1] + g[2]), g[0], g[1], g[2]]
+}
+
+/// The ten P2 shape functions and their gradients at barycentric point `l`: corners
+/// λ_i(2λ_i − 1), edge nodes 4λ_iλ_j in the order of `TET_EDGES`.
+fn p2_shape(l: &[f64; 4], g: &[Vector3<f64>; 4]) -> ([f64; 10], [Vector3<f64>; 10]) {
+    let mut n = [0.0; 10];
+    let mut dn = [Vector3::zeros(); 10];
+    for i in 0..4 {
+        n[i] = l[i] * (2.0 * l[i] - 1.0);
+        dn[i] = g[i] * (4.0 * l[i] - 1.0);
+    }
+    for (k, [i, j]) in tetfem_mesh::TET_EDGES.iter().enumerate() {
+        n[4 + k] = 4.0 * l[*i] * l[*j];
+        dn[4 + k] = (g[*j] * l[*i] + g[*i] * l[*j]) * 4.0;
+    }
+    (n, dn)
+}
+
+/// A P2 model of `mesh`: the edge nodes, the assembler, and every node's rest position.
+fn quadratic_model(mesh: &TetMesh, material: Arc<dyn Material>) -> (QuadraticNodes, Assembler, Vec<Vector3<f64>>) {
+    let q = QuadraticNodes::new(mesh);
+    let asm = Assembler::quadratic(mesh, &q, vec![material], vec![0; mesh.num_tets()]).unwrap();
+    let positions = q.positions(mesh);
+    (q, asm, positions)
+}
+
+/// Whether each P2 node lies on the boundary: the six nodes of every boundary face.
+fn quadratic_boundary(mesh: &TetMesh, q: &QuadraticNodes) -> Vec<bool> {
+    let mut on = vec![false; q.num_nodes()];
+    for face in mesh.boundary_faces() {
+        for n in q.face_nodes(face).unwrap() {
+            on[n] = true;
+        }
+    }
+    on
+}
+
+/// Every DOF of the P2 nodes with `select` fixed at displacement `u(X)`.
+fn prescribe_nodes(
+    positions: &[Vector3<f64>],
+    select: impl Fn(usize) -> bool,
+    u: impl Fn(&Vector3<f64>) -> Vector3<f64>,
+) -> DofMap {
+    let fixed = (0..positions.len()).filter(|&n| select(n)).flat_map(|n| {
+        let value = u(&positions[n]);
+        (0..3).map(move |c| (3 * n + c, value[c]))
+    });
+    DofMap::new(3 * positions.len(), fixed).unwrap()
+}
+
+/// Reference problem: the patch test of second order. A quadratic displacement field lies
+/// in the P2 space, so with its (constant) body force b = −div σ applied as consistent
+/// nodal loads and its values prescribed on the boundary, the solution must be that field
+/// at every node of any straight-edged mesh, the irregular one included.
+#[test]
+fn patch_test_quadratic() {
+    let lame = lame(1e6, 0.3);
+    let mesh = perturbed_box(5, 0.25, 17);
+    let (q, asm, positions) = quadratic_model(&mesh, Arc::new(LinearElastic::new(lame)));
+    // u = A X + (c1 x y, c2 z², c3 x z): ∇(div u) and Δu are constant.
+    let a = Matrix3::new(0.010, 0.002, -0.001, 0.003, -0.004, 0.002, 0.001, 0.000, 0.005);
+    let (c1, c2, c3) = (0.02, -0.03, 0.015);
+    let exact = |p: &Vector3<f64>| a * p + Vector3::new(c1 * p.x * p.y, c2 * p.z * p.z, c3 * p.x * p.z);
+    // div u = tr A + c1 y + c3 x; ∇(div u) = (c3, c1, 0); Δu = (0, 2 c2, 0).
+    let grad_div = Vector3::new(c3, c1, 0.0);
+    let laplacian = Vector3::new(0.0, 2.0 * c2, 0.0);
+    let b = -(grad_div * (lame.lambda + lame.mu) + laplacian * lame.mu);
+    let mut f = vec![0.0; asm.num_dofs()];
+    tetfem_assembly::body_force_load(&asm, &vec![1.0; mesh.num_tets()], b, &mut f);
+    let on_boundary = quadratic_boundary(&mesh, &q);
+    let dofs = prescribe_nodes(&positions, |n| on_boundary[n], exact);
+    let sol = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+    assert!(sol.status.is_converged());
+    let scale = positions.iter().map(|p| exact(p).norm()).fold(0.0, f64::max);
+    let interior: Vec<usize> = (0..positions.len()).filter(|&n| !on_boundary[n]).collect();
+    let err = interior
+        .iter()
+        .map(|&n| (vertex(&sol.positions, n) - positions[n] - exact(&positions[n])).norm())
+        .fold(0.0, f64::max)
+        / scale;
+    eprintln!("P2 patch test on a perturbed 5³ box: {} interior nodes, max relative error {err:.2e}", interior.len());
+    // Measured 5.4e-15 (roundoff); 1e-10 as for the P1 patch test.
+    assert!(err < 1e-10, "quadratic field not reproduced: {err:e}");
+}
+
+/// [`manufactured_study`] with 10-node tets: consistent body force ∫ b N_a dV and errors
+/// from the P2 interpolant, both with Keast's rule; u* on every boundary node.
+fn manufactured_study_quadratic(
+    sides: &[usize],
+    material: Arc<dyn Material>,
+    field: &SineField,
+    body: impl Fn(&Vector3<f64>) -> Vector3<f64>,
+    newton: Option<&StaticOptions>,
+) -> Vec<Level> {
+    let rule = keast11();
+    let mut levels = Vec::new();
+    for &n in sides {
+        let h = 1.0 / (n - 1) as f64;
+        let mesh = box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap();
+        let (q, asm, positions) = quadratic_model(&mesh, material.clone());
+        let verts = mesh.vertices();
+        let mut f = vec![0.0; asm.num_dofs()];
+        let (mut max_stretch, mut min_j) = (0.0f64, f64::INFINITY);
+        let geometry: Vec<_> = mesh
+            .tets()
+            .iter()
+            .map(|tet| {
+                let xs = tet.map(|v| verts[v]);
+                (xs, barycentric_grads(&xs))
+            })
+            .collect();
+        for (e, nodes) in q.elements().iter().enumerate() {
+            let (xs, g) = &geometry[e];
+            let volume = mesh.tet_volume(e);
+            for (l, w) in &rule {
+                let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
+                let b = body(&x);
+                let (shape, _) = p2_shape(l, g);
+                for a in 0..10 {
+                    for c in 0..3 {
+                        f[3 * nodes[a] + c] += w * volume * shape[a] * b[c];
+                    }
+                }
+                let f_star = Matrix3::identity() + field.grad(&x);
+                max_stretch = max_stretch.max(f_star.singular_values().max());
+                min_j = min_j.min(f_star.determinant());
+            }
+        }
+        let on_boundary = quadratic_boundary(&mesh, &q);
+        let dofs = prescribe_nodes(&positions, |n| on_boundary[n], |p| field.value(p));
+        let sol = match newton {
+            Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
+            None => solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap(),
+        };
+        assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
+        let (mut l2, mut h1) = (0.0, 0.0);
+        for (e, nodes) in q.elements().iter().enumerate() {
+            let (xs, g) = &geometry[e];
+            let volume = mesh.tet_volume(e);
+            let us = nodes.map(|v| vertex(&sol.positions, v) - positions[v]);
+            for (l, w) in &rule {
+                let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
+                let (shape, grads) = p2_shape(l, g);
+                let mut u_h = Vector3::zeros();
+                let mut grad_h = Matrix3::zeros();
+                for a in 0..10 {
+                    u_h += us[a] * shape[a];
+                    grad_h += us[a] * grads[a].transpose();
+                }
+                l2 += w * volume * (u_h - field.value(&x)).norm_squared();
+                h1 += w * volume * (grad_h - field.grad(&x)).norm_squared();
+            }
+        }
+        levels.push(Level {
+            n,
+            h,
+            free_dofs: dofs.num_free(),
+            l2: l2.sqrt(),
+            h1: h1.sqrt(),
+            newton: sol.newton_iterations,
+            max_stretch,
+            min_j,
+        });
+    }
+    levels
+}
+
+/// The linear manufactured solution of [`manufactured_solution_linear`].
+fn linear_manufactured_field() -> SineField {
+    SineField {
+        components: [
+            vec![sine(0.01, [PI, PI, PI], [0.0; 3])],
+            vec![sine(0.01, [PI / 2.0, PI, PI / 3.0], [COS, 0.0, COS])],
+            vec![sine(0.01, [PI / 3.0, PI / 4.0, PI], [0.5, 1.0, COS])],
+        ],
+    }
+}
+
+/// Reference problem: the linear manufactured solution with 10-node tets. P2 theory:
+/// O(h³) in L2, O(h²) in the H1 seminorm.
+#[test]
+fn manufactured_solution_linear_quadratic_elements() {
+    let start = Instant::now();
+    let lame = lame(1.0, 0.3);
+    let field = linear_manufactured_field();
+    let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
+    let levels =
+        manufactured_study_quadratic(&[3, 5, 9, 17], material, &field, |x| linear_body_force(&field, lame, x), None);
+    let (l2_rate, h1_rate) = print_rates("manufactured solution, linear elasticity, 10-node tets:", &levels);
+    // Measured rates between n = 9 and 17: L2 2.979, H1 1.988 (5 → 9: 2.935, 1.957). At
+    // n = 9 (8,589 free DOFs) the L2 error 7.5e-6 is below P1's at n = 17 (10,125 free).
+    // Thresholds: 0.9× the theoretical rates, as for P1.
+    assert!(l2_rate >= 2.7, "L2 rate {l2_rate}");
+    assert!(h1_rate >= 1.8, "H1 rate {h1_rate}");
+    eprintln!("manufactured_solution_linear_quadratic_elements: {:.2} s", start.elapsed().as_secs_f64());
+}
+
+/// Reference problem: the finite-strain manufactured solution of
+/// [`manufactured_solution_neohookean`] with 10-node tets. The 4-point rule is not exact for
+/// the Neo-Hookean integrand, but it is of degree 2k − 2 = 2, enough to keep the H1 rate 2.
+#[test]
+fn manufactured_solution_neohookean_quadratic_elements() {
+    let start = Instant::now();
+    let lame = lame(1.0, 0.3);
+    let field = SineField {
+        components: [
+            vec![sine(0.25, [PI / 2.0, PI / 3.0, 0.0], [0.0, COS, COS]), sine(0.05, [0.0, PI, PI], [COS, 0.0, 0.0])],
+            vec![sine(0.1, [PI, PI / 2.0, PI / 2.0], [0.0, 0.0, COS])],
+            vec![sine(0.08, [PI / 2.0, PI, PI], [COS, 0.0, 0.0])],
+        ],
+    };
+    let body =
+        |x: &Vector3<f64>| fd_body_force(&field, x, 1e-4, |g| neohookean_piola(&(Matrix3::identity() + g), lame));
+    let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
+    let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
+    let levels = manufactured_study_quadratic(&[3, 5, 9], material, &field, body, Some(&options));
+    let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean, 10-node tets, 4 load steps:", &levels);
+    // Measured rates between n = 5 and 9: L2 2.949, H1 1.978 (3 → 5: 2.929, 1.952), with 24
+    // Newton iterations at n = 9 and stretches up to 1.417; n = 17 is left out for time.
+    assert!(levels.last().unwrap().max_stretch >= 1.3);
+    assert!(l2_rate >= 2.7, "L2 rate {l2_rate}");
+    assert!(h1_rate >= 1.8, "H1 rate {h1_rate}");
+    eprintln!("manufactured_solution_neohookean_quadratic_elements: {:.2} s", start.elapsed().as_secs_f64());
+}
+
+/// Reference problem: the cantilever of [`cantilever_converges_to_beam_theory`] with
+/// 10-node tets, which do not lock in bending: the tip deflection against Timoshenko's.
+#[test]
+fn cantilever_quadratic_elements() {
+    let start = Instant::now();
+    let (length, depth, youngs, poisson, p): (f64, f64, f64, f64, f64) = (1.0, 0.1, 1e6, 0.3, 1e-2);
+    let inertia = depth.powi(4) / 12.0;
+    let kappa = 10.0 * (1.0 + poisson) / (12.0 + 11.0 * poisson);
+    let shear = youngs / (2.0 * (1.0 + poisson));
+    let timoshenko = p * length.powi(3) / (3.0 * youngs * inertia) + p * length / (kappa * shear * depth * depth);
+    let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame(youngs, poisson)));
+    eprintln!("{:>6} {:>8} {:>14} {:>9}", "depth", "DOFs", "deflection", "error %");
+    let mut errors = Vec::new();
+    for m in [1, 2, 4] {
+        let h = depth / m as f64;
+        let nx = (length / h).round() as usize;
+        let mesh = box_mesh([nx + 1, m + 1, m + 1], h, BoxSplit::Conforming).unwrap();
+        let (q, asm, positions) = quadratic_model(&mesh, material.clone());
+        let eps = 1e-9 * length;
+        let dofs = prescribe_nodes(&positions, |n| positions[n].x < eps, |_| Vector3::zeros());
+        let end: Vec<[usize; 6]> =
+            faces_where(&mesh, |x| x.x > length - eps).into_iter().map(|f| q.face_nodes(f).unwrap()).collect();
+        let mut f = vec![0.0; asm.num_dofs()];
+        let area = depth * depth;
+        tetfem_assembly::quadratic_surface_traction_load(
+            asm.rest_positions(),
+            &end,
+            Vector3::new(0.0, 0.0, -p / area),
+            &mut f,
+        );
+        let total: f64 = f.iter().skip(2).step_by(3).sum();
+        assert!((total + p).abs() < 1e-12 * p, "load {total}");
+        let sol = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+        assert!(sol.status.is_converged());
+        // Mean z displacement of the end face's vertices, as for P1.
+        let tip: Vec<usize> = (0..mesh.num_vertices()).filter(|&v| mesh.vertices()[v].x > length - eps).collect();
+        let deflection =
+            -tip.iter().map(|&v| sol.positions[3 * v + 2] - positions[v].z).sum::<f64>() / tip.len() as f64;
+        let error = (deflection - timoshenko).abs() / timoshenko;
+        eprintln!("{m:>6} {:>8} {deflection:>14.6e} {:>9.3}", asm.num_dofs(), 100.0 * error);
+        errors.push(error);
+    }
+    // Measured errors: 1 element through the depth 2.26 % (P1: 64.6 %), 2: 1.10 %, 4: 0.80 %,
+    // approaching the 0.7 % by which the clamped 3D beam is stiffer than Timoshenko's (the
+    // P1 sequence extrapolates to the same 4.00e-4).
+    assert!(errors.windows(2).all(|w| w[1] < w[0]), "errors do not shrink: {errors:?}");
+    assert!(errors[0] < 0.05, "one P2 element through the depth: {:?}", errors);
+    assert!(*errors.last().unwrap() < 0.01, "{errors:?}");
+    eprintln!("cantilever_quadratic_elements: {:.2} s", start.elapsed().as_secs_f64());
 }
