@@ -398,3 +398,68 @@ fn study_compares_solvers() {
         assert!((f(&d["qoi"]) - f(&c["qoi"])).abs() < 1e-9 * f(&d["qoi"]), "{d} {c}");
     }
 }
+
+/// `[mesh] order = 2` on a scene from data/scenes, written to a fresh directory with its
+/// mesh path made absolute; returns the directory and the summary.
+fn run_quadratic(scene: &str, tag: &str) -> (PathBuf, serde_json::Value) {
+    let path = repo().join("data/scenes").join(scene);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let meshes = repo().join("data/meshes");
+    let text = text.replace("file = \"../meshes/", &format!("file = \"{}/", meshes.display())).replacen(
+        "[mesh]\n",
+        "[mesh]\norder = 2\n",
+        1,
+    );
+    let dir = out_dir(&format!("p2-{tag}-{}", scene.replace('/', "_")));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("scene.toml");
+    std::fs::write(&p, text).unwrap();
+    let out = tetfem(&["run", "--quiet", p.to_str().unwrap(), "--out", "res"], &dir);
+    assert!(out.status.success(), "{scene}: {}", String::from_utf8_lossy(&out.stderr));
+    let s = serde_json::from_str(&std::fs::read_to_string(dir.join("res/summary.json")).unwrap()).unwrap();
+    (dir.join("res"), s)
+}
+
+/// The hanging bar's exact displacement, u_z = −ρg(L² − z²)/(2E) with ν = 0, is quadratic:
+/// 10-node tets hold it exactly, where 4-node tets are off by up to 4.6e-4.
+#[test]
+fn quadratic_elements_hang_the_bar_exactly() {
+    let (dir, s) = run_quadratic("verify/hanging_bar.toml", "bar");
+    assert_eq!(s["dofs"]["element_order"], 2);
+    let m = vtu(&dir);
+    let u = point_array(&m, "displacement");
+    let c = 1000.0 * 9.81 / (2.0 * 1e5);
+    let worst =
+        m.points.iter().enumerate().map(|(v, p)| (u[3 * v + 2] + c * (1.0 - p[2] * p[2])).abs()).fold(0.0, f64::max);
+    // Measured 1.2e-15 m against a 0.049 m elongation: the solver's roundoff.
+    assert!(worst < 1e-12, "max error {worst:e} m");
+}
+
+/// Every shipped scene runs with 10-node tets: the TetGen bracket (markers, follower
+/// pressure on curved 6-node faces, Newton) and the others, with reactions that balance.
+#[test]
+fn every_shipped_scene_runs_with_quadratic_elements() {
+    for scene in ["beam.toml", "beam_tip_force.toml", "block_gravity.toml", "bracket.toml"] {
+        let (_, s) = run_quadratic(scene, "all");
+        assert_eq!(s["dofs"]["element_order"], 2, "{scene}");
+        for a in s["analyses"].as_array().unwrap() {
+            assert_eq!(a["status"]["status"], "converged", "{scene}");
+            let imbalance = f(&a["load_imbalance_relative"]);
+            assert!(imbalance < 1e-8, "{scene} {}: imbalance {imbalance:e}", a["analysis"]);
+        }
+    }
+}
+
+/// On the course beam, 10-node tets at the course's grid beat 4-node tets at twice the
+/// resolution: the tip displacement against the Richardson limit of the P1 study in the
+/// README (1.3493e-1 m from 0.1244, 0.1314, 0.1338 at h, h/2, h/4).
+#[test]
+fn quadratic_course_beam_is_closer_than_refined_linear() {
+    let (_, s) = run_quadratic("beam.toml", "course");
+    let tip = f(&analysis(&s, "linear")["probe"]["magnitude_m"]);
+    let limit = 1.337653e-1 + (1.337653e-1 - 1.313891e-1) / (2f64.powf(1.55) - 1.0);
+    let p1_h2 = 1.313891e-1;
+    let (err_p2, err_p1) = ((tip - limit).abs() / limit, (p1_h2 - limit).abs() / limit);
+    eprintln!("course beam tip: P2 {tip:.6e} (error {err_p2:.2e}), P1 at h/2 {p1_h2:.6e} ({err_p1:.2e})");
+    assert!(err_p2 < err_p1 / 2.0, "P2 {err_p2:e} vs P1 at h/2 {err_p1:e}");
+}

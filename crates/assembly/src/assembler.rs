@@ -31,6 +31,43 @@ impl StiffnessMatrix {
     pub fn as_csmat(&self) -> &CsMat<f64> {
         &self.matrix
     }
+
+    /// Adds `scale · value` at each `(row, col, value)`, in the given order, and the same
+    /// at `(col, row)` when `symmetric` (adding the symmetric part twice: pass `scale / 2`
+    /// for sym(J)). Entries must lie in the pattern (DOFs of nodes sharing an element).
+    ///
+    /// # Errors
+    /// [`AssemblyError::OutsidePattern`] for the first entry outside; the matrix is then
+    /// unchanged.
+    pub fn add_triplets(
+        &mut self,
+        triplets: &[(usize, usize, f64)],
+        scale: f64,
+        symmetric: bool,
+    ) -> Result<(), AssemblyError> {
+        let n = self.matrix.rows();
+        let find = |m: &CsMat<f64>, r: usize, c: usize| -> Option<usize> {
+            if r >= n || c >= n {
+                return None;
+            }
+            let (start, end) = (m.indptr().index(r), m.indptr().index(r + 1));
+            m.indices()[start..end].binary_search(&c).ok().map(|k| start + k)
+        };
+        let mut positions = Vec::with_capacity(triplets.len() * if symmetric { 2 } else { 1 });
+        for &(r, c, v) in triplets {
+            let at = find(&self.matrix, r, c).ok_or(AssemblyError::OutsidePattern { row: r, col: c })?;
+            positions.push((at, v));
+            if symmetric {
+                let at = find(&self.matrix, c, r).ok_or(AssemblyError::OutsidePattern { row: c, col: r })?;
+                positions.push((at, v));
+            }
+        }
+        let data = self.matrix.data_mut();
+        for (at, v) in positions {
+            data[at] += scale * v;
+        }
+        Ok(())
+    }
 }
 
 /// Polynomial order of the elements' displacement field.

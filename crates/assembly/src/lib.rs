@@ -24,9 +24,14 @@
 //! fixed chunks, surface loads over their faces in order), so results are bitwise identical
 //! for any number of threads.
 //!
-//! # Extending
-//! The block pattern and the fixed-order gather are generic over the number of nodes per
-//! element; a 10-node tet adds its kernels and quadrature next to `element.rs`'s P1 ones.
+//! # Element order
+//! [`Assembler::new`] and [`Assembler::with_materials`] build 4-node (P1) tets;
+//! [`Assembler::quadratic`] builds 10-node (P2) tets on the same mesh with the edge nodes of
+//! [`tetfem_mesh::QuadraticNodes`] (straight edges, 4-point Gauss rule; see
+//! [`ElementOrder`]). The block pattern and the fixed-order gather are generic over the
+//! nodes per element, so both orders share them. Surface loads on 10-node tets take 6-node
+//! faces: [`quadratic_surface_traction_load`], [`quadratic_pressure_load`] (with its
+//! [`quadratic_pressure_load_jacobian`]); [`body_force_load`] serves both orders.
 //!
 //! # Example
 //! ```
@@ -58,7 +63,7 @@ pub use assembler::{Assembler, ElementOrder, StiffnessMatrix};
 pub use dofs::{DofMap, ReducedMatrix};
 pub use loads::{
     body_force_load, pressure_load, pressure_load_jacobian, pressure_potential, quadratic_pressure_load,
-    quadratic_surface_traction_load, reactions, surface_area, surface_traction_load,
+    quadratic_pressure_load_jacobian, quadratic_surface_traction_load, reactions, surface_area, surface_traction_load,
 };
 pub use postprocess::{element_stresses, ElementStress};
 
@@ -105,6 +110,14 @@ pub enum AssemblyError {
         dof: usize,
         /// The value given.
         value: f64,
+    },
+    /// A matrix entry to add lies outside the stiffness pattern (the nodes share no element).
+    #[error("entry ({row}, {col}) is outside the stiffness pattern: the two DOFs share no element")]
+    OutsidePattern {
+        /// Row DOF.
+        row: usize,
+        /// Column DOF.
+        col: usize,
     },
     /// The stress of an element is not a finite number (the positions are too large).
     #[error("the stress of element {element} is not finite")]

@@ -129,8 +129,8 @@ fn skew(w: &Vector3<f64>) -> Matrix3<f64> {
 /// `(row DOF, column DOF, value)`, to be summed where they repeat.
 ///
 /// With n = (b − a) × (c − a), ∂n/∂a = [c − b]×, ∂n/∂b = [a − c]×, ∂n/∂c = [b − a]×
-/// ([w]× the cross-product matrix), and every vertex of the face carries −p n / 6: the
-/// 3×3 block of vertex i against vertex j is −p/6 [e_j]×. The structural zeros on the
+/// (\[w\]× the cross-product matrix), and every vertex of the face carries −p n / 6: the
+/// 3×3 block of vertex i against vertex j is −p/6 \[e_j\]×. The structural zeros on the
 /// diagonals of those blocks are left out, so each face gives 54 triplets, in face order.
 ///
 /// The matrix is not symmetric in general; summed over a closed surface it is (it is then
@@ -237,6 +237,23 @@ const TRI6: [([f64; 3], f64); 6] = {
     ]
 };
 
+/// The 6-node triangle at barycentric `l` = (1 − ξ − η, ξ, η): N, ∂N/∂ξ and ∂N/∂η of its
+/// corners and then its edge nodes (ab, bc, ca).
+#[inline]
+fn tri6_shape(l: &[f64; 3]) -> ([f64; 6], [f64; 6], [f64; 6]) {
+    let n = [
+        l[0] * (2.0 * l[0] - 1.0),
+        l[1] * (2.0 * l[1] - 1.0),
+        l[2] * (2.0 * l[2] - 1.0),
+        4.0 * l[0] * l[1],
+        4.0 * l[1] * l[2],
+        4.0 * l[2] * l[0],
+    ];
+    let dxi = [1.0 - 4.0 * l[0], 4.0 * l[1] - 1.0, 0.0, 4.0 * (l[0] - l[1]), 4.0 * l[2], -4.0 * l[2]];
+    let deta = [1.0 - 4.0 * l[0], 0.0, 4.0 * l[2] - 1.0, -4.0 * l[1], 4.0 * l[1], 4.0 * (l[0] - l[2])];
+    (n, dxi, deta)
+}
+
 /// Adds the nodal loads of a uniform follower pressure on 6-node triangles
 /// `[a, b, c, ab, bc, ca]` at `positions` (which may curve them) into `out`:
 /// f_a = −p ∫ N_a (x_ξ × x_η) dξ dη, integrated exactly (degree 4) by a 6-point rule.
@@ -252,17 +269,7 @@ pub fn quadratic_pressure_load(positions: &[f64], faces: &[[usize; 6]], pressure
         let x = face.map(|v| vertex(positions, v));
         let mut f = [Vector3::zeros(); 6];
         for (l, w) in &TRI6 {
-            // λ = (1 − ξ − η, ξ, η); N and ∂N/∂ξ, ∂N/∂η for the six nodes.
-            let n = [
-                l[0] * (2.0 * l[0] - 1.0),
-                l[1] * (2.0 * l[1] - 1.0),
-                l[2] * (2.0 * l[2] - 1.0),
-                4.0 * l[0] * l[1],
-                4.0 * l[1] * l[2],
-                4.0 * l[2] * l[0],
-            ];
-            let dxi = [1.0 - 4.0 * l[0], 4.0 * l[1] - 1.0, 0.0, 4.0 * (l[0] - l[1]), 4.0 * l[2], -4.0 * l[2]];
-            let deta = [1.0 - 4.0 * l[0], 0.0, 4.0 * l[2] - 1.0, -4.0 * l[1], 4.0 * l[1], 4.0 * (l[0] - l[2])];
+            let (n, dxi, deta) = tri6_shape(l);
             let (mut x_xi, mut x_eta) = (Vector3::zeros(), Vector3::zeros());
             for a in 0..6 {
                 x_xi += x[a] * dxi[a];
@@ -277,6 +284,52 @@ pub fn quadratic_pressure_load(positions: &[f64], faces: &[[usize; 6]], pressure
             add_at(out, *v, fa);
         }
     }
+}
+
+/// Jacobian ∂f/∂x of the follower [`quadratic_pressure_load`] f(x), as triplets
+/// `(row DOF, column DOF, value)` to be summed where they repeat: with n = x_ξ × x_η,
+/// ∂n/∂x_b = (∂N_b/∂η) \[x_ξ\]× − (∂N_b/∂ξ) \[x_η\]×, and f_a = −p ∫ N_a n, integrated by the
+/// same 6-point rule (exactly: the integrand is of degree 4). 324 triplets per face.
+///
+/// # Panics
+/// As [`pressure_load_jacobian`].
+#[track_caller]
+pub fn quadratic_pressure_load_jacobian(
+    positions: &[f64],
+    faces: &[[usize; 6]],
+    pressure: f64,
+) -> Vec<(usize, usize, f64)> {
+    check_faces6(positions, faces);
+    let mut triplets = Vec::with_capacity(324 * faces.len());
+    for face in faces {
+        let x = face.map(|v| vertex(positions, v));
+        let mut blocks = [[Matrix3::zeros(); 6]; 6];
+        for (l, w) in &TRI6 {
+            let (n, dxi, deta) = tri6_shape(l);
+            let (mut x_xi, mut x_eta) = (Vector3::zeros(), Vector3::zeros());
+            for a in 0..6 {
+                x_xi += x[a] * dxi[a];
+                x_eta += x[a] * deta[a];
+            }
+            let (s_xi, s_eta) = (skew(&x_xi), skew(&x_eta));
+            for b in 0..6 {
+                let dn = s_xi * deta[b] - s_eta * dxi[b];
+                for a in 0..6 {
+                    blocks[a][b] -= dn * (pressure * n[a] * 0.5 * w);
+                }
+            }
+        }
+        for (a, &row) in face.iter().enumerate() {
+            for (b, &col) in face.iter().enumerate() {
+                for r in 0..3 {
+                    for c in 0..3 {
+                        triplets.push((3 * row + r, 3 * col + c, blocks[a][b][(r, c)]));
+                    }
+                }
+            }
+        }
+    }
+    triplets
 }
 
 /// Adds the body force of a constant acceleration field `acceleration` (e.g. gravity,

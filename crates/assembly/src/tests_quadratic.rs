@@ -167,3 +167,65 @@ fn quadratic_nodes_of_another_mesh_are_refused() {
     let r = Assembler::quadratic(&mesh, &q, vec![Arc::new(LinearElastic::new(lame))], vec![0; mesh.num_tets()]);
     assert!(matches!(r, Err(AssemblyError::MaterialAssignment { .. })));
 }
+
+/// The 6-node pressure Jacobian against central differences of the load (exact for a load
+/// cubic in x up to roundoff and h² terms), on a curved, open surface; and adding it into
+/// the stiffness pattern works, with entries outside refused.
+#[test]
+fn quadratic_pressure_jacobian_matches_central_differences() {
+    let mesh = box_mesh([3, 3, 2], 0.5, BoxSplit::Conforming).unwrap();
+    let q = QuadraticNodes::new(&mesh);
+    let lame = Lame::from_youngs_poisson(1e6, 0.3).unwrap();
+    let asm =
+        Assembler::quadratic(&mesh, &q, vec![Arc::new(LinearElastic::new(lame))], vec![0; mesh.num_tets()]).unwrap();
+    let mut rng = Lcg(5);
+    let x: Vec<f64> = asm.rest_positions().iter().map(|v| v + 0.05 * rng.next()).collect();
+    let faces: Vec<[usize; 6]> = mesh
+        .boundary_faces()
+        .iter()
+        .filter(|f| f.iter().all(|&v| mesh.vertices()[v].z == 0.5))
+        .map(|&f| q.face_nodes(f).unwrap())
+        .collect();
+    let n = x.len();
+    let p = 3e3;
+    let jac = quadratic_pressure_load_jacobian(&x, &faces, p);
+    let mut dense = vec![vec![0.0; n]; n];
+    for &(r, c, v) in &jac {
+        dense[r][c] += v;
+    }
+    let scale = dense.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let h = 1e-6;
+    let mut err: f64 = 0.0;
+    for d in 0..n {
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        xp[d] += h;
+        xm[d] -= h;
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        quadratic_pressure_load(&xp, &faces, p, &mut fp);
+        quadratic_pressure_load(&xm, &faces, p, &mut fm);
+        for r in 0..n {
+            err = err.max(((fp[r] - fm[r]) / (2.0 * h) - dense[r][d]).abs() / scale);
+        }
+    }
+    assert!(err < 1e-7, "jacobian vs FD {err:e}");
+    let mut k = asm.new_stiffness();
+    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+    let before = k.as_csmat().data().to_vec();
+    k.add_triplets(&jac, -0.5, true).unwrap();
+    let d = super::tests::dense(&k);
+    let b = {
+        let mut k0 = asm.new_stiffness();
+        asm.stiffness(asm.rest_positions(), &mut k0).unwrap();
+        super::tests::dense(&k0)
+    };
+    for r in 0..n {
+        for c in 0..n {
+            let sym = -0.5 * (dense[r][c] + dense[c][r]);
+            assert!((d[r][c] - b[r][c] - sym).abs() < 1e-12 * scale);
+        }
+    }
+    // Vertex 0 and the last vertex share no element.
+    let far = [(0, n - 1, 1.0)];
+    assert!(matches!(k.add_triplets(&far, 1.0, false), Err(AssemblyError::OutsidePattern { .. })));
+    assert_ne!(k.as_csmat().data(), &before[..]);
+}

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tetfem_assembly::{Assembler, DofMap};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
-use tetfem_mesh::{box_mesh, BoxSplit, MeshReport, Region, Side, TetMesh};
+use tetfem_mesh::{box_mesh, BoxSplit, MeshReport, QuadraticNodes, Region, Side, TetMesh};
 
 /// The mesh and what its file said about it.
 pub struct MeshData {
@@ -184,6 +184,21 @@ impl<'a> Selections<'a> {
         self.nonempty(name, "node", user, nodes)
     }
 
+    /// The nodes a fix holds: [`nodes`](Self::nodes) for 4-node tets; for 10-node tets
+    /// also the edge nodes, by position for geometric shapes and by both ends selected for
+    /// index-based ones (`nodes`, `nodes_file`, `marker`, `region`).
+    pub fn dof_nodes(&self, name: &str, user: &str, quadratic: Option<&QuadraticNodes>) -> Result<Vec<usize>> {
+        let vertices = self.nodes(name, user)?;
+        let Some(q) = quadratic else { return Ok(vertices) };
+        let spec = self.spec(name, user)?;
+        match self.region(name, spec)? {
+            Some(Region::Nodes(_)) | None => Ok(q.extend_selection(&vertices)),
+            Some(region) => {
+                self.data.mesh.select_quadratic_nodes(q, &region).with_context(|| format!("[selection.{name}]"))
+            }
+        }
+    }
+
     /// Selected boundary faces, oriented outward.
     pub fn faces(&self, name: &str, user: &str) -> Result<Vec<[usize; 3]>> {
         let spec = self.spec(name, user)?;
@@ -307,6 +322,17 @@ pub struct Setup {
     /// Per fix: its selection name and fixed DOFs.
     pub fixes: Vec<(String, Vec<usize>)>,
     pub warnings: Vec<String>,
+    /// The edge nodes, for 10-node tets (`[mesh] order = 2`).
+    pub quadratic: Option<QuadraticNodes>,
+}
+
+impl Setup {
+    /// A boundary triangle's nodes for surface loads: the corners, or the six nodes of a
+    /// 10-node tet's face.
+    pub fn face_nodes6(&self, faces: &[[usize; 3]]) -> Vec<[usize; 6]> {
+        let q = self.quadratic.as_ref().expect("10-node tets");
+        faces.iter().map(|&f| q.face_nodes(f).expect("a boundary face's edges are mesh edges")).collect()
+    }
 }
 
 /// Resolves materials, fixes and loads.
@@ -362,11 +388,12 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     if scene.fix.is_empty() {
         bail!("the scene has no [[fix]]: the body is free to move rigidly; hold at least one side");
     }
-    let n = 3 * mesh.num_vertices();
+    let quadratic = (scene.mesh.order == 2).then(|| QuadraticNodes::new(mesh));
+    let n = 3 * quadratic.as_ref().map_or(mesh.num_vertices(), QuadraticNodes::num_nodes);
     let mut fixed: Vec<(usize, f64)> = Vec::new();
     let mut fixes = Vec::new();
     for f in &scene.fix {
-        let nodes = sel.nodes(&f.selection, "a [[fix]]")?;
+        let nodes = sel.dof_nodes(&f.selection, "a [[fix]]", quadratic.as_ref())?;
         let mut dofs = Vec::new();
         for &v in &nodes {
             for c in &f.components {
@@ -397,7 +424,13 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     let mut f_ext = vec![0.0; n];
     let mut pressures = Vec::new();
     let mut body_forces = Vec::new();
-    let positions: Vec<f64> = mesh.vertices().iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let positions: Vec<f64> = match &quadratic {
+        Some(q) => q.positions(mesh),
+        None => mesh.vertices().to_vec(),
+    }
+    .iter()
+    .flat_map(|p| [p.x, p.y, p.z])
+    .collect();
     for (i, l) in scene.load.iter().enumerate() {
         let user = format!("[[load]] number {}", i + 1);
         let before = f_ext.clone();
@@ -408,7 +441,7 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
             data,
             &materials,
             &material_of,
-            &positions,
+            (&positions, quadratic.as_ref()),
             &mut f_ext,
             &mut pressures,
             &mut body_forces,
@@ -428,7 +461,7 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     if size < 1e-4 {
         warnings.push(format!("the mesh is {size:.2e} m across: is the unit right?"));
     }
-    Ok(Setup { materials, material_of, dofs, f_ext, pressures, body_forces, fixes, warnings })
+    Ok(Setup { materials, material_of, dofs, f_ext, pressures, body_forces, fixes, warnings, quadratic })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -439,12 +472,22 @@ fn apply_load(
     data: &MeshData,
     materials: &[MaterialInfo],
     material_of: &[usize],
-    positions: &[f64],
+    (positions, quadratic): (&[f64], Option<&QuadraticNodes>),
     f_ext: &mut [f64],
     pressures: &mut Vec<(Vec<[usize; 3]>, f64)>,
     body_forces: &mut Vec<(Vec<f64>, Vector3<f64>)>,
 ) -> Result<()> {
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    // A constant traction on flat faces: P1 shares it among the corners, P2 among the edge
+    // nodes (∫N dA is zero at a 6-node triangle's corners).
+    let traction_load = |faces: &[[usize; 3]], t: Vector3<f64>, f_ext: &mut [f64]| match quadratic {
+        None => tetfem_assembly::surface_traction_load(positions, faces, t, f_ext),
+        Some(q) => {
+            let six: Vec<[usize; 6]> =
+                faces.iter().map(|&f| q.face_nodes(f).expect("a boundary face's edges are mesh edges")).collect();
+            tetfem_assembly::quadratic_surface_traction_load(positions, &six, t, f_ext)
+        }
+    };
     if let Some(force) = l.node_force {
         if !finite(&force) {
             bail!("{user}: node_force must be finite, got {force:?}");
@@ -460,13 +503,13 @@ fn apply_load(
         }
         let faces = sel.faces(l.selection.as_deref().unwrap_or_default(), user)?;
         let area = tetfem_assembly::surface_area(positions, &faces);
-        tetfem_assembly::surface_traction_load(positions, &faces, Vector3::from(total) / area, f_ext);
+        traction_load(&faces, Vector3::from(total) / area, f_ext);
     } else if let Some(t) = l.traction {
         if !finite(&t) {
             bail!("{user}: traction must be finite, got {t:?}");
         }
         let faces = sel.faces(l.selection.as_deref().unwrap_or_default(), user)?;
-        tetfem_assembly::surface_traction_load(positions, &faces, Vector3::from(t), f_ext);
+        traction_load(&faces, Vector3::from(t), f_ext);
     } else if let Some(p) = l.pressure {
         if !p.is_finite() {
             bail!("{user}: pressure must be finite, got {p}");
@@ -516,5 +559,8 @@ pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) ->
             }
         })
         .collect();
-    Ok(Assembler::with_materials(&data.mesh, models, setup.material_of.clone())?)
+    Ok(match &setup.quadratic {
+        None => Assembler::with_materials(&data.mesh, models, setup.material_of.clone())?,
+        Some(q) => Assembler::quadratic(&data.mesh, q, models, setup.material_of.clone())?,
+    })
 }

@@ -10,7 +10,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use tetfem_assembly::{DofMap, ElementStress};
+use tetfem_assembly::ElementStress;
 use tetfem_solve::{
     solve_linear, solve_newton_with, unrestrained_parts, FollowerLoad, StaticOptions, StaticSolution, Status,
 };
@@ -50,22 +50,67 @@ fn load_scene(path: Option<&Path>) -> Result<(Scene, PathBuf, String)> {
     }
 }
 
-/// Pressure that follows the deformed faces.
-struct Pressures<'a>(&'a [(Vec<[usize; 3]>, f64)]);
+/// Pressure that follows the deformed faces: flat triangles on 4-node tets, 6-node
+/// (curving) ones on 10-node tets.
+enum Pressures {
+    Linear(Vec<(Vec<[usize; 3]>, f64)>),
+    Quadratic(Vec<(Vec<[usize; 6]>, f64)>),
+}
 
-impl FollowerLoad for Pressures<'_> {
+impl Pressures {
+    fn new(setup: &Setup) -> Self {
+        match setup.quadratic {
+            None => Pressures::Linear(setup.pressures.clone()),
+            Some(_) => {
+                Pressures::Quadratic(setup.pressures.iter().map(|(faces, p)| (setup.face_nodes6(faces), *p)).collect())
+            }
+        }
+    }
+}
+
+impl FollowerLoad for Pressures {
+    fn jacobian(&self, x: &[f64], t: f64) -> Vec<(usize, usize, f64)> {
+        match self {
+            Pressures::Linear(loads) => {
+                loads.iter().flat_map(|(faces, p)| tetfem_assembly::pressure_load_jacobian(x, faces, t * p)).collect()
+            }
+            Pressures::Quadratic(loads) => loads
+                .iter()
+                .flat_map(|(faces, p)| tetfem_assembly::quadratic_pressure_load_jacobian(x, faces, t * p))
+                .collect(),
+        }
+    }
+
     fn add_force(&self, x: &[f64], t: f64, out: &mut [f64]) {
-        for (faces, p) in self.0 {
-            tetfem_assembly::pressure_load(x, faces, t * p, out);
+        match self {
+            Pressures::Linear(loads) => {
+                for (faces, p) in loads {
+                    tetfem_assembly::pressure_load(x, faces, t * p, out);
+                }
+            }
+            Pressures::Quadratic(loads) => {
+                for (faces, p) in loads {
+                    tetfem_assembly::quadratic_pressure_load(x, faces, t * p, out);
+                }
+            }
         }
     }
 }
 
 /// Checks the fixes hold every part of the mesh against rigid motion.
-fn check_held(data: &MeshData, dofs: &DofMap) -> Result<()> {
+fn check_held(data: &MeshData, setup: &Setup) -> Result<()> {
     let components = data.mesh.components();
-    let positions: Vec<f64> = data.mesh.vertices().iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-    let free = unrestrained_parts(&positions, &components.of_vertex, dofs);
+    let (points, of_node) = match &setup.quadratic {
+        None => (data.mesh.vertices().to_vec(), components.of_vertex.clone()),
+        Some(q) => {
+            // An edge node belongs to its ends' part.
+            let of_node =
+                components.of_vertex.iter().copied().chain(q.edges().iter().map(|e| components.of_vertex[e[0]]));
+            (q.positions(&data.mesh), of_node.collect())
+        }
+    };
+    let positions: Vec<f64> = points.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let free = unrestrained_parts(&positions, &of_node, &setup.dofs);
     if let Some(part) = free.first() {
         let motions: Vec<String> = part.motions.iter().map(|m| format!("{m:?}")).collect();
         let which = if components.count == 1 {
@@ -140,7 +185,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let mesh_time = t.elapsed().as_secs_f64();
     let t = progress.stage("resolving selections, materials, fixes and loads");
     let setup = build_setup(&scene, &data, &base)?;
-    check_held(&data, &setup.dofs)?;
+    check_held(&data, &setup)?;
     let setup_time = t.elapsed().as_secs_f64();
     for w in &setup.warnings {
         progress.println(format!("warning: {w}"));
@@ -150,10 +195,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     }
     let quality = data.mesh.quality();
     progress.println(format!(
-        "{origin}: {} ({} vertices, {} tets, {} free DOFs); min dihedral angle {:.1}°, max aspect ratio {:.2}",
+        "{origin}: {} ({} vertices, {} {}, {} free DOFs); min dihedral angle {:.1}°, max aspect ratio {:.2}",
         data.source,
         data.mesh.num_vertices(),
         data.mesh.num_tets(),
+        if setup.quadratic.is_some() { "10-node tets" } else { "tets" },
         setup.dofs.num_free(),
         quality.min_dihedral_deg,
         quality.max_aspect_ratio
@@ -189,7 +235,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             "quality": quality,
             "meshing": data.meshing,
         },
-        "dofs": { "total": setup.dofs.num_dofs(), "free": setup.dofs.num_free() },
+        "dofs": {
+            "total": setup.dofs.num_dofs(),
+            "free": setup.dofs.num_free(),
+            "element_order": scene.mesh.order,
+            "nodes": setup.dofs.num_dofs() / 3,
+        },
         "warnings": setup.warnings,
         "wall_time_s": { "mesh": mesh_time, "setup": setup_time, "total": total.elapsed().as_secs_f64() },
         "peak_memory_bytes": peak_memory_bytes(),
@@ -228,7 +279,7 @@ fn run_analysis(
     let f_dead = setup.dead_load(&asm);
     let build_time = t.elapsed().as_secs_f64();
     let options: StaticOptions = scene.analysis.static_options();
-    let pressures = Pressures(&setup.pressures);
+    let pressures = Pressures::new(setup);
     let has_nonlinear = setup.materials.iter().any(|m| m.model == crate::scene::MaterialModel::Neohookean);
     let note = match analysis {
         AnalysisModel::Linear if has_nonlinear => Some(
@@ -276,7 +327,21 @@ fn run_analysis(
     let t = progress.stage("writing results");
     let u = solution.displacement(asm.rest_positions());
     let magnitude = magnitudes(&u);
-    let files = write_results(scene, data, &solution, &u, &magnitude, &stresses, &reactions, setup, dir, converged)?;
+    // The files show the mesh's vertices; 10-node tets' edge nodes are in the summary's
+    // maxima and reactions but not drawn.
+    let nv = data.mesh.num_vertices();
+    let files = write_results(
+        scene,
+        data,
+        &solution,
+        &u[..3 * nv],
+        &magnitude[..nv],
+        &stresses,
+        &reactions[..3 * nv],
+        setup,
+        dir,
+        converged,
+    )?;
     let output_time = t.elapsed().as_secs_f64();
 
     let (max_v, max_u) = argmax(&magnitude);
@@ -331,8 +396,8 @@ fn run_analysis(
         max_displacement_m: max_u,
         max_displacement_vertex: max_v,
         max_displacement_at_m: {
-            let p = data.mesh.vertices()[max_v];
-            [p.x, p.y, p.z]
+            let p = &asm.rest_positions()[3 * max_v..3 * max_v + 3];
+            [p[0], p[1], p[2]]
         },
         max_von_mises_pa: max_vm,
         max_von_mises_element: max_e,
@@ -393,7 +458,8 @@ fn write_results(
         |base: &str, ext: &str| if converged { format!("{base}.{ext}") } else { format!("{base}.unconverged.{ext}") };
     let out = &scene.output;
     let mesh = &data.mesh;
-    let positions: Vec<Vector3<f64>> = solution.positions.chunks(3).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
+    let positions: Vec<Vector3<f64>> =
+        solution.positions.chunks(3).take(mesh.num_vertices()).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
     let mut files = Vec::new();
     if out.vtu {
         let f = name("result", "vtu");
@@ -444,7 +510,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
     let data = build_mesh(&scene, &base)?;
     let setup = build_setup(&scene, &data, &base)?;
-    check_held(&data, &setup.dofs)?;
+    check_held(&data, &setup)?;
     let q = data.mesh.quality();
     println!("scene: {origin}");
     println!("mesh: {}", data.source);
@@ -458,7 +524,12 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
         "  quality: dihedral angles {:.1}° to {:.1}°, max aspect ratio {:.2}",
         q.min_dihedral_deg, q.max_dihedral_deg, q.max_aspect_ratio
     );
-    println!("DOFs: {} in all, {} free", setup.dofs.num_dofs(), setup.dofs.num_free());
+    println!(
+        "DOFs: {} in all, {} free ({})",
+        setup.dofs.num_dofs(),
+        setup.dofs.num_free(),
+        if setup.quadratic.is_some() { "10-node tets: a node on every edge" } else { "4-node tets" }
+    );
     for (i, m) in setup.materials.iter().enumerate() {
         let n = setup.material_of.iter().filter(|&&k| k == i).count();
         println!(

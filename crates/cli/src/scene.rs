@@ -65,6 +65,14 @@ pub struct MeshSpec {
     /// Translation in metres applied after scaling.
     #[serde(default)]
     pub translate: [f64; 3],
+    /// Element order: 1 (4-node tets, the default) or 2 (10-node tets with a node on
+    /// every edge of the mesh).
+    #[serde(default = "one_u8")]
+    pub order: u8,
+}
+
+fn one_u8() -> u8 {
+    1
 }
 
 fn one() -> f64 {
@@ -525,6 +533,9 @@ impl Scene {
         let methods = [m.voxel_size.is_some(), m.voxels.is_some(), m.tetgen.is_some()].iter().filter(|&&b| b).count();
         if m.stl.is_some() && methods != 1 {
             bail!("{origin}: [mesh] `stl` needs exactly one of `voxel_size`, `voxels` or `tetgen`");
+        }
+        if !(1..=2).contains(&m.order) {
+            bail!("{origin}: [mesh] order must be 1 (4-node tets) or 2 (10-node tets), got {}", m.order);
         }
         if m.stl.is_none() && methods > 0 {
             bail!("{origin}: [mesh] `voxel_size`, `voxels` and `tetgen` mesh an `stl` surface; there is none");

@@ -29,6 +29,9 @@ pub struct StudyArgs {
     /// Linear solvers to compare: direct, cg (default: the scene's).
     #[arg(long, value_delimiter = ',', value_enum)]
     solvers: Vec<SolverArg>,
+    /// Element orders to compare: 1 (4-node tets), 2 (10-node tets) (default: the scene's).
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..=2))]
+    orders: Vec<u8>,
     /// A node selection whose mean displacement is the quantity of interest (default: the
     /// scene's `[output] probe`, else the largest displacement).
     #[arg(long)]
@@ -62,6 +65,7 @@ struct Row {
     vertices: usize,
     tets: usize,
     free_dofs: usize,
+    element_order: u8,
     converged: bool,
     newton_iterations: usize,
     cg_iterations: usize,
@@ -268,6 +272,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
             .map(|s| if *s == SolverArg::Direct { LinearSolver::Direct } else { LinearSolver::ConjugateGradient })
             .collect()
     };
+    let orders: Vec<u8> = if args.orders.is_empty() { vec![scene.mesh.order] } else { args.orders.clone() };
     let mut knobs = Vec::new();
     for &model in &models {
         for &rtol in &rtols {
@@ -275,20 +280,25 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 continue;
             }
             for &solver in &solvers {
-                let mut name = match model {
-                    AnalysisModel::Linear => "linear".to_string(),
-                    AnalysisModel::Nonlinear if rtols.len() > 1 => format!("nonlinear rtol={rtol:e}"),
-                    AnalysisModel::Nonlinear => "nonlinear".to_string(),
-                };
-                if solvers.len() > 1 {
-                    name.push_str(if solver == LinearSolver::Direct { " direct" } else { " cg" });
+                for &order in &orders {
+                    let mut name = match model {
+                        AnalysisModel::Linear => "linear".to_string(),
+                        AnalysisModel::Nonlinear if rtols.len() > 1 => format!("nonlinear rtol={rtol:e}"),
+                        AnalysisModel::Nonlinear => "nonlinear".to_string(),
+                    };
+                    if solvers.len() > 1 {
+                        name.push_str(if solver == LinearSolver::Direct { " direct" } else { " cg" });
+                    }
+                    if orders.len() > 1 {
+                        name.push_str(if order == 1 { " P1" } else { " P2" });
+                    }
+                    knobs.push((name, model, rtol, solver, order));
                 }
-                knobs.push((name, model, rtol, solver));
             }
         }
     }
     {
-        for (knob, model, rtol, solver) in knobs {
+        for (knob, model, rtol, solver, order) in knobs {
             for level in 0..args.levels {
                 let tag = format!("{}-level{level}", knob.replace([' ', '='], "_"));
                 let dir = out.join(&tag);
@@ -297,6 +307,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 s.analysis.model = OneOrMany::One(model);
                 s.analysis.rtol = rtol;
                 s.analysis.solver = solver;
+                s.mesh.order = order;
                 s.output.directory = dir.clone();
                 s.output.vtu = false;
                 s.output.surface_stl = false;
@@ -337,6 +348,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                     vertices: v["mesh"]["vertices"].as_u64().unwrap_or(0) as usize,
                     tets: v["mesh"]["tets"].as_u64().unwrap_or(0) as usize,
                     free_dofs: a["free_dofs"].as_u64().unwrap_or(0) as usize,
+                    element_order: order,
                     converged: a["status"]["status"] == "converged",
                     newton_iterations: a["newton_iterations"].as_u64().unwrap_or(0) as usize,
                     cg_iterations: a["cg_iterations"].as_u64().unwrap_or(0) as usize,
@@ -372,7 +384,8 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                     "trust": format!("{:?}", e.trust),
                     "observed_order": e.observed_order,
                     "order_used": e.order_used,
-                    "note": e.trust.describe(e.observed_order),
+                    "expected_order": e.expected_order,
+                    "note": e.trust.describe(e.observed_order, e.expected_order),
                 })).collect::<Vec<_>>(),
             }),
         )?;
@@ -387,8 +400,15 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Order of convergence theory predicts for displacement quantities with linear (P1) tets.
-const EXPECTED_ORDER: f64 = 2.0;
+/// Order of convergence theory predicts for displacement quantities: h² with 4-node (P1)
+/// tets, h³ with 10-node (P2) ones.
+fn expected_order(element_order: u8) -> f64 {
+    if element_order == 2 {
+        3.0
+    } else {
+        2.0
+    }
+}
 
 /// How far the error estimate of one knob can be trusted.
 #[derive(Debug, Clone, PartialEq)]
@@ -408,7 +428,7 @@ enum Trust {
 }
 
 impl Trust {
-    fn describe(&self, observed: Option<f64>) -> String {
+    fn describe(&self, observed: Option<f64>, expected: f64) -> String {
         let p = observed.map(|p| format!("{p:.2}")).unwrap_or_else(|| "-".into());
         match self {
             Trust::TooFewLevels => "error estimates need at least 3 levels (run with --levels 3 or more)".into(),
@@ -420,11 +440,11 @@ impl Trust {
                                  (a singular QoI, or an unconverged solve)"
                 .into(),
             Trust::Asymptotic => format!(
-                "observed order {p} (expected {EXPECTED_ORDER} for P1 displacements); Richardson extrapolation of \
+                "observed order {p} (expected {expected} for displacements); Richardson extrapolation of \
                  the finest three levels"
             ),
             Trust::OrderOutOfRange => format!(
-                "observed order {p} is more than a factor 2 from the expected {EXPECTED_ORDER}: Richardson \
+                "observed order {p} is more than a factor 2 from the expected {expected}: Richardson \
                  extrapolation uses the expected order; treat the estimate as rough until another level agrees"
             ),
         }
@@ -436,6 +456,8 @@ impl Trust {
 struct Estimate {
     knob: String,
     trust: Trust,
+    /// The order theory predicts for the knob's elements.
+    expected_order: f64,
     observed_order: Option<f64>,
     /// The order the Richardson estimates and the level extrapolation use.
     order_used: Option<f64>,
@@ -455,7 +477,14 @@ fn estimate_errors(rows: &mut [Row]) -> Vec<Estimate> {
         let q: Vec<f64> = idx.iter().map(|&i| rows[i].qoi).collect();
         let finest = *q.last().unwrap();
         let n = q.len();
-        let mut e = Estimate { knob: knob.clone(), trust: Trust::TooFewLevels, observed_order: None, order_used: None };
+        let expected = expected_order(rows[idx[0]].element_order);
+        let mut e = Estimate {
+            knob: knob.clone(),
+            trust: Trust::TooFewLevels,
+            expected_order: expected,
+            observed_order: None,
+            order_used: None,
+        };
         if n >= 3 {
             let (d1, d2) = (q[n - 3] - q[n - 2], q[n - 2] - q[n - 1]);
             // NaN products count as oscillating too: no estimate from them.
@@ -466,12 +495,12 @@ fn estimate_errors(rows: &mut [Row]) -> Vec<Estimate> {
                 e.observed_order = Some(p);
                 if p <= 0.0 {
                     e.trust = Trust::Diverging;
-                } else if (EXPECTED_ORDER / 2.0..=EXPECTED_ORDER * 2.0).contains(&p) {
+                } else if (expected / 2.0..=expected * 2.0).contains(&p) {
                     e.trust = Trust::Asymptotic;
                     e.order_used = Some(p);
                 } else {
                     e.trust = Trust::OrderOutOfRange;
-                    e.order_used = Some(EXPECTED_ORDER);
+                    e.order_used = Some(expected);
                 }
             }
         }
@@ -519,20 +548,21 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
     tetfem_io::write_atomic(path, |w| {
         writeln!(
             w,
-            "knob,level,relative_h,vertices,tets,free_dofs,converged,newton_iterations,cg_iterations,time_total_s,time_assembly_s,\
+            "knob,level,relative_h,vertices,tets,free_dofs,element_order,converged,newton_iterations,cg_iterations,time_total_s,time_assembly_s,\
              time_factorization_s,time_solve_s,peak_memory_bytes,qoi_name,qoi,max_displacement_m,max_von_mises_pa,\
              reaction_n,error_vs_finest,error_richardson,observed_order,order_used"
         )?;
         for r in rows {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
                 r.knob,
                 r.level,
                 r.relative_h,
                 r.vertices,
                 r.tets,
                 r.free_dofs,
+                r.element_order,
                 r.converged,
                 r.newton_iterations,
                 r.cg_iterations,
@@ -588,7 +618,7 @@ fn table(rows: &[Row], estimates: &[Estimate]) -> String {
     }
     for est in estimates {
         let rs: Vec<&Row> = rows.iter().filter(|r| r.knob == est.knob).collect();
-        s.push_str(&format!("{}: {}\n", est.knob, est.trust.describe(est.observed_order)));
+        s.push_str(&format!("{}: {}\n", est.knob, est.trust.describe(est.observed_order, est.expected_order)));
         let Some(p) = est.order_used else { continue };
         let last = rs.last().unwrap();
         let prev = rs[rs.len() - 2];
@@ -632,6 +662,7 @@ mod tests {
                 vertices: 0,
                 tets: 0,
                 free_dofs: 0,
+                element_order: 1,
                 converged: true,
                 newton_iterations: 0,
                 cg_iterations: 0,
@@ -691,7 +722,7 @@ mod tests {
         let e = estimate_errors(&mut r);
         assert_eq!(e[0].trust, Trust::OrderOutOfRange);
         assert!((e[0].observed_order.unwrap() - 6.0).abs() < 1e-12);
-        assert_eq!(e[0].order_used, Some(EXPECTED_ORDER));
+        assert_eq!(e[0].order_used, Some(2.0));
         let q_inf = 1.0 - (1.0 / 64.0) / 3.0;
         assert!((r[2].error_richardson.unwrap() - (1.0 - q_inf) / q_inf).abs() < 1e-14);
     }

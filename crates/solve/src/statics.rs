@@ -184,6 +184,8 @@ struct Problem<'a> {
     scratch: Vec<f64>,
     follower: Option<&'a dyn FollowerLoad>,
     follower_scratch: Vec<f64>,
+    /// The load factor the follower load's tangent is taken at.
+    load_factor: f64,
 }
 
 impl<'a> Problem<'a> {
@@ -224,6 +226,7 @@ impl<'a> Problem<'a> {
             scratch: vec![0.0; n],
             follower: None,
             follower_scratch: Vec::new(),
+            load_factor: 1.0,
         })
     }
 
@@ -259,6 +262,13 @@ impl<'a> Problem<'a> {
         if shift == 0.0 || self.k_red.is_none() {
             let start = Instant::now();
             self.asm.stiffness(x, &mut self.k_full)?;
+            if let Some(load) = self.follower {
+                // The residual's derivative is −K + ∂f_ext/∂x; only the symmetric part of
+                // the load's term fits a Cholesky factorization (for a closed surface, or
+                // one with fixed edges, that is all of it).
+                let jacobian = load.jacobian(x, self.load_factor);
+                self.k_full.add_triplets(&jacobian, -0.5, true)?;
+            }
             match &mut self.k_red {
                 Some(k) => k.refill(&self.k_full),
                 None => self.k_red = Some(ReducedMatrix::new(&self.k_full, self.dofs)),
@@ -446,15 +456,28 @@ pub trait FollowerLoad: Sync {
     /// Adds the load at positions `x` (flat, all DOFs), scaled by the load factor `t`, to
     /// `out`.
     fn add_force(&self, x: &[f64], t: f64, out: &mut [f64]);
+
+    /// The load's derivative ∂f/∂x at `x` and load factor `t`, as `(row, col, value)`
+    /// triplets summed where they repeat; each pair of DOFs must share an element. Newton
+    /// adds its symmetric part to the tangent. The default, no triplets, leaves the
+    /// tangent elastic (linear convergence).
+    fn jacobian(&self, x: &[f64], t: f64) -> Vec<(usize, usize, f64)> {
+        let _ = (x, t);
+        Vec::new()
+    }
 }
 
 /// [`solve_newton`] with an additional follower load.
 ///
-/// A follower load has no potential in general (its tangent is not symmetric), so the
-/// tangent is the elastic stiffness alone, and each line search freezes the load at the
-/// current iterate: it accepts a step that satisfies the Armijo test on the energy with the
-/// frozen load's work, or that lowers the true residual norm by the Armijo ratio. Newton then converges linearly, at a rate
-/// set by the load's stiffness relative to the body's, instead of quadratically.
+/// A follower load has no potential in general (its tangent is not symmetric). The tangent
+/// is the elastic stiffness minus the symmetric part of the load's
+/// [`jacobian`](FollowerLoad::jacobian) (exact for a closed pressurised surface or one with
+/// fixed edges; otherwise the skew part is left out and convergence is fast but not
+/// quadratic), and each line search freezes the load at the current iterate: it accepts a
+/// step that satisfies the Armijo test on the energy with the frozen load's work, or that
+/// lowers the true residual norm by the Armijo ratio. A load without a Jacobian leaves the
+/// tangent elastic: Newton then converges linearly, at a rate set by the load's stiffness
+/// relative to the body's, and may stall where that ratio nears 1.
 ///
 /// # Errors
 /// As [`solve_newton`].
@@ -467,6 +490,7 @@ pub fn solve_newton_with(
 ) -> Result<StaticSolution, SolveError> {
     let mut p = Problem::new(asm, dofs, f_ext, options)?;
     p.follower = follower;
+    p.load_factor = 1.0 / options.load_steps.max(1) as f64;
     // The rest-state tangent of a held body is positive definite; a failure here is a
     // modelling error, not something a shift should paper over.
     p.factor(asm.rest_positions(), 0.0)?;
@@ -482,6 +506,7 @@ pub fn solve_newton_with(
     let mut residual = 0.0;
     for step in 1..=steps {
         let t = step as f64 / steps as f64;
+        p.load_factor = t;
         for (d, xd) in x.iter_mut().enumerate() {
             if dofs.is_fixed(d) {
                 *xd = asm.rest_positions()[d] + t * dofs.prescribed()[d];
