@@ -165,6 +165,9 @@ fn vtu_holds_what_was_computed() {
     let applied = &a["applied_load_n"];
     assert!((f(&applied[2]) + 0.2).abs() < 1e-3, "{applied}");
     assert!(f(&applied[0]).abs() > 1e-3, "the pressure should follow the tilted face: {applied}");
+    // With the pressure's symmetrized load stiffness in the tangent: measured 8 + 10 Newton
+    // iterations over the two load steps (12 + 35 with the elastic tangent alone).
+    assert!(f(&a["newton_iterations"]) <= 25.0, "{}", a["newton_iterations"]);
 }
 
 #[test]
@@ -462,4 +465,31 @@ fn quadratic_course_beam_is_closer_than_refined_linear() {
     let (err_p2, err_p1) = ((tip - limit).abs() / limit, (p1_h2 - limit).abs() / limit);
     eprintln!("course beam tip: P2 {tip:.6e} (error {err_p2:.2e}), P1 at h/2 {p1_h2:.6e} ({err_p1:.2e})");
     assert!(err_p2 < err_p1 / 2.0, "P2 {err_p2:e} vs P1 at h/2 {err_p1:e}");
+}
+
+/// `--orders 1,2`: a knob per element order, 10-node tets with more unknowns, and the
+/// expected convergence order each is judged by.
+#[test]
+fn study_compares_element_orders() {
+    let dir = out_dir("study-orders");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, GOOD).unwrap();
+    let out =
+        tetfem(&["study", path.to_str().unwrap(), "--levels", "3", "--orders", "1,2", "--quiet", "--out", "st"], &dir);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("st/study.json")).unwrap()).unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    let p1: Vec<_> = rows.iter().filter(|r| r["knob"] == "nonlinear P1").collect();
+    let p2: Vec<_> = rows.iter().filter(|r| r["knob"] == "nonlinear P2").collect();
+    assert_eq!((p1.len(), p2.len()), (3, 3));
+    for (a, b) in p1.iter().zip(&p2) {
+        assert_eq!((a["element_order"].as_u64(), b["element_order"].as_u64()), (Some(1), Some(2)));
+        assert!(b["free_dofs"].as_u64() > a["free_dofs"].as_u64());
+    }
+    let estimates = json["estimates"].as_array().unwrap();
+    let expected: Vec<f64> = estimates.iter().map(|e| f(&e["expected_order"])).collect();
+    assert_eq!(expected, [2.0, 3.0]);
 }

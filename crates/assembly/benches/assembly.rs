@@ -1,4 +1,5 @@
-//! Assembly benchmarks on the course beam: per element and whole mesh.
+//! Assembly benchmarks on the course beam: per element and whole mesh, 4-node (P1) and
+//! 10-node (P2) tets.
 //!
 //! `cargo bench -p tetfem-assembly`; the whole-pipeline table at the three beam sizes
 //! comes from `bench/beam.sh`.
@@ -8,7 +9,7 @@ use std::hint::black_box;
 use std::sync::Arc;
 use tetfem_assembly::Assembler;
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
-use tetfem_mesh::{box_mesh, BoxSplit};
+use tetfem_mesh::{box_mesh, BoxSplit, QuadraticNodes};
 
 fn bench(c: &mut Criterion) {
     let lame = Lame::from_youngs_poisson(1e7, 0.45).unwrap();
@@ -17,8 +18,15 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("stiffness");
     for dims in [[20, 8, 8], [40, 16, 16]] {
         let mesh = box_mesh(dims, 0.025, BoxSplit::Conforming).unwrap();
-        for (name, material) in &models {
-            let asm = Assembler::new(&mesh, material.clone());
+        let quadratic = QuadraticNodes::new(&mesh);
+        let cases = models.iter().flat_map(|(name, m)| [(*name, m, 1), (*name, m, 2)]);
+        for (name, material, order) in cases {
+            let asm = if order == 1 {
+                Assembler::new(&mesh, material.clone())
+            } else {
+                Assembler::quadratic(&mesh, &quadratic, vec![material.clone()], vec![0; mesh.num_tets()]).unwrap()
+            };
+            let name = format!("{name}/P{order}");
             // A deformed state, so Neo-Hookean does real work.
             let x: Vec<f64> =
                 asm.rest_positions().iter().enumerate().map(|(d, x)| x * (1.0 + 0.01 * (d % 3) as f64)).collect();
