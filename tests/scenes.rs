@@ -492,4 +492,28 @@ fn study_compares_element_orders() {
     let estimates = json["estimates"].as_array().unwrap();
     let expected: Vec<f64> = estimates.iter().map(|e| f(&e["expected_order"])).collect();
     assert_eq!(expected, [2.0, 3.0]);
+    // A DOF budget that admits P1's finest level but not P2's.
+    let budget = 8 * p1[1]["free_dofs"].as_u64().unwrap();
+    let out = tetfem(
+        &[
+            "study",
+            path.to_str().unwrap(),
+            "--levels",
+            "3",
+            "--orders",
+            "1,2",
+            "--max-dofs",
+            &budget.to_string(),
+            "--quiet",
+            "--out",
+            "st2",
+        ],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("nonlinear P2: level 2 and finer skipped"), "{table}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("st2/study.json")).unwrap()).unwrap();
+    assert_eq!(json["rows"].as_array().unwrap().len(), 5);
 }

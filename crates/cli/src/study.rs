@@ -36,6 +36,10 @@ pub struct StudyArgs {
     /// scene's `[output] probe`, else the largest displacement).
     #[arg(long)]
     probe: Option<String>,
+    /// Skip the levels of a knob whose unknowns, estimated as 8× the previous level's,
+    /// exceed this (so `--orders 1,2` can share `--levels` with the cheaper order).
+    #[arg(long)]
+    max_dofs: Option<usize>,
     /// Output directory (default: the scene's output directory + `/study`).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -300,6 +304,22 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     {
         for (knob, model, rtol, solver, order) in knobs {
             for level in 0..args.levels {
+                let previous = rows.iter().rev().find(|r| r.knob == knob).map(|r| r.free_dofs);
+                if let (Some(max), Some(prev)) = (args.max_dofs, previous) {
+                    if 8 * prev > max {
+                        let skip = format!(
+                            "{knob}: level {level} and finer skipped: about {} free DOFs expected (8× level {}), \
+                             above --max-dofs {max}",
+                            8 * prev,
+                            level - 1
+                        );
+                        if !args.quiet {
+                            eprintln!("study: {skip}");
+                        }
+                        warnings.push(skip);
+                        break;
+                    }
+                }
                 let tag = format!("{}-level{level}", knob.replace([' ', '='], "_"));
                 let dir = out.join(&tag);
                 std::fs::create_dir_all(&dir)?;
