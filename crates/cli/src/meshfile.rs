@@ -181,9 +181,25 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
         Format::Gmsh => tagged(tetfem_io::read_gmsh(path)?, source),
         Format::Vtu => {
             let v = tetfem_io::read_vtu(path)?;
-            let vertices = v.points.iter().map(|p| Vector3::new(p[0], p[1], p[2])).collect();
+            // 10-node tets are read as their corner tets; edge nodes only they use drop out,
+            // and the vertices are renumbered in their order.
+            let mut tets = v.tets.clone();
+            tets.extend(v.tets10.iter().map(|t| [t[0], t[1], t[2], t[3]]));
+            let mut used = vec![v.tets10.is_empty(); v.points.len()];
+            for &k in tets.iter().flatten() {
+                used[k] = true;
+            }
+            let mut new_index = vec![usize::MAX; v.points.len()];
+            let mut vertices = Vec::new();
+            for (i, p) in v.points.iter().enumerate() {
+                if used[i] {
+                    new_index[i] = vertices.len();
+                    vertices.push(Vector3::new(p[0], p[1], p[2]));
+                }
+            }
+            let tets: Vec<[usize; 4]> = tets.iter().map(|t| t.map(|k| new_index[k])).collect();
             let (mesh, report) =
-                TetMesh::new(vertices, v.tets.clone()).with_context(|| format!("the tets of {}", path.display()))?;
+                TetMesh::new(vertices, tets).with_context(|| format!("the tets of {}", path.display()))?;
             MeshData { mesh, report, node_markers: None, face_markers: None, regions: None, source, meshing: None }
         }
         Format::Stl => bail!("{}: an STL file is a surface; say how to mesh it (voxels or TetGen)", path.display()),

@@ -331,7 +331,8 @@ impl Setup {
     /// 10-node tet's face.
     pub fn face_nodes6(&self, faces: &[[usize; 3]]) -> Vec<[usize; 6]> {
         let q = self.quadratic.as_ref().expect("10-node tets");
-        faces.iter().map(|&f| q.face_nodes(f).expect("a boundary face's edges are mesh edges")).collect()
+        // build_setup checked every pressure face (six_node_faces).
+        faces.iter().map(|&f| q.face_nodes(f).expect("checked in build_setup")).collect()
     }
 }
 
@@ -480,13 +481,14 @@ fn apply_load(
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     // A constant traction on flat faces: P1 shares it among the corners, P2 among the edge
     // nodes (∫N dA is zero at a 6-node triangle's corners).
-    let traction_load = |faces: &[[usize; 3]], t: Vector3<f64>, f_ext: &mut [f64]| match quadratic {
-        None => tetfem_assembly::surface_traction_load(positions, faces, t, f_ext),
-        Some(q) => {
-            let six: Vec<[usize; 6]> =
-                faces.iter().map(|&f| q.face_nodes(f).expect("a boundary face's edges are mesh edges")).collect();
-            tetfem_assembly::quadratic_surface_traction_load(positions, &six, t, f_ext)
+    let traction_load = |faces: &[[usize; 3]], t: Vector3<f64>, f_ext: &mut [f64]| -> Result<()> {
+        match quadratic {
+            None => tetfem_assembly::surface_traction_load(positions, faces, t, f_ext),
+            Some(q) => {
+                tetfem_assembly::quadratic_surface_traction_load(positions, &six_node_faces(q, faces, user)?, t, f_ext)
+            }
         }
+        Ok(())
     };
     if let Some(force) = l.node_force {
         if !finite(&force) {
@@ -503,18 +505,22 @@ fn apply_load(
         }
         let faces = sel.faces(l.selection.as_deref().unwrap_or_default(), user)?;
         let area = tetfem_assembly::surface_area(positions, &faces);
-        traction_load(&faces, Vector3::from(total) / area, f_ext);
+        traction_load(&faces, Vector3::from(total) / area, f_ext)?;
     } else if let Some(t) = l.traction {
         if !finite(&t) {
             bail!("{user}: traction must be finite, got {t:?}");
         }
         let faces = sel.faces(l.selection.as_deref().unwrap_or_default(), user)?;
-        traction_load(&faces, Vector3::from(t), f_ext);
+        traction_load(&faces, Vector3::from(t), f_ext)?;
     } else if let Some(p) = l.pressure {
         if !p.is_finite() {
             bail!("{user}: pressure must be finite, got {p}");
         }
         let faces = sel.faces(l.selection.as_deref().unwrap_or_default(), user)?;
+        if let Some(q) = quadratic {
+            // Checked here so the follower load's conversion cannot fail later.
+            six_node_faces(q, &faces, user)?;
+        }
         pressures.push((faces, p));
     } else if let Some(g) = l.gravity {
         if !finite(&g) {
@@ -534,6 +540,19 @@ fn apply_load(
         body_forces.push((density, Vector3::from(g)));
     }
     Ok(())
+}
+
+/// The six nodes of each triangle for 10-node tets, or an error naming a triangle that is
+/// not a face of the mesh (a TetGen `.face` entry no tet has), whose edge nodes do not exist.
+fn six_node_faces(q: &QuadraticNodes, faces: &[[usize; 3]], user: &str) -> Result<Vec<[usize; 6]>> {
+    faces
+        .iter()
+        .map(|&f| {
+            q.face_nodes(f).with_context(|| {
+                format!("{user}: triangle {f:?} is not a face of the mesh's tets, so 10-node tets have no nodes on it")
+            })
+        })
+        .collect()
 }
 
 impl Setup {

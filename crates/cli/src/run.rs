@@ -327,21 +327,7 @@ fn run_analysis(
     let t = progress.stage("writing results");
     let u = solution.displacement(asm.rest_positions());
     let magnitude = magnitudes(&u);
-    // The files show the mesh's vertices; 10-node tets' edge nodes are in the summary's
-    // maxima and reactions but not drawn.
-    let nv = data.mesh.num_vertices();
-    let files = write_results(
-        scene,
-        data,
-        &solution,
-        &u[..3 * nv],
-        &magnitude[..nv],
-        &stresses,
-        &reactions[..3 * nv],
-        setup,
-        dir,
-        converged,
-    )?;
+    let files = write_results(scene, data, &solution, &u, &magnitude, &stresses, &reactions, setup, dir, converged)?;
     let output_time = t.elapsed().as_secs_f64();
 
     let (max_v, max_u) = argmax(&magnitude);
@@ -458,12 +444,15 @@ fn write_results(
         |base: &str, ext: &str| if converged { format!("{base}.{ext}") } else { format!("{base}.unconverged.{ext}") };
     let out = &scene.output;
     let mesh = &data.mesh;
+    // The surface files and the picture show the vertices (the corners of 10-node tets);
+    // result.vtu carries every node.
     let positions: Vec<Vector3<f64>> =
         solution.positions.chunks(3).take(mesh.num_vertices()).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
+    let magnitude = &magnitude[..mesh.num_vertices()];
     let mut files = Vec::new();
     if out.vtu {
         let f = name("result", "vtu");
-        let vtu = crate::vtk::result_vtu(mesh, u, stresses, reactions, &setup.material_of);
+        let vtu = crate::vtk::result_vtu(mesh, setup.quadratic.as_ref(), u, stresses, reactions, &setup.material_of);
         // Inline base64: a third of the size of ASCII, bit-exact, read by ParaView and meshio.
         tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_vtu_with(w, &vtu, tetfem_io::VtuEncoding::Binary))?;
         files.push(f);

@@ -2,25 +2,34 @@
 
 use tetfem_assembly::ElementStress;
 use tetfem_io::{VtuArray, VtuKind, VtuMesh};
-use tetfem_mesh::TetMesh;
+use tetfem_mesh::{QuadraticNodes, TetMesh};
 
 fn array(name: &str, components: usize, values: Vec<f64>) -> VtuArray {
     VtuArray { name: name.into(), components, values, kind: VtuKind::Float64 }
 }
 
-/// Rest positions with displacement and reactions per vertex, and J, Cauchy stress, von
-/// Mises stress, principal stresses, energy density and material id per tet.
+/// Rest positions with displacement and reactions per node, and J, Cauchy stress, von
+/// Mises stress, principal stresses, energy density and material id per tet. With
+/// `quadratic`, the cells are 10-node tets over all nodes (VTK_QUADRATIC_TETRA), so
+/// ParaView interpolates the quadratic displacement; `u` and `reactions` then cover all
+/// nodes.
 pub fn result_vtu(
     mesh: &TetMesh,
+    quadratic: Option<&QuadraticNodes>,
     u: &[f64],
     stresses: &[ElementStress],
     reactions: &[f64],
     material_of: &[usize],
 ) -> VtuMesh {
     let cauchy: Vec<f64> = stresses.iter().flat_map(|s| s.cauchy.transpose().as_slice().to_vec()).collect();
+    let (points, tets, tets10) = match quadratic {
+        None => (mesh.vertices().to_vec(), mesh.tets().to_vec(), Vec::new()),
+        Some(q) => (q.positions(mesh), Vec::new(), q.elements().to_vec()),
+    };
     VtuMesh {
-        points: mesh.vertices().iter().map(|p| [p.x, p.y, p.z]).collect(),
-        tets: mesh.tets().to_vec(),
+        points: points.iter().map(|p| [p.x, p.y, p.z]).collect(),
+        tets,
+        tets10,
         point_data: vec![array("displacement", 3, u.to_vec()), array("reaction_force", 3, reactions.to_vec())],
         cell_data: vec![
             array("J", 1, stresses.iter().map(|s| s.j).collect()),

@@ -10,6 +10,7 @@ use tetfem_mesh::TetMesh;
 
 /// VTK's cell type number of a linear tetrahedron.
 const VTK_TETRA: i64 = 10;
+const VTK_QUADRATIC_TETRA: i64 = 24;
 
 /// How the values of a [`VtuArray`] are stored in the file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -61,6 +62,9 @@ pub struct VtuMesh {
     pub points: Vec<[f64; 3]>,
     /// Tets as four 0-based indices into `points` (VTK_TETRA, VTK's corner order).
     pub tets: Vec<[usize; 4]>,
+    /// 10-node tets (VTK_QUADRATIC_TETRA): corners, then the nodes on edges 01, 12, 20,
+    /// 03, 13, 23 (the order of `tetfem_mesh::TET_EDGES`). They follow `tets` in cell order.
+    pub tets10: Vec<[usize; 10]>,
     /// Arrays with one tuple per point (`<PointData>`).
     pub point_data: Vec<VtuArray>,
     /// Arrays with one tuple per tet (`<CellData>`).
@@ -70,6 +74,11 @@ pub struct VtuMesh {
 }
 
 impl VtuMesh {
+    /// Number of cells: 4-node and then 10-node tets.
+    pub fn num_cells(&self) -> usize {
+        self.tets.len() + self.tets10.len()
+    }
+
     /// The points and tets of `mesh`, with no data arrays.
     pub fn from_tet_mesh(mesh: &TetMesh) -> Self {
         VtuMesh {
@@ -107,7 +116,7 @@ pub fn write_vtu<W: Write + ?Sized>(w: &mut W, mesh: &VtuMesh) -> io::Result<()>
 /// into `<FieldData>` of the grid (with `NumberOfTuples`). As in VTK's own files,
 /// `NumberOfComponents` is written for arrays of more than one component only. Points are
 /// `Float64` triples; the cells are `Int64` `connectivity` and `offsets` (4, 8, 12, …) and
-/// `UInt8` `types` (all 10, VTK_TETRA). ASCII values are written with the shortest text
+/// `UInt8` `types` (10, VTK_TETRA, for `tets`; 24, VTK_QUADRATIC_TETRA, for `tets10`). ASCII values are written with the shortest text
 /// that reads back to the same `f64`, and binary ones as their bytes, so [`parse_vtu`]
 /// recovers them bit for bit either way. Array names are XML-escaped. Nothing is written
 /// unless the whole mesh is valid. `w` should be buffered (as in
@@ -123,7 +132,7 @@ pub fn write_vtu<W: Write + ?Sized>(w: &mut W, mesh: &VtuMesh) -> io::Result<()>
 /// not a whole number in `i32`'s range. Otherwise errors of `w`.
 pub fn write_vtu_with<W: Write + ?Sized>(w: &mut W, mesh: &VtuMesh, encoding: VtuEncoding) -> io::Result<()> {
     validate(mesh)?;
-    let (num_points, num_cells) = (mesh.points.len(), mesh.tets.len());
+    let (num_points, num_cells) = (mesh.points.len(), mesh.num_cells());
     let format = match encoding {
         VtuEncoding::Ascii => "ascii",
         VtuEncoding::Binary => "binary",
@@ -155,11 +164,24 @@ pub fn write_vtu_with<W: Write + ?Sized>(w: &mut W, mesh: &VtuMesh, encoding: Vt
     w.write_all(b"      </Points>\n      <Cells>\n")?;
     writeln!(w, "{INDENT}<DataArray type=\"Int64\" Name=\"connectivity\" format=\"{format}\">")?;
     // Indices are below the number of points, which fits an i64.
-    write_values(w, encoding, INDENT, 4 * num_cells, 4, |i| Value::I64(mesh.tets[i / 4][i % 4] as i64))?;
+    let linear = 4 * mesh.tets.len();
+    let connectivity = |i: usize| {
+        if i < linear {
+            mesh.tets[i / 4][i % 4]
+        } else {
+            mesh.tets10[(i - linear) / 10][(i - linear) % 10]
+        }
+    };
+    let per_line = if mesh.tets10.is_empty() { 4 } else { 10 };
+    write_values(w, encoding, INDENT, linear + 10 * mesh.tets10.len(), per_line, |i| {
+        Value::I64(connectivity(i) as i64)
+    })?;
     writeln!(w, "{INDENT}<DataArray type=\"Int64\" Name=\"offsets\" format=\"{format}\">")?;
-    write_values(w, encoding, INDENT, num_cells, 8, |t| Value::I64(4 * (t as i64 + 1)))?;
+    let offset = |t: usize| if t < mesh.tets.len() { 4 * (t + 1) } else { linear + 10 * (t + 1 - mesh.tets.len()) };
+    write_values(w, encoding, INDENT, num_cells, 8, |t| Value::I64(offset(t) as i64))?;
     writeln!(w, "{INDENT}<DataArray type=\"UInt8\" Name=\"types\" format=\"{format}\">")?;
-    write_values(w, encoding, INDENT, num_cells, 16, |_| Value::U8(VTK_TETRA as u8))?;
+    let kind = |t: usize| if t < mesh.tets.len() { VTK_TETRA } else { VTK_QUADRATIC_TETRA };
+    write_values(w, encoding, INDENT, num_cells, 16, |t| Value::U8(kind(t) as u8))?;
     w.write_all(b"      </Cells>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n")
 }
 
@@ -283,13 +305,14 @@ fn validate(mesh: &VtuMesh) -> io::Result<()> {
             return Err(invalid(format!("vtu: point {i} has the non-finite coordinate {c}")));
         }
     }
-    for (t, tet) in mesh.tets.iter().enumerate() {
-        if let Some(v) = tet.iter().find(|&&v| v >= num_points) {
+    let cells = mesh.tets.iter().map(|t| &t[..]).chain(mesh.tets10.iter().map(|t| &t[..]));
+    for (t, cell) in cells.enumerate() {
+        if let Some(v) = cell.iter().find(|&&v| v >= num_points) {
             return Err(invalid(format!("vtu: tet {t} uses point {v}, but there are {num_points} points")));
         }
     }
     check_arrays(&mesh.point_data, "point data", Some((num_points, "points")))?;
-    check_arrays(&mesh.cell_data, "cell data", Some((mesh.tets.len(), "tets")))?;
+    check_arrays(&mesh.cell_data, "cell data", Some((mesh.num_cells(), "tets")))?;
     check_arrays(&mesh.field_data, "field data", None)
 }
 
@@ -400,8 +423,8 @@ pub fn read_vtu(path: impl AsRef<Path>) -> Result<VtuMesh, IoError> {
     parse_vtu(&text, path)
 }
 
-/// Parses the text of a VTK XML UnstructuredGrid file whose cells are all linear tets;
-/// `path` is only used in errors.
+/// Parses the text of a VTK XML UnstructuredGrid file whose cells are all tets (4-node, then
+/// 10-node); `path` is only used in errors.
 ///
 /// Reads what [`write_vtu_with`] writes, bit for bit, and files of other writers that keep
 /// to that subset: a `<VTKFile type="UnstructuredGrid">` with one `<UnstructuredGrid>`, an
@@ -917,7 +940,7 @@ impl<'a> Document<'a> {
                 return Err(self.error(piece.line, expected, "`</Piece>` without one"));
             }
         }
-        mesh.tets = self.cells(piece, num_points, num_cells)?;
+        (mesh.tets, mesh.tets10) = self.cells(piece, num_points, num_cells)?;
         for (section, list, count) in [
             ("PointData", &mut mesh.point_data, tuples(num_points, "points")),
             ("CellData", &mut mesh.cell_data, tuples(num_cells, "cells")),
@@ -931,16 +954,23 @@ impl<'a> Document<'a> {
         Ok(mesh)
     }
 
-    /// Reads the `<Cells>` of `piece`, which must all be tets.
-    fn cells(&self, piece: &Element<'a>, num_points: usize, num_cells: usize) -> Result<Vec<[usize; 4]>, IoError> {
+    /// Reads the `<Cells>` of `piece`, which must all be tets: 4-node ones first, then
+    /// 10-node ones.
+    #[allow(clippy::type_complexity)]
+    fn cells(
+        &self,
+        piece: &Element<'a>,
+        num_points: usize,
+        num_cells: usize,
+    ) -> Result<(Vec<[usize; 4]>, Vec<[usize; 10]>), IoError> {
         let Some(cells) = self.only_child(piece, "Cells")? else {
             if num_cells == 0 {
-                return Ok(Vec::new());
+                return Ok((Vec::new(), Vec::new()));
             }
             return Err(self.error(piece.line, "a `<Cells>` element in `<Piece>`", "`</Piece>` without one"));
         };
-        // The named array with its header and values; `per` values per cell.
-        let array = |name: &str, per: usize| -> Result<(&Element<'a>, ArrayHeader, Vec<f64>), IoError> {
+        // The named array with its header and values: `tuples` tuples of `per` values.
+        let array = |name: &str, tuples: usize, per: usize| -> Result<(&Element<'a>, ArrayHeader, Vec<f64>), IoError> {
             let mut found = self.children(cells, "DataArray").filter(|a| a.attribute("Name") == Some(name));
             let array = found.next().ok_or_else(|| {
                 self.error(cells.line, format!("a `<DataArray Name=\"{name}\">` in `<Cells>`"), "none")
@@ -957,30 +987,45 @@ impl<'a> Document<'a> {
                     found,
                 ));
             }
-            let count = Count { tuples: num_cells, what: "cells", per: Some(per) };
+            let count = Count { tuples, what: "cells", per: Some(per) };
             let values = self.values(array, &header, Some(count))?;
             Ok((array, header, values))
         };
         // Types first, so that a file with other cells is refused for what they are.
-        let (types, header, values) = array("types", 1)?;
-        if let Some(i) = values.iter().position(|&v| v != VTK_TETRA as f64) {
-            let (line, found) = self.locate(types, &header, i, values[i]);
-            let found = cell_type_name(values[i], found);
-            return Err(self.error(line, "cell type 10 (VTK_TETRA; only tets are supported)", found));
+        let (types, header, kinds) = array("types", num_cells, 1)?;
+        let ok = |v: f64| v == VTK_TETRA as f64 || v == VTK_QUADRATIC_TETRA as f64;
+        if let Some(i) = kinds.iter().position(|&v| !ok(v)) {
+            let (line, found) = self.locate(types, &header, i, kinds[i]);
+            let found = cell_type_name(kinds[i], found);
+            return Err(self.error(line, "cell type 10 or 24 (VTK_TETRA, VTK_QUADRATIC_TETRA)", found));
         }
-        let (offsets, header, values) = array("offsets", 1)?;
-        if let Some(t) = (0..num_cells).find(|&t| values[t] != 4.0 * (t + 1) as f64) {
-            let (line, found) = self.locate(offsets, &header, t, values[t]);
-            return Err(self.error(line, format!("offset {} (4 vertices per tet)", 4 * (t + 1)), found));
+        let linear = kinds.iter().take_while(|&&v| v == VTK_TETRA as f64).count();
+        if let Some(i) = kinds[linear..].iter().position(|&v| v == VTK_TETRA as f64) {
+            let (line, found) = self.locate(types, &header, linear + i, kinds[linear + i]);
+            return Err(self.error(line, "4-node tets before all 10-node ones", found));
         }
-        // 4 vertices per cell, as the offsets have just confirmed.
-        let (connectivity, header, values) = array("connectivity", 4)?;
+        let size = |t: usize| if t < linear { 4 } else { 10 };
+        let (offsets, header, values) = array("offsets", num_cells, 1)?;
+        let mut end = 0;
+        for t in 0..num_cells {
+            end += size(t);
+            if values[t] != end as f64 {
+                let (line, found) = self.locate(offsets, &header, t, values[t]);
+                return Err(self.error(line, format!("offset {end} ({} vertices per cell)", size(t)), found));
+            }
+        }
+        // The sizes the offsets have just confirmed.
+        let (connectivity, header, values) = array("connectivity", end, 1)?;
         if let Some(i) = values.iter().position(|&v| v < 0.0 || v >= num_points as f64) {
             let (line, found) = self.locate(connectivity, &header, i, values[i]);
             return Err(self.error(line, format!("a point index below NumberOfPoints = {num_points}"), found));
         }
         // Whole numbers in range, so the casts are exact.
-        Ok(values.chunks_exact(4).map(|t| [t[0] as usize, t[1] as usize, t[2] as usize, t[3] as usize]).collect())
+        let (lin, quad) = values.split_at(4 * linear);
+        Ok((
+            lin.chunks_exact(4).map(|t| [t[0] as usize, t[1] as usize, t[2] as usize, t[3] as usize]).collect(),
+            quad.chunks_exact(10).map(|t| std::array::from_fn(|k| t[k] as usize)).collect(),
+        ))
     }
 
     fn header<'e>(&self, array: &'e Element<'a>) -> Result<ArrayHeader<'e>, IoError> {

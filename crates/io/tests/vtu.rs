@@ -226,10 +226,13 @@ fn other_cell_types_are_named() {
     let text = TET.replace(">10<", ">5<");
     assert_eq!(
         message(&text),
-        "m.vtu line 16: expected cell type 10 (VTK_TETRA; only tets are supported), found `5` (VTK_TRIANGLE)"
+        "m.vtu line 16: expected cell type 10 or 24 (VTK_TETRA, VTK_QUADRATIC_TETRA), found `5` (VTK_TRIANGLE)"
     );
+    let text = TET.replace(">10<", ">12<");
+    assert!(message(&text).ends_with("found `12` (VTK_HEXAHEDRON)"));
+    // A 10-node type with four points is caught by its offsets.
     let text = TET.replace(">10<", ">24<");
-    assert!(message(&text).ends_with("found `24` (VTK_QUADRATIC_TETRA)"));
+    assert!(message(&text).contains("expected offset 10 (10 vertices per cell), found `4`"), "{}", message(&text));
 }
 
 #[test]
@@ -241,7 +244,7 @@ fn malformed_files_name_the_line() {
         ("0 1\n2", "0 1\n2 3 4", 8, "`</DataArray>` after 4 values (4 points), found `4`"),
         ("0 0 1\n<Inf", "0 0 nan\n<Inf", 12, "a finite coordinate, found `nan`"),
         (">0 1 2 3<", ">0 1 2 4<", 18, "a point index below NumberOfPoints = 4, found `4`"),
-        (">4</", ">3</", 17, "offset 4 (4 vertices per tet), found `3`"),
+        (">4</", ">3</", 17, "offset 4 (4 vertices per cell), found `3`"),
         ("[ 7 ]", "[ 7.5 ]", 10, "an integer in `<DataArray Name=\"gmsh:physical\">`, found `7.5`"),
         (
             "[ 7 ]",
@@ -406,7 +409,35 @@ fn binary_files_of_other_layouts_are_read() {
     let text = big_endian_tet("", 48).replace(&base64(&[10]), &base64(&[5]));
     assert_eq!(
         message(&text),
-        "m.vtu line 9: expected cell type 10 (VTK_TETRA; only tets are supported), found 5 (value 0 of the binary \
+        "m.vtu line 9: expected cell type 10 or 24 (VTK_TETRA, VTK_QUADRATIC_TETRA), found 5 (value 0 of the binary \
          data) (VTK_TRIANGLE)"
     );
+}
+
+/// 10-node tets (VTK_QUADRATIC_TETRA) after 4-node ones round-trip in both encodings, with
+/// cell data over all cells; a 4-node tet after a 10-node one is refused.
+#[test]
+fn quadratic_tets_round_trip() {
+    let mesh = box_mesh([3, 2, 2], 0.1, BoxSplit::Conforming).unwrap();
+    let q = tetfem_mesh::QuadraticNodes::new(&mesh);
+    let mut vtu = VtuMesh {
+        points: q.positions(&mesh).iter().map(|p| [p.x, p.y, p.z]).collect(),
+        tets: mesh.tets()[..3].to_vec(),
+        tets10: q.elements()[3..].to_vec(),
+        ..VtuMesh::default()
+    };
+    let n = vtu.num_cells();
+    assert_eq!(n, mesh.num_tets());
+    vtu.cell_data.push(VtuArray::float64("id", 1, (0..n).map(|t| t as f64).collect()));
+    vtu.point_data.push(VtuArray::float64("u", 3, (0..3 * vtu.points.len()).map(|i| i as f64 * 1e-3).collect()));
+    for encoding in [VtuEncoding::Ascii, VtuEncoding::Binary] {
+        let mut out = Vec::new();
+        write_vtu_with(&mut out, &vtu, encoding).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert_eq!(parse_vtu(&text, Path::new("q.vtu")).unwrap(), vtu, "{encoding:?}");
+    }
+    let text = written(&vtu);
+    let swapped = text.replacen("10 10 10 24", "24 10 10 24", 1);
+    assert_ne!(swapped, text, "the types line is where the test expects it");
+    assert!(parse(&swapped).is_err());
 }
