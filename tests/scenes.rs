@@ -261,6 +261,8 @@ fn bad_scenes_get_clear_errors() {
     assert_error("overlap", &overlap, &["element 0", "two materials"]);
     assert_error("no-fix", &GOOD.replace("[[fix]]\nselection = \"left\"\n", ""), &["no [[fix]]", "rigid"]);
     assert_error("nu", &GOOD.replace("poisson = 0.3", "poisson = 0.5"), &["Poisson", "0.5"]);
+    assert_error("cg-rtol", &(GOOD.to_string() + "[analysis]\ncg_rtol = 2\n"), &["cg_rtol", "between 0 and 1"]);
+    assert_error("order", &GOOD.replace("spacing = 0.1 }", "spacing = 0.1 }\norder = 3"), &["order", "10-node"]);
     assert_error(
         "x-only",
         &GOOD.replace("selection = \"left\"\n", "selection = \"left\"\ncomponents = [\"x\"]\n"),
@@ -523,4 +525,13 @@ fn study_compares_element_orders() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("st2/study.json")).unwrap()).unwrap();
     assert_eq!(json["rows"].as_array().unwrap().len(), 5);
+    // A repeated order is one knob, not two merged into one sequence.
+    let out = tetfem(
+        &["study", path.to_str().unwrap(), "--levels", "2", "--orders", "2,2", "--quiet", "--out", "st3"],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("st3/study.json")).unwrap()).unwrap();
+    assert_eq!(json["rows"].as_array().unwrap().len(), 2);
 }

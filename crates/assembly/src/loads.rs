@@ -1,4 +1,4 @@
-//! External loads as flat full-DOF vectors (`3·num_vertices` values, DOF `3·v + c`), and
+//! External loads as flat full-DOF vectors (`3·num_nodes` values, DOF `3·n + c`), and
 //! the support reactions of an equilibrium state.
 //!
 //! A load vector holds the forces the outside world applies to the nodes, so equilibrium

@@ -485,7 +485,8 @@ fn apply_load(
         match quadratic {
             None => tetfem_assembly::surface_traction_load(positions, faces, t, f_ext),
             Some(q) => {
-                tetfem_assembly::quadratic_surface_traction_load(positions, &six_node_faces(q, faces, user)?, t, f_ext)
+                let six = six_node_faces(&data.mesh, q, faces, user)?;
+                tetfem_assembly::quadratic_surface_traction_load(positions, &six, t, f_ext)
             }
         }
         Ok(())
@@ -519,7 +520,7 @@ fn apply_load(
         let faces = sel.faces(l.selection.as_deref().unwrap_or_default(), user)?;
         if let Some(q) = quadratic {
             // Checked here so the follower load's conversion cannot fail later.
-            six_node_faces(q, &faces, user)?;
+            six_node_faces(&data.mesh, q, &faces, user)?;
         }
         pressures.push((faces, p));
     } else if let Some(g) = l.gravity {
@@ -543,14 +544,33 @@ fn apply_load(
 }
 
 /// The six nodes of each triangle for 10-node tets, or an error naming a triangle that is
-/// not a face of the mesh (a TetGen `.face` entry no tet has), whose edge nodes do not exist.
-fn six_node_faces(q: &QuadraticNodes, faces: &[[usize; 3]], user: &str) -> Result<Vec<[usize; 6]>> {
+/// not a face of the mesh's tets (a TetGen `.face` entry no tet has): its edge nodes may
+/// not exist, and those that do share no element with the opposite corner.
+fn six_node_faces(mesh: &TetMesh, q: &QuadraticNodes, faces: &[[usize; 3]], user: &str) -> Result<Vec<[usize; 6]>> {
+    let sorted = |f: [usize; 3]| {
+        let mut k = f;
+        k.sort_unstable();
+        k
+    };
+    let mut tet_faces: Vec<[usize; 3]> = mesh
+        .tets()
+        .iter()
+        .flat_map(|t| [[t[0], t[1], t[2]], [t[0], t[1], t[3]], [t[0], t[2], t[3]], [t[1], t[2], t[3]]])
+        .map(sorted)
+        .collect();
+    tet_faces.sort_unstable();
     faces
         .iter()
         .map(|&f| {
-            q.face_nodes(f).with_context(|| {
-                format!("{user}: triangle {f:?} is not a face of the mesh's tets, so 10-node tets have no nodes on it")
-            })
+            let missing = || {
+                anyhow::anyhow!(
+                    "{user}: triangle {f:?} is not a face of the mesh's tets, so 10-node tets cannot load it"
+                )
+            };
+            if tet_faces.binary_search(&sorted(f)).is_err() {
+                return Err(missing());
+            }
+            q.face_nodes(f).ok_or_else(missing)
         })
         .collect()
 }

@@ -155,7 +155,8 @@ struct AnalysisSummary<'a> {
     newton_iterations: usize,
     final_residual_n: f64,
     max_displacement_m: f64,
-    max_displacement_vertex: usize,
+    /// A vertex, or for 10-node tets possibly an edge node (index ≥ the vertex count).
+    max_displacement_node: usize,
     max_displacement_at_m: [f64; 3],
     max_von_mises_pa: f64,
     max_von_mises_element: usize,
@@ -380,7 +381,7 @@ fn run_analysis(
         newton_iterations: solution.newton_iterations,
         final_residual_n: solution.residual,
         max_displacement_m: max_u,
-        max_displacement_vertex: max_v,
+        max_displacement_node: max_v,
         max_displacement_at_m: {
             let p = &asm.rest_positions()[3 * max_v..3 * max_v + 3];
             [p[0], p[1], p[2]]
@@ -419,7 +420,7 @@ fn run_analysis(
         tetfem_solve::LinearSolver::Direct => String::new(),
     };
     progress.println(format!(
-        "{analysis:?}: max displacement {max_u:.4e} m at vertex {max_v}, max von Mises {max_vm:.4e} Pa in element {max_e}, \
+        "{analysis:?}: max displacement {max_u:.4e} m at node {max_v}, max von Mises {max_vm:.4e} Pa in element {max_e}, \
          reaction imbalance {:.1e}{cg}",
         summary.load_imbalance_relative
     ));

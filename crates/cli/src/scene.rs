@@ -567,6 +567,13 @@ impl Scene {
                 bail!("{origin}: [[load]] number {} ({}) needs a `selection`", i + 1, kinds[0]);
             }
         }
+        let a = &self.analysis;
+        if !(a.cg_rtol > 0.0 && a.cg_rtol < 1.0) {
+            bail!("{origin}: [analysis] cg_rtol must lie between 0 and 1 (e.g. 1e-10), got {}", a.cg_rtol);
+        }
+        if a.cg_max_iterations == 0 {
+            bail!("{origin}: [analysis] cg_max_iterations must be at least 1");
+        }
         if self.analysis.model.to_vec().is_empty() {
             bail!("{origin}: [analysis] model is an empty list");
         }

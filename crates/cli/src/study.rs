@@ -147,6 +147,17 @@ fn refined(scene: &Scene, base: &Path, level: usize, dir: &Path) -> Result<Scene
     Ok(s)
 }
 
+/// `items` without repeats, in their first order (a repeated knob would merge its rows).
+fn unique<T: PartialEq>(items: Vec<T>) -> Vec<T> {
+    let mut out = Vec::with_capacity(items.len());
+    for item in items {
+        if !out.contains(&item) {
+            out.push(item);
+        }
+    }
+    out
+}
+
 /// Nodes each node-force load acts on.
 fn node_counts(scene: &Scene, base: &Path) -> Result<Vec<Option<usize>>> {
     let data = crate::model::build_mesh(scene, base)?;
@@ -247,26 +258,21 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
             .map(|m| if *m == ModelArg::Linear { AnalysisModel::Linear } else { AnalysisModel::Nonlinear })
             .collect()
     };
-    let rtols = if args.rtol.is_empty() { vec![scene.analysis.rtol] } else { args.rtol.clone() };
+    let models = unique(models);
+    let rtols = unique(if args.rtol.is_empty() { vec![scene.analysis.rtol] } else { args.rtol.clone() });
     let probe = args.probe.clone().or_else(|| scene.output.probe.clone());
     let exe = std::env::current_exe().context("finding the tetfem executable")?;
     let mut warnings = Vec::new();
-    if args.levels > 1 {
-        let coarse = selection_extents(&scene, &base)?;
-        let size = crate::model::build_mesh(&scene, &base)
-            .map(|d| {
-                let (lo, hi) = d.mesh.bounding_box();
-                (hi - lo).norm()
-            })
-            .unwrap_or(1.0);
-        for level in 1..args.levels {
-            let s = refined(&scene, &base, level, &out)?;
-            warnings.extend(selection_drift(&coarse, &selection_extents(&s, &base)?, level, size));
-        }
-        for w in &warnings {
-            eprintln!("warning: {w}");
-        }
-    }
+    // Selections are compared with level 0 as each level is first reached, so a level that
+    // --max-dofs skips is never built.
+    let coarse_extents = if args.levels > 1 { selection_extents(&scene, &base)? } else { Vec::new() };
+    let size = crate::model::build_mesh(&scene, &base)
+        .map(|d| {
+            let (lo, hi) = d.mesh.bounding_box();
+            (hi - lo).norm()
+        })
+        .unwrap_or(1.0);
+    let mut drift_checked = vec![false; args.levels];
     let mut rows: Vec<Row> = Vec::new();
     let solvers: Vec<LinearSolver> = if args.solvers.is_empty() {
         vec![scene.analysis.solver]
@@ -276,7 +282,8 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
             .map(|s| if *s == SolverArg::Direct { LinearSolver::Direct } else { LinearSolver::ConjugateGradient })
             .collect()
     };
-    let orders: Vec<u8> = if args.orders.is_empty() { vec![scene.mesh.order] } else { args.orders.clone() };
+    let solvers = unique(solvers);
+    let orders = unique(if args.orders.is_empty() { vec![scene.mesh.order] } else { args.orders.clone() });
     let mut knobs = Vec::new();
     for &model in &models {
         for &rtol in &rtols {
@@ -304,7 +311,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     {
         for (knob, model, rtol, solver, order) in knobs {
             for level in 0..args.levels {
-                let previous = rows.iter().rev().find(|r| r.knob == knob).map(|r| r.free_dofs);
+                let previous = rows.iter().find(|r| r.knob == knob && r.level + 1 == level).map(|r| r.free_dofs);
                 if let (Some(max), Some(prev)) = (args.max_dofs, previous) {
                     if 8 * prev > max {
                         let skip = format!(
@@ -324,6 +331,12 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 let dir = out.join(&tag);
                 std::fs::create_dir_all(&dir)?;
                 let mut s = refined(&scene, &base, level, &out)?;
+                if level > 0 && !std::mem::replace(&mut drift_checked[level], true) {
+                    for w in selection_drift(&coarse_extents, &selection_extents(&s, &base)?, level, size) {
+                        eprintln!("warning: {w}");
+                        warnings.push(w);
+                    }
+                }
                 s.analysis.model = OneOrMany::One(model);
                 s.analysis.rtol = rtol;
                 s.analysis.solver = solver;

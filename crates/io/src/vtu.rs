@@ -115,7 +115,7 @@ pub fn write_vtu<W: Write + ?Sized>(w: &mut W, mesh: &VtuMesh) -> io::Result<()>
 /// Point data and cell data go into the piece's `<PointData>` and `<CellData>`, field data
 /// into `<FieldData>` of the grid (with `NumberOfTuples`). As in VTK's own files,
 /// `NumberOfComponents` is written for arrays of more than one component only. Points are
-/// `Float64` triples; the cells are `Int64` `connectivity` and `offsets` (4, 8, 12, …) and
+/// `Float64` triples; the cells are `Int64` `connectivity` and `offsets` (4, 8, 12, … for 4-node tets, then steps of 10) and
 /// `UInt8` `types` (10, VTK_TETRA, for `tets`; 24, VTK_QUADRATIC_TETRA, for `tets10`). ASCII values are written with the shortest text
 /// that reads back to the same `f64`, and binary ones as their bytes, so [`parse_vtu`]
 /// recovers them bit for bit either way. Array names are XML-escaped. Nothing is written
@@ -970,29 +970,30 @@ impl<'a> Document<'a> {
             return Err(self.error(piece.line, "a `<Cells>` element in `<Piece>`", "`</Piece>` without one"));
         };
         // The named array with its header and values: `tuples` tuples of `per` values.
-        let array = |name: &str, tuples: usize, per: usize| -> Result<(&Element<'a>, ArrayHeader, Vec<f64>), IoError> {
-            let mut found = self.children(cells, "DataArray").filter(|a| a.attribute("Name") == Some(name));
-            let array = found.next().ok_or_else(|| {
-                self.error(cells.line, format!("a `<DataArray Name=\"{name}\">` in `<Cells>`"), "none")
-            })?;
-            if let Some(second) = found.next() {
-                return Err(self.error(second.line, format!("one `{name}` array"), "a second one"));
-            }
-            let header = self.header(array)?;
-            if header.scalar.is_float() || header.components != 1 {
-                let found = array.attribute("type").map_or("no type".into(), quoted);
-                return Err(self.error(
-                    array.line,
-                    format!("a single-component integer array as {}", array.tag()),
-                    found,
-                ));
-            }
-            let count = Count { tuples, what: "cells", per: Some(per) };
-            let values = self.values(array, &header, Some(count))?;
-            Ok((array, header, values))
-        };
+        let array =
+            |name: &str, tuples: usize, what: &'static str| -> Result<(&Element<'a>, ArrayHeader, Vec<f64>), IoError> {
+                let mut found = self.children(cells, "DataArray").filter(|a| a.attribute("Name") == Some(name));
+                let array = found.next().ok_or_else(|| {
+                    self.error(cells.line, format!("a `<DataArray Name=\"{name}\">` in `<Cells>`"), "none")
+                })?;
+                if let Some(second) = found.next() {
+                    return Err(self.error(second.line, format!("one `{name}` array"), "a second one"));
+                }
+                let header = self.header(array)?;
+                if header.scalar.is_float() || header.components != 1 {
+                    let found = array.attribute("type").map_or("no type".into(), quoted);
+                    return Err(self.error(
+                        array.line,
+                        format!("a single-component integer array as {}", array.tag()),
+                        found,
+                    ));
+                }
+                let count = Count { tuples, what, per: Some(1) };
+                let values = self.values(array, &header, Some(count))?;
+                Ok((array, header, values))
+            };
         // Types first, so that a file with other cells is refused for what they are.
-        let (types, header, kinds) = array("types", num_cells, 1)?;
+        let (types, header, kinds) = array("types", num_cells, "cells")?;
         let ok = |v: f64| v == VTK_TETRA as f64 || v == VTK_QUADRATIC_TETRA as f64;
         if let Some(i) = kinds.iter().position(|&v| !ok(v)) {
             let (line, found) = self.locate(types, &header, i, kinds[i]);
@@ -1005,7 +1006,7 @@ impl<'a> Document<'a> {
             return Err(self.error(line, "4-node tets before all 10-node ones", found));
         }
         let size = |t: usize| if t < linear { 4 } else { 10 };
-        let (offsets, header, values) = array("offsets", num_cells, 1)?;
+        let (offsets, header, values) = array("offsets", num_cells, "cells")?;
         let mut end = 0;
         for t in 0..num_cells {
             end += size(t);
@@ -1015,7 +1016,7 @@ impl<'a> Document<'a> {
             }
         }
         // The sizes the offsets have just confirmed.
-        let (connectivity, header, values) = array("connectivity", end, 1)?;
+        let (connectivity, header, values) = array("connectivity", end, "cell vertices (from the offsets)")?;
         if let Some(i) = values.iter().position(|&v| v < 0.0 || v >= num_points as f64) {
             let (line, found) = self.locate(connectivity, &header, i, values[i]);
             return Err(self.error(line, format!("a point index below NumberOfPoints = {num_points}"), found));

@@ -51,7 +51,8 @@ pub struct CgReport {
     pub iterations: usize,
     /// Final ‖b − A x‖ / ‖b‖ (0 for b = 0).
     pub relative_residual: f64,
-    /// Whether the tolerance was met.
+    /// Whether the true residual met the tolerance, within a factor 10: the recurrence's
+    /// residual, which stops the iteration, drifts from the true one at tight tolerances.
     pub converged: bool,
 }
 
@@ -164,13 +165,12 @@ impl Pcg {
                 let scale: Vec<f64> = diag.iter().map(|d| 1.0 / d.sqrt()).collect();
                 let mut ic_shift = 0.0;
                 loop {
-                    if let Some(factor) = incomplete_cholesky(a, shift, &scale, ic_shift) {
-                        break Setup::Ic { scale, factor, ic_shift };
-                    }
-                    // Manteuffel's remedy: factor S + αI for a growing α instead.
-                    ic_shift = if ic_shift == 0.0 { 1e-3 } else { 2.0 * ic_shift };
-                    if ic_shift > 1e3 {
-                        return Err(SolveError::NotPositiveDefinite { unknown: 0 });
+                    match incomplete_cholesky(a, shift, &scale, ic_shift) {
+                        Ok(factor) => break Setup::Ic { scale, factor, ic_shift },
+                        // Manteuffel's remedy: factor S + αI for a growing α instead; a
+                        // matrix that needs α > 1000 (diagonal 1) is far from definite.
+                        Err(unknown) if ic_shift > 1e3 => return Err(SolveError::NotPositiveDefinite { unknown }),
+                        Err(_) => ic_shift = if ic_shift == 0.0 { 1e-3 } else { 2.0 * ic_shift },
                     }
                 }
             }
@@ -288,8 +288,9 @@ impl Pcg {
     }
 }
 
-/// IC(0) of S = D (A + shift·I) D + αI, D = diag(scale); `None` on a non-positive pivot.
-fn incomplete_cholesky(a: &CsMat<f64>, shift: f64, scale: &[f64], alpha: f64) -> Option<LowerFactor> {
+/// IC(0) of S = D (A + shift·I) D + αI, D = diag(scale); the row of the first
+/// non-positive pivot on failure.
+fn incomplete_cholesky(a: &CsMat<f64>, shift: f64, scale: &[f64], alpha: f64) -> Result<LowerFactor, usize> {
     let n = a.rows();
     let mut indptr = Vec::with_capacity(n + 1);
     let mut indices = Vec::with_capacity(lower_len(a));
@@ -329,13 +330,13 @@ fn incomplete_cholesky(a: &CsMat<f64>, shift: f64, scale: &[f64], alpha: f64) ->
             work[indices[p]] = 0.0;
         }
         if pivot.is_nan() || pivot <= 1e-12 * diag.abs().max(f64::MIN_POSITIVE) {
-            return None;
+            return Err(i);
         }
         indices.push(i);
         data.push(pivot.sqrt());
         indptr.push(indices.len());
     }
-    Some(LowerFactor { indptr, indices, data })
+    Ok(LowerFactor { indptr, indices, data })
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
