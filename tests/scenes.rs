@@ -380,20 +380,26 @@ fn conjugate_gradient_scene_matches_the_direct_solver() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("conjugate gradients"), "{out:?}");
 }
 
+/// Runs `tetfem study` on GOOD in `dir` with `args` into `dir/out`; returns the printed
+/// table and study.json.
+fn study_good(dir: &Path, args: &[&str], out: &str) -> (String, serde_json::Value) {
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, GOOD).unwrap();
+    let mut all = vec!["study", path.to_str().unwrap()];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--quiet", "--out", out]);
+    let run = tetfem(&all, dir);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let json = serde_json::from_str(&std::fs::read_to_string(dir.join(out).join("study.json")).unwrap()).unwrap();
+    (String::from_utf8_lossy(&run.stdout).into_owned(), json)
+}
+
 /// `--solvers direct,cg` makes two knobs with the same answers at every level.
 #[test]
 fn study_compares_solvers() {
     let dir = out_dir("study-solvers");
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("scene.toml");
-    std::fs::write(&path, GOOD).unwrap();
-    let out = tetfem(
-        &["study", path.to_str().unwrap(), "--levels", "2", "--solvers", "direct,cg", "--quiet", "--out", "st"],
-        &dir,
-    );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("st/study.json")).unwrap()).unwrap();
+    let (_, json) = study_good(&dir, &["--levels", "2", "--solvers", "direct,cg"], "st");
     let rows = json["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 4);
     // GOOD runs the default (nonlinear) analysis.
@@ -482,13 +488,7 @@ fn quadratic_course_beam_is_closer_than_refined_linear() {
 fn study_compares_element_orders() {
     let dir = out_dir("study-orders");
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("scene.toml");
-    std::fs::write(&path, GOOD).unwrap();
-    let out =
-        tetfem(&["study", path.to_str().unwrap(), "--levels", "3", "--orders", "1,2", "--quiet", "--out", "st"], &dir);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("st/study.json")).unwrap()).unwrap();
+    let (_, json) = study_good(&dir, &["--levels", "3", "--orders", "1,2"], "st");
     let rows = json["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 6);
     let p1: Vec<_> = rows.iter().filter(|r| r["knob"] == "nonlinear P1").collect();
@@ -502,36 +502,11 @@ fn study_compares_element_orders() {
     let expected: Vec<f64> = estimates.iter().map(|e| f(&e["expected_order"])).collect();
     assert_eq!(expected, [2.0, 3.0]);
     // A DOF budget that admits P1's finest level but not P2's.
-    let budget = 8 * p1[1]["free_dofs"].as_u64().unwrap();
-    let out = tetfem(
-        &[
-            "study",
-            path.to_str().unwrap(),
-            "--levels",
-            "3",
-            "--orders",
-            "1,2",
-            "--max-dofs",
-            &budget.to_string(),
-            "--quiet",
-            "--out",
-            "st2",
-        ],
-        &dir,
-    );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let table = String::from_utf8_lossy(&out.stdout);
+    let budget = (8 * p1[1]["free_dofs"].as_u64().unwrap()).to_string();
+    let (table, json) = study_good(&dir, &["--levels", "3", "--orders", "1,2", "--max-dofs", &budget], "st2");
     assert!(table.contains("nonlinear P2: level 2 and finer skipped"), "{table}");
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("st2/study.json")).unwrap()).unwrap();
     assert_eq!(json["rows"].as_array().unwrap().len(), 5);
     // A repeated order is one knob, not two merged into one sequence.
-    let out = tetfem(
-        &["study", path.to_str().unwrap(), "--levels", "2", "--orders", "2,2", "--quiet", "--out", "st3"],
-        &dir,
-    );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("st3/study.json")).unwrap()).unwrap();
+    let (_, json) = study_good(&dir, &["--levels", "2", "--orders", "2,2"], "st3");
     assert_eq!(json["rows"].as_array().unwrap().len(), 2);
 }
