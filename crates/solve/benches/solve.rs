@@ -51,6 +51,8 @@ fn bench(c: &mut Criterion) {
             let opts = CgOptions { preconditioner: pre, ..CgOptions::default() };
             let mut cg = Pcg::new(a, &opts).unwrap();
             group.bench_function(BenchmarkId::new("cg_setup", &name), |b| b.iter(|| cg.setup(a, 0.0).unwrap()));
+            // Set up here too, so a filter that runs only `cg_solve` still has a preconditioner.
+            cg.setup(a, 0.0).unwrap();
             let rhs: Vec<f64> = (0..a.rows()).map(|i| if i % 3 == 2 { -1.0 } else { 0.0 }).collect();
             group.bench_function(BenchmarkId::new("cg_solve", &name), |b| {
                 b.iter(|| {
