@@ -442,7 +442,7 @@ fn quadratic_elements_hang_the_bar_exactly() {
     let c = 1000.0 * 9.81 / (2.0 * 1e5);
     let worst =
         m.points.iter().enumerate().map(|(v, p)| (u[3 * v + 2] + c * (1.0 - p[2] * p[2])).abs()).fold(0.0, f64::max);
-    // Measured 1.2e-15 m against a 0.049 m elongation, at every node: the solver's roundoff.
+    // Measured 2.3e-14 m against a 0.049 m elongation, at every node: the solver's roundoff.
     assert!(worst < 1e-12, "max error {worst:e} m");
     // result.vtu holds 10-node cells over all nodes; read back as a mesh, it is the corners.
     assert!(m.tets.is_empty() && m.tets10.len() == 400, "{} {}", m.tets.len(), m.tets10.len());

@@ -71,8 +71,7 @@ impl StiffnessMatrix {
 }
 
 /// Polynomial order of the elements' displacement field.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ElementOrder {
     /// 4-node tets, linear displacement, constant strain (P1): cheap, but they lock in
     /// bending and near incompressibility.

@@ -31,7 +31,7 @@ fn add_at(out: &mut [f64], v: usize, f: &Vector3<f64>) {
 
 /// Checked before anything is written, so a bad face never leaves `out` half updated.
 #[track_caller]
-fn check_faces(positions: &[f64], faces: &[[usize; 3]]) {
+fn check_faces<const N: usize>(positions: &[f64], faces: &[[usize; N]]) {
     assert_eq!(positions.len() % 3, 0, "position vector length {} is not a multiple of 3", positions.len());
     let n = positions.len() / 3;
     if let Some((f, face)) = faces.iter().enumerate().find(|(_, face)| face.iter().any(|&v| v >= n)) {
@@ -186,15 +186,6 @@ pub fn pressure_potential(positions: &[f64], faces: &[[usize; 3]], pressure: f64
     pressure * volume
 }
 
-#[track_caller]
-fn check_faces6(positions: &[f64], faces: &[[usize; 6]]) {
-    assert_eq!(positions.len() % 3, 0, "position vector length {} is not a multiple of 3", positions.len());
-    let n = positions.len() / 3;
-    if let Some((f, face)) = faces.iter().enumerate().find(|(_, face)| face.iter().any(|&v| v >= n)) {
-        panic!("face {f} {face:?} names a node beyond the {n} nodes of the positions");
-    }
-}
-
 /// Adds the consistent nodal loads of a constant traction on flat 6-node triangles
 /// `[a, b, c, ab, bc, ca]` (the faces of quadratic tets, edge nodes at the midpoints) into
 /// `out`: ∫N_a dA is 0 at the corners and A/3 at each edge node, so the edge nodes carry
@@ -209,7 +200,7 @@ pub fn quadratic_surface_traction_load(
     traction: Vector3<f64>,
     out: &mut [f64],
 ) {
-    check_faces6(positions, faces);
+    check_faces(positions, faces);
     check_out(positions, out);
     for face in faces {
         let corners = [face[0], face[1], face[2]];
@@ -263,7 +254,7 @@ fn tri6_shape(l: &[f64; 3]) -> ([f64; 6], [f64; 6], [f64; 6]) {
 /// As [`pressure_load`].
 #[track_caller]
 pub fn quadratic_pressure_load(positions: &[f64], faces: &[[usize; 6]], pressure: f64, out: &mut [f64]) {
-    check_faces6(positions, faces);
+    check_faces(positions, faces);
     check_out(positions, out);
     for face in faces {
         let x = face.map(|v| vertex(positions, v));
@@ -299,7 +290,7 @@ pub fn quadratic_pressure_load_jacobian(
     faces: &[[usize; 6]],
     pressure: f64,
 ) -> Vec<(usize, usize, f64)> {
-    check_faces6(positions, faces);
+    check_faces(positions, faces);
     let mut triplets = Vec::with_capacity(324 * faces.len());
     for face in faces {
         let x = face.map(|v| vertex(positions, v));

@@ -139,23 +139,26 @@ fn rigid_motions_give_zero_force() {
     }
 }
 
+/// The bits of K, f and E at `x`, assembled on a pool of `threads` threads.
+pub(crate) fn assembly_bits(asm: &Assembler, x: &[f64], threads: usize) -> (Vec<u64>, Vec<u64>, u64) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut k = asm.new_stiffness();
+        asm.stiffness(x, &mut k).unwrap();
+        let mut f = vec![0.0; asm.num_dofs()];
+        asm.force(x, &mut f).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        (bits(k.as_csmat().data()), bits(&f), asm.energy(x).to_bits())
+    })
+}
+
 #[test]
 fn results_are_bitwise_identical_for_any_thread_count() {
     let mesh = box_mesh([9, 6, 5], 0.05, BoxSplit::Conforming).unwrap();
     let (_, material) = materials().pop().unwrap();
     let asm = Assembler::new(&mesh, material);
     let x = deformed(&asm, 0.5);
-    let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let mut k = asm.new_stiffness();
-            asm.stiffness(&x, &mut k).unwrap();
-            let mut f = vec![0.0; asm.num_dofs()];
-            asm.force(&x, &mut f).unwrap();
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            (bits(k.as_csmat().data()), bits(&f), asm.energy(&x).to_bits())
-        })
-    };
+    let run = |threads| assembly_bits(&asm, &x, threads);
     let one = run(1);
     for threads in [2, 3, 7] {
         assert!(run(threads) == one, "{threads} threads differ from 1");

@@ -1,7 +1,7 @@
 //! Quadratic (10-node) tets: derivatives by finite differences, exactness of the discrete
 //! field, loads, determinism.
 
-use super::tests::{deformed, irregular_mesh, materials, Lcg};
+use super::tests::{assembly_bits, deformed, irregular_mesh, materials, Lcg};
 use super::*;
 use nalgebra::Vector3;
 use std::sync::Arc;
@@ -100,17 +100,7 @@ fn quadratic_assembly_is_bitwise_deterministic() {
     let (_, material) = materials().pop().unwrap();
     let asm = quadratic(&mesh, material);
     let x = deformed(&asm, 0.5);
-    let run = |threads| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let mut k = asm.new_stiffness();
-            asm.stiffness(&x, &mut k).unwrap();
-            let mut f = vec![0.0; asm.num_dofs()];
-            asm.force(&x, &mut f).unwrap();
-            (k.as_csmat().data().to_vec(), f, asm.energy(&x))
-        })
-    };
-    assert_eq!(run(1), run(3));
+    assert_eq!(assembly_bits(&asm, &x, 1), assembly_bits(&asm, &x, 3));
 }
 
 /// Gravity's consistent loads sum to the weight; tractions and pressures on flat faces sum

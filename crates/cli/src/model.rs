@@ -318,7 +318,7 @@ pub struct Setup {
     /// Body forces: density per element and acceleration, applied once an assembler exists.
     pub body_forces: Vec<(Vec<f64>, Vector3<f64>)>,
     /// Pressure loads: faces and pressure.
-    pub pressures: Vec<(Vec<[usize; 3]>, f64)>,
+    pub pressures: Vec<(SurfaceFaces, f64)>,
     /// Per fix: its selection name and fixed DOFs.
     pub fixes: Vec<(String, Vec<usize>)>,
     pub warnings: Vec<String>,
@@ -326,14 +326,13 @@ pub struct Setup {
     pub quadratic: Option<QuadraticNodes>,
 }
 
-impl Setup {
-    /// A boundary triangle's nodes for surface loads: the corners, or the six nodes of a
-    /// 10-node tet's face.
-    pub fn face_nodes6(&self, faces: &[[usize; 3]]) -> Vec<[usize; 6]> {
-        let q = self.quadratic.as_ref().expect("10-node tets");
-        // build_setup checked every pressure face (six_node_faces).
-        faces.iter().map(|&f| q.face_nodes(f).expect("checked in build_setup")).collect()
-    }
+/// The faces a surface load acts on: triangles of 4-node tets, or the 6-node faces of
+/// 10-node ones.
+pub enum SurfaceFaces {
+    /// Corner triangles, outward.
+    Linear(Vec<[usize; 3]>),
+    /// Corners, then the nodes on edges ab, bc, ca.
+    Quadratic(Vec<[usize; 6]>),
 }
 
 /// Resolves materials, fixes and loads.
@@ -475,7 +474,7 @@ fn apply_load(
     material_of: &[usize],
     (positions, quadratic): (&[f64], Option<&QuadraticNodes>),
     f_ext: &mut [f64],
-    pressures: &mut Vec<(Vec<[usize; 3]>, f64)>,
+    pressures: &mut Vec<(SurfaceFaces, f64)>,
     body_forces: &mut Vec<(Vec<f64>, Vector3<f64>)>,
 ) -> Result<()> {
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
@@ -518,10 +517,10 @@ fn apply_load(
             bail!("{user}: pressure must be finite, got {p}");
         }
         let faces = sel.faces(l.selection.as_deref().unwrap_or_default(), user)?;
-        if let Some(q) = quadratic {
-            // Checked here so the follower load's conversion cannot fail later.
-            six_node_faces(&data.mesh, q, &faces, user)?;
-        }
+        let faces = match quadratic {
+            None => SurfaceFaces::Linear(faces),
+            Some(q) => SurfaceFaces::Quadratic(six_node_faces(&data.mesh, q, &faces, user)?),
+        };
         pressures.push((faces, p));
     } else if let Some(g) = l.gravity {
         if !finite(&g) {

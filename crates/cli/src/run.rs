@@ -1,6 +1,6 @@
 //! `tetfem run` and `tetfem check`: a scene file in, results and a report out.
 
-use crate::model::{assembler_for, build_mesh, build_setup, MeshData, Selections, Setup};
+use crate::model::{assembler_for, build_mesh, build_setup, MeshData, Selections, Setup, SurfaceFaces};
 use crate::report::{argmax, magnitudes, newton_table, peak_memory_bytes, Progress};
 use crate::scene::{AnalysisModel, Scene, DEFAULT_SCENE};
 use anyhow::{bail, Context, Result};
@@ -52,46 +52,24 @@ fn load_scene(path: Option<&Path>) -> Result<(Scene, PathBuf, String)> {
 
 /// Pressure that follows the deformed faces: flat triangles on 4-node tets, 6-node
 /// (curving) ones on 10-node tets.
-enum Pressures {
-    Linear(Vec<(Vec<[usize; 3]>, f64)>),
-    Quadratic(Vec<(Vec<[usize; 6]>, f64)>),
-}
+struct Pressures<'a>(&'a [(SurfaceFaces, f64)]);
 
-impl Pressures {
-    fn new(setup: &Setup) -> Self {
-        match setup.quadratic {
-            None => Pressures::Linear(setup.pressures.clone()),
-            Some(_) => {
-                Pressures::Quadratic(setup.pressures.iter().map(|(faces, p)| (setup.face_nodes6(faces), *p)).collect())
-            }
-        }
-    }
-}
-
-impl FollowerLoad for Pressures {
+impl FollowerLoad for Pressures<'_> {
     fn jacobian(&self, x: &[f64], t: f64) -> Vec<(usize, usize, f64)> {
-        match self {
-            Pressures::Linear(loads) => {
-                loads.iter().flat_map(|(faces, p)| tetfem_assembly::pressure_load_jacobian(x, faces, t * p)).collect()
-            }
-            Pressures::Quadratic(loads) => loads
-                .iter()
-                .flat_map(|(faces, p)| tetfem_assembly::quadratic_pressure_load_jacobian(x, faces, t * p))
-                .collect(),
-        }
+        self.0
+            .iter()
+            .flat_map(|(faces, p)| match faces {
+                SurfaceFaces::Linear(f) => tetfem_assembly::pressure_load_jacobian(x, f, t * p),
+                SurfaceFaces::Quadratic(f) => tetfem_assembly::quadratic_pressure_load_jacobian(x, f, t * p),
+            })
+            .collect()
     }
 
     fn add_force(&self, x: &[f64], t: f64, out: &mut [f64]) {
-        match self {
-            Pressures::Linear(loads) => {
-                for (faces, p) in loads {
-                    tetfem_assembly::pressure_load(x, faces, t * p, out);
-                }
-            }
-            Pressures::Quadratic(loads) => {
-                for (faces, p) in loads {
-                    tetfem_assembly::quadratic_pressure_load(x, faces, t * p, out);
-                }
+        for (faces, p) in self.0 {
+            match faces {
+                SurfaceFaces::Linear(f) => tetfem_assembly::pressure_load(x, f, t * p, out),
+                SurfaceFaces::Quadratic(f) => tetfem_assembly::quadratic_pressure_load(x, f, t * p, out),
             }
         }
     }
@@ -280,7 +258,7 @@ fn run_analysis(
     let f_dead = setup.dead_load(&asm);
     let build_time = t.elapsed().as_secs_f64();
     let options: StaticOptions = scene.analysis.static_options();
-    let pressures = Pressures::new(setup);
+    let pressures = Pressures(&setup.pressures);
     let has_nonlinear = setup.materials.iter().any(|m| m.model == crate::scene::MaterialModel::Neohookean);
     let note = match analysis {
         AnalysisModel::Linear if has_nonlinear => Some(

@@ -89,8 +89,15 @@ struct Row {
     order_used: Option<f64>,
 }
 
-/// The scene at refinement `level` (mesh size h / 2^level).
-fn refined(scene: &Scene, base: &Path, level: usize, dir: &Path) -> Result<Scene> {
+/// The scene at refinement `level` (mesh size h / 2^level), and for `level > 0` the facts
+/// of its mesh (built once here); `coarse` holds level 0's.
+fn refined(
+    scene: &Scene,
+    base: &Path,
+    level: usize,
+    dir: &Path,
+    coarse: Option<&MeshFacts>,
+) -> Result<(Scene, Option<MeshFacts>)> {
     let mut s = scene.clone();
     let f = (1usize << level) as f64;
     if let Some(grid) = &mut s.mesh.grid {
@@ -126,16 +133,19 @@ fn refined(scene: &Scene, base: &Path, level: usize, dir: &Path) -> Result<Scene
             s.mesh.file = Some(out);
         }
     }
-    if level > 0 && s.load.iter().any(|l| l.node_force.is_some()) {
-        // A force per node grows with the node count; keep each load's total instead.
-        let coarse = node_counts(scene, base)?;
-        let fine = node_counts(&s, base)?;
-        for ((load, c), f) in s.load.iter_mut().zip(coarse).zip(fine) {
-            if let (Some(force), Some(c), Some(f)) = (&mut load.node_force, c, f) {
-                *force = force.map(|x| x * c as f64 / f as f64);
+    let fine = match (level, coarse) {
+        (1.., Some(coarse)) => {
+            let fine = mesh_facts(&s, base)?;
+            // A force per node grows with the node count; keep each load's total instead.
+            for ((load, c), f) in s.load.iter_mut().zip(&coarse.node_counts).zip(&fine.node_counts) {
+                if let (Some(force), Some(c), Some(f)) = (&mut load.node_force, c, f) {
+                    *force = force.map(|x| x * *c as f64 / *f as f64);
+                }
             }
+            Some(fine)
         }
-    }
+        _ => None,
+    };
     for sel in s.selection.values_mut() {
         if let Some(file) = &sel.nodes_file {
             sel.nodes_file = Some(absolute(base, file));
@@ -144,7 +154,7 @@ fn refined(scene: &Scene, base: &Path, level: usize, dir: &Path) -> Result<Scene
             bail!("tetfem study: node-index selections do not survive refining a generated box; use a geometric selection");
         }
     }
-    Ok(s)
+    Ok((s, fine))
 }
 
 /// `items` without repeats, in their first order (a repeated knob would merge its rows).
@@ -158,29 +168,24 @@ fn unique<T: PartialEq>(items: Vec<T>) -> Vec<T> {
     out
 }
 
-/// Nodes each node-force load acts on.
-fn node_counts(scene: &Scene, base: &Path) -> Result<Vec<Option<usize>>> {
-    let data = crate::model::build_mesh(scene, base)?;
-    let sel = crate::model::Selections::new(scene, &data, base);
-    scene
-        .load
-        .iter()
-        .map(|l| match (&l.node_force, &l.selection) {
-            (Some(_), Some(name)) => sel.nodes(name, "a node_force load").map(|n| Some(n.len())),
-            _ => Ok(None),
-        })
-        .collect()
-}
-
 /// A selection's name and the min and max corners of its nodes.
 type Extent = (String, [f64; 3], [f64; 3]);
 
-/// Extent of each selection's nodes; selections that resolve to no nodes are left out
-/// (their users report them when the scene runs).
-fn selection_extents(scene: &Scene, base: &Path) -> Result<Vec<Extent>> {
+/// What the study needs of a scene's mesh, from one build of it.
+struct MeshFacts {
+    /// Extent of each selection's nodes; selections that resolve to no nodes are left out
+    /// (their users report them when the scene runs).
+    extents: Vec<Extent>,
+    /// Nodes each node-force load acts on.
+    node_counts: Vec<Option<usize>>,
+    /// Bounding-box diagonal.
+    size: f64,
+}
+
+fn mesh_facts(scene: &Scene, base: &Path) -> Result<MeshFacts> {
     let data = crate::model::build_mesh(scene, base)?;
     let sel = crate::model::Selections::new(scene, &data, base);
-    let mut out = Vec::new();
+    let mut extents = Vec::new();
     for name in scene.selection.keys() {
         let Ok(nodes) = sel.nodes(name, "tetfem study") else { continue };
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
@@ -191,9 +196,18 @@ fn selection_extents(scene: &Scene, base: &Path) -> Result<Vec<Extent>> {
                 hi[c] = hi[c].max(p[c]);
             }
         }
-        out.push((name.clone(), lo, hi));
+        extents.push((name.clone(), lo, hi));
     }
-    Ok(out)
+    let node_counts = scene
+        .load
+        .iter()
+        .map(|l| match (&l.node_force, &l.selection) {
+            (Some(_), Some(name)) => sel.nodes(name, "a node_force load").map(|n| Some(n.len())),
+            _ => Ok(None),
+        })
+        .collect::<Result<_>>()?;
+    let (lo, hi) = data.mesh.bounding_box();
+    Ok(MeshFacts { extents, node_counts, size: (hi - lo).norm() })
 }
 
 /// Warnings for selections whose node sets cover a different region at a finer level than
@@ -263,16 +277,10 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     let probe = args.probe.clone().or_else(|| scene.output.probe.clone());
     let exe = std::env::current_exe().context("finding the tetfem executable")?;
     let mut warnings = Vec::new();
-    // Selections are compared with level 0 as each level is first reached, so a level that
-    // --max-dofs skips is never built.
-    let coarse_extents = if args.levels > 1 { selection_extents(&scene, &base)? } else { Vec::new() };
-    let size = crate::model::build_mesh(&scene, &base)
-        .map(|d| {
-            let (lo, hi) = d.mesh.bounding_box();
-            (hi - lo).norm()
-        })
-        .unwrap_or(1.0);
-    let mut drift_checked = vec![false; args.levels];
+    // Each level's scene is made once, when a knob first reaches it (so a level that
+    // --max-dofs skips is never built), and its selections compared with level 0's.
+    let coarse = if args.levels > 1 { Some(mesh_facts(&scene, &base)?) } else { None };
+    let mut level_scenes: Vec<Option<Scene>> = vec![None; args.levels];
     let mut rows: Vec<Row> = Vec::new();
     let solvers: Vec<LinearSolver> = if args.solvers.is_empty() {
         vec![scene.analysis.solver]
@@ -330,13 +338,17 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 let tag = format!("{}-level{level}", knob.replace([' ', '='], "_"));
                 let dir = out.join(&tag);
                 std::fs::create_dir_all(&dir)?;
-                let mut s = refined(&scene, &base, level, &out)?;
-                if level > 0 && !std::mem::replace(&mut drift_checked[level], true) {
-                    for w in selection_drift(&coarse_extents, &selection_extents(&s, &base)?, level, size) {
-                        eprintln!("warning: {w}");
-                        warnings.push(w);
+                if level_scenes[level].is_none() {
+                    let (s, fine) = refined(&scene, &base, level, &out, coarse.as_ref())?;
+                    if let (Some(coarse), Some(fine)) = (&coarse, fine) {
+                        for w in selection_drift(&coarse.extents, &fine.extents, level, coarse.size) {
+                            eprintln!("warning: {w}");
+                            warnings.push(w);
+                        }
                     }
+                    level_scenes[level] = Some(s);
                 }
+                let mut s = level_scenes[level].clone().expect("made above");
                 s.analysis.model = OneOrMany::One(model);
                 s.analysis.rtol = rtol;
                 s.analysis.solver = solver;

@@ -23,7 +23,7 @@ use std::f64::consts::PI;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
-use tetfem_assembly::{element_stresses, surface_area, surface_traction_load, Assembler, DofMap};
+use tetfem_assembly::{element_stresses, surface_area, surface_traction_load, Assembler, DofMap, ElementOrder};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, QuadraticNodes, TetMesh};
 use tetfem_solve::{solve_linear, solve_newton, StaticOptions, StaticSolution};
@@ -377,10 +377,12 @@ struct Level {
 }
 
 /// Solves the manufactured problem on the unit cube with `n` vertices per side for each `n`
-/// in `sides`: body force `body(X)` as consistent nodal loads ∫ b N_a dV (Keast's degree-4
-/// rule), u* prescribed on the whole boundary; L2 and H1-seminorm errors by the same rule.
+/// in `sides`, with elements of `order`: body force `body(X)` as consistent nodal loads
+/// ∫ b N_a dV (Keast's degree-4 rule), u* prescribed on every boundary node; L2 and
+/// H1-seminorm errors of the finite-element interpolant by the same rule.
 fn manufactured_study(
     sides: &[usize],
+    order: ElementOrder,
     material: Arc<dyn Material>,
     field: &SineField,
     body: impl Fn(&Vector3<f64>) -> Vector3<f64>,
@@ -391,19 +393,32 @@ fn manufactured_study(
     for &n in sides {
         let h = 1.0 / (n - 1) as f64;
         let mesh = box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap();
-        let asm = Assembler::new(&mesh, material.clone());
-        let verts = mesh.vertices();
+        let quadratic = (order == ElementOrder::Quadratic).then(|| QuadraticNodes::new(&mesh));
+        let asm = match &quadratic {
+            None => Assembler::new(&mesh, material.clone()),
+            Some(q) => Assembler::quadratic(&mesh, q, vec![material.clone()], vec![0; mesh.num_tets()]).unwrap(),
+        };
+        let rest = asm.rest_positions();
+        let geometry: Vec<_> = mesh
+            .tets()
+            .iter()
+            .map(|tet| {
+                let xs = tet.map(|v| mesh.vertices()[v]);
+                (xs, barycentric_grads(&xs))
+            })
+            .collect();
         let mut f = vec![0.0; asm.num_dofs()];
         let (mut max_stretch, mut min_j) = (0.0f64, f64::INFINITY);
-        for (e, tet) in mesh.tets().iter().enumerate() {
+        for (e, (xs, g)) in geometry.iter().enumerate() {
             let volume = mesh.tet_volume(e);
-            let xs = tet.map(|v| verts[v]);
+            let nodes = asm.element_nodes(e);
             for (l, w) in &rule {
                 let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
                 let b = body(&x);
-                for a in 0..4 {
+                let (shape, _) = shape_functions(order, l, g);
+                for (a, &node) in nodes.iter().enumerate() {
                     for c in 0..3 {
-                        f[3 * tet[a] + c] += w * volume * l[a] * b[c];
+                        f[3 * node + c] += w * volume * shape[a] * b[c];
                     }
                 }
                 let f_star = Matrix3::identity() + field.grad(&x);
@@ -411,23 +426,28 @@ fn manufactured_study(
                 min_j = min_j.min(f_star.determinant());
             }
         }
-        let on_boundary = boundary_vertices(&mesh);
-        let dofs = prescribe(&mesh, |v, _| on_boundary[v], |p| field.value(p));
+        let positions: Vec<Vector3<f64>> = (0..asm.num_dofs() / 3).map(|v| vertex(rest, v)).collect();
+        let on_boundary = boundary_nodes(&mesh, quadratic.as_ref());
+        let dofs = prescribe_nodes(&positions, |v| on_boundary[v], |p| field.value(p));
         let sol = match newton {
             Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
             None => solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap(),
         };
         assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
         let (mut l2, mut h1) = (0.0, 0.0);
-        for (e, tet) in mesh.tets().iter().enumerate() {
+        for (e, (xs, g)) in geometry.iter().enumerate() {
             let volume = mesh.tet_volume(e);
-            let xs = tet.map(|v| verts[v]);
-            let us = tet.map(|v| displacement(&sol, &mesh, v));
-            // ∇u_h is constant on a P1 tet: F − I.
-            let grad_h = asm.deformation_gradient(&sol.positions, e) - Matrix3::identity();
+            let us: Vec<Vector3<f64>> =
+                asm.element_nodes(e).iter().map(|&v| vertex(&sol.positions, v) - positions[v]).collect();
             for (l, w) in &rule {
                 let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
-                let u_h = us[0] * l[0] + us[1] * l[1] + us[2] * l[2] + us[3] * l[3];
+                let (shape, grads) = shape_functions(order, l, g);
+                let mut u_h = Vector3::zeros();
+                let mut grad_h = Matrix3::zeros();
+                for (a, u) in us.iter().enumerate() {
+                    u_h += u * shape[a];
+                    grad_h += u * grads[a].transpose();
+                }
                 l2 += w * volume * (u_h - field.value(&x)).norm_squared();
                 h1 += w * volume * (grad_h - field.grad(&x)).norm_squared();
             }
@@ -476,6 +496,28 @@ fn print_rates(title: &str, levels: &[Level]) -> (f64, f64) {
     rates
 }
 
+/// The small-strain manufactured field of [`manufactured_solution_linear`].
+fn linear_field() -> SineField {
+    SineField {
+        components: [
+            vec![sine(0.01, [PI, PI, PI], [0.0; 3])],
+            vec![sine(0.01, [PI / 2.0, PI, PI / 3.0], [COS, 0.0, COS])],
+            vec![sine(0.01, [PI / 3.0, PI / 4.0, PI], [0.5, 1.0, COS])],
+        ],
+    }
+}
+
+/// The finite-strain manufactured field of [`manufactured_solution_neohookean`].
+fn neohookean_field() -> SineField {
+    SineField {
+        components: [
+            vec![sine(0.25, [PI / 2.0, PI / 3.0, 0.0], [0.0, COS, COS]), sine(0.05, [0.0, PI, PI], [COS, 0.0, 0.0])],
+            vec![sine(0.1, [PI, PI / 2.0, PI / 2.0], [0.0, 0.0, COS])],
+            vec![sine(0.08, [PI / 2.0, PI, PI], [COS, 0.0, 0.0])],
+        ],
+    }
+}
+
 /// Refinements: 3, 5, 9, 17 vertices per side of the unit cube (h = 1/2 … 1/16).
 const SIDES: [usize; 4] = [3, 5, 9, 17];
 
@@ -493,13 +535,7 @@ fn manufactured_solution_linear() {
     assert!(q_err < 1e-14);
 
     let lame = lame(1.0, 0.3);
-    let field = SineField {
-        components: [
-            vec![sine(0.01, [PI, PI, PI], [0.0; 3])],
-            vec![sine(0.01, [PI / 2.0, PI, PI / 3.0], [COS, 0.0, COS])],
-            vec![sine(0.01, [PI / 3.0, PI / 4.0, PI], [0.5, 1.0, COS])],
-        ],
-    };
+    let field = linear_field();
     // The hand-derived body force against central differences (step 1e-4) of σ(∇u*): measured
     // max relative difference 1.6e-8 over 27 points (the O(δ²) truncation of the differences
     // plus roundoff ε|σ|/δ); 1e-6 would still catch any wrong derivative term.
@@ -518,7 +554,14 @@ fn manufactured_solution_linear() {
     assert!(worst < 1e-6);
 
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
-    let levels = manufactured_study(&SIDES, material, &field, |x| linear_body_force(&field, lame, x), None);
+    let levels = manufactured_study(
+        &SIDES,
+        ElementOrder::Linear,
+        material,
+        &field,
+        |x| linear_body_force(&field, lame, x),
+        None,
+    );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, linear elasticity (E = 1, ν = 0.3):", &levels);
     // Thresholds from the brief; measured rates between n = 9 and 17: L2 2.015, H1 0.991
     // (5 → 9: 2.006, 0.967).
@@ -536,13 +579,7 @@ fn manufactured_solution_linear() {
 fn manufactured_solution_neohookean() {
     let start = Instant::now();
     let lame = lame(1.0, 0.3);
-    let field = SineField {
-        components: [
-            vec![sine(0.25, [PI / 2.0, PI / 3.0, 0.0], [0.0, COS, COS]), sine(0.05, [0.0, PI, PI], [COS, 0.0, 0.0])],
-            vec![sine(0.1, [PI, PI / 2.0, PI / 2.0], [0.0, 0.0, COS])],
-            vec![sine(0.08, [PI / 2.0, PI, PI], [COS, 0.0, 0.0])],
-        ],
-    };
+    let field = neohookean_field();
     let delta = 1e-4;
     let body =
         |x: &Vector3<f64>| fd_body_force(&field, x, delta, |g| neohookean_piola(&(Matrix3::identity() + g), lame));
@@ -566,7 +603,7 @@ fn manufactured_solution_neohookean() {
 
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
-    let levels = manufactured_study(&SIDES, material, &field, body, Some(&options));
+    let levels = manufactured_study(&SIDES, ElementOrder::Linear, material, &field, body, Some(&options));
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean (E = 1, ν = 0.3), 4 load steps:", &levels);
     let finest = levels.last().unwrap();
     eprintln!(
@@ -815,6 +852,18 @@ fn p2_shape(l: &[f64; 4], g: &[Vector3<f64>; 4]) -> ([f64; 10], [Vector3<f64>; 1
     (n, dn)
 }
 
+/// Shape functions and their gradients at barycentric `l` of a tet with barycentric
+/// gradients `g`: λ and ∇λ for 4-node tets, [`p2_shape`] for 10-node ones.
+fn shape_functions(order: ElementOrder, l: &[f64; 4], g: &[Vector3<f64>; 4]) -> (Vec<f64>, Vec<Vector3<f64>>) {
+    match order {
+        ElementOrder::Linear => (l.to_vec(), g.to_vec()),
+        ElementOrder::Quadratic => {
+            let (n, dn) = p2_shape(l, g);
+            (n.to_vec(), dn.to_vec())
+        }
+    }
+}
+
 /// A P2 model of `mesh`: the edge nodes, the assembler, and every node's rest position.
 fn quadratic_model(mesh: &TetMesh, material: Arc<dyn Material>) -> (QuadraticNodes, Assembler, Vec<Vector3<f64>>) {
     let q = QuadraticNodes::new(mesh);
@@ -823,8 +872,10 @@ fn quadratic_model(mesh: &TetMesh, material: Arc<dyn Material>) -> (QuadraticNod
     (q, asm, positions)
 }
 
-/// Whether each P2 node lies on the boundary: the six nodes of every boundary face.
-fn quadratic_boundary(mesh: &TetMesh, q: &QuadraticNodes) -> Vec<bool> {
+/// Whether each node lies on the boundary: the vertices of the boundary faces, and for
+/// 10-node tets (`quadratic`) all six nodes of each.
+fn boundary_nodes(mesh: &TetMesh, quadratic: Option<&QuadraticNodes>) -> Vec<bool> {
+    let Some(q) = quadratic else { return boundary_vertices(mesh) };
     let mut on = vec![false; q.num_nodes()];
     for face in mesh.boundary_faces() {
         for n in q.face_nodes(face).unwrap() {
@@ -834,7 +885,7 @@ fn quadratic_boundary(mesh: &TetMesh, q: &QuadraticNodes) -> Vec<bool> {
     on
 }
 
-/// Every DOF of the P2 nodes with `select` fixed at displacement `u(X)`.
+/// Every DOF of the nodes with `select` fixed at displacement `u(X)`.
 fn prescribe_nodes(
     positions: &[Vector3<f64>],
     select: impl Fn(usize) -> bool,
@@ -866,7 +917,7 @@ fn patch_test_quadratic() {
     let b = -(grad_div * (lame.lambda + lame.mu) + laplacian * lame.mu);
     let mut f = vec![0.0; asm.num_dofs()];
     tetfem_assembly::body_force_load(&asm, &vec![1.0; mesh.num_tets()], b, &mut f);
-    let on_boundary = quadratic_boundary(&mesh, &q);
+    let on_boundary = boundary_nodes(&mesh, Some(&q));
     let dofs = prescribe_nodes(&positions, |n| on_boundary[n], exact);
     let sol = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
     assert!(sol.status.is_converged());
@@ -882,109 +933,22 @@ fn patch_test_quadratic() {
     assert!(err < 1e-10, "quadratic field not reproduced: {err:e}");
 }
 
-/// [`manufactured_study`] with 10-node tets: consistent body force ∫ b N_a dV and errors
-/// from the P2 interpolant, both with Keast's rule; u* on every boundary node.
-fn manufactured_study_quadratic(
-    sides: &[usize],
-    material: Arc<dyn Material>,
-    field: &SineField,
-    body: impl Fn(&Vector3<f64>) -> Vector3<f64>,
-    newton: Option<&StaticOptions>,
-) -> Vec<Level> {
-    let rule = keast11();
-    let mut levels = Vec::new();
-    for &n in sides {
-        let h = 1.0 / (n - 1) as f64;
-        let mesh = box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap();
-        let (q, asm, positions) = quadratic_model(&mesh, material.clone());
-        let verts = mesh.vertices();
-        let mut f = vec![0.0; asm.num_dofs()];
-        let (mut max_stretch, mut min_j) = (0.0f64, f64::INFINITY);
-        let geometry: Vec<_> = mesh
-            .tets()
-            .iter()
-            .map(|tet| {
-                let xs = tet.map(|v| verts[v]);
-                (xs, barycentric_grads(&xs))
-            })
-            .collect();
-        for (e, nodes) in q.elements().iter().enumerate() {
-            let (xs, g) = &geometry[e];
-            let volume = mesh.tet_volume(e);
-            for (l, w) in &rule {
-                let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
-                let b = body(&x);
-                let (shape, _) = p2_shape(l, g);
-                for a in 0..10 {
-                    for c in 0..3 {
-                        f[3 * nodes[a] + c] += w * volume * shape[a] * b[c];
-                    }
-                }
-                let f_star = Matrix3::identity() + field.grad(&x);
-                max_stretch = max_stretch.max(f_star.singular_values().max());
-                min_j = min_j.min(f_star.determinant());
-            }
-        }
-        let on_boundary = quadratic_boundary(&mesh, &q);
-        let dofs = prescribe_nodes(&positions, |n| on_boundary[n], |p| field.value(p));
-        let sol = match newton {
-            Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
-            None => solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap(),
-        };
-        assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
-        let (mut l2, mut h1) = (0.0, 0.0);
-        for (e, nodes) in q.elements().iter().enumerate() {
-            let (xs, g) = &geometry[e];
-            let volume = mesh.tet_volume(e);
-            let us = nodes.map(|v| vertex(&sol.positions, v) - positions[v]);
-            for (l, w) in &rule {
-                let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
-                let (shape, grads) = p2_shape(l, g);
-                let mut u_h = Vector3::zeros();
-                let mut grad_h = Matrix3::zeros();
-                for a in 0..10 {
-                    u_h += us[a] * shape[a];
-                    grad_h += us[a] * grads[a].transpose();
-                }
-                l2 += w * volume * (u_h - field.value(&x)).norm_squared();
-                h1 += w * volume * (grad_h - field.grad(&x)).norm_squared();
-            }
-        }
-        levels.push(Level {
-            n,
-            h,
-            free_dofs: dofs.num_free(),
-            l2: l2.sqrt(),
-            h1: h1.sqrt(),
-            newton: sol.newton_iterations,
-            max_stretch,
-            min_j,
-        });
-    }
-    levels
-}
-
-/// The linear manufactured solution of [`manufactured_solution_linear`].
-fn linear_manufactured_field() -> SineField {
-    SineField {
-        components: [
-            vec![sine(0.01, [PI, PI, PI], [0.0; 3])],
-            vec![sine(0.01, [PI / 2.0, PI, PI / 3.0], [COS, 0.0, COS])],
-            vec![sine(0.01, [PI / 3.0, PI / 4.0, PI], [0.5, 1.0, COS])],
-        ],
-    }
-}
-
 /// Reference problem: the linear manufactured solution with 10-node tets. P2 theory:
 /// O(h³) in L2, O(h²) in the H1 seminorm.
 #[test]
 fn manufactured_solution_linear_quadratic_elements() {
     let start = Instant::now();
     let lame = lame(1.0, 0.3);
-    let field = linear_manufactured_field();
+    let field = linear_field();
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
-    let levels =
-        manufactured_study_quadratic(&[3, 5, 9, 17], material, &field, |x| linear_body_force(&field, lame, x), None);
+    let levels = manufactured_study(
+        &[3, 5, 9, 17],
+        ElementOrder::Quadratic,
+        material,
+        &field,
+        |x| linear_body_force(&field, lame, x),
+        None,
+    );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, linear elasticity, 10-node tets:", &levels);
     // Measured rates between n = 9 and 17: L2 2.979, H1 1.988 (5 → 9: 2.935, 1.957). At
     // n = 9 (8,589 free DOFs) the L2 error 7.5e-6 is below P1's at n = 17 (10,125 free).
@@ -1001,18 +965,12 @@ fn manufactured_solution_linear_quadratic_elements() {
 fn manufactured_solution_neohookean_quadratic_elements() {
     let start = Instant::now();
     let lame = lame(1.0, 0.3);
-    let field = SineField {
-        components: [
-            vec![sine(0.25, [PI / 2.0, PI / 3.0, 0.0], [0.0, COS, COS]), sine(0.05, [0.0, PI, PI], [COS, 0.0, 0.0])],
-            vec![sine(0.1, [PI, PI / 2.0, PI / 2.0], [0.0, 0.0, COS])],
-            vec![sine(0.08, [PI / 2.0, PI, PI], [COS, 0.0, 0.0])],
-        ],
-    };
+    let field = neohookean_field();
     let body =
         |x: &Vector3<f64>| fd_body_force(&field, x, 1e-4, |g| neohookean_piola(&(Matrix3::identity() + g), lame));
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
-    let levels = manufactured_study_quadratic(&[3, 5, 9], material, &field, body, Some(&options));
+    let levels = manufactured_study(&[3, 5, 9], ElementOrder::Quadratic, material, &field, body, Some(&options));
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean, 10-node tets, 4 load steps:", &levels);
     // Measured rates between n = 5 and 9: L2 2.949, H1 1.978 (3 → 5: 2.929, 1.952), with 24
     // Newton iterations at n = 9 and stretches up to 1.417; n = 17 is left out for time.
