@@ -145,9 +145,9 @@ struct Summary<'a> {
     lame: Lame,
     spacing_m: f64,
     grid: [usize; 3],
-    ordering: Ordering,
+    ordering: Option<Ordering>,
     factor_nonzeros: usize,
-    solver: LinearSolver,
+    solver: &'a str,
     cg_iterations: usize,
     iterations: usize,
     final_residual_n: f64,
@@ -155,7 +155,7 @@ struct Summary<'a> {
     max_displacement_vertex: usize,
     wall_time_s: StageTimes,
     peak_memory_bytes: Option<u64>,
-    newton_log: &'a [tetfem_solve::IterationLog],
+    newton_log: Vec<crate::report::LogEntry<'a>>,
     files: Vec<String>,
 }
 
@@ -213,24 +213,26 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         progress.println(format!("wrote the reduced K ({0}×{0}) to {1}", dofs.num_free(), path.display()));
     }
 
+    let ordering = match args.ordering {
+        OrderingArg::Auto => Ordering::Auto,
+        OrderingArg::Nd => Ordering::NestedDissection,
+        OrderingArg::Amd => Ordering::Amd,
+    };
+    let preconditioner = match args.solver {
+        SolverArg::CgJacobi => Preconditioner::Jacobi,
+        _ => Preconditioner::IncompleteCholesky,
+    };
     let options = StaticOptions {
         rtol: args.rtol,
         max_iterations: args.max_iterations,
         load_steps: args.load_steps,
-        ordering: match args.ordering {
-            OrderingArg::Auto => Ordering::Auto,
-            OrderingArg::Nd => Ordering::NestedDissection,
-            OrderingArg::Amd => Ordering::Amd,
-        },
-        solver: if args.solver == SolverArg::Direct { LinearSolver::Direct } else { LinearSolver::ConjugateGradient },
-        cg: CgOptions {
-            rtol: args.cg_rtol,
-            preconditioner: if args.solver == SolverArg::CgJacobi {
-                Preconditioner::Jacobi
-            } else {
-                Preconditioner::IncompleteCholesky
-            },
-            ..CgOptions::default()
+        solver: match args.solver {
+            SolverArg::Direct => LinearSolver::Direct { ordering },
+            _ => LinearSolver::ConjugateGradient(CgOptions {
+                rtol: args.cg_rtol,
+                preconditioner,
+                ..CgOptions::default()
+            }),
         },
         ..StaticOptions::default()
     };
@@ -279,10 +281,10 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         lame,
         spacing_m: h,
         grid: [nx, ny, nz],
-        ordering: solution.ordering,
-        factor_nonzeros: solution.factor_len,
-        solver: solution.solver,
-        cg_iterations: solution.cg_iterations,
+        ordering: solution.solver.ordering,
+        factor_nonzeros: solution.solver.stored_values,
+        solver: &solution.solver.name,
+        cg_iterations: solution.linear.iterations,
         iterations: solution.newton_iterations,
         final_residual_n: solution.residual,
         max_displacement_m: max_u,
@@ -299,7 +301,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
             total: total.elapsed().as_secs_f64(),
         },
         peak_memory_bytes: peak_memory_bytes(),
-        newton_log: &solution.iterations,
+        newton_log: crate::report::log_entries(&solution.iterations),
         files,
     };
     let summary_path = args.out.join(if converged { "summary.json" } else { "summary.unconverged.json" });

@@ -50,7 +50,14 @@ pub fn newton_table(log: &[IterationLog]) -> String {
     for it in log {
         out.push_str(&format!(
             "{:>5} {:>5}   {:>12.4e}   {:>9.2e}   {:>15.8e}   {:>9.3e}   {:>7.4}   {}\n",
-            it.load_step, it.iteration, it.residual, it.relative_residual, it.energy, it.step, it.min_j, it.note
+            it.load_step,
+            it.iteration,
+            it.residual,
+            it.relative_residual,
+            it.energy,
+            it.step,
+            it.min_j,
+            it.note_text()
         ));
     }
     out
@@ -72,4 +79,17 @@ pub fn magnitudes(v: &[f64]) -> Vec<f64> {
 /// The first index of the largest of non-negative values, and the value ((0, 0) if empty).
 pub fn argmax(values: &[f64]) -> (usize, f64) {
     values.iter().copied().enumerate().fold((0, 0.0), |best, (i, m)| if m > best.1 { (i, m) } else { best })
+}
+
+/// One Newton iterate as written to JSON: the solver's log entry and its notes in words.
+#[derive(Debug, serde::Serialize)]
+pub struct LogEntry<'a> {
+    #[serde(flatten)]
+    log: &'a IterationLog,
+    note: String,
+}
+
+/// The Newton log as written to JSON.
+pub fn log_entries(log: &[IterationLog]) -> Vec<LogEntry<'_>> {
+    log.iter().map(|log| LogEntry { log, note: log.note_text() }).collect()
 }

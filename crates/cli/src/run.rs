@@ -145,12 +145,12 @@ struct AnalysisSummary<'a> {
     total_reaction_n: [f64; 3],
     load_imbalance_relative: f64,
     wall_time_s: serde_json::Value,
-    ordering: tetfem_solve::Ordering,
+    ordering: Option<tetfem_solve::Ordering>,
     factor_nonzeros: usize,
-    solver: tetfem_solve::LinearSolver,
+    solver: &'a str,
     cg_iterations: usize,
     cg_max_relative_residual: f64,
-    newton_log: &'a [tetfem_solve::IterationLog],
+    newton_log: Vec<crate::report::LogEntry<'a>>,
     files: Vec<String>,
 }
 
@@ -382,20 +382,17 @@ fn run_analysis(
             "stresses_and_reactions": post_time,
             "output": output_time,
         }),
-        ordering: solution.ordering,
-        factor_nonzeros: solution.factor_len,
-        solver: solution.solver,
-        cg_iterations: solution.cg_iterations,
-        cg_max_relative_residual: solution.cg_max_relative_residual,
-        newton_log: &solution.iterations,
+        ordering: solution.solver.ordering,
+        factor_nonzeros: solution.solver.stored_values,
+        solver: &solution.solver.name,
+        cg_iterations: solution.linear.iterations,
+        cg_max_relative_residual: solution.linear.max_relative_residual.unwrap_or(0.0),
+        newton_log: crate::report::log_entries(&solution.iterations),
         files,
     };
-    let cg = match solution.solver {
-        tetfem_solve::LinearSolver::ConjugateGradient => format!(
-            ", {} CG iterations (worst relative residual {:.1e})",
-            solution.cg_iterations, solution.cg_max_relative_residual
-        ),
-        tetfem_solve::LinearSolver::Direct => String::new(),
+    let cg = match solution.linear.max_relative_residual {
+        Some(worst) => format!(", {} CG iterations (worst relative residual {worst:.1e})", solution.linear.iterations),
+        None => String::new(),
     };
     progress.println(format!(
         "{analysis:?}: max displacement {max_u:.4e} m at node {max_v}, max von Mises {max_vm:.4e} Pa in element {max_e}, \
@@ -532,7 +529,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     asm.stiffness(asm.rest_positions(), &mut k)?;
     let reduced = tetfem_assembly::ReducedMatrix::new(&k, &setup.dofs);
     match scene.analysis.solver {
-        tetfem_solve::LinearSolver::Direct => {
+        crate::scene::SolverKind::Direct => {
             let chol = tetfem_solve::Cholesky::analyze(reduced.as_csmat(), scene.analysis.ordering)?;
             println!(
                 "factorization: {:?} ordering, nnz(L) = {}, about {:.2} GB for L (symbolic analysis took {:.2} s)",
@@ -542,7 +539,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                 start.elapsed().as_secs_f64()
             );
         }
-        tetfem_solve::LinearSolver::ConjugateGradient => {
+        crate::scene::SolverKind::ConjugateGradient => {
             let nnz = reduced.as_csmat().nnz();
             println!(
                 "conjugate gradients ({:?} preconditioner, rtol {:e}): nnz(K) = {nnz}, about {:.2} GB for K and \

@@ -340,7 +340,7 @@ pub struct AnalysisSpec {
     pub ordering: tetfem_solve::Ordering,
     /// Linear solver: `direct` (sparse Cholesky) or `conjugate_gradient`.
     #[serde(default)]
-    pub solver: tetfem_solve::LinearSolver,
+    pub solver: SolverKind,
     /// Conjugate gradients: relative residual tolerance of each linear solve.
     #[serde(default = "default_cg_rtol")]
     pub cg_rtol: f64,
@@ -362,20 +362,33 @@ fn default_cg_max_iterations() -> usize {
 impl AnalysisSpec {
     /// The solver settings this table asks for.
     pub fn static_options(&self) -> tetfem_solve::StaticOptions {
+        let solver = match self.solver {
+            SolverKind::Direct => tetfem_solve::LinearSolver::Direct { ordering: self.ordering },
+            SolverKind::ConjugateGradient => tetfem_solve::LinearSolver::ConjugateGradient(tetfem_solve::CgOptions {
+                rtol: self.cg_rtol,
+                max_iterations: self.cg_max_iterations,
+                preconditioner: self.preconditioner,
+            }),
+        };
         tetfem_solve::StaticOptions {
             rtol: self.rtol,
             max_iterations: self.max_iterations,
             load_steps: self.load_steps,
-            ordering: self.ordering,
-            solver: self.solver,
-            cg: tetfem_solve::CgOptions {
-                rtol: self.cg_rtol,
-                max_iterations: self.cg_max_iterations,
-                preconditioner: self.preconditioner,
-            },
+            solver,
             ..tetfem_solve::StaticOptions::default()
         }
     }
+}
+
+/// The `solver` key of a scene's `[analysis]` table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    /// Sparse Cholesky.
+    #[default]
+    Direct,
+    /// Preconditioned conjugate gradients.
+    ConjugateGradient,
 }
 
 impl Default for AnalysisSpec {
@@ -387,7 +400,7 @@ impl Default for AnalysisSpec {
             rtol: default_rtol(),
             max_iterations: default_max_iterations(),
             ordering: tetfem_solve::Ordering::Auto,
-            solver: tetfem_solve::LinearSolver::Direct,
+            solver: SolverKind::Direct,
             cg_rtol: default_cg_rtol(),
             cg_max_iterations: default_cg_max_iterations(),
             preconditioner: tetfem_solve::Preconditioner::IncompleteCholesky,

@@ -4,13 +4,13 @@
 //! Every run is a separate `tetfem run` process on a generated scene, so its wall time and
 //! peak memory are its own.
 
+use crate::scene::SolverKind;
 use crate::scene::{AnalysisModel, OneOrMany, Scene};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
-use tetfem_solve::LinearSolver;
 
 /// Arguments of `tetfem study`.
 #[derive(Debug, Args)]
@@ -282,12 +282,12 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     let coarse = if args.levels > 1 { Some(mesh_facts(&scene, &base)?) } else { None };
     let mut level_scenes: Vec<Option<Scene>> = vec![None; args.levels];
     let mut rows: Vec<Row> = Vec::new();
-    let solvers: Vec<LinearSolver> = if args.solvers.is_empty() {
+    let solvers: Vec<SolverKind> = if args.solvers.is_empty() {
         vec![scene.analysis.solver]
     } else {
         args.solvers
             .iter()
-            .map(|s| if *s == SolverArg::Direct { LinearSolver::Direct } else { LinearSolver::ConjugateGradient })
+            .map(|s| if *s == SolverArg::Direct { SolverKind::Direct } else { SolverKind::ConjugateGradient })
             .collect()
     };
     let solvers = unique(solvers);
@@ -306,7 +306,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                         AnalysisModel::Nonlinear => "nonlinear".to_string(),
                     };
                     if solvers.len() > 1 {
-                        name.push_str(if solver == LinearSolver::Direct { " direct" } else { " cg" });
+                        name.push_str(if solver == SolverKind::Direct { " direct" } else { " cg" });
                     }
                     if orders.len() > 1 {
                         name.push_str(if order == 1 { " P1" } else { " P2" });

@@ -20,8 +20,9 @@ use sprs::CsMat;
 pub const AUTO_NESTED_DISSECTION_MIN: usize = 5000;
 
 /// Fill-reducing ordering of the unknowns before factorization.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Ordering {
     /// Nested dissection from [`AUTO_NESTED_DISSECTION_MIN`] unknowns on, AMD below.
     #[default]
@@ -46,8 +47,7 @@ pub enum Ordering {
 pub struct Cholesky {
     symbolic: SymbolicCholesky<usize>,
     n: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    nnz: usize,
     diag_pos: Vec<usize>,
     ordering: Ordering,
     values: Vec<f64>,
@@ -68,8 +68,9 @@ impl Cholesky {
                 reason: format!("expected a square CSR matrix, got {:?}", a.shape()),
             });
         }
-        let col_ptr: Vec<usize> = a.indptr().to_proper().into_owned();
-        let row_idx: Vec<usize> = a.indices().to_vec();
+        let indptr = a.indptr();
+        let col_ptr = indptr.to_proper();
+        let row_idx = a.indices();
         let mut diag_pos = Vec::with_capacity(n);
         for c in 0..n {
             let col = &row_idx[col_ptr[c]..col_ptr[c + 1]];
@@ -85,10 +86,10 @@ impl Cholesky {
             Ordering::Auto => Ordering::Amd,
             other => other,
         };
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, row_idx);
         let symbolic = match ordering {
             Ordering::NestedDissection => {
-                let (fwd, inv) = nested_dissection(n, &col_ptr, &row_idx)?;
+                let (fwd, inv) = nested_dissection(n, &col_ptr, row_idx)?;
                 let perm = PermRef::new_checked(&fwd, &inv, n);
                 factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Custom(perm), Default::default())
             }
@@ -100,8 +101,7 @@ impl Cholesky {
         Ok(Cholesky {
             symbolic,
             n,
-            col_ptr,
-            row_idx,
+            nnz: row_idx.len(),
             diag_pos,
             ordering,
             values: Vec::new(),
@@ -118,6 +118,12 @@ impl Cholesky {
     /// The ordering in use (never `Auto`).
     pub fn ordering(&self) -> Ordering {
         self.ordering
+    }
+
+    /// Whether the last factorization succeeded (so [`solve_in_place`](Self::solve_in_place)
+    /// may be called).
+    pub fn is_factored(&self) -> bool {
+        self.factored
     }
 
     /// Number of stored values of the factor L (its memory is 8 bytes each).
@@ -147,10 +153,18 @@ impl Cholesky {
     /// If `a`'s pattern differs from the analyzed one.
     #[track_caller]
     pub fn factor_shifted(&mut self, a: &CsMat<f64>, shift: f64) -> Result<(), SolveError> {
+        // The pattern is the caller's: only its size is checked here, the structure once
+        // in debug builds, so a refactorization costs the numeric work alone.
         assert!(
-            a.rows() == self.n && a.indices().len() == self.row_idx.len() && a.indices() == self.row_idx.as_slice(),
+            a.rows() == self.n && a.cols() == self.n && a.nnz() == self.nnz,
             "matrix pattern differs from the analyzed one"
         );
+        debug_assert!(
+            self.diag_pos.iter().enumerate().all(|(c, &p)| a.indices().get(p) == Some(&c)),
+            "matrix pattern differs from the analyzed one"
+        );
+        let indptr = a.indptr();
+        let col_ptr = indptr.to_proper();
         let data: &[f64] = if shift == 0.0 {
             a.data()
         } else {
@@ -162,7 +176,7 @@ impl Cholesky {
             &self.shifted
         };
         let mat = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx),
+            SymbolicSparseColMatRef::new_checked(self.n, self.n, &col_ptr, None, a.indices()),
             data,
         );
         self.factored = false;

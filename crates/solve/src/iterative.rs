@@ -14,8 +14,9 @@ use rayon::prelude::*;
 use sprs::CsMat;
 
 /// Preconditioner of the conjugate-gradient solver.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Preconditioner {
     /// The inverse diagonal: cheap and parallel, but the iteration count grows as 1/h.
     Jacobi,
@@ -27,8 +28,9 @@ pub enum Preconditioner {
 }
 
 /// Settings of the conjugate-gradient solver.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct CgOptions {
     /// Stop when ‖b − A x‖ ≤ rtol·‖b‖.
     pub rtol: f64,
@@ -45,7 +47,8 @@ impl Default for CgOptions {
 }
 
 /// How one conjugate-gradient solve went.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CgReport {
     /// Iterations taken.
     pub iterations: usize,

@@ -1,26 +1,41 @@
-//! Solvers for tetfem: sparse Cholesky, linear statics and Newton for nonlinear statics.
+//! Solvers for tetfem: sparse Cholesky, conjugate gradients, linear statics and Newton.
 //!
-//! - [`Cholesky`]: faer's supernodal sparse LLᵀ (chosen over sprs's own LDLᵀ for its
-//!   supernodal kernels, which are an order of magnitude faster on 3D stiffness matrices),
-//!   with METIS nested dissection as fill-reducing ordering for 3D meshes and AMD for
-//!   small systems ([`Ordering`]). The symbolic analysis is done once per pattern.
-//! - [`solve_linear`]: one assembly and one solve, K u = f_ext, with prescribed
-//!   displacements moved to the right-hand side.
-//! - [`solve_newton`]: Newton with the true tangent, an Armijo line search on the total
-//!   potential energy, rejection of steps that invert elements, a diagonal-shift
-//!   safeguard for indefinite tangents, and load stepping ([`StaticOptions`]).
+//! Two traits carry the design, so that each new capability plugs in rather than being
+//! written into Newton:
+//! - [`Problem`]: what Newton minimizes: a potential, its residual and tangent into a
+//!   fixed sparsity pattern, and the admissibility of a state (min det F).
+//!   [`StaticProblem`] is static elasticity (elastic energy, dead loads, prescribed
+//!   displacements) with optional [`FollowerLoad`] parts such as follower pressure.
+//! - [`SymmetricSolver`]: a linear solver for the tangent: analyze a pattern once,
+//!   factor (or set up a preconditioner) for new values with a diagonal shift, reporting
+//!   indefiniteness as [`SolveError::NotPositiveDefinite`], solve with a per-solve
+//!   [`SolveReport`]. [`LinearSolver`] names the built-in ones with their own settings:
+//!   - [`Cholesky`] ([`DirectSolver`]): faer's supernodal sparse LLᵀ (chosen over sprs's
+//!     own LDLᵀ for its supernodal kernels, which are an order of magnitude faster on 3D
+//!     stiffness matrices), with METIS nested dissection as fill-reducing ordering for 3D
+//!     meshes and AMD for small systems ([`Ordering`]). The symbolic analysis is done
+//!     once per pattern; each refactorization takes the values of a matrix with that
+//!     pattern.
+//!   - [`Pcg`] ([`CgSolver`]): preconditioned conjugate gradients (incomplete Cholesky or
+//!     Jacobi): memory O(nnz(K)) instead of nnz(L), an answer to its tolerance, time set
+//!     by the conditioning. Written here rather than taken from a crate because it must
+//!     share the Newton safeguards (indefinite directions trigger the same diagonal shift)
+//!     and sum in a fixed order.
 //!
-//! - [`Pcg`]: preconditioned conjugate gradients (incomplete Cholesky or Jacobi), the
-//!   iterative alternative ([`LinearSolver`]): memory O(nnz(K)) instead of nnz(L), an
-//!   answer to its tolerance, time set by the conditioning. Written here rather than taken
-//!   from a crate because it must share the Newton safeguards (indefinite directions
-//!   trigger the same diagonal shift) and sum in a fixed order.
-//!
+//! The solvers:
+//! - [`newton`]: Newton over any problem with any linear solver: an Armijo line search on
+//!   the potential, rejection of inadmissible trial states, a diagonal-shift safeguard for
+//!   indefinite tangents, and load stepping ([`NewtonOptions`]).
+//! - [`linear_solve`]: one factorization and one solve about the rest state.
+//! - [`solve_linear`], [`solve_newton`], [`solve_newton_with`]: the same for static
+//!   elasticity of an [`Assembler`](tetfem_assembly::Assembler), with the solver named
+//!   by [`StaticOptions`].
 //! - [`unrestrained_parts`]: which rigid motions the fixes leave free, per connected part,
 //!   so a person hears "free to slide along y" instead of "factorization failed".
 //!
-//! Results ([`StaticSolution`]) carry the per-iteration log, timings per stage and a
-//! [`Status`]: a run that does not converge says so and is never passed off as a
+//! Results ([`StaticSolution`]) carry the per-iteration log with typed [`Note`]s, timings
+//! per stage, the linear solver's [`SolverInfo`] and summed reports, and a [`Status`]: a
+//! run that does not converge says why ([`Failure`]) and is never passed off as a
 //! solution.
 //!
 //! # Example
@@ -50,16 +65,21 @@
 
 mod cholesky;
 mod iterative;
+mod linear;
+mod newton;
+mod problem;
 mod rigid;
 mod statics;
 
 pub use cholesky::{Cholesky, Ordering, AUTO_NESTED_DISSECTION_MIN};
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
-pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};
-pub use statics::{
-    solve_linear, solve_newton, solve_newton_with, FollowerLoad, IterationLog, LinearSolver, StaticOptions,
-    StaticSolution, Status, Timings,
+pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, SymmetricSolver};
+pub use newton::{
+    newton, Failure, IterationLog, LinearSolveStats, NewtonOptions, Note, StaticSolution, Status, Timings,
 };
+pub use problem::{FollowerLoad, Problem, StaticProblem};
+pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};
+pub use statics::{linear_solve, solve_linear, solve_newton, solve_newton_with, StaticOptions};
 
 use tetfem_assembly::AssemblyError;
 

@@ -4,8 +4,9 @@ use nalgebra::{SMatrix, SymmetricEigen, Vector3};
 use tetfem_assembly::DofMap;
 
 /// A rigid motion of one connected part of a mesh.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum RigidMotion {
     /// Sliding along x.
     TranslationX,
@@ -24,7 +25,8 @@ pub enum RigidMotion {
 }
 
 /// A connected part of the mesh that the fixes do not hold.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Unrestrained {
     /// Index of the connected component.
     pub component: usize,

@@ -5,8 +5,8 @@ use tetfem_assembly::{Assembler, DofMap};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, TetMesh};
 use tetfem_solve::{
-    solve_linear, solve_newton, CgOptions, Cholesky, LinearSolver, Ordering, Preconditioner, SolveError, StaticOptions,
-    Status,
+    solve_linear, solve_newton, CgOptions, Cholesky, Failure, Note, Ordering, Preconditioner, SolveError,
+    StaticOptions, Status,
 };
 
 const E: f64 = 1e6;
@@ -135,10 +135,13 @@ fn non_convergence_is_reported_with_the_last_iterate() {
     let f = vec![0.0; asm.num_dofs()];
     let options = StaticOptions { max_iterations: 1, ..Default::default() };
     let sol = solve_newton(&asm, &dofs, &f, &options).unwrap();
-    assert!(matches!(sol.status, Status::NotConverged(_)));
+    assert!(matches!(
+        sol.status,
+        Status::NotConverged(Failure::IterationLimit { load_step: 1, load_steps: 1, iterations: 1, .. })
+    ));
     assert_eq!(sol.newton_iterations, 1);
     assert!(sol.residual > 0.0);
-    assert_eq!(sol.iterations.last().unwrap().note, "iteration limit");
+    assert_eq!(sol.iterations.last().unwrap().notes, [Note::IterationLimit]);
 }
 
 /// Dense check of a factorization on a grid stiffness matrix with both orderings.
@@ -180,7 +183,7 @@ fn thread_count_changes_the_solution_at_most_at_roundoff() {
     let dofs =
         DofMap::new(asm.num_dofs(), (0..asm.num_dofs()).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0))).unwrap();
     let f: Vec<f64> = (0..asm.num_dofs()).map(|d| if d % 3 == 2 && x0[d - 2] > 0.7 { -20.0 } else { 0.0 }).collect();
-    let options = StaticOptions { ordering: Ordering::NestedDissection, ..Default::default() };
+    let options = StaticOptions::default().with_ordering(Ordering::NestedDissection);
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| solve_newton(&asm, &dofs, &f, &options).unwrap())
@@ -206,8 +209,15 @@ fn indefinite_tangent_is_shifted_and_newton_still_converges() {
     let options = StaticOptions { load_steps: 4, max_iterations: 100, ..Default::default() };
     let sol = solve_newton(&asm, &dofs, &f, &options).unwrap();
     let shifted = sol.iterations.iter().filter(|i| i.shift > 0.0).count();
-    assert!(shifted > 0, "no shifted tangent in {:?}", sol.iterations.iter().map(|i| &i.note).collect::<Vec<_>>());
-    assert!(sol.iterations.iter().any(|i| i.note.contains("not positive definite")));
+    assert!(
+        shifted > 0,
+        "no shifted tangent in {:?}",
+        sol.iterations.iter().map(|i| i.note_text()).collect::<Vec<_>>()
+    );
+    assert!(sol
+        .iterations
+        .iter()
+        .any(|i| i.notes.iter().any(|n| matches!(n, Note::TangentShifted { shift } if *shift > 0.0))));
     assert!(sol.status.is_converged(), "{:?}", sol.status);
     assert!(sol.iterations.iter().all(|i| i.min_j > 0.0));
 }
@@ -237,20 +247,18 @@ fn conjugate_gradients_match_the_direct_solver() {
     let umax = direct.displacement(asm.rest_positions()).iter().fold(0.0f64, |m, u| m.max(u.abs()));
     let mut iterations = Vec::new();
     for pre in [Preconditioner::IncompleteCholesky, Preconditioner::Jacobi] {
-        let options = StaticOptions {
-            solver: LinearSolver::ConjugateGradient,
-            cg: CgOptions { rtol: 1e-10, preconditioner: pre, ..CgOptions::default() },
-            ..Default::default()
-        };
+        let options =
+            StaticOptions::default().with_cg(CgOptions { rtol: 1e-10, preconditioner: pre, ..CgOptions::default() });
         let cg = solve_linear(&asm, &dofs, &f, &options).unwrap();
         assert!(cg.status.is_converged(), "{pre:?}: {:?}", cg.status);
-        assert_eq!(cg.solver, LinearSolver::ConjugateGradient);
-        assert!(cg.cg_max_relative_residual <= 1e-9, "{pre:?}: {}", cg.cg_max_relative_residual);
+        assert_eq!(cg.solver.name, "conjugate_gradient");
+        let worst = cg.linear.max_relative_residual.unwrap();
+        assert!(worst <= 1e-9, "{pre:?}: {worst}");
         // Measured: 2.2e-13 (IC) and 1.5e-13 (Jacobi) of max |u|; the bound leaves room
         // for a few hundred times that (the error bound itself is rtol times κ(K)).
         let diff = max_abs_diff(&cg.positions, &direct.positions);
         assert!(diff < 1e-10 * umax, "{pre:?}: {diff:e} against {umax:e}");
-        iterations.push(cg.cg_iterations);
+        iterations.push(cg.linear.iterations);
     }
     // Measured at 3648 unknowns: IC(0) 127 iterations, Jacobi 376.
     assert!(iterations[0] * 2 < iterations[1], "{iterations:?}");
@@ -263,7 +271,7 @@ fn newton_with_conjugate_gradients_converges() {
     let lame = Lame::from_youngs_poisson(1e7, 0.45).unwrap();
     let (asm, dofs, f) = cantilever(Arc::new(NeoHookean::new(lame)));
     let direct = solve_newton(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
-    let options = StaticOptions { solver: LinearSolver::ConjugateGradient, ..Default::default() };
+    let options = StaticOptions::default().with_cg(CgOptions::default());
     let cg = solve_newton(&asm, &dofs, &f, &options).unwrap();
     assert!(direct.status.is_converged() && cg.status.is_converged(), "{:?}", cg.status);
     let umax = direct.displacement(asm.rest_positions()).iter().fold(0.0f64, |m, u| m.max(u.abs()));
@@ -274,7 +282,7 @@ fn newton_with_conjugate_gradients_converges() {
         cg.newton_iterations,
         direct.newton_iterations
     );
-    assert!(cg.cg_iterations > 0);
+    assert!(cg.linear.iterations > 0);
 }
 
 /// The iterates are bitwise the same for any thread count.
@@ -282,14 +290,14 @@ fn newton_with_conjugate_gradients_converges() {
 fn conjugate_gradients_are_deterministic_across_threads() {
     let lame = Lame::from_youngs_poisson(1e7, 0.45).unwrap();
     let (asm, dofs, f) = cantilever(Arc::new(LinearElastic::new(lame)));
-    let options = StaticOptions { solver: LinearSolver::ConjugateGradient, ..Default::default() };
+    let options = StaticOptions::default().with_cg(CgOptions::default());
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| solve_linear(&asm, &dofs, &f, &options).unwrap())
     };
     let (one, three) = (run(1), run(3));
     assert_eq!(one.positions, three.positions);
-    assert_eq!(one.cg_iterations, three.cg_iterations);
+    assert_eq!(one.linear, three.linear);
 }
 
 /// An unheld body: CG meets the zero-curvature rigid mode or stalls, and the linear
@@ -301,14 +309,170 @@ fn conjugate_gradients_on_an_unheld_body_do_not_pass_as_converged() {
     let dofs = DofMap::new(asm.num_dofs(), [(0, 0.0)]).unwrap();
     let mut f = vec![0.0; asm.num_dofs()];
     f[asm.num_dofs() - 1] = 1.0;
-    let options = StaticOptions {
-        solver: LinearSolver::ConjugateGradient,
-        cg: CgOptions { max_iterations: 500, ..CgOptions::default() },
-        ..Default::default()
-    };
+    let options = StaticOptions::default().with_cg(CgOptions { max_iterations: 500, ..CgOptions::default() });
     match solve_linear(&asm, &dofs, &f, &options) {
         Err(SolveError::NotPositiveDefinite { .. }) => {}
         Ok(sol) => assert!(!sol.status.is_converged(), "{:?}", sol.status),
         Err(e) => panic!("unexpected error {e}"),
     }
+}
+
+/// A third linear solver, written outside the crate against the trait alone (dense
+/// Cholesky of nalgebra), drives Newton to the same equilibrium as the built-in direct
+/// solver, to roundoff.
+#[test]
+fn a_solver_written_against_the_trait_drives_newton() {
+    use tetfem_solve::{newton, SolveReport, SolverInfo, StaticProblem, SymmetricSolver};
+
+    struct Dense(Option<nalgebra::Cholesky<f64, nalgebra::Dyn>>, usize);
+    impl SymmetricSolver for Dense {
+        fn analyze(&mut self, a: &sprs::CsMat<f64>) -> Result<(), SolveError> {
+            self.1 = a.rows();
+            Ok(())
+        }
+        fn factor(&mut self, a: &sprs::CsMat<f64>, shift: f64) -> Result<(), SolveError> {
+            let mut m = nalgebra::DMatrix::zeros(self.1, self.1);
+            for (v, (i, j)) in a.iter() {
+                m[(i, j)] = *v;
+            }
+            for i in 0..self.1 {
+                m[(i, i)] += shift;
+            }
+            self.0 = Some(m.cholesky().ok_or(SolveError::NotPositiveDefinite { unknown: 0 })?);
+            Ok(())
+        }
+        fn solve(&mut self, _a: &sprs::CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
+            let x = self.0.as_ref().unwrap().solve(&nalgebra::DVector::from_column_slice(rhs));
+            rhs.copy_from_slice(x.as_slice());
+            Ok(SolveReport::exact())
+        }
+        fn info(&self) -> SolverInfo {
+            SolverInfo { name: "dense".into(), ordering: None, stored_values: self.1 * self.1 }
+        }
+    }
+
+    let mesh = box_mesh([5, 2, 2], 0.1, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(NeoHookean::new(lame())));
+    let dofs = stretched_bar(&mesh, 1.3);
+    let f = vec![0.0; asm.num_dofs()];
+    let options = StaticOptions::default();
+    let built_in = solve_newton(&asm, &dofs, &f, &options).unwrap();
+    let mut problem = StaticProblem::new(&asm, &dofs, &f).unwrap();
+    let mut dense = Dense(None, 0);
+    let own = newton(&mut problem, &mut dense, &options.newton()).unwrap();
+    assert!(own.status.is_converged(), "{:?}", own.status);
+    assert_eq!(own.solver.name, "dense");
+    assert_eq!(own.newton_iterations, built_in.newton_iterations);
+    let scale = built_in.positions.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(max_abs_diff(&own.positions, &built_in.positions) < 1e-12 * scale);
+}
+
+/// A problem written outside the crate: a chain of springs with a nonlinear (cubic)
+/// hardening, fixed at one end and pulled at the other, whose equilibrium is known in
+/// closed form: every spring carries the end force F, so each stretches by s with
+/// k s + c s³ = F.
+#[test]
+fn a_problem_written_against_the_trait_is_solved_by_newton() {
+    use tetfem_assembly::StiffnessMatrix;
+    use tetfem_solve::{newton, NewtonOptions, Problem};
+
+    // Springs along x between consecutive nodes; y and z are fixed. The tangent pattern
+    // comes from a chain of tets' assembler: a mesh of 1×1×n boxes has every consecutive
+    // pair of nodes along an edge coupled.
+    let n = 6;
+    let mesh = box_mesh([n + 1, 2, 2], 1.0, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame())));
+    let x0 = asm.rest_positions().to_vec();
+    // The chain: the nodes at y = z = 0, in order of x.
+    let mut chain: Vec<usize> =
+        (0..mesh.num_vertices()).filter(|&v| x0[3 * v + 1] == 0.0 && x0[3 * v + 2] == 0.0).collect();
+    chain.sort_by(|&a, &b| x0[3 * a].total_cmp(&x0[3 * b]));
+    let on_chain = |d: usize| chain.contains(&(d / 3)) && d % 3 == 0 && d / 3 != chain[0];
+    let dofs = DofMap::new(asm.num_dofs(), (0..asm.num_dofs()).filter(|&d| !on_chain(d)).map(|d| (d, 0.0))).unwrap();
+    let (k, c, force) = (100.0, 5e3, 40.0);
+
+    struct Springs<'a> {
+        asm: &'a Assembler,
+        dofs: &'a DofMap,
+        chain: Vec<usize>,
+        k: f64,
+        c: f64,
+        force: f64,
+    }
+    impl Problem for Springs<'_> {
+        fn dofs(&self) -> &DofMap {
+            self.dofs
+        }
+        fn rest_positions(&self) -> &[f64] {
+            self.asm.rest_positions()
+        }
+        fn load_norm(&self) -> f64 {
+            self.force
+        }
+        fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64) {
+            let x0 = self.asm.rest_positions();
+            let mut e = 0.0;
+            for w in self.chain.windows(2) {
+                let s = (x[3 * w[1]] - x0[3 * w[1]]) - (x[3 * w[0]] - x0[3 * w[0]]);
+                e += 0.5 * self.k * s * s + 0.25 * self.c * s.powi(4);
+            }
+            let end = *self.chain.last().unwrap();
+            e -= t * self.force * (x[3 * end] - x0[3 * end]);
+            (e, 1e-12 * e.abs())
+        }
+        fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), tetfem_assembly::AssemblyError> {
+            let x0 = self.asm.rest_positions();
+            out.fill(0.0);
+            for w in self.chain.windows(2) {
+                let s = (x[3 * w[1]] - x0[3 * w[1]]) - (x[3 * w[0]] - x0[3 * w[0]]);
+                let tension = self.k * s + self.c * s.powi(3);
+                out[3 * w[0]] += tension;
+                out[3 * w[1]] -= tension;
+            }
+            out[3 * self.chain.last().unwrap()] += t * self.force;
+            Ok(())
+        }
+        fn new_tangent(&self) -> StiffnessMatrix {
+            self.asm.new_stiffness()
+        }
+        fn tangent(
+            &mut self,
+            x: &[f64],
+            _t: f64,
+            m: &mut StiffnessMatrix,
+        ) -> Result<(), tetfem_assembly::AssemblyError> {
+            let x0 = self.asm.rest_positions();
+            // Start from the elastic stiffness scaled to nothing, so the pattern is kept.
+            self.asm.stiffness(x0, m)?;
+            let triplets: Vec<_> = m.as_csmat().iter().map(|(v, (i, j))| (i, j, -v)).collect();
+            m.add_triplets(&triplets, 1.0, false)?;
+            let mut springs = Vec::new();
+            for w in self.chain.windows(2) {
+                let s = (x[3 * w[1]] - x0[3 * w[1]]) - (x[3 * w[0]] - x0[3 * w[0]]);
+                let ks = self.k + 3.0 * self.c * s * s;
+                let (a, b) = (3 * w[0], 3 * w[1]);
+                springs.extend([(a, a, ks), (b, b, ks), (a, b, -ks), (b, a, -ks)]);
+            }
+            // Fixed DOFs need a nonzero diagonal only in the full matrix; they are removed.
+            m.add_triplets(&springs, 1.0, false)
+        }
+        fn min_jacobian(&self, _x: &[f64]) -> (f64, usize) {
+            (1.0, 0)
+        }
+    }
+
+    let mut problem = Springs { asm: &asm, dofs: &dofs, chain: chain.clone(), k, c, force };
+    let mut solver = tetfem_solve::LinearSolver::default().build();
+    let sol = newton(&mut problem, solver.as_mut(), &NewtonOptions { rtol: 1e-12, ..Default::default() }).unwrap();
+    assert!(sol.status.is_converged(), "{:?}", sol.status);
+    // k s + c s³ = F by Newton on the scalar equation.
+    let mut s = force / k;
+    for _ in 0..50 {
+        s -= (k * s + c * s.powi(3) - force) / (k + 3.0 * c * s * s);
+    }
+    let end = *chain.last().unwrap();
+    let expected = (chain.len() - 1) as f64 * s;
+    let got = sol.positions[3 * end] - x0[3 * end];
+    assert!((got - expected).abs() < 1e-10 * expected, "{got} vs {expected}");
+    assert!(sol.newton_iterations >= 3, "a nonlinear problem takes several Newton steps");
 }

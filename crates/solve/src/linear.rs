@@ -1,0 +1,208 @@
+//! The linear solvers behind Newton: one trait for every way of solving K u = r.
+//!
+//! Newton, load stepping and (later) time stepping see a linear solver only through
+//! [`SymmetricSolver`]: analyze a sparsity pattern once, prepare for each new set of
+//! values (a numeric factorization, or a preconditioner set-up), solve. A new solver
+//! (multigrid, a distributed one) is added by implementing the trait; nothing in Newton
+//! changes. [`LinearSolver`] names the built-in ones with their own settings.
+
+use crate::cholesky::{Cholesky, Ordering};
+use crate::iterative::{CgOptions, Pcg};
+use crate::SolveError;
+use sprs::CsMat;
+
+/// A solver for the symmetric systems (A + shift·I) x = b of one sparsity pattern.
+///
+/// Matrices are `sprs` CSR with both triangles stored. The pattern handed to
+/// [`analyze`](Self::analyze) is the one every later call sees; the solver may borrow it
+/// from each call instead of keeping a copy.
+pub trait SymmetricSolver: Send {
+    /// Symbolic work that depends only on the pattern of `a` (ordering, elimination tree);
+    /// called once, before the first [`factor`](Self::factor).
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidMatrix`] for a matrix the solver cannot take, or the
+    /// solver's own failure (ordering, memory).
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), SolveError>;
+
+    /// Prepares to solve with `a + shift·I` for `a`'s current values.
+    ///
+    /// # Errors
+    /// [`SolveError::NotPositiveDefinite`] if the matrix is found indefinite here (a
+    /// direct solver always finds it here; an iterative one may only find it while
+    /// solving).
+    fn factor(&mut self, a: &CsMat<f64>, shift: f64) -> Result<(), SolveError>;
+
+    /// Overwrites `rhs` with the solution of (a + shift·I) x = rhs, for the `a` and shift
+    /// of the last [`factor`](Self::factor), and says how the solve went.
+    ///
+    /// # Errors
+    /// [`SolveError::NotPositiveDefinite`] if an iterative solver meets a direction of
+    /// non-positive curvature; [`SolveError::InvalidMatrix`] before a factorization.
+    fn solve(&mut self, a: &CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError>;
+
+    /// What the solver is and holds, for reports.
+    fn info(&self) -> SolverInfo;
+}
+
+/// How one linear solve went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SolveReport {
+    /// Iterations of an iterative solver (0 for a direct one).
+    pub iterations: usize,
+    /// ‖b − A x‖ / ‖b‖ where the solver measured it (iterative solvers), `None` for a
+    /// direct solve, which is exact to roundoff.
+    pub relative_residual: Option<f64>,
+    /// Whether the solve met its tolerance (always true for a direct solve).
+    pub converged: bool,
+}
+
+impl SolveReport {
+    /// The report of an exact (direct) solve.
+    pub fn exact() -> Self {
+        SolveReport { iterations: 0, relative_residual: None, converged: true }
+    }
+}
+
+/// What a linear solver is and what it stores.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SolverInfo {
+    /// Short name, as in a report ("direct", "conjugate_gradient").
+    pub name: String,
+    /// The fill-reducing ordering, for a factorization (never `Auto` once analyzed).
+    pub ordering: Option<Ordering>,
+    /// Stored values of the factor or preconditioner (8 bytes each).
+    pub stored_values: usize,
+}
+
+/// The built-in linear solvers, each with its own settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LinearSolver {
+    /// Sparse Cholesky ([`Cholesky`]): exact to roundoff, memory nnz(L).
+    Direct {
+        /// Fill-reducing ordering.
+        ordering: Ordering,
+    },
+    /// Preconditioned conjugate gradients ([`Pcg`]): memory O(nnz(K)), accurate to its
+    /// tolerance, time set by the conditioning.
+    ConjugateGradient(CgOptions),
+}
+
+impl Default for LinearSolver {
+    fn default() -> Self {
+        LinearSolver::Direct { ordering: Ordering::Auto }
+    }
+}
+
+impl LinearSolver {
+    /// A solver of this kind, ready for [`SymmetricSolver::analyze`].
+    pub fn build(&self) -> Box<dyn SymmetricSolver> {
+        match *self {
+            LinearSolver::Direct { ordering } => Box::new(DirectSolver::new(ordering)),
+            LinearSolver::ConjugateGradient(options) => Box::new(CgSolver::new(options)),
+        }
+    }
+
+    /// Whether this is an iterative solver (its answers are accurate to a tolerance).
+    pub fn is_iterative(&self) -> bool {
+        matches!(self, LinearSolver::ConjugateGradient(_))
+    }
+}
+
+/// [`Cholesky`] as a [`SymmetricSolver`].
+#[derive(Debug)]
+pub struct DirectSolver {
+    ordering: Ordering,
+    factor: Option<Cholesky>,
+}
+
+impl DirectSolver {
+    /// A direct solver that will order with `ordering`.
+    pub fn new(ordering: Ordering) -> Self {
+        DirectSolver { ordering, factor: None }
+    }
+}
+
+impl SymmetricSolver for DirectSolver {
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
+        self.factor = Some(Cholesky::analyze(a, self.ordering)?);
+        Ok(())
+    }
+
+    fn factor(&mut self, a: &CsMat<f64>, shift: f64) -> Result<(), SolveError> {
+        match &mut self.factor {
+            Some(chol) => chol.factor_shifted(a, shift),
+            None => Err(SolveError::InvalidMatrix { reason: "factor before analyze".into() }),
+        }
+    }
+
+    fn solve(&mut self, _a: &CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
+        match &self.factor {
+            Some(chol) if chol.is_factored() && chol.dim() == rhs.len() => {
+                chol.solve_in_place(rhs);
+                Ok(SolveReport::exact())
+            }
+            _ => Err(SolveError::InvalidMatrix { reason: "solve before a successful factorization".into() }),
+        }
+    }
+
+    fn info(&self) -> SolverInfo {
+        SolverInfo {
+            name: "direct".into(),
+            ordering: Some(self.factor.as_ref().map_or(self.ordering, Cholesky::ordering)),
+            stored_values: self.factor.as_ref().map_or(0, Cholesky::factor_len),
+        }
+    }
+}
+
+/// [`Pcg`] as a [`SymmetricSolver`]: every solve starts from zero.
+#[derive(Debug)]
+pub struct CgSolver {
+    options: CgOptions,
+    pcg: Option<Pcg>,
+}
+
+impl CgSolver {
+    /// A conjugate-gradient solver with these settings.
+    pub fn new(options: CgOptions) -> Self {
+        CgSolver { options, pcg: None }
+    }
+}
+
+impl SymmetricSolver for CgSolver {
+    fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
+        self.pcg = Some(Pcg::new(a, &self.options)?);
+        Ok(())
+    }
+
+    fn factor(&mut self, a: &CsMat<f64>, shift: f64) -> Result<(), SolveError> {
+        match &mut self.pcg {
+            Some(pcg) => pcg.setup(a, shift),
+            None => Err(SolveError::InvalidMatrix { reason: "set-up before analyze".into() }),
+        }
+    }
+
+    fn solve(&mut self, a: &CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
+        let Some(pcg) = &self.pcg else {
+            return Err(SolveError::InvalidMatrix { reason: "solve before analyze".into() });
+        };
+        let mut x = vec![0.0; rhs.len()];
+        let report = pcg.solve(a, rhs, &mut x)?;
+        rhs.copy_from_slice(&x);
+        Ok(SolveReport {
+            iterations: report.iterations,
+            relative_residual: Some(report.relative_residual),
+            converged: report.converged,
+        })
+    }
+
+    fn info(&self) -> SolverInfo {
+        SolverInfo {
+            name: "conjugate_gradient".into(),
+            ordering: None,
+            stored_values: self.pcg.as_ref().map_or(0, Pcg::preconditioner_len),
+        }
+    }
+}

@@ -1,0 +1,708 @@
+//! Newton's method over a [`Problem`] with any [`SymmetricSolver`]: a backtracking line
+//! search on the potential, rejection of inadmissible trial states, a diagonal shift for
+//! indefinite tangents, and load stepping.
+
+use crate::linear::{SolveReport, SolverInfo, SymmetricSolver};
+use crate::problem::Problem;
+use crate::SolveError;
+use std::fmt;
+use std::time::Instant;
+use tetfem_assembly::{AssemblyError, ReducedMatrix, StiffnessMatrix};
+
+/// Settings of Newton's method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonOptions {
+    /// Converged when ‖r‖ ≤ rtol·max(‖f_ext‖, ‖r₀‖) on the free DOFs, r₀ the residual at
+    /// the start of the load step (which carries prescribed displacements).
+    pub rtol: f64,
+    /// Newton iterations allowed per load step.
+    pub max_iterations: usize,
+    /// The load (forces and prescribed displacements) is applied in this many equal
+    /// increments, each solved to equilibrium.
+    pub load_steps: usize,
+    /// Armijo constant of the sufficient-decrease test.
+    pub armijo: f64,
+    /// Step halvings allowed in one line search.
+    pub max_halvings: usize,
+}
+
+impl Default for NewtonOptions {
+    fn default() -> Self {
+        NewtonOptions { rtol: 1e-9, max_iterations: 50, load_steps: 1, armijo: 1e-4, max_halvings: 40 }
+    }
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(tag = "status", content = "reason", rename_all = "snake_case"))]
+pub enum Status {
+    /// The residual met the tolerance.
+    Converged,
+    /// The iteration stopped before the tolerance was met; the positions are the last
+    /// iterate, not a solution.
+    NotConverged(Failure),
+}
+
+impl Status {
+    /// Whether the solve converged.
+    pub fn is_converged(&self) -> bool {
+        matches!(self, Status::Converged)
+    }
+
+    /// Why the solve stopped short, if it did.
+    pub fn failure(&self) -> Option<&Failure> {
+        match self {
+            Status::Converged => None,
+            Status::NotConverged(f) => Some(f),
+        }
+    }
+}
+
+/// Why a solve stopped before its tolerance was met.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(tag = "kind", rename_all = "snake_case"))]
+#[non_exhaustive]
+pub enum Failure {
+    /// The iteration limit of a load step was reached.
+    IterationLimit {
+        /// Load step, from 1.
+        load_step: usize,
+        /// Load steps in all.
+        load_steps: usize,
+        /// The limit.
+        iterations: usize,
+        /// ‖r‖ reached, in newtons.
+        residual: f64,
+        /// ‖r‖ needed, in newtons.
+        tolerance: f64,
+    },
+    /// No step along the Newton direction was acceptable.
+    LineSearchFailed {
+        /// Load step, from 1.
+        load_step: usize,
+        /// Load steps in all.
+        load_steps: usize,
+        /// Iteration within the load step.
+        iteration: usize,
+        /// ‖r‖ at the iterate, in newtons.
+        residual: f64,
+    },
+    /// The tangent stayed indefinite however much it was shifted.
+    IndefiniteTangent {
+        /// Load step, from 1.
+        load_step: usize,
+        /// Iteration within the load step.
+        iteration: usize,
+        /// The largest diagonal shift tried.
+        shift: f64,
+    },
+    /// An accepted state turned out inadmissible (an element inverted).
+    InadmissibleState {
+        /// Load step, from 1.
+        load_step: usize,
+        /// The element.
+        element: usize,
+        /// Its det F.
+        j: f64,
+    },
+    /// The residual, the energy or the positions are not finite numbers (a load or a
+    /// prescribed displacement beyond what floating point can carry).
+    NonFinite {
+        /// Load step, from 1.
+        load_step: usize,
+        /// Iteration within the load step.
+        iteration: usize,
+    },
+    /// The linear solver stopped before its tolerance.
+    LinearSolverStopped {
+        /// Its report of the solve.
+        report: SolveReport,
+    },
+    /// The linear solver failed.
+    LinearSolverError {
+        /// Load step, from 1.
+        load_step: usize,
+        /// What it reported, in words.
+        error: String,
+    },
+    /// After a linear solve the residual is still above the tolerance: K is
+    /// ill-conditioned.
+    InaccurateLinearSolve {
+        /// ‖r‖ after the solve, in newtons.
+        residual: f64,
+        /// ‖r‖ needed, in newtons.
+        tolerance: f64,
+    },
+}
+
+impl fmt::Display for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Failure::IterationLimit { load_step, load_steps, iterations, residual, tolerance } => write!(
+                f,
+                "load step {load_step}/{load_steps}: {iterations} Newton iterations without reaching the tolerance \
+                 (residual {residual:e} N, needed {tolerance:e} N)"
+            ),
+            Failure::LineSearchFailed { load_step, load_steps, iteration, residual } => write!(
+                f,
+                "load step {load_step}/{load_steps}, iteration {iteration}: the line search found no acceptable step \
+                 (residual {residual:e} N); try more load steps"
+            ),
+            Failure::IndefiniteTangent { load_step, iteration, shift } => write!(
+                f,
+                "load step {load_step}, iteration {iteration}: the tangent is not positive definite even shifted by \
+                 {shift:.2e}"
+            ),
+            Failure::InadmissibleState { load_step, element, j } => {
+                write!(f, "load step {load_step}: element {element} is inverted (det F = {j:e})")
+            }
+            Failure::NonFinite { load_step, iteration } => write!(
+                f,
+                "load step {load_step}, iteration {iteration}: the residual or energy is not a finite number; \
+                 are the loads and prescribed displacements within range?"
+            ),
+            Failure::LinearSolverStopped { report } => {
+                write!(f, "the linear solver stopped after {} iterations", report.iterations)?;
+                if let Some(r) = report.relative_residual {
+                    write!(f, " at relative residual {r:.2e}")?;
+                }
+                write!(f, "; allow more iterations (cg_max_iterations) or use the direct solver")
+            }
+            Failure::LinearSolverError { load_step, error } => write!(f, "load step {load_step}: {error}"),
+            Failure::InaccurateLinearSolve { residual, tolerance } => {
+                write!(f, "residual {residual:e} after the linear solve exceeds {tolerance:e}: K is ill-conditioned")
+            }
+        }
+    }
+}
+
+/// What happened at one iterate, for the log.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(tag = "event", rename_all = "snake_case"))]
+#[non_exhaustive]
+pub enum Note {
+    /// The rest state of a linear solve.
+    RestState,
+    /// The state after a linear solve.
+    LinearSolve,
+    /// The tolerance is met here.
+    Converged,
+    /// The iteration limit is reached here.
+    IterationLimit,
+    /// The tangent was shifted by this much to make it positive definite.
+    TangentShifted {
+        /// The shift.
+        shift: f64,
+    },
+    /// The tangent could not be factored (with the solver's message).
+    TangentNotFactored {
+        /// The solver's message.
+        error: String,
+    },
+    /// This many trial steps inverted an element and were halved.
+    InvertedTrials {
+        /// How many.
+        count: usize,
+    },
+    /// The step was accepted because the true residual dropped enough (a follower load
+    /// makes the frozen-load merit only a model).
+    AcceptedOnResidualDecreaseFollower,
+    /// The energy change was within roundoff; the step was accepted because ‖r‖ dropped.
+    AcceptedOnResidualDecreaseRoundoff,
+    /// The step was shortened for sufficient decrease.
+    Shortened,
+    /// No acceptable step was found.
+    LineSearchFailed,
+}
+
+impl fmt::Display for Note {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Note::RestState => f.write_str("rest state"),
+            Note::LinearSolve => f.write_str("linear solve"),
+            Note::Converged => f.write_str("converged"),
+            Note::IterationLimit => f.write_str("iteration limit"),
+            Note::TangentShifted { shift } => write!(f, "tangent not positive definite: shifted by {shift:.2e}"),
+            Note::TangentNotFactored { error } => write!(f, "tangent could not be factored: {error}"),
+            Note::InvertedTrials { count } => write!(f, "{count} trial step(s) inverted an element: halved"),
+            Note::AcceptedOnResidualDecreaseFollower => f.write_str("accepted on residual decrease (follower load)"),
+            Note::AcceptedOnResidualDecreaseRoundoff => {
+                f.write_str("energy change within roundoff: accepted on residual decrease")
+            }
+            Note::Shortened => f.write_str("step shortened for sufficient decrease"),
+            Note::LineSearchFailed => f.write_str("line search failed"),
+        }
+    }
+}
+
+/// One Newton iterate: its residual and energy, and the step taken from it.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct IterationLog {
+    /// Load step, from 1.
+    pub load_step: usize,
+    /// Iteration within the load step, from 0 (the start of the step).
+    pub iteration: usize,
+    /// ‖r‖ on the free DOFs, in newtons.
+    pub residual: f64,
+    /// ‖r‖ divided by the convergence reference.
+    pub relative_residual: f64,
+    /// Total potential energy E(x) − f_ext·(x − X), in joules.
+    pub energy: f64,
+    /// Smallest det F over the elements.
+    pub min_j: f64,
+    /// Line-search step length taken from this iterate (0 for the last one).
+    pub step: f64,
+    /// Diagonal shift that made the tangent factorizable (0 when none was needed).
+    pub shift: f64,
+    /// What happened, in order.
+    pub notes: Vec<Note>,
+}
+
+impl IterationLog {
+    /// The notes in words, joined by "; ".
+    pub fn note_text(&self) -> String {
+        self.notes.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")
+    }
+}
+
+/// Wall time spent in each stage, in seconds.
+#[derive(Debug, Clone, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct Timings {
+    /// Tangent assembly (and reduction to free DOFs).
+    pub assembly: f64,
+    /// Residual and energy evaluations.
+    pub residual: f64,
+    /// Symbolic analysis and ordering.
+    pub analysis: f64,
+    /// Numeric factorizations (or preconditioner setups).
+    pub factorization: f64,
+    /// Triangular solves (or conjugate-gradient iterations).
+    pub solve: f64,
+}
+
+/// The linear solves of one nonlinear or linear solve, summed from the solver's reports.
+#[derive(Debug, Clone, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct LinearSolveStats {
+    /// Linear solves.
+    pub solves: usize,
+    /// Iterations of the iterative solver in all (0 for a direct solver).
+    pub iterations: usize,
+    /// The largest relative residual any solve ended with, where the solver measured it.
+    pub max_relative_residual: Option<f64>,
+}
+
+impl LinearSolveStats {
+    fn add(&mut self, report: &SolveReport) {
+        self.solves += 1;
+        self.iterations += report.iterations;
+        if let Some(r) = report.relative_residual {
+            self.max_relative_residual = Some(self.max_relative_residual.map_or(r, |m| m.max(r)));
+        }
+    }
+}
+
+/// The result of a solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticSolution {
+    /// Final positions, flat, all DOFs.
+    pub positions: Vec<f64>,
+    /// Whether it converged.
+    pub status: Status,
+    /// Per-iterate log (for a linear solve: the rest state and the solution).
+    pub iterations: Vec<IterationLog>,
+    /// Final ‖r‖ on the free DOFs.
+    pub residual: f64,
+    /// Time per stage.
+    pub timings: Timings,
+    /// Newton iterations in all (0 for a linear solve).
+    pub newton_iterations: usize,
+    /// The linear solver and what it stored.
+    pub solver: SolverInfo,
+    /// The linear solves, from the solver's reports.
+    pub linear: LinearSolveStats,
+}
+
+impl StaticSolution {
+    /// Displacement u = x − X.
+    pub fn displacement(&self, rest: &[f64]) -> Vec<f64> {
+        self.positions.iter().zip(rest).map(|(x, x0)| x - x0).collect()
+    }
+}
+
+pub(crate) fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// A problem, its tangent in full and reduced form, a linear solver, and the clocks.
+pub(crate) struct Driver<'p, 's> {
+    pub problem: &'p mut dyn Problem,
+    solver: &'s mut dyn SymmetricSolver,
+    k_full: StiffnessMatrix,
+    k_red: Option<ReducedMatrix>,
+    analyzed: bool,
+    pub timings: Timings,
+    pub linear: LinearSolveStats,
+    pub stopped: Option<SolveReport>,
+    full: Vec<f64>,
+}
+
+impl<'p, 's> Driver<'p, 's> {
+    pub fn new(problem: &'p mut dyn Problem, solver: &'s mut dyn SymmetricSolver) -> Result<Self, SolveError> {
+        if problem.dofs().num_free() == 0 {
+            return Err(SolveError::NothingFree);
+        }
+        let n = problem.dofs().num_dofs();
+        if problem.rest_positions().len() != n {
+            return Err(SolveError::InvalidMatrix {
+                reason: format!("{} rest positions for {n} DOFs", problem.rest_positions().len()),
+            });
+        }
+        let k_full = problem.new_tangent();
+        Ok(Driver {
+            problem,
+            solver,
+            k_full,
+            k_red: None,
+            analyzed: false,
+            timings: Timings::default(),
+            linear: LinearSolveStats::default(),
+            stopped: None,
+            full: vec![0.0; n],
+        })
+    }
+
+    /// Free-DOF residual at x and load factor t.
+    pub fn residual(&mut self, x: &[f64], t: f64) -> Result<Vec<f64>, AssemblyError> {
+        let start = Instant::now();
+        self.problem.residual(x, t, &mut self.full)?;
+        let r = self.problem.dofs().free_dofs().iter().map(|&d| self.full[d]).collect();
+        self.timings.residual += start.elapsed().as_secs_f64();
+        Ok(r)
+    }
+
+    /// Potential and its roundoff.
+    pub fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64) {
+        let start = Instant::now();
+        let p = self.problem.potential(x, t);
+        self.timings.residual += start.elapsed().as_secs_f64();
+        p
+    }
+
+    /// Assembles (unless only the shift changed) and factors the tangent + shift·I,
+    /// analyzing the pattern the first time.
+    pub fn factor(&mut self, x: &[f64], t: f64, shift: f64) -> Result<(), SolveError> {
+        if shift == 0.0 || self.k_red.is_none() {
+            let start = Instant::now();
+            self.problem.tangent(x, t, &mut self.k_full)?;
+            match &mut self.k_red {
+                Some(k) => k.refill(&self.k_full),
+                None => self.k_red = Some(ReducedMatrix::new(&self.k_full, self.problem.dofs())),
+            }
+            self.timings.assembly += start.elapsed().as_secs_f64();
+        }
+        let k = self.k_red.as_ref().expect("assembled above").as_csmat();
+        if !self.analyzed {
+            let start = Instant::now();
+            self.solver.analyze(k)?;
+            self.analyzed = true;
+            self.timings.analysis += start.elapsed().as_secs_f64();
+        }
+        let start = Instant::now();
+        let result = self.solver.factor(k, shift);
+        self.timings.factorization += start.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Overwrites `rhs` with the solution for the last factored tangent; records the
+    /// solver's report, and a solve that stopped short of its tolerance.
+    pub fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolveError> {
+        let start = Instant::now();
+        let k = self.k_red.as_ref().expect("factored before solving").as_csmat();
+        let result = self.solver.solve(k, rhs).map(|report| {
+            self.linear.add(&report);
+            if !report.converged {
+                self.stopped = Some(report);
+            }
+        });
+        self.timings.solve += start.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Mean |K_ii| of the reduced tangent: the scale of diagonal shifts.
+    pub fn mean_diagonal(&self) -> f64 {
+        let k = self.k_red.as_ref().expect("assembled").as_csmat();
+        let s: f64 = k.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).sum();
+        s / k.rows() as f64
+    }
+
+    /// A force below which a residual is roundoff: ε-level relative to K·L.
+    pub fn residual_floor(&self) -> f64 {
+        let k = self.k_red.as_ref().map_or(0.0, |_| self.mean_diagonal());
+        let x0 = self.problem.rest_positions();
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for (d, &x) in x0.iter().enumerate() {
+            lo[d % 3] = lo[d % 3].min(x);
+            hi[d % 3] = hi[d % 3].max(x);
+        }
+        let diag = (0..3).map(|c| (hi[c] - lo[c]).powi(2)).sum::<f64>().sqrt();
+        f64::EPSILON * k * diag * (self.problem.dofs().num_free() as f64).sqrt()
+    }
+
+    pub fn finish(
+        self,
+        positions: Vec<f64>,
+        status: Status,
+        iterations: Vec<IterationLog>,
+        residual: f64,
+        newton: usize,
+    ) -> StaticSolution {
+        StaticSolution {
+            positions,
+            status,
+            iterations,
+            residual,
+            timings: self.timings,
+            newton_iterations: newton,
+            solver: self.solver.info(),
+            linear: self.linear,
+        }
+    }
+}
+
+/// Nonlinear equilibrium of `problem` by Newton's method with its tangent and a
+/// backtracking (Armijo) line search on its potential Π, each linear system solved by
+/// `solver`.
+///
+/// - A trial step into an inadmissible state (min J ≤ 0, or infinite energy) is halved.
+/// - Near the solution the energy change drops below the roundoff of Π itself; there a
+///   step is accepted if it lowers ‖r‖, so tight tolerances are reached instead of
+///   stalling.
+/// - If the tangent is not positive definite, a diagonal shift, grown tenfold until the
+///   factorization (or, for an iterative solver, the solve) succeeds, gives a descent
+///   direction; the log says so.
+/// - Converged when ‖r‖ ≤ max(rtol·max(‖f_ext‖, ‖r₀‖), floor), with a roundoff floor
+///   relative to K·L: the same scene converges the same way in any units.
+/// - Non-conservative forces ([`Problem::add_nonconservative`]) are frozen at the current
+///   iterate within each line search, which then accepts a step that satisfies the Armijo
+///   test on the potential plus the frozen forces' work, or that lowers the true residual
+///   norm by the Armijo ratio.
+///
+/// A run that stops early returns `Ok` with [`Status::NotConverged`] and its last iterate.
+///
+/// # Errors
+/// [`SolveError::NotPositiveDefinite`] if the tangent is singular at the rest state (the
+/// body can move rigidly), [`SolveError::InitialState`] if the starting state of a load
+/// step is inadmissible, [`SolveError::NothingFree`] if every DOF is fixed.
+pub fn newton(
+    problem: &mut dyn Problem,
+    solver: &mut dyn SymmetricSolver,
+    options: &NewtonOptions,
+) -> Result<StaticSolution, SolveError> {
+    let steps = options.load_steps.max(1);
+    let mut p = Driver::new(problem, solver)?;
+    let rest = p.problem.rest_positions().to_vec();
+    // The rest-state tangent of a held body is positive definite; a failure here is a
+    // modelling error, not something a shift should paper over.
+    p.factor(&rest, 1.0 / steps as f64, 0.0)?;
+    let f_norm = p.problem.load_norm();
+    let floor = p.residual_floor();
+    let mut x = rest.clone();
+    // The rest-state factorization above is the first tangent unless displacements are
+    // prescribed, which move the first iterate away from the rest state.
+    let mut tangent_current = p.problem.dofs().prescribed().iter().all(|&u| u == 0.0);
+    let mut log = Vec::new();
+    let mut newton = 0;
+    let mut residual = 0.0;
+    for step in 1..=steps {
+        let t = step as f64 / steps as f64;
+        {
+            let dofs = p.problem.dofs();
+            for (d, xd) in x.iter_mut().enumerate() {
+                if dofs.is_fixed(d) {
+                    *xd = rest[d] + t * dofs.prescribed()[d];
+                }
+            }
+        }
+        let mut r = match p.residual(&x, t) {
+            Ok(r) => r,
+            Err(e) => return Err(SolveError::InitialState { load_step: step, source: e }),
+        };
+        let reference = (t * f_norm).max(norm(&r));
+        let tol = (options.rtol * reference).max(floor);
+        let (mut pi, mut pi_roundoff) = p.potential(&x, t);
+        let mut iteration = 0;
+        // The line search already measured min J of the step it accepted.
+        let mut min_j_known: Option<f64> = None;
+        loop {
+            residual = norm(&r);
+            let min_j = min_j_known.take().unwrap_or_else(|| p.problem.min_jacobian(&x).0);
+            let mut entry = IterationLog {
+                load_step: step,
+                iteration,
+                residual,
+                relative_residual: if reference > 0.0 { residual / reference } else { 0.0 },
+                energy: pi,
+                min_j,
+                step: 0.0,
+                shift: 0.0,
+                notes: Vec::new(),
+            };
+            if !residual.is_finite() || !reference.is_finite() {
+                log.push(entry);
+                let failure = Failure::NonFinite { load_step: step, iteration };
+                return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
+            }
+            if residual <= tol {
+                entry.notes.push(Note::Converged);
+                log.push(entry);
+                break;
+            }
+            if iteration >= options.max_iterations {
+                entry.notes.push(Note::IterationLimit);
+                log.push(entry);
+                let failure = Failure::IterationLimit {
+                    load_step: step,
+                    load_steps: steps,
+                    iterations: options.max_iterations,
+                    residual,
+                    tolerance: tol,
+                };
+                return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
+            }
+            // Tangent, shifted if it is not positive definite. An iterative solver finds
+            // indefiniteness while solving, so the solve is part of the retry; a direct
+            // solver finds it while factoring.
+            let mut shift = 0.0;
+            let mut d = r.clone();
+            let mut factored = if std::mem::take(&mut tangent_current) { Ok(()) } else { p.factor(&x, t, 0.0) };
+            factored = factored.and_then(|()| p.solve(&mut d));
+            let mut tries = 0;
+            while let Err(SolveError::NotPositiveDefinite { .. }) = factored {
+                shift = if shift == 0.0 { 1e-8 * p.mean_diagonal() } else { shift * 10.0 };
+                tries += 1;
+                if tries > 30 {
+                    break;
+                }
+                d.copy_from_slice(&r);
+                factored = p.factor(&x, t, shift).and_then(|()| p.solve(&mut d));
+            }
+            if let Err(e) = factored {
+                entry.notes.push(Note::TangentNotFactored { error: e.to_string() });
+                log.push(entry);
+                let failure = match e {
+                    SolveError::NotPositiveDefinite { .. } => {
+                        Failure::IndefiniteTangent { load_step: step, iteration, shift }
+                    }
+                    SolveError::Assembly(AssemblyError::Inverted { element, j }) => {
+                        Failure::InadmissibleState { load_step: step, element, j }
+                    }
+                    other => Failure::LinearSolverError { load_step: step, error: other.to_string() },
+                };
+                return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
+            }
+            entry.shift = shift;
+            // ∇Π = −r, so the directional derivative along d is −r·d (< 0 for a PD tangent).
+            let slope = -dot(&r, &d);
+            let mut alpha = 1.0;
+            let mut notes = Vec::new();
+            if shift > 0.0 {
+                notes.push(Note::TangentShifted { shift });
+            }
+            // Non-conservative forces have no potential; within one line search they are
+            // frozen at the current iterate, which keeps the merit's slope at α = 0 equal
+            // to −r·d.
+            let mut frozen_force = vec![0.0; x.len()];
+            let frozen = p.problem.add_nonconservative(&x, t, &mut frozen_force).then_some(frozen_force);
+            let nonconservative = frozen.is_some();
+            let mut accepted = None;
+            let mut inverted = 0;
+            let mut x_trial = x.clone();
+            for _ in 0..=options.max_halvings {
+                x_trial.copy_from_slice(&x);
+                p.problem.dofs().add_free(&mut x_trial, &d, alpha);
+                let (mut pi_trial, roundoff) = p.potential(&x_trial, t);
+                if let Some(f) = &frozen {
+                    pi_trial -= f.iter().zip(&x_trial).zip(&x).map(|((f, a), b)| f * (a - b)).sum::<f64>();
+                }
+                let min_j_trial =
+                    if pi_trial.is_finite() { p.problem.min_jacobian(&x_trial).0 } else { f64::NEG_INFINITY };
+                if min_j_trial <= 0.0 {
+                    inverted += 1;
+                    alpha *= 0.5;
+                    continue;
+                }
+                if pi_trial <= pi + options.armijo * alpha * slope {
+                    accepted = Some((pi_trial, roundoff, None, min_j_trial));
+                    break;
+                }
+                // The frozen non-conservative force is only a model of the true one, so a
+                // step that lowers the true residual enough is good too.
+                if nonconservative {
+                    if let Ok(r_trial) = p.residual(&x_trial, t) {
+                        if norm(&r_trial) <= (1.0 - options.armijo * alpha) * residual {
+                            notes.push(Note::AcceptedOnResidualDecreaseFollower);
+                            accepted = Some((pi_trial, roundoff, Some(r_trial), min_j_trial));
+                            break;
+                        }
+                    }
+                }
+                if (pi_trial - pi).abs() <= pi_roundoff.max(roundoff) {
+                    if let Ok(r_trial) = p.residual(&x_trial, t) {
+                        if norm(&r_trial) < residual {
+                            notes.push(Note::AcceptedOnResidualDecreaseRoundoff);
+                            accepted = Some((pi_trial, roundoff, Some(r_trial), min_j_trial));
+                            break;
+                        }
+                    }
+                }
+                alpha *= 0.5;
+            }
+            if inverted > 0 {
+                notes.push(Note::InvertedTrials { count: inverted });
+            }
+            let Some((pi_new, roundoff_new, r_new, min_j_new)) = accepted else {
+                notes.push(Note::LineSearchFailed);
+                entry.notes = notes;
+                log.push(entry);
+                let failure = Failure::LineSearchFailed { load_step: step, load_steps: steps, iteration, residual };
+                return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
+            };
+            if alpha < 1.0 && notes.is_empty() {
+                notes.push(Note::Shortened);
+            }
+            entry.step = alpha;
+            entry.notes = notes;
+            log.push(entry);
+            std::mem::swap(&mut x, &mut x_trial);
+            min_j_known = Some(min_j_new);
+            // With a non-conservative force, the merit of the next line search starts
+            // afresh.
+            pi = if nonconservative { p.potential(&x, t).0 } else { pi_new };
+            pi_roundoff = roundoff_new;
+            r = match r_new {
+                Some(r) => r,
+                None => match p.residual(&x, t) {
+                    Ok(r) => r,
+                    Err(AssemblyError::Inverted { element, j }) => {
+                        let failure = Failure::InadmissibleState { load_step: step, element, j };
+                        return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
+                    }
+                    Err(e) => return Err(SolveError::InitialState { load_step: step, source: e }),
+                },
+            };
+            iteration += 1;
+            newton += 1;
+        }
+    }
+    Ok(p.finish(x, Status::Converged, log, residual, newton))
+}

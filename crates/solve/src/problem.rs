@@ -1,0 +1,215 @@
+//! What Newton minimizes: a problem that gives its potential, residual, tangent and the
+//! admissibility of a state, at a load factor.
+
+use tetfem_assembly::{Assembler, AssemblyError, DofMap, StiffnessMatrix};
+
+/// Relative size of the roundoff in a total energy: below this fraction of |E| + |W|, an
+/// energy change is noise, not a decrease or increase.
+pub(crate) const ENERGY_ROUNDOFF: f64 = 1e4 * f64::EPSILON;
+
+/// A nonlinear problem over flat positions `x` (`x[3·v + c]`, all DOFs), solved by
+/// [`newton`](crate::newton) on the free DOFs of its [`DofMap`] at load factors t in (0, 1].
+///
+/// The residual is r = −∂Π/∂x plus any non-conservative forces (which have no potential,
+/// such as follower pressure); the tangent is −∂r/∂x, symmetrized where the problem
+/// cannot give a symmetric one. Newton minimizes Π along its steps and rejects states the
+/// problem calls inadmissible (an inverted element).
+pub trait Problem {
+    /// The fixed and free DOFs, with the prescribed displacements at t = 1.
+    fn dofs(&self) -> &DofMap;
+
+    /// The rest positions X (all DOFs): the first iterate, and what prescribed
+    /// displacements are measured from.
+    fn rest_positions(&self) -> &[f64];
+
+    /// ‖f_ext‖ on the free DOFs at t = 1: the scale the convergence test is relative to.
+    fn load_norm(&self) -> f64;
+
+    /// The potential Π(x) at load factor t and the size of its roundoff; +∞ (or NaN) for
+    /// an inadmissible state.
+    fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64);
+
+    /// Writes the residual r(x) at load factor t, all DOFs, into `out`.
+    ///
+    /// # Errors
+    /// The assembly's error for an inadmissible state.
+    fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError>;
+
+    /// Adds the non-conservative part of the residual at `x` to `out` and says whether
+    /// there is one. Within a line search Newton freezes it at the current iterate and adds
+    /// its work to the potential.
+    fn add_nonconservative(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> bool {
+        let _ = (x, t, out);
+        false
+    }
+
+    /// A tangent matrix with the problem's fixed sparsity pattern (values unspecified).
+    fn new_tangent(&self) -> StiffnessMatrix;
+
+    /// Fills the tangent −∂r/∂x at `x` and load factor t into `k` (made by
+    /// [`new_tangent`](Self::new_tangent)).
+    ///
+    /// # Errors
+    /// The assembly's error for an inadmissible state.
+    fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError>;
+
+    /// The smallest det F over the elements and its element: a state is admissible when it
+    /// is positive.
+    fn min_jacobian(&self, x: &[f64]) -> (f64, usize);
+}
+
+/// Positions-dependent loads, such as pressure that follows the deformed surface: a part
+/// of a [`StaticProblem`] with no potential.
+pub trait FollowerLoad: Sync {
+    /// Adds the load at positions `x` (flat, all DOFs), scaled by the load factor `t`, to
+    /// `out`.
+    fn add_force(&self, x: &[f64], t: f64, out: &mut [f64]);
+
+    /// The load's derivative ∂f/∂x at `x` and load factor `t`, as `(row, col, value)`
+    /// triplets summed where they repeat; each pair of DOFs must share an element. The
+    /// tangent takes its symmetric part. The default, no triplets, leaves the tangent
+    /// elastic (linear convergence).
+    fn jacobian(&self, x: &[f64], t: f64) -> Vec<(usize, usize, f64)> {
+        let _ = (x, t);
+        Vec::new()
+    }
+}
+
+/// Static elasticity: elastic energy of the assembler's elements, dead loads f_ext scaled
+/// by the load factor, prescribed displacements, and optional follower loads.
+///
+/// Π(x) = E(x) − t·f_ext·(x − X); r = t·f_ext + f_int(x) + t·f_follower(x); the tangent is
+/// the elastic stiffness minus the symmetric part of the follower loads' Jacobian (exact
+/// for a closed pressurised surface or one with fixed edges).
+pub struct StaticProblem<'a> {
+    asm: &'a Assembler,
+    dofs: &'a DofMap,
+    f_ext: &'a [f64],
+    followers: Vec<&'a dyn FollowerLoad>,
+    scratch: Vec<f64>,
+    follower_scratch: Vec<f64>,
+    load_norm: f64,
+}
+
+impl std::fmt::Debug for StaticProblem<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StaticProblem")
+            .field("dofs", &self.dofs.num_dofs())
+            .field("free", &self.dofs.num_free())
+            .field("followers", &self.followers.len())
+            .finish()
+    }
+}
+
+impl<'a> StaticProblem<'a> {
+    /// The problem of the assembler's elements with dead load `f_ext` (all DOFs) and the
+    /// fixes of `dofs`.
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidMatrix`](crate::SolveError::InvalidMatrix) when the sizes of
+    /// mesh, DOF map and load differ; [`SolveError::NothingFree`](crate::SolveError::NothingFree)
+    /// when every DOF is fixed.
+    pub fn new(asm: &'a Assembler, dofs: &'a DofMap, f_ext: &'a [f64]) -> Result<Self, crate::SolveError> {
+        let n = asm.num_dofs();
+        if dofs.num_dofs() != n || f_ext.len() != n {
+            return Err(crate::SolveError::InvalidMatrix {
+                reason: format!(
+                    "{} DOFs in the mesh, {} in the DOF map, {} in the load",
+                    n,
+                    dofs.num_dofs(),
+                    f_ext.len()
+                ),
+            });
+        }
+        if dofs.num_free() == 0 {
+            return Err(crate::SolveError::NothingFree);
+        }
+        let load_norm = dofs.free_dofs().iter().map(|&d| f_ext[d] * f_ext[d]).sum::<f64>().sqrt();
+        Ok(StaticProblem {
+            asm,
+            dofs,
+            f_ext,
+            followers: Vec::new(),
+            scratch: vec![0.0; n],
+            follower_scratch: Vec::new(),
+            load_norm,
+        })
+    }
+
+    /// Adds a follower load (applied with the same load factor as the dead load).
+    pub fn with_follower(mut self, load: &'a dyn FollowerLoad) -> Self {
+        self.followers.push(load);
+        self
+    }
+
+    /// The assembler.
+    pub fn assembler(&self) -> &Assembler {
+        self.asm
+    }
+}
+
+impl Problem for StaticProblem<'_> {
+    fn dofs(&self) -> &DofMap {
+        self.dofs
+    }
+
+    fn rest_positions(&self) -> &[f64] {
+        self.asm.rest_positions()
+    }
+
+    fn load_norm(&self) -> f64 {
+        self.load_norm
+    }
+
+    fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64) {
+        let e = self.asm.energy(x);
+        let w: f64 =
+            t * x.iter().zip(self.asm.rest_positions()).zip(self.f_ext).map(|((x, x0), f)| f * (x - x0)).sum::<f64>();
+        (e - w, ENERGY_ROUNDOFF * (e.abs() + w.abs()))
+    }
+
+    fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {
+        self.asm.force(x, &mut self.scratch)?;
+        if !self.followers.is_empty() {
+            self.follower_scratch.clear();
+            self.follower_scratch.resize(x.len(), 0.0);
+            for load in &self.followers {
+                load.add_force(x, t, &mut self.follower_scratch);
+            }
+            for (s, f) in self.scratch.iter_mut().zip(&self.follower_scratch) {
+                *s += f;
+            }
+        }
+        for ((o, f), s) in out.iter_mut().zip(self.f_ext).zip(&self.scratch) {
+            *o = t * f + s;
+        }
+        Ok(())
+    }
+
+    fn add_nonconservative(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> bool {
+        for load in &self.followers {
+            load.add_force(x, t, out);
+        }
+        !self.followers.is_empty()
+    }
+
+    fn new_tangent(&self) -> StiffnessMatrix {
+        self.asm.new_stiffness()
+    }
+
+    fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
+        self.asm.stiffness(x, k)?;
+        for load in &self.followers {
+            // The residual's derivative is −K + ∂f/∂x; only the symmetric part of the
+            // load's term fits a symmetric solver (for a closed surface, or one with fixed
+            // edges, that is all of it).
+            let jacobian = load.jacobian(x, t);
+            k.add_triplets(&jacobian, -0.5, true)?;
+        }
+        Ok(())
+    }
+
+    fn min_jacobian(&self, x: &[f64]) -> (f64, usize) {
+        self.asm.min_jacobian(x)
+    }
+}
