@@ -476,3 +476,27 @@ fn a_problem_written_against_the_trait_is_solved_by_newton() {
     assert!((got - expected).abs() < 1e-10 * expected, "{got} vs {expected}");
     assert!(sol.newton_iterations >= 3, "a nonlinear problem takes several Newton steps");
 }
+
+/// A load beyond what floating point carries (1e160 N: its square overflows) must not
+/// pass as converged: the residual is infinite, and both solvers say so.
+#[test]
+fn an_overflowing_load_is_not_converged() {
+    let mesh = box_mesh([4, 2, 2], 0.1, BoxSplit::Conforming).unwrap();
+    let x0: Vec<f64> = mesh.vertices().iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let clamp = (0..x0.len()).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0));
+    let n = x0.len();
+    let dofs = DofMap::new(n, clamp).unwrap();
+    let mut f = vec![0.0; n];
+    f[n - 1] = 1e160;
+    let neo = Assembler::new(&mesh, Arc::new(NeoHookean::new(lame())));
+    let sol = solve_newton(&neo, &dofs, &f, &StaticOptions::default()).unwrap();
+    assert!(
+        matches!(sol.status, Status::NotConverged(Failure::NonFinite { load_step: 1, iteration: 0 })),
+        "{:?}",
+        sol.status
+    );
+    let lin = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame())));
+    let sol = solve_linear(&lin, &dofs, &f, &StaticOptions::default()).unwrap();
+    assert!(!sol.status.is_converged(), "{:?}", sol.status);
+    assert!(sol.status.failure().unwrap().to_string().contains("not a finite number"), "{:?}", sol.status);
+}
