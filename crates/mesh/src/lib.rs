@@ -54,7 +54,7 @@ pub use boundary::FaceUsage;
 pub use boxmesh::{box_mesh, BoxSplit};
 pub use components::Components;
 pub use nalgebra::Vector3;
-pub use quadratic::{QuadraticNodes, TET_EDGES};
+pub use quadratic::{NotATetFace, QuadraticNodes, TET_EDGES};
 pub use quality::QualityStats;
 pub use refine::{Refinement, UnknownEdge};
 pub use select::{Region, Side};

@@ -4,6 +4,17 @@
 use crate::TetMesh;
 use nalgebra::Vector3;
 
+/// A triangle that is not a face of any tet of the mesh, so it has no 6-node face: its
+/// edge nodes may not exist, and those that do share no element with the opposite corner.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("triangle {face:?} (number {index} in the list, 0-based) is not a face of the mesh's tets, so 10-node tets cannot load it")]
+pub struct NotATetFace {
+    /// Its position in the list given.
+    pub index: usize,
+    /// Its corners.
+    pub face: [usize; 3],
+}
+
 /// The local edges of a tet, in the node order of the 10-node element: node `4 + k` lies
 /// on the edge between corners `TET_EDGES[k]` (VTK's quadratic tetra, cell type 24, and
 /// Gmsh's 10-node tet up to its last two nodes).
@@ -95,6 +106,34 @@ impl QuadraticNodes {
         Some([a, b, c, self.midpoint(a, b)?, self.midpoint(b, c)?, self.midpoint(c, a)?])
     }
 
+    /// The 6-node faces ([`face_nodes`](Self::face_nodes)) of triangles of `mesh`, in order.
+    ///
+    /// # Errors
+    /// [`NotATetFace`] for the first triangle that is not a face of one of the mesh's tets
+    /// (a TetGen `.face` entry no tet has, say), whatever its edges.
+    pub fn six_node_faces(&self, mesh: &TetMesh, faces: &[[usize; 3]]) -> Result<Vec<[usize; 6]>, NotATetFace> {
+        let sorted = |f: [usize; 3]| {
+            let mut k = f;
+            k.sort_unstable();
+            k
+        };
+        let mut tet_faces: Vec<[usize; 3]> = mesh
+            .tets()
+            .iter()
+            .flat_map(|t| [[t[0], t[1], t[2]], [t[0], t[1], t[3]], [t[0], t[2], t[3]], [t[1], t[2], t[3]]])
+            .map(sorted)
+            .collect();
+        tet_faces.sort_unstable();
+        faces
+            .iter()
+            .enumerate()
+            .map(|(index, &face)| {
+                let six = tet_faces.binary_search(&sorted(face)).ok().and_then(|_| self.face_nodes(face));
+                six.ok_or(NotATetFace { index, face })
+            })
+            .collect()
+    }
+
     /// A vertex selection extended to the edge nodes whose two ends are both selected
     /// (sorted): a fixed face of vertices holds its edge nodes too.
     pub fn extend_selection(&self, vertices: &[usize]) -> Vec<usize> {
@@ -146,5 +185,37 @@ mod tests {
         let six = q.face_nodes(f).unwrap();
         assert_eq!(six[3], q.midpoint(f[0], f[1]).unwrap());
         assert!(q.midpoint(0, mesh.num_vertices() - 1).is_none());
+    }
+
+    /// Boundary faces get their corners then the midpoints of ab, bc, ca; a triangle whose
+    /// three edges are all mesh edges but which bounds no tet is refused by its index.
+    #[test]
+    fn six_node_faces_of_tet_faces_only() {
+        let mesh = box_mesh([3, 2, 2], 1.0, BoxSplit::Conforming).unwrap();
+        let q = QuadraticNodes::new(&mesh);
+        let faces = mesh.boundary_faces();
+        let six = q.six_node_faces(&mesh, &faces).unwrap();
+        let p = q.positions(&mesh);
+        for (f, s) in faces.iter().zip(&six) {
+            assert_eq!(s[..3], f[..]);
+            for (k, (a, b)) in [(0, 1), (1, 2), (2, 0)].into_iter().enumerate() {
+                assert_eq!(p[s[3 + k]], (p[f[a]] + p[f[b]]) / 2.0);
+            }
+        }
+        // Three tets around the edge 0–1: the triangle of their far corners has all three
+        // edges in the mesh but bounds no tet.
+        let v = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
+        let vertices =
+            vec![v(0.0, 0.0, 0.0), v(0.0, 0.0, 1.0), v(1.0, 0.0, 0.5), v(-0.5, 0.9, 0.5), v(-0.5, -0.9, 0.5)];
+        let (fan, _) = TetMesh::new(vertices, vec![[0, 1, 2, 3], [0, 1, 3, 4], [0, 1, 4, 2]]).unwrap();
+        let qf = QuadraticNodes::new(&fan);
+        let ghost = [2, 3, 4];
+        assert!(qf.face_nodes(ghost).is_some(), "its edges exist");
+        let err = qf.six_node_faces(&fan, &[[0, 1, 2], ghost]).unwrap_err();
+        assert_eq!(err, NotATetFace { index: 1, face: ghost });
+        assert!(err.to_string().contains("[2, 3, 4]"), "{err}");
+        // A triangle with a missing edge is refused the same way.
+        let far = [0, 1, mesh.num_vertices() - 1];
+        assert_eq!(q.six_node_faces(&mesh, &[far]).unwrap_err().index, 0);
     }
 }
