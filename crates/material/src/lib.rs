@@ -138,6 +138,11 @@ pub trait Material: Send + Sync {
     fn is_linear(&self) -> bool {
         false
     }
+
+    /// The model's linearization at rest, the small-strain model a linear analysis of it
+    /// uses: the [`LinearElastic`] whose ∂P/∂F is this model's at F = I (the model itself
+    /// for a linear one), so both give the same stress to first order in F − I.
+    fn linearized(&self) -> LinearElastic;
 }
 
 /// The isotropic small-strain tensor μ(δik δjl + δil δjk) + λ δij δkl in vec form.

@@ -42,4 +42,8 @@ impl Material for LinearElastic {
     fn is_linear(&self) -> bool {
         true
     }
+
+    fn linearized(&self) -> LinearElastic {
+        *self
+    }
 }

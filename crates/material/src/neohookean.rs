@@ -1,4 +1,4 @@
-use crate::{vec_index, Lame, Material, MaterialError, Matrix9};
+use crate::{vec_index, Lame, LinearElastic, Material, MaterialError, Matrix9};
 use nalgebra::Matrix3;
 
 /// Compressible Neo-Hookean elasticity.
@@ -82,5 +82,10 @@ impl Material for NeoHookean {
         let (f_inv_t, ln_j) = Self::inverse_transpose(f)?;
         let Lame { mu, lambda } = self.lame;
         Ok(((f - f_inv_t) * mu + f_inv_t * (lambda * ln_j), self.tangent_from(&f_inv_t, ln_j)))
+    }
+
+    /// Its tangent at rest is the isotropic small-strain one with the same Lamé constants.
+    fn linearized(&self) -> LinearElastic {
+        LinearElastic::new(self.lame)
     }
 }

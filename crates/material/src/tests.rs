@@ -125,6 +125,32 @@ fn neohookean_tangent_at_rest_equals_linear() {
     }
 }
 
+/// Each model's linearization has its tangent at rest, and its stress differs from the
+/// model's by O(|F − I|²): halving the strain quarters the difference.
+#[test]
+fn linearization_matches_the_model_to_first_order() {
+    let h = matrix([0.3, -0.2, 0.5, 0.1, -0.4, 0.2, 0.6, 0.3, -0.1]);
+    for (name, m) in materials() {
+        let lin = m.linearized();
+        let id = Matrix3::identity();
+        let c = m.first_piola_derivative(&id).unwrap();
+        let c_lin = lin.first_piola_derivative(&id).unwrap();
+        assert!((c - c_lin).norm() <= 1e-14 * c.norm(), "{name}: tangents at rest differ");
+        assert!(lin.is_linear(), "{name}");
+        let gap = |eps: f64| {
+            let f = id + h * eps;
+            (m.first_piola(&f).unwrap() - lin.first_piola(&f).unwrap()).norm() / (scale_of(m.as_ref()) * eps)
+        };
+        let (g1, g2) = (gap(1e-3), gap(5e-4));
+        if m.is_linear() {
+            assert!(g1 < 1e-12 && g2 < 1e-12, "{name}: a linear model is its own linearization");
+        } else {
+            // Relative gap ∝ ε: between 1.9 and 2.1 times smaller at half the strain.
+            assert!(g1 > 1e-6 && (1.9..2.1).contains(&(g1 / g2)), "{name}: gaps {g1:e}, {g2:e}");
+        }
+    }
+}
+
 #[test]
 fn linear_material_is_not_frame_indifferent() {
     // A rigid rotation by 90° stresses the linear model: its spurious volume growth.
