@@ -13,7 +13,9 @@
 //! - External loads, as full-DOF vectors to add up: [`surface_traction_load`] (constant
 //!   traction on triangles, with [`surface_area`]), [`pressure_load`] (follower pressure,
 //!   with its [`pressure_load_jacobian`] and, for closed surfaces, its
-//!   [`pressure_potential`]) and [`body_force_load`] (gravity). [`reactions`] gives the
+//!   [`pressure_potential`]) and [`body_force_load`] (gravity). [`FollowerPressure`]
+//!   gathers pressurised surfaces of either element order into one follower load, with
+//!   its load stiffness. [`reactions`] gives the
 //!   support forces at the fixed DOFs of an equilibrium state.
 //! - [`element_stresses`]: per-element J, Cauchy stress, von Mises and principal stresses
 //!   and energy density ([`ElementStress`]).
@@ -57,6 +59,7 @@ mod element;
 mod loads;
 mod pattern;
 mod postprocess;
+mod pressure;
 mod quadratic;
 
 pub use assembler::{Assembler, ElementOrder, StiffnessMatrix};
@@ -66,6 +69,7 @@ pub use loads::{
     quadratic_pressure_load_jacobian, quadratic_surface_traction_load, reactions, surface_area, surface_traction_load,
 };
 pub use postprocess::{element_stresses, ElementStress};
+pub use pressure::{FollowerPressure, PressureFaces};
 
 use tetfem_material::MaterialError;
 
