@@ -1,22 +1,23 @@
 //! `tetfem beam`: the course's experiment, with the same rules and outputs, so scripts
-//! and reference results can rely on it.
+//! and reference results can rely on it. It is a scene built from the flags and run
+//! through the same stages as `tetfem run`, with the course's summary.
 
-use crate::report::{argmax, magnitudes, newton_table, peak_memory_bytes, Progress};
+use crate::model::Selections;
+use crate::report::{argmax, magnitudes, peak_memory_bytes, Progress};
+use crate::run::Picture;
+use crate::scene::{
+    AnalysisModel, AnalysisSpec, BoxRegionSpec, BoxSpec, Component, FixSpec, LengthUnit, LoadSpec, MaterialModel,
+    MaterialSpec, MeshSpec, OneOrMany, OutputSpec, Scene, SelectionSpec, SplitSpec,
+};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use nalgebra::Vector3;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::time::Instant;
 use tetfem_assembly::{Assembler, DofMap, ReducedMatrix};
-use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
-use tetfem_mesh::{box_mesh, BoxSplit};
-use tetfem_solve::{
-    solve_linear, solve_newton, CgOptions, LinearSolver, Ordering, Preconditioner, StaticOptions, StaticSolution,
-    Status, Timings,
-};
+use tetfem_material::Lame;
+use tetfem_solve::{LinearSolver, Ordering, Preconditioner, Status, Timings};
 
 /// `--dump-k` refuses matrices larger than this: a dense text matrix grows as n².
 const DUMP_K_MAX_DOFS: usize = 3000;
@@ -159,6 +160,109 @@ struct Summary<'a> {
     files: Vec<String>,
 }
 
+/// The course beam as a scene: a box of `--vertices` at `--spacing`, clamped where
+/// x ≤ h/2, with `--node-force` along z on every vertex with x > (⌊NX/2⌋ − 1)·h − h/2 and
+/// z < h/2, and the course's outputs.
+fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
+    let h = args.spacing;
+    // Each rule's threshold lies half a cell from the nearest vertex plane, so the boxes
+    // pick the same vertices as the course's comparisons; the far corners are beyond the
+    // grid.
+    let far = [nx, ny, nz].map(|n| n as f64 * h);
+    let load_x = ((nx / 2) as f64 - 1.0) * h - h / 2.0;
+    let region = |min: [f64; 3], max: [f64; 3]| SelectionSpec {
+        aabb: Some(BoxRegionSpec { min, max }),
+        ..SelectionSpec::default()
+    };
+    let selection = [
+        (FIXED.to_string(), region([-h, -h, -h], [h / 2.0, far[1], far[2]])),
+        (LOADED.to_string(), region([load_x, -h, -h], [far[0], far[1], h / 2.0])),
+    ];
+    let (material, analysis) = match args.model {
+        Model::Linear => (MaterialModel::Linear, AnalysisModel::Linear),
+        Model::Neohookean => (MaterialModel::Neohookean, AnalysisModel::Nonlinear),
+    };
+    Scene {
+        mesh: MeshSpec {
+            grid: Some(BoxSpec {
+                vertices: [nx, ny, nz],
+                spacing: h,
+                split: match args.split {
+                    Split::Conforming => SplitSpec::Conforming,
+                    Split::Legacy5 => SplitSpec::Legacy5,
+                },
+            }),
+            file: None,
+            format: None,
+            stl: None,
+            voxel_size: None,
+            voxels: None,
+            tetgen: None,
+            unit: LengthUnit::M,
+            scale: 1.0,
+            translate: [0.0; 3],
+            order: 1,
+        },
+        selection: selection.into_iter().collect(),
+        material: vec![MaterialSpec {
+            name: Some("beam".into()),
+            model: material,
+            youngs: args.youngs,
+            poisson: args.poisson,
+            density: None,
+            elements: None,
+        }],
+        fix: vec![FixSpec {
+            selection: FIXED.into(),
+            components: vec![Component::X, Component::Y, Component::Z],
+            displacement: [0.0; 3],
+        }],
+        load: vec![LoadSpec {
+            selection: Some(LOADED.into()),
+            node_force: Some([0.0, 0.0, args.node_force]),
+            ..LoadSpec::default()
+        }],
+        analysis: AnalysisSpec {
+            model: OneOrMany::One(analysis),
+            load_steps: args.load_steps,
+            rtol: args.rtol,
+            max_iterations: args.max_iterations,
+            ordering: match args.ordering {
+                OrderingArg::Auto => Ordering::Auto,
+                OrderingArg::Nd => Ordering::NestedDissection,
+                OrderingArg::Amd => Ordering::Amd,
+            },
+            solver: if args.solver == SolverArg::Direct {
+                LinearSolver::Direct
+            } else {
+                LinearSolver::ConjugateGradient
+            },
+            cg_rtol: args.cg_rtol,
+            preconditioner: if args.solver == SolverArg::CgJacobi {
+                Preconditioner::Jacobi
+            } else {
+                Preconditioner::IncompleteCholesky
+            },
+            ..AnalysisSpec::default()
+        },
+        output: OutputSpec {
+            directory: args.out.clone(),
+            vtu: false,
+            surface_stl: true,
+            ascii_stl: false,
+            course_stl: true,
+            tetgen: true,
+            picture: true,
+            probe: None,
+        },
+    }
+}
+
+/// The clamped vertices' selection in the beam scene.
+const FIXED: &str = "clamped";
+/// The loaded vertices' selection in the beam scene.
+const LOADED: &str = "loaded";
+
 pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     let total = Instant::now();
     let progress = Progress::new(args.quiet);
@@ -169,97 +273,58 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     if !args.node_force.is_finite() {
         bail!("--node-force must be a finite number, got {}", args.node_force);
     }
-
-    let t = progress.stage("meshing");
-    let split = match args.split {
-        Split::Conforming => BoxSplit::Conforming,
-        Split::Legacy5 => BoxSplit::Legacy5,
-    };
-    let mesh = box_mesh([nx, ny, nz], h, split).context("building the box mesh (--vertices, --spacing)")?;
-    let mesh_time = t.elapsed().as_secs_f64();
-
-    let t = progress.stage("setting up elements and boundary conditions");
-    let material: Arc<dyn Material> = match args.model {
-        Model::Linear => Arc::new(LinearElastic::new(lame)),
-        Model::Neohookean => Arc::new(NeoHookean::new(lame)),
-    };
-    let asm = Assembler::new(&mesh, material);
-    let fixed: Vec<usize> = (0..mesh.num_vertices()).filter(|&v| mesh.vertices()[v].x <= h / 2.0).collect();
-    let load_x = ((nx / 2) as f64 - 1.0) * h - h / 2.0;
-    let loaded: Vec<usize> = (0..mesh.num_vertices())
-        .filter(|&v| {
-            let p = mesh.vertices()[v];
-            p.x > load_x && p.z < h / 2.0
-        })
-        .collect();
-    let dofs = DofMap::new(asm.num_dofs(), fixed.iter().flat_map(|&v| (0..3).map(move |c| (3 * v + c, 0.0))))?;
-    let mut f_ext = vec![0.0; asm.num_dofs()];
-    for &v in &loaded {
-        f_ext[3 * v + 2] = args.node_force;
-    }
-    let setup_time = t.elapsed().as_secs_f64();
+    let scene = beam_scene(args, [nx, ny, nz]);
+    let model = crate::run::prepare(&scene, Path::new(""), &progress).context("building the beam")?;
+    let (mesh, dofs) = (&model.data.mesh, &model.setup.dofs);
+    let fixed_vertices = model.setup.fixes[0].1.len() / 3;
+    let loaded_vertices = Selections::new(&scene, &model.data, Path::new("")).nodes(LOADED, "the beam's load")?.len();
+    let analysis = scene.analysis.model.to_vec()[0];
+    let elements = crate::run::elements(&model, analysis, &progress)?;
     progress.println(format!(
-        "beam {nx}×{ny}×{nz}, h = {h} m: {} vertices, {} tets, {} free DOFs, {} fixed and {} loaded vertices, model {:?}",
+        "beam {nx}×{ny}×{nz}, h = {h} m: {} vertices, {} tets, {} free DOFs, {fixed_vertices} fixed and \
+         {loaded_vertices} loaded vertices, model {:?}",
         mesh.num_vertices(),
         mesh.num_tets(),
         dofs.num_free(),
-        fixed.len(),
-        loaded.len(),
         args.model
     ));
 
     if let Some(path) = &args.dump_k {
-        dump_k(&asm, &dofs, path)?;
+        dump_k(&elements.asm, dofs, path)?;
         progress.println(format!("wrote the reduced K ({0}×{0}) to {1}", dofs.num_free(), path.display()));
     }
 
-    let options = StaticOptions {
-        rtol: args.rtol,
-        max_iterations: args.max_iterations,
-        load_steps: args.load_steps,
-        ordering: match args.ordering {
-            OrderingArg::Auto => Ordering::Auto,
-            OrderingArg::Nd => Ordering::NestedDissection,
-            OrderingArg::Amd => Ordering::Amd,
-        },
-        solver: if args.solver == SolverArg::Direct { LinearSolver::Direct } else { LinearSolver::ConjugateGradient },
-        cg: CgOptions {
-            rtol: args.cg_rtol,
-            preconditioner: if args.solver == SolverArg::CgJacobi {
-                Preconditioner::Jacobi
-            } else {
-                Preconditioner::IncompleteCholesky
-            },
-            ..CgOptions::default()
-        },
-        ..StaticOptions::default()
-    };
-    let solution = match args.model {
-        Model::Linear => {
-            let _t = progress.stage("assembling and solving K u = f");
-            solve_linear(&asm, &dofs, &f_ext, &options)
-        }
-        Model::Neohookean => {
-            let _t = progress.stage("Newton iterations");
-            solve_newton(&asm, &dofs, &f_ext, &options)
-        }
-    }
-    .context("solving the beam")?;
-    if args.model == Model::Neohookean {
-        progress.println(newton_table(&solution.iterations));
-    }
+    let (solution, _) =
+        crate::run::solve(&scene, &model, &elements, analysis, &progress).context("solving the beam")?;
 
     let t = progress.stage("writing results");
     let converged = solution.status.is_converged();
-    let title = format!(
-        "tetfem beam {nx}×{ny}×{nz}, {:?}, E = {:.3e} Pa, ν = {}, {} N per loaded vertex{}",
-        args.model,
-        args.youngs,
-        args.poisson,
-        args.node_force,
-        if converged { "" } else { " (NOT CONVERGED)" }
-    );
-    let (files, max_u, max_v) = write_outputs(&args.out, &mesh, &asm, &solution, converged, &title)?;
+    let picture = Picture {
+        name: "beam",
+        title: format!(
+            "tetfem beam {nx}×{ny}×{nz}, {:?}, E = {:.3e} Pa, ν = {}, {} N per loaded vertex{}",
+            args.model,
+            args.youngs,
+            args.poisson,
+            args.node_force,
+            if converged { "" } else { " (NOT CONVERGED)" }
+        ),
+    };
+    let u = solution.displacement(elements.asm.rest_positions());
+    let magnitude = magnitudes(&u);
+    let (max_v, max_u) = argmax(&magnitude);
+    let files = crate::run::write_results(
+        &scene,
+        &model.data,
+        &solution,
+        &u,
+        &magnitude,
+        None,
+        &model.setup,
+        &args.out,
+        converged,
+        &picture,
+    )?;
     let output_time = t.elapsed().as_secs_f64();
     let Timings { assembly, residual, analysis, factorization, solve } = solution.timings.clone();
     let summary = Summary {
@@ -269,9 +334,9 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         vertices: mesh.num_vertices(),
         tets: mesh.num_tets(),
         free_dofs: dofs.num_free(),
-        fixed_vertices: fixed.len(),
-        loaded_vertices: loaded.len(),
-        total_load_n: [0.0, 0.0, args.node_force * loaded.len() as f64],
+        fixed_vertices,
+        loaded_vertices,
+        total_load_n: [0.0, 0.0, args.node_force * loaded_vertices as f64],
         model: args.model,
         split: args.split,
         youngs_pa: args.youngs,
@@ -288,8 +353,8 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         max_displacement_m: max_u,
         max_displacement_vertex: max_v,
         wall_time_s: StageTimes {
-            mesh: mesh_time,
-            setup: setup_time,
+            mesh: model.mesh_time,
+            setup: model.setup_time + elements.build_time,
             assembly,
             analysis,
             factorization,
@@ -325,44 +390,6 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
             Ok(ExitCode::from(crate::EXIT_UNCONVERGED))
         }
     }
-}
-
-/// Writes the result files; names carry `unconverged` when the solve did not converge.
-fn write_outputs(
-    out: &Path,
-    mesh: &tetfem_mesh::TetMesh,
-    asm: &Assembler,
-    solution: &StaticSolution,
-    converged: bool,
-    title: &str,
-) -> Result<(Vec<String>, f64, usize)> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating the output directory {}", out.display()))?;
-    let name =
-        |base: &str, ext: &str| if converged { format!("{base}.{ext}") } else { format!("{base}.unconverged.{ext}") };
-    let positions: Vec<Vector3<f64>> = solution.positions.chunks(3).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
-    let u = solution.displacement(asm.rest_positions());
-    let magnitude = magnitudes(&u);
-    let (max_v, max_u) = argmax(&magnitude);
-    let mut files = Vec::new();
-    let deformed = name("deformed", "stl");
-    tetfem_io::write_atomic(out.join(&deformed), |w| tetfem_io::write_course_stl(w, mesh.tets(), &positions))?;
-    files.push(deformed);
-    let surface = name("surface", "stl");
-    let faces = mesh.boundary_faces();
-    tetfem_io::write_atomic(out.join(&surface), |w| tetfem_io::write_stl_binary(w, &positions, &faces))?;
-    files.push(surface);
-    let node = name("deformed", "node");
-    tetfem_io::write_atomic(out.join(&node), |w| tetfem_io::write_tetgen_node(w, &positions))?;
-    files.push(node);
-    tetfem_io::write_atomic(out.join("mesh.ele"), |w| tetfem_io::write_tetgen_ele(w, mesh.tets()))?;
-    files.push("mesh.ele".into());
-    let picture = name("beam", "svg");
-    let view = tetfem_io::SvgView { title: title.to_string(), quantity: "|u| [m]".into(), ..Default::default() };
-    tetfem_io::write_atomic(out.join(&picture), |w| {
-        tetfem_io::write_svg_surface(w, &positions, &faces, &magnitude, &view)
-    })?;
-    files.push(picture);
-    Ok((files, max_u, max_v))
 }
 
 /// The reduced K at rest as dense text, one row per line, `%.6f` entries.

@@ -11,7 +11,7 @@ use nalgebra::Vector3;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use tetfem_assembly::{Assembler, DofMap};
+use tetfem_assembly::{Assembler, DofMap, FollowerPressure, PressureFaces};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, MeshReport, QuadraticNodes, Region, Side, TetMesh};
 
@@ -317,22 +317,13 @@ pub struct Setup {
     pub f_ext: Vec<f64>,
     /// Body forces: density per element and acceleration, applied once an assembler exists.
     pub body_forces: Vec<(Vec<f64>, Vector3<f64>)>,
-    /// Pressure loads: faces and pressure.
-    pub pressures: Vec<(SurfaceFaces, f64)>,
+    /// Pressure loads, following the deformed faces.
+    pub pressures: FollowerPressure,
     /// Per fix: its selection name and fixed DOFs.
     pub fixes: Vec<(String, Vec<usize>)>,
     pub warnings: Vec<String>,
     /// The edge nodes, for 10-node tets (`[mesh] order = 2`).
     pub quadratic: Option<QuadraticNodes>,
-}
-
-/// The faces a surface load acts on: triangles of 4-node tets, or the 6-node faces of
-/// 10-node ones.
-pub enum SurfaceFaces {
-    /// Corner triangles, outward.
-    Linear(Vec<[usize; 3]>),
-    /// Corners, then the nodes on edges ab, bc, ca.
-    Quadratic(Vec<[usize; 6]>),
 }
 
 /// Resolves materials, fixes and loads.
@@ -422,7 +413,7 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     let dofs = DofMap::new(n, fixed)?;
     // Loads.
     let mut f_ext = vec![0.0; n];
-    let mut pressures = Vec::new();
+    let mut pressures = FollowerPressure::new();
     let mut body_forces = Vec::new();
     let positions: Vec<f64> = match &quadratic {
         Some(q) => q.positions(mesh),
@@ -474,7 +465,7 @@ fn apply_load(
     material_of: &[usize],
     (positions, quadratic): (&[f64], Option<&QuadraticNodes>),
     f_ext: &mut [f64],
-    pressures: &mut Vec<(SurfaceFaces, f64)>,
+    pressures: &mut FollowerPressure,
     body_forces: &mut Vec<(Vec<f64>, Vector3<f64>)>,
 ) -> Result<()> {
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
@@ -518,10 +509,10 @@ fn apply_load(
         }
         let faces = sel.faces(l.selection.as_deref().unwrap_or_default(), user)?;
         let faces = match quadratic {
-            None => SurfaceFaces::Linear(faces),
-            Some(q) => SurfaceFaces::Quadratic(six_node_faces(&data.mesh, q, &faces, user)?),
+            None => PressureFaces::Linear(faces),
+            Some(q) => PressureFaces::Quadratic(six_node_faces(&data.mesh, q, &faces, user)?),
         };
-        pressures.push((faces, p));
+        pressures.push(faces, p);
     } else if let Some(g) = l.gravity {
         if !finite(&g) {
             bail!("{user}: gravity must be finite, got {g:?}");
@@ -542,36 +533,9 @@ fn apply_load(
     Ok(())
 }
 
-/// The six nodes of each triangle for 10-node tets, or an error naming a triangle that is
-/// not a face of the mesh's tets (a TetGen `.face` entry no tet has): its edge nodes may
-/// not exist, and those that do share no element with the opposite corner.
+/// The 6-node faces of triangles for 10-node tets, the error naming the load.
 fn six_node_faces(mesh: &TetMesh, q: &QuadraticNodes, faces: &[[usize; 3]], user: &str) -> Result<Vec<[usize; 6]>> {
-    let sorted = |f: [usize; 3]| {
-        let mut k = f;
-        k.sort_unstable();
-        k
-    };
-    let mut tet_faces: Vec<[usize; 3]> = mesh
-        .tets()
-        .iter()
-        .flat_map(|t| [[t[0], t[1], t[2]], [t[0], t[1], t[3]], [t[0], t[2], t[3]], [t[1], t[2], t[3]]])
-        .map(sorted)
-        .collect();
-    tet_faces.sort_unstable();
-    faces
-        .iter()
-        .map(|&f| {
-            let missing = || {
-                anyhow::anyhow!(
-                    "{user}: triangle {f:?} is not a face of the mesh's tets, so 10-node tets cannot load it"
-                )
-            };
-            if tet_faces.binary_search(&sorted(f)).is_err() {
-                return Err(missing());
-            }
-            q.face_nodes(f).ok_or_else(missing)
-        })
-        .collect()
+    q.six_node_faces(mesh, faces).map_err(|e| anyhow::anyhow!("{user}: {e}"))
 }
 
 impl Setup {
@@ -585,15 +549,20 @@ impl Setup {
     }
 }
 
-/// The assembler for an analysis: linear analyses use every material's linearization.
+/// The assembler for an analysis: linear analyses use every material's linearization
+/// ([`Material::linearized`]).
 pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) -> Result<Assembler> {
     let models: Vec<Arc<dyn Material>> = setup
         .materials
         .iter()
         .map(|m| -> Arc<dyn Material> {
-            match (analysis, m.model) {
-                (AnalysisModel::Linear, _) | (_, MaterialModel::Linear) => Arc::new(LinearElastic::new(m.lame)),
-                (AnalysisModel::Nonlinear, MaterialModel::Neohookean) => Arc::new(NeoHookean::new(m.lame)),
+            let model: Arc<dyn Material> = match m.model {
+                MaterialModel::Linear => Arc::new(LinearElastic::new(m.lame)),
+                MaterialModel::Neohookean => Arc::new(NeoHookean::new(m.lame)),
+            };
+            match analysis {
+                AnalysisModel::Linear => Arc::new(model.linearized()),
+                AnalysisModel::Nonlinear => model,
             }
         })
         .collect();

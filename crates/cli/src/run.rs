@@ -1,6 +1,6 @@
 //! `tetfem run` and `tetfem check`: a scene file in, results and a report out.
 
-use crate::model::{assembler_for, build_mesh, build_setup, MeshData, Selections, Setup, SurfaceFaces};
+use crate::model::{assembler_for, build_mesh, build_setup, MeshData, Selections, Setup};
 use crate::report::{argmax, magnitudes, newton_table, peak_memory_bytes, Progress};
 use crate::scene::{AnalysisModel, Scene, DEFAULT_SCENE};
 use anyhow::{bail, Context, Result};
@@ -10,7 +10,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use tetfem_assembly::ElementStress;
+use tetfem_assembly::{Assembler, ElementStress, FollowerPressure};
 use tetfem_solve::{
     solve_linear, solve_newton_with, unrestrained_parts, FollowerLoad, StaticOptions, StaticSolution, Status,
 };
@@ -50,28 +50,16 @@ fn load_scene(path: Option<&Path>) -> Result<(Scene, PathBuf, String)> {
     }
 }
 
-/// Pressure that follows the deformed faces: flat triangles on 4-node tets, 6-node
-/// (curving) ones on 10-node tets.
-struct Pressures<'a>(&'a [(SurfaceFaces, f64)]);
+/// The scene's follower pressure as the solver's follower load.
+struct Pressures<'a>(&'a FollowerPressure);
 
 impl FollowerLoad for Pressures<'_> {
     fn jacobian(&self, x: &[f64], t: f64) -> Vec<(usize, usize, f64)> {
-        self.0
-            .iter()
-            .flat_map(|(faces, p)| match faces {
-                SurfaceFaces::Linear(f) => tetfem_assembly::pressure_load_jacobian(x, f, t * p),
-                SurfaceFaces::Quadratic(f) => tetfem_assembly::quadratic_pressure_load_jacobian(x, f, t * p),
-            })
-            .collect()
+        self.0.jacobian(x, t)
     }
 
     fn add_force(&self, x: &[f64], t: f64, out: &mut [f64]) {
-        for (faces, p) in self.0 {
-            match faces {
-                SurfaceFaces::Linear(f) => tetfem_assembly::pressure_load(x, f, t * p, out),
-                SurfaceFaces::Quadratic(f) => tetfem_assembly::quadratic_pressure_load(x, f, t * p, out),
-            }
-        }
+        self.0.add_force(x, t, out)
     }
 }
 
@@ -159,13 +147,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let total = Instant::now();
     let progress = Progress::new(args.quiet);
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
-    let t = progress.stage("reading the mesh");
-    let data = build_mesh(&scene, &base)?;
-    let mesh_time = t.elapsed().as_secs_f64();
-    let t = progress.stage("resolving selections, materials, fixes and loads");
-    let setup = build_setup(&scene, &data, &base)?;
-    check_held(&data, &setup)?;
-    let setup_time = t.elapsed().as_secs_f64();
+    let model = prepare(&scene, &base, &progress)?;
+    let Model { data, setup, mesh_time, setup_time } = &model;
     for w in &setup.warnings {
         progress.println(format!("warning: {w}"));
     }
@@ -184,7 +167,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         quality.max_aspect_ratio
     ));
     let probe = match &scene.output.probe {
-        Some(name) => Some((name.clone(), Selections::new(&scene, &data, &base).nodes(name, "[output] probe")?)),
+        Some(name) => Some((name.clone(), Selections::new(&scene, data, &base).nodes(name, "[output] probe")?)),
         None => None,
     };
     let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
@@ -194,7 +177,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     for &analysis in &analyses {
         let dir =
             if analyses.len() > 1 { out_root.join(format!("{analysis:?}").to_lowercase()) } else { out_root.clone() };
-        let (summary, converged) = run_analysis(&scene, &data, &setup, analysis, &dir, &progress, probe.as_ref())?;
+        let (summary, converged) = run_analysis(&scene, &model, analysis, &dir, &progress, probe.as_ref())?;
         all_converged &= converged;
         summaries.push(summary);
     }
@@ -244,19 +227,59 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn run_analysis(
-    scene: &Scene,
-    data: &MeshData,
-    setup: &Setup,
-    analysis: AnalysisModel,
-    dir: &Path,
-    progress: &Progress,
-    probe: Option<&(String, Vec<usize>)>,
-) -> Result<(serde_json::Value, bool)> {
+/// A scene's mesh and setup, checked to hold the body against rigid motion, with the
+/// seconds each took.
+pub struct Model {
+    /// The mesh and its file's metadata.
+    pub data: MeshData,
+    /// Materials, fixes and loads.
+    pub setup: Setup,
+    /// Seconds building the mesh.
+    pub mesh_time: f64,
+    /// Seconds resolving the setup.
+    pub setup_time: f64,
+}
+
+/// The first stages of every run: scene → mesh → setup; file paths are relative to `base`.
+pub fn prepare(scene: &Scene, base: &Path, progress: &Progress) -> Result<Model> {
+    let t = progress.stage("reading the mesh");
+    let data = build_mesh(scene, base)?;
+    let mesh_time = t.elapsed().as_secs_f64();
+    let t = progress.stage("resolving selections, materials, fixes and loads");
+    let setup = build_setup(scene, &data, base)?;
+    check_held(&data, &setup)?;
+    Ok(Model { data, setup, mesh_time, setup_time: t.elapsed().as_secs_f64() })
+}
+
+/// The elements of one analysis and its dead load.
+pub struct Elements {
+    /// The assembler, with each material as the analysis models it.
+    pub asm: Assembler,
+    /// Node forces, tractions and body forces.
+    pub f_dead: Vec<f64>,
+    /// Seconds building both.
+    pub build_time: f64,
+}
+
+/// The assembler and dead load of `analysis` on `model`.
+pub fn elements(model: &Model, analysis: AnalysisModel, progress: &Progress) -> Result<Elements> {
     let t = progress.stage("building elements");
-    let asm = assembler_for(data, setup, analysis)?;
-    let f_dead = setup.dead_load(&asm);
-    let build_time = t.elapsed().as_secs_f64();
+    let asm = assembler_for(&model.data, &model.setup, analysis)?;
+    let f_dead = model.setup.dead_load(&asm);
+    Ok(Elements { asm, f_dead, build_time: t.elapsed().as_secs_f64() })
+}
+
+/// Solves `analysis` with the scene's solver settings, and what the reader should know
+/// about the pairing of analysis and materials.
+pub fn solve(
+    scene: &Scene,
+    model: &Model,
+    elements: &Elements,
+    analysis: AnalysisModel,
+    progress: &Progress,
+) -> Result<(StaticSolution, Option<String>)> {
+    let setup = &model.setup;
+    let Elements { asm, f_dead, .. } = elements;
     let options: StaticOptions = scene.analysis.static_options();
     let pressures = Pressures(&setup.pressures);
     let has_nonlinear = setup.materials.iter().any(|m| m.model == crate::scene::MaterialModel::Neohookean);
@@ -277,36 +300,57 @@ fn run_analysis(
             let _t = progress.stage("linear solve");
             // Pressure in a linear analysis acts on the reference faces.
             let mut f = f_dead.clone();
-            pressures.add_force(asm.rest_positions(), 1.0, &mut f);
-            solve_linear(&asm, &setup.dofs, &f, &options)
+            setup.pressures.add_force(asm.rest_positions(), 1.0, &mut f);
+            solve_linear(asm, &setup.dofs, &f, &options)
         }
         AnalysisModel::Nonlinear => {
             let _t = progress.stage("Newton iterations");
             let follower: Option<&dyn FollowerLoad> = if setup.pressures.is_empty() { None } else { Some(&pressures) };
-            solve_newton_with(&asm, &setup.dofs, &f_dead, follower, &options)
+            solve_newton_with(asm, &setup.dofs, f_dead, follower, &options)
         }
     }
     .with_context(|| format!("{analysis:?} analysis"))?;
     if analysis == AnalysisModel::Nonlinear {
         progress.println(newton_table(&solution.iterations));
     }
-    let converged = solution.status.is_converged();
     if let Status::NotConverged(reason) = &solution.status {
         progress.println(format!("{analysis:?} analysis did not converge: {reason}"));
     }
+    Ok((solution, note))
+}
+
+fn run_analysis(
+    scene: &Scene,
+    model: &Model,
+    analysis: AnalysisModel,
+    dir: &Path,
+    progress: &Progress,
+    probe: Option<&(String, Vec<usize>)>,
+) -> Result<(serde_json::Value, bool)> {
+    let Model { data, setup, .. } = model;
+    let built = elements(model, analysis, progress)?;
+    let (solution, note) = solve(scene, model, &built, analysis, progress)?;
+    let Elements { asm, f_dead, build_time } = &built;
+    let build_time = *build_time;
+    let converged = solution.status.is_converged();
     let t = progress.stage("stresses and reactions");
     let x = &solution.positions;
     // Applied load at the final state (pressure follows the faces in nonlinear runs).
     let mut applied = f_dead.clone();
     let pressure_at = if analysis == AnalysisModel::Nonlinear { x.as_slice() } else { asm.rest_positions() };
-    pressures.add_force(pressure_at, 1.0, &mut applied);
-    let reactions = tetfem_assembly::reactions(&asm, &setup.dofs, x, &applied)?;
-    let stresses = tetfem_assembly::element_stresses(&asm, x)?;
+    setup.pressures.add_force(pressure_at, 1.0, &mut applied);
+    let reactions = tetfem_assembly::reactions(asm, &setup.dofs, x, &applied)?;
+    let stresses = tetfem_assembly::element_stresses(asm, x)?;
     let post_time = t.elapsed().as_secs_f64();
     let t = progress.stage("writing results");
     let u = solution.displacement(asm.rest_positions());
     let magnitude = magnitudes(&u);
-    let files = write_results(scene, data, &solution, &u, &magnitude, &stresses, &reactions, setup, dir, converged)?;
+    let picture = Picture {
+        name: "picture",
+        title: format!("{}{}", data.source, if converged { "" } else { " (NOT CONVERGED)" }),
+    };
+    let fields = scene.output.vtu.then_some((stresses.as_slice(), reactions.as_slice()));
+    let files = write_results(scene, data, &solution, &u, &magnitude, fields, setup, dir, converged, &picture)?;
     let output_time = t.elapsed().as_secs_f64();
 
     let (max_v, max_u) = argmax(&magnitude);
@@ -405,18 +449,30 @@ fn run_analysis(
     Ok((serde_json::to_value(&summary)?, converged))
 }
 
+/// The picture of the deformed surface: its file's base name and its title.
+pub struct Picture {
+    /// File name without extension.
+    pub name: &'static str,
+    /// The title drawn above it.
+    pub title: String,
+}
+
+/// Writes the result files the scene's `[output]` asks for into `dir` (names marked
+/// `unconverged` unless `converged`), `result.vtu` only with the element stresses and
+/// reactions for it; returns their names. `u` is the displacement of every node and
+/// `magnitude` its length per node.
 #[allow(clippy::too_many_arguments)]
-fn write_results(
+pub fn write_results(
     scene: &Scene,
     data: &MeshData,
     solution: &StaticSolution,
     u: &[f64],
     magnitude: &[f64],
-    stresses: &[ElementStress],
-    reactions: &[f64],
+    fields: Option<(&[ElementStress], &[f64])>,
     setup: &Setup,
     dir: &Path,
     converged: bool,
+    picture: &Picture,
 ) -> Result<Vec<String>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating the output directory {}", dir.display()))?;
     let name =
@@ -429,7 +485,7 @@ fn write_results(
         solution.positions.chunks(3).take(mesh.num_vertices()).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
     let magnitude = &magnitude[..mesh.num_vertices()];
     let mut files = Vec::new();
-    if out.vtu {
+    if let Some((stresses, reactions)) = fields {
         let f = name("result", "vtu");
         let vtu = crate::vtk::result_vtu(mesh, setup.quadratic.as_ref(), u, stresses, reactions, &setup.material_of);
         // Inline base64: a third of the size of ASCII, bit-exact, read by ParaView and meshio.
@@ -459,12 +515,9 @@ fn write_results(
         files.push("mesh.ele".into());
     }
     if out.picture {
-        let f = name("picture", "svg");
-        let view = tetfem_io::SvgView {
-            title: format!("{}{}", data.source, if converged { "" } else { " (NOT CONVERGED)" }),
-            quantity: "|u| [m]".into(),
-            ..Default::default()
-        };
+        let f = name(picture.name, "svg");
+        let view =
+            tetfem_io::SvgView { title: picture.title.clone(), quantity: "|u| [m]".into(), ..Default::default() };
         tetfem_io::write_atomic(dir.join(&f), |w| {
             tetfem_io::write_svg_surface(w, &positions, &faces, magnitude, &view)
         })?;

@@ -11,6 +11,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use tetfem_solve::LinearSolver;
+use tetfem_study::{analyze, expected_displacement_order, Convergence};
 
 /// Arguments of `tetfem study`.
 #[derive(Debug, Args)]
@@ -424,14 +425,17 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 "scene": args.scene,
                 "warnings": warnings,
                 "rows": rows,
-                "estimates": estimates.iter().map(|e| serde_json::json!({
-                    "knob": e.knob,
-                    "trust": format!("{:?}", e.trust),
-                    "observed_order": e.observed_order,
-                    "order_used": e.order_used,
-                    "expected_order": e.expected_order,
-                    "note": e.trust.describe(e.observed_order, e.expected_order),
-                })).collect::<Vec<_>>(),
+                "estimates": estimates.iter().map(|e| {
+                    let c = &e.convergence;
+                    serde_json::json!({
+                        "knob": e.knob,
+                        "trust": format!("{:?}", c.trust),
+                        "observed_order": c.observed_order,
+                        "order_used": c.order_used,
+                        "expected_order": c.expected_order,
+                        "note": c.trust.describe(c.observed_order, c.expected_order),
+                    })
+                }).collect::<Vec<_>>(),
             }),
         )?;
         w.write_all(b"\n")
@@ -445,67 +449,11 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Order of convergence theory predicts for displacement quantities: h² with 4-node (P1)
-/// tets, h³ with 10-node (P2) ones.
-fn expected_order(element_order: u8) -> f64 {
-    if element_order == 2 {
-        3.0
-    } else {
-        2.0
-    }
-}
-
-/// How far the error estimate of one knob can be trusted.
-#[derive(Debug, Clone, PartialEq)]
-enum Trust {
-    /// Fewer than three levels: only the difference to the finest level.
-    TooFewLevels,
-    /// The last two differences change sign (or vanish): the sequence is not yet in the
-    /// asymptotic range and Richardson extrapolation does not apply.
-    Oscillating,
-    /// The differences grow: the finest levels do not converge.
-    Diverging,
-    /// Richardson with the observed order, which lies within a factor 2 of the expected one.
-    Asymptotic,
-    /// The observed order is far from the expected one, so the expected order is used
-    /// instead; a guess until another level confirms it.
-    OrderOutOfRange,
-}
-
-impl Trust {
-    fn describe(&self, observed: Option<f64>, expected: f64) -> String {
-        let p = observed.map(|p| format!("{p:.2}")).unwrap_or_else(|| "-".into());
-        match self {
-            Trust::TooFewLevels => "error estimates need at least 3 levels (run with --levels 3 or more)".into(),
-            Trust::Oscillating => "the last two changes of the QoI have opposite signs: not yet in the asymptotic \
-                                   range, so there is no Richardson estimate; the error vs the finest level is a \
-                                   lower bound only. Add a level, or choose a smoother QoI (--probe SELECTION)"
-                .into(),
-            Trust::Diverging => "the QoI changes more between the finest levels than before: not converging \
-                                 (a singular QoI, or an unconverged solve)"
-                .into(),
-            Trust::Asymptotic => format!(
-                "observed order {p} (expected {expected} for displacements); Richardson extrapolation of \
-                 the finest three levels"
-            ),
-            Trust::OrderOutOfRange => format!(
-                "observed order {p} is more than a factor 2 from the expected {expected}: Richardson \
-                 extrapolation uses the expected order; treat the estimate as rough until another level agrees"
-            ),
-        }
-    }
-}
-
 /// The error model of one knob: how its estimates were made.
 #[derive(Debug, Clone)]
 struct Estimate {
     knob: String,
-    trust: Trust,
-    /// The order theory predicts for the knob's elements.
-    expected_order: f64,
-    observed_order: Option<f64>,
-    /// The order the Richardson estimates and the level extrapolation use.
-    order_used: Option<f64>,
+    convergence: Convergence,
 }
 
 /// Errors against the finest level and by Richardson extrapolation, per knob.
@@ -520,47 +468,14 @@ fn estimate_errors(rows: &mut [Row]) -> Vec<Estimate> {
     for knob in knobs {
         let idx: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].knob == knob).collect();
         let q: Vec<f64> = idx.iter().map(|&i| rows[i].qoi).collect();
-        let finest = *q.last().unwrap();
-        let n = q.len();
-        let expected = expected_order(rows[idx[0]].element_order);
-        let mut e = Estimate {
-            knob: knob.clone(),
-            trust: Trust::TooFewLevels,
-            expected_order: expected,
-            observed_order: None,
-            order_used: None,
-        };
-        if n >= 3 {
-            let (d1, d2) = (q[n - 3] - q[n - 2], q[n - 2] - q[n - 1]);
-            // NaN products count as oscillating too: no estimate from them.
-            if d1 * d2 <= 0.0 || (d1 * d2).is_nan() {
-                e.trust = Trust::Oscillating;
-            } else {
-                let p = (d1 / d2).log2();
-                e.observed_order = Some(p);
-                if p <= 0.0 {
-                    e.trust = Trust::Diverging;
-                } else if (expected / 2.0..=expected * 2.0).contains(&p) {
-                    e.trust = Trust::Asymptotic;
-                    e.order_used = Some(p);
-                } else {
-                    e.trust = Trust::OrderOutOfRange;
-                    e.order_used = Some(expected);
-                }
-            }
-        }
-        let q_inf = e.order_used.map(|p| finest - (q[n - 2] - finest) / (2f64.powf(p) - 1.0));
+        let convergence = analyze(&q, expected_displacement_order(rows[idx[0]].element_order));
         for (k, &i) in idx.iter().enumerate() {
-            if k + 1 < n {
-                rows[i].error_vs_finest = Some(((q[k] - finest) / finest).abs());
-            }
-            rows[i].observed_order = e.observed_order;
-            rows[i].order_used = e.order_used;
-            if let Some(q_inf) = q_inf.filter(|v| v.is_finite() && *v != 0.0) {
-                rows[i].error_richardson = Some(((q[k] - q_inf) / q_inf).abs());
-            }
+            rows[i].error_vs_finest = convergence.error_vs_finest[k];
+            rows[i].error_richardson = convergence.error_richardson[k];
+            rows[i].observed_order = convergence.observed_order;
+            rows[i].order_used = convergence.order_used;
         }
-        estimates.push(e);
+        estimates.push(Estimate { knob, convergence });
     }
     estimates
 }
@@ -663,8 +578,9 @@ fn table(rows: &[Row], estimates: &[Estimate]) -> String {
     }
     for est in estimates {
         let rs: Vec<&Row> = rows.iter().filter(|r| r.knob == est.knob).collect();
-        s.push_str(&format!("{}: {}\n", est.knob, est.trust.describe(est.observed_order, est.expected_order)));
-        let Some(p) = est.order_used else { continue };
+        let c = &est.convergence;
+        s.push_str(&format!("{}: {}\n", est.knob, c.trust.describe(c.observed_order, c.expected_order)));
+        let Some(p) = c.order_used else { continue };
         let last = rs.last().unwrap();
         let prev = rs[rs.len() - 2];
         let time_growth = (last.time_total_s / prev.time_total_s).max(1.0);
@@ -729,16 +645,19 @@ mod tests {
             .collect()
     }
 
-    /// q = 1 + h²: Richardson recovers the limit 1 exactly and the order 2.
+    /// q = 1 + h²: each row gets its level's Richardson error, and the table the cost of
+    /// reaching 1 % and 0.1 % (the analysis itself is tested in tetfem-study).
     #[test]
-    fn richardson_recovers_a_second_order_sequence() {
+    fn rows_carry_the_estimates_and_the_table_their_cost() {
         let mut r = rows(&[1.0 + 1.0, 1.0 + 0.25, 1.0 + 0.0625]);
         let e = estimate_errors(&mut r);
-        assert_eq!(e[0].trust, Trust::Asymptotic);
-        assert!((e[0].observed_order.unwrap() - 2.0).abs() < 1e-12);
+        assert_eq!(e[0].convergence.trust, tetfem_study::Trust::Asymptotic);
         for (row, exact) in r.iter().zip([1.0, 0.25, 0.0625]) {
             assert!((row.error_richardson.unwrap() - exact).abs() < 1e-12, "{:?}", row.error_richardson);
+            assert!((row.observed_order.unwrap() - 2.0).abs() < 1e-12);
         }
+        assert_eq!(r[2].error_vs_finest, None);
+        assert_eq!(r[0].error_vs_finest, Some(1.0 / 1.0625));
         // 6.25 % at level 2; order 2 reaches 1 % two levels on (0.39 %) and 0.1 % three on (0.098 %),
         // with time ×10 and memory ×8 per level.
         let t = table(&r, &e);
@@ -746,38 +665,13 @@ mod tests {
         assert!(t.contains("within 0.1 %: level 5, 100000.000 s"), "{t}");
     }
 
-    /// The linear course beam's max |u| (0.1294, 0.12475, 0.12483): no Richardson estimate.
+    /// The linear course beam's max |u| (0.1294, 0.12475, 0.12483): no cost estimates.
     #[test]
-    fn oscillating_sequences_get_no_richardson_estimate() {
+    fn oscillating_sequences_get_no_cost_estimate() {
         let mut r = rows(&[1.294301e-1, 1.247511e-1, 1.248277e-1]);
         let e = estimate_errors(&mut r);
-        assert_eq!(e[0].trust, Trust::Oscillating);
         assert!(r.iter().all(|r| r.error_richardson.is_none()));
-        assert!(r[0].error_vs_finest.unwrap() > 0.03);
         let t = table(&r, &e);
         assert!(t.contains("not yet in the asymptotic range") && !t.contains("to be within"), "{t}");
-    }
-
-    #[test]
-    fn diverging_and_out_of_range_orders_are_flagged() {
-        let mut r = rows(&[1.0, 1.1, 1.3]);
-        assert_eq!(estimate_errors(&mut r)[0].trust, Trust::Diverging);
-        // Differences 1 and 1/64: order 6, so the expected order 2 is used instead.
-        let mut r = rows(&[2.0 + 1.0 / 64.0, 1.0 + 1.0 / 64.0, 1.0]);
-        let e = estimate_errors(&mut r);
-        assert_eq!(e[0].trust, Trust::OrderOutOfRange);
-        assert!((e[0].observed_order.unwrap() - 6.0).abs() < 1e-12);
-        assert_eq!(e[0].order_used, Some(2.0));
-        let q_inf = 1.0 - (1.0 / 64.0) / 3.0;
-        assert!((r[2].error_richardson.unwrap() - (1.0 - q_inf) / q_inf).abs() < 1e-14);
-    }
-
-    #[test]
-    fn two_levels_give_only_the_difference_to_the_finest() {
-        let mut r = rows(&[1.0, 2.0]);
-        let e = estimate_errors(&mut r);
-        assert_eq!(e[0].trust, Trust::TooFewLevels);
-        assert_eq!(r[0].error_vs_finest, Some(0.5));
-        assert!(r[1].error_vs_finest.is_none() && r[0].error_richardson.is_none());
     }
 }
