@@ -199,3 +199,57 @@ fn newton_does_not_stall_at_energy_roundoff() {
     assert!(log.last().unwrap()["relative_residual"].as_f64().unwrap() <= 1e-11);
     assert!(log.iter().any(|it| it["note"].as_str().unwrap().contains("within roundoff")));
 }
+
+/// `tetfem beam` is the scene its flags describe run through `tetfem run`'s stages: the same
+/// beam written as a scene gives the same deformed mesh, bit for bit (six-decimal files and
+/// the unrounded largest displacement).
+#[test]
+fn beam_is_the_scene_its_flags_describe() {
+    let (beam, output) = run_beam("as-scene-beam", &["--vertices", "6", "3", "4", "--model", "neohookean"]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let dir = out_dir("as-scene-run");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Clamped where x ≤ h/2; loaded where x > (⌊6/2⌋ − 1)·h − h/2 = 0.0375 and z < h/2.
+    let scene = format!(
+        r#"
+[mesh]
+box = {{ vertices = [6, 3, 4], spacing = 0.025 }}
+[selection.clamp]
+side = "x_min"
+[selection.load]
+box = {{ min = [0.0375, -1, -1], max = [1, 1, 0.0125] }}
+[[material]]
+model = "neohookean"
+youngs = 1e7
+poisson = 0.45
+[[fix]]
+selection = "clamp"
+[[load]]
+selection = "load"
+node_force = [0, 0, -50]
+[analysis]
+model = "nonlinear"
+[output]
+directory = "{}"
+course_stl = true
+tetgen = true
+"#,
+        dir.join("out").display()
+    );
+    let path = dir.join("beam.toml");
+    std::fs::write(&path, scene).unwrap();
+    let output = tetfem(&["run", "--quiet", path.to_str().unwrap()]);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    for f in ["deformed.node", "deformed.stl", "surface.stl"] {
+        let (a, b) = (std::fs::read(beam.join(f)).unwrap(), std::fs::read(dir.join("out").join(f)).unwrap());
+        assert!(a == b, "{f} differs");
+    }
+    let (b, r) = (summary(&beam, "summary.json"), summary(&dir.join("out"), "summary.json"));
+    let r = &r["analyses"][0];
+    assert_eq!(
+        b["max_displacement_m"].as_f64().unwrap().to_bits(),
+        r["max_displacement_m"].as_f64().unwrap().to_bits()
+    );
+    assert_eq!(b["iterations"], r["newton_iterations"]);
+    assert_eq!(b["free_dofs"], r["free_dofs"]);
+}

@@ -657,7 +657,7 @@ mod tests {
             assert!((row.observed_order.unwrap() - 2.0).abs() < 1e-12);
         }
         assert_eq!(r[2].error_vs_finest, None);
-        assert_eq!(r[0].error_vs_finest, Some(1.0 / 1.0625));
+        assert_eq!(r[0].error_vs_finest, Some((2.0 - 1.0625) / 1.0625));
         // 6.25 % at level 2; order 2 reaches 1 % two levels on (0.39 %) and 0.1 % three on (0.098 %),
         // with time ×10 and memory ×8 per level.
         let t = table(&r, &e);
