@@ -130,7 +130,7 @@ impl FollowerPressure {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tests::{deformed, dense, irregular_mesh, materials};
+    use crate::tests::{deformed, dense, irregular_mesh, materials, Lcg};
     use crate::Assembler;
     use tetfem_mesh::{QuadraticNodes, TetMesh};
 
@@ -181,31 +181,36 @@ mod tests {
         m
     }
 
-    /// ∂f/∂x against central differences of `add_force` at load factor 0.7: exact up to
-    /// roundoff for the 3-node load (quadratic in x), up to h² for the 6-node one (cubic).
+    /// ∂f/∂x applied to random directions v against the central difference of
+    /// `add_force` along v, at load factor 0.7: exact up to roundoff for the 3-node load
+    /// (quadratic in x), up to h² for the 6-node one (cubic).
     #[test]
-    fn jacobian_matches_central_differences_of_the_force() {
+    fn jacobian_matches_directional_differences_of_the_force() {
         let t = 0.7;
+        let mut rng = Lcg(23);
         for (name, _, x, open, whole) in cases() {
             for (which, load) in [("open", &open), ("closed", &whole)] {
                 let n = x.len();
-                let jac = to_dense(n, &load.jacobian(&x, t));
-                let scale = jac.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+                let jac = load.jacobian(&x, t);
+                let scale = jac.iter().fold(0.0f64, |m, v| m.max(v.2.abs()));
                 assert!(scale > 0.0);
                 let h = 1e-6;
-                let mut err: f64 = 0.0;
-                for d in 0..n {
-                    let (mut xp, mut xm) = (x.clone(), x.clone());
-                    xp[d] += h;
-                    xm[d] -= h;
-                    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
-                    load.add_force(&xp, t, &mut fp);
-                    load.add_force(&xm, t, &mut fm);
-                    for r in 0..n {
-                        err = err.max(((fp[r] - fm[r]) / (2.0 * h) - jac[r][d]).abs() / scale);
+                for _ in 0..8 {
+                    let v: Vec<f64> = (0..n).map(|_| rng.next()).collect();
+                    let mut jv = vec![0.0; n];
+                    for &(r, c, value) in &jac {
+                        jv[r] += value * v[c];
                     }
+                    let shifted = |s: f64| {
+                        let xs: Vec<f64> = x.iter().zip(&v).map(|(a, b)| a + s * b).collect();
+                        let mut f = vec![0.0; n];
+                        load.add_force(&xs, t, &mut f);
+                        f
+                    };
+                    let (fp, fm) = (shifted(h), shifted(-h));
+                    let err = (0..n).fold(0.0f64, |m, r| m.max(((fp[r] - fm[r]) / (2.0 * h) - jv[r]).abs())) / scale;
+                    assert!(err < 1e-7, "{name} {which}: J v vs FD {err:e}");
                 }
-                assert!(err < 1e-7, "{name} {which}: jacobian vs FD {err:e}");
             }
         }
     }
