@@ -590,9 +590,8 @@ fn table(rows: &[Row], estimates: &[Estimate]) -> String {
             let line = match measured {
                 Some(r) => format!("level {}, {:.2} s, {}", r.level, r.time_total_s, mb(r.peak_memory_bytes as f64)),
                 None => {
-                    // Error ∝ h^p: each further level divides it by 2^p.
                     let e = last.error_richardson.unwrap_or(f64::NAN);
-                    let extra = ((e / target).log2() / p).ceil().max(1.0) as i32;
+                    let extra = tetfem_study::further_levels(e, target, p);
                     format!(
                         "level {}, {:.3} s, {} (estimated from ×{:.1} time and ×{:.1} memory per level)",
                         last.level as i32 + extra,

@@ -146,6 +146,13 @@ pub fn analyze(q: &[f64], expected: f64) -> Convergence {
     c
 }
 
+/// How many more levels past one with relative error `error` reach `target`, with errors
+/// shrinking as hᵖ for `order` p (each level dividing them by 2ᵖ): at least 1. A NaN
+/// `error` gives 1.
+pub fn further_levels(error: f64, target: f64, order: f64) -> i32 {
+    ((error / target).log2() / order).ceil().max(1.0) as i32
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,6 +230,17 @@ mod tests {
         let none = analyze(&[], 3.0);
         assert_eq!(none.trust, Trust::TooFewLevels);
         assert!(none.error_vs_finest.is_empty() && none.limit.is_none());
+    }
+
+    /// 6.25 % at order 2: 1 % two levels on (0.39 %), 0.1 % three on (0.098 %).
+    #[test]
+    fn further_levels_to_a_target() {
+        assert_eq!(further_levels(0.0625, 1e-2, 2.0), 2);
+        assert_eq!(further_levels(0.0625, 1e-3, 2.0), 3);
+        assert_eq!(further_levels(0.0625, 1e-3, 3.0), 2);
+        // Already within the target, or no error known: one more level.
+        assert_eq!(further_levels(1e-4, 1e-2, 2.0), 1);
+        assert_eq!(further_levels(f64::NAN, 1e-2, 2.0), 1);
     }
 
     #[test]
