@@ -1,7 +1,7 @@
 //! What Newton minimizes: a problem that gives its potential, residual, tangent and the
 //! admissibility of a state, at a load factor.
 
-use tetfem_assembly::{Assembler, AssemblyError, DofMap, StiffnessMatrix};
+use tetfem_assembly::{Assembler, AssemblyError, DofMap, FollowerPressure, StiffnessMatrix};
 
 /// Relative size of the roundoff in a total energy: below this fraction of |E| + |W|, an
 /// energy change is noise, not a decrease or increase.
@@ -72,6 +72,17 @@ pub trait FollowerLoad: Sync {
     fn jacobian(&self, x: &[f64], t: f64) -> Vec<(usize, usize, f64)> {
         let _ = (x, t);
         Vec::new()
+    }
+}
+
+/// Pressure that follows the deformed faces, with its exact Jacobian.
+impl FollowerLoad for FollowerPressure {
+    fn add_force(&self, x: &[f64], t: f64, out: &mut [f64]) {
+        FollowerPressure::add_force(self, x, t, out);
+    }
+
+    fn jacobian(&self, x: &[f64], t: f64) -> Vec<(usize, usize, f64)> {
+        FollowerPressure::jacobian(self, x, t)
     }
 }
 
