@@ -8,14 +8,11 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn shared() -> Option<PathBuf> {
-    let dir = repo().join("../shared/data");
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: ../shared/data not present");
-        None
-    }
+/// The repository's `data/meshes`; a checkout without it fails rather than passing untested.
+fn meshes() -> PathBuf {
+    let dir = repo().join("data/meshes");
+    assert!(dir.is_dir(), "test data missing: {}", dir.display());
+    dir
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -75,7 +72,7 @@ fn stl_by_tetgen_matches_the_box_mesh_within_discretization_error() {
 
 #[test]
 fn voxel_volume_error_shrinks_as_voxels_halve() {
-    let Some(data) = shared() else { return };
+    let data = meshes();
     let spot = data.join("stl/spot.stl");
     let dir = tmp("spot-voxels");
     let mut errors = Vec::new();
@@ -92,7 +89,7 @@ fn voxel_volume_error_shrinks_as_voxels_halve() {
 
 #[test]
 fn tetgen_made_spot_has_the_stl_volume() {
-    let Some(data) = shared() else { return };
+    let data = meshes();
     let v = info(&data.join("tetgen/spot.1.node"));
     assert_eq!(v["vertices"], 18670);
     assert_eq!(v["tets"], 78503);
@@ -103,7 +100,7 @@ fn tetgen_made_spot_has_the_stl_volume() {
 #[cfg(feature = "tetgen")]
 #[test]
 fn our_tetgen_path_gives_the_stl_volume() {
-    let Some(data) = shared() else { return };
+    let data = meshes();
     let dir = tmp("spot-tetgen");
     let out_path = dir.join("spot.node");
     ok(tetfem(&[
@@ -143,7 +140,7 @@ fn broken_surface_gets_a_clear_error_suggesting_voxels() {
 
 #[test]
 fn formats_convert_into_each_other() {
-    let Some(data) = shared() else { return };
+    let data = meshes();
     let dir = tmp("convert");
     let source = data.join("gmsh/bracket_v41.msh");
     let reference = info(&source);

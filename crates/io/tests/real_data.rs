@@ -1,5 +1,4 @@
-//! Checks against files written by the real tools, in `../shared/data` next to the
-//! repository (see its README). Each test reports a skip when the folder is absent.
+//! Checks against files written by the real tools, in `data/meshes` (see its README).
 
 use std::path::PathBuf;
 use tetfem_io::{
@@ -10,14 +9,11 @@ use tetfem_io::{
 };
 use tetfem_mesh::Vector3;
 
-fn data_dir() -> Option<PathBuf> {
-    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        println!("skipped: ../shared/data not present");
-        None
-    }
+/// The repository's `data/meshes`; a checkout without it fails rather than passing untested.
+fn data_dir() -> PathBuf {
+    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/meshes"));
+    assert!(dir.is_dir(), "test data missing: {}", dir.display());
+    dir
 }
 
 fn assert_rel(actual: f64, expected: f64, tol: f64, what: &str) {
@@ -26,7 +22,7 @@ fn assert_rel(actual: f64, expected: f64, tol: f64, what: &str) {
 
 #[test]
 fn tetgen_meshes_have_the_documented_size_and_volume() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     for (name, nodes, tets, volume) in
         [("spot.1", 18670, 78503, 141.67081), ("frame.1", 208, 336, 3136.0), ("rect_hole.1", 342, 1020, 1.2878553)]
     {
@@ -44,7 +40,7 @@ fn tetgen_meshes_have_the_documented_size_and_volume() {
 
 #[test]
 fn tetgen_face_files_list_the_boundary_with_markers() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     for (name, count) in [("frame.1", 432), ("rect_hole.1", 614), ("spot.1", 23720)] {
         let base = dir.join("tetgen").join(name);
         let m = read_tetgen_base(&base).unwrap();
@@ -72,7 +68,7 @@ fn tetgen_face_files_list_the_boundary_with_markers() {
 
 #[test]
 fn vtu_round_trip_of_a_real_mesh_is_bitwise_exact() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     let m = read_tetgen_base(dir.join("tetgen/spot.1")).unwrap();
     let mut vtu = VtuMesh::from_tet_mesh(&m.mesh);
     let heights: Vec<f64> = m.mesh.vertices().iter().map(|p| p.z / 3.0).collect();
@@ -94,7 +90,7 @@ fn vtu_round_trip_of_a_real_mesh_is_bitwise_exact() {
 
 #[test]
 fn tetgen_round_trip_of_a_real_mesh_is_bitwise_exact() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     let dir = dir.join("tetgen");
     let m = read_tetgen(dir.join("spot.1.node"), dir.join("spot.1.ele")).unwrap();
     let (mut node, mut ele) = (Vec::new(), Vec::new());
@@ -120,7 +116,7 @@ fn enclosed_volume(vertices: &[Vector3<f64>], triangles: &[[usize; 3]]) -> f64 {
 
 #[test]
 fn stl_files_read_with_the_documented_facets_and_volume() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     for (name, triangles, volume) in [
         ("bunny.stl", 13828, 72404.824),
         ("spot.stl", 5856, 141.67079),
@@ -139,7 +135,7 @@ fn stl_files_read_with_the_documented_facets_and_volume() {
 
 #[test]
 fn boundary_and_course_stl_of_a_real_mesh_read_back() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     let m = read_tetgen_base(dir.join("tetgen/frame.1")).unwrap();
     let faces = m.mesh.boundary_faces();
     let mut out = Vec::new();
@@ -157,7 +153,7 @@ fn boundary_and_course_stl_of_a_real_mesh_read_back() {
 
 #[test]
 fn voxel_files_read_and_round_trip() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     for (name, origin, dx, dims, occupied) in [
         ("bunny_voxel_info.txt", [-96.689, -60.799, 30.987], 2.0, [80, 63, 80], 94295),
         ("spot_voxel_info.txt", [-2.86992, -5.04502, -5.125], 0.125, [46, 81, 83], 72574),
@@ -232,7 +228,7 @@ fn max_deviation(a: &TaggedMesh, b: &TaggedMesh) -> f64 {
 
 #[test]
 fn gmsh_bracket_reads_the_same_in_all_formats() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     let dir = dir.join("gmsh");
     let v41 = read_gmsh(dir.join("bracket_v41.msh")).unwrap();
     let binary = read_gmsh(dir.join("bracket_v41_binary.msh")).unwrap();
@@ -296,7 +292,7 @@ fn gmsh_bracket_reads_the_same_in_all_formats() {
 
 #[test]
 fn gmsh_bracket_round_trips_through_both_writers() {
-    let Some(dir) = data_dir() else { return };
+    let dir = data_dir();
     // The binary file, whose coordinates are the exact doubles Gmsh computed.
     let m = read_gmsh(dir.join("gmsh/bracket_v41_binary.msh")).unwrap();
     let same = |back: &TaggedMesh, name: &str| {

@@ -949,17 +949,13 @@ mod tests {
     use std::path::PathBuf;
     use std::time::Instant;
 
-    const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data");
+    const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/meshes");
 
-    /// A shared data file, or `None` (after saying so) where the data folder is absent.
-    fn data_file(name: &str) -> Option<PathBuf> {
+    /// A file of the repository's `data/meshes`; a checkout without it fails rather than passing untested.
+    fn data_file(name: &str) -> PathBuf {
         let path = PathBuf::from(DATA).join(name);
-        if path.exists() {
-            Some(path)
-        } else {
-            eprintln!("skipped: ../shared/data not present ({} missing)", path.display());
-            None
-        }
+        assert!(path.exists(), "test data missing: {}", path.display());
+        path
     }
 
     /// Welds triangle soup by exact position.
@@ -1410,7 +1406,7 @@ mod tests {
 
     #[test]
     fn spot_matches_tetgen_itself() {
-        let Some(path) = data_file("stl/spot.stl") else { return };
+        let path = data_file("stl/spot.stl");
         let (v, t) = read_stl(&path);
         assert_eq!(t.len(), 5856);
         let volume = enclosed(&v, &t);
@@ -1432,7 +1428,7 @@ mod tests {
         // The data README says TetGen 1.5's own program aborts on bunny.stl; welded by exact position
         // it is a closed, manifold, consistently oriented surface without self-intersections, and
         // tritet's TetGen meshes it.
-        let Some(path) = data_file("stl/bunny.stl") else { return };
+        let path = data_file("stl/bunny.stl");
         let (v, t) = read_stl(&path);
         assert_eq!(t.len(), 13828);
         let volume = enclosed(&v, &t);
@@ -1449,9 +1445,9 @@ mod tests {
     #[test]
     #[ignore = "timing report: run in release with --ignored --nocapture"]
     fn timing_report() {
-        let Some(spot) = data_file("stl/spot.stl") else { return };
+        let spot = data_file("stl/spot.stl");
         let (v, t) = read_stl(&spot);
-        let Some(bunny) = data_file("stl/bunny.stl") else { return };
+        let bunny = data_file("stl/bunny.stl");
         let (bv, bt) = read_stl(&bunny);
         for (name, v, t) in [("spot", &v, &t), ("bunny", &bv, &bt)] {
             let start = Instant::now();

@@ -1095,15 +1095,11 @@ mod tests {
         }
     }
 
-    /// `../shared/data` next to the repository, when present.
-    fn shared_data() -> Option<PathBuf> {
-        let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
-        if dir.is_dir() {
-            Some(dir)
-        } else {
-            eprintln!("skipped: ../shared/data not present");
-            None
-        }
+    /// The repository's `data/meshes`; a checkout without it fails rather than passing untested.
+    fn test_meshes() -> PathBuf {
+        let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/meshes"));
+        assert!(dir.is_dir(), "test data missing: {}", dir.display());
+        dir
     }
 
     /// Reads a binary or ASCII STL file and welds vertices by exact position.
@@ -1145,7 +1141,7 @@ mod tests {
 
     #[test]
     fn real_stl_volumes() {
-        let Some(data) = shared_data() else { return };
+        let data = test_meshes();
         for (name, triangles, volume) in [
             ("spot", 5856, 141.67079),
             ("bunny", 13828, 72404.824),
@@ -1162,7 +1158,7 @@ mod tests {
 
     #[test]
     fn real_stl_voxelizations() {
-        let Some(data) = shared_data() else { return };
+        let data = test_meshes();
         let (v, t) = read_stl(&data.join("stl/spot.stl"));
         let coarse = voxelize(&v, &t, VoxelResolution::AlongLongest(64)).unwrap();
         let fine = voxelize(&v, &t, VoxelResolution::AlongLongest(128)).unwrap();
@@ -1189,7 +1185,7 @@ mod tests {
     #[test]
     #[ignore = "timing report, run by hand in release mode"]
     fn timing_report() {
-        let Some(data) = shared_data() else { return };
+        let data = test_meshes();
         for name in ["spot", "bunny"] {
             let (v, t) = read_stl(&data.join(format!("stl/{name}.stl")));
             for n in [100, 200] {

@@ -229,22 +229,22 @@ fn patch_test_constant_strain() {
     assert!(u_err < tol, "nodal error {u_err:e}");
     assert!(s_err < tol, "stress error {s_err:e}");
 
-    let data = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
-    let base = data.join("tetgen/rect_hole.1");
-    if base.with_extension("1.node").exists() && base.with_extension("1.ele").exists() {
-        let read = tetfem_io::read_tetgen_base(&base).unwrap();
-        assert!(read.report.unreferenced.is_empty(), "unreferenced vertices would be singular");
-        let (u_err, s_err, interior) = patch_errors(&read.mesh, &a, &b);
-        eprintln!(
-            "patch test, TetGen rect_hole.1 ({} tets, {interior} interior vertices): \
-             max relative nodal error {u_err:.2e}, max relative stress error {s_err:.2e}",
-            read.mesh.num_tets()
-        );
-        assert!(u_err < tol, "nodal error {u_err:e}");
-        assert!(s_err < tol, "stress error {s_err:e}");
-    } else {
-        eprintln!("patch test, TetGen rect_hole.1: skipped: ../shared/data not present");
+    // A checkout without the TetGen mesh fails rather than passing untested.
+    let base = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/meshes/tetgen/rect_hole.1"));
+    for ext in ["1.node", "1.ele"] {
+        let file = base.with_extension(ext);
+        assert!(file.exists(), "test data missing: {}", file.display());
     }
+    let read = tetfem_io::read_tetgen_base(base).unwrap();
+    assert!(read.report.unreferenced.is_empty(), "unreferenced vertices would be singular");
+    let (u_err, s_err, interior) = patch_errors(&read.mesh, &a, &b);
+    eprintln!(
+        "patch test, TetGen rect_hole.1 ({} tets, {interior} interior vertices): \
+         max relative nodal error {u_err:.2e}, max relative stress error {s_err:.2e}",
+        read.mesh.num_tets()
+    );
+    assert!(u_err < tol, "nodal error {u_err:e}");
+    assert!(s_err < tol, "stress error {s_err:e}");
     eprintln!("patch_test_constant_strain: {:.2} s", start.elapsed().as_secs_f64());
 }
 
