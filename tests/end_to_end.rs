@@ -1,18 +1,17 @@
 //! End-to-end tests: run the `tetfem` binary and check what it writes against the
 //! course's reference figures and against physics.
 
+use crate::common::{repo, tetfem_in};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn tetfem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tetfem")).args(args).output().expect("tetfem runs")
+    tetfem_in(args, &repo())
 }
 
 /// A fresh output directory for one test.
 fn out_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tetfem-e2e-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    crate::common::out_dir("e2e", name)
 }
 
 fn run_beam(name: &str, extra: &[&str]) -> (PathBuf, Output) {

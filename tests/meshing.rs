@@ -1,12 +1,9 @@
 //! End-to-end tests of surface meshing and mesh formats: `tetfem mesh`, `tetfem info`, and
 //! scenes that start from an STL.
 
+use crate::common::{out_dir, repo, tetfem_in};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use std::process::Output;
 
 /// The repository's `data/meshes`; a checkout without it fails rather than passing untested.
 fn meshes() -> PathBuf {
@@ -16,14 +13,13 @@ fn meshes() -> PathBuf {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tetfem-meshing-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = out_dir("meshing", name);
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
 
 fn tetfem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tetfem")).args(args).current_dir(repo()).output().expect("tetfem runs")
+    tetfem_in(args, &repo())
 }
 
 fn ok(out: Output) -> Output {

@@ -1,21 +1,12 @@
 //! End-to-end tests of `tetfem run` on the scenes in data/scenes: physics checked against
 //! analytical answers, outputs read back, bad scenes rejected with errors a person can act on.
 
+use crate::common::{repo, tetfem_in as tetfem};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+use std::process::Output;
 
 fn out_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tetfem-scene-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
-
-fn tetfem(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tetfem")).args(args).current_dir(cwd).output().expect("tetfem runs")
+    crate::common::out_dir("scene", name)
 }
 
 /// Runs a scene from data/scenes into a fresh directory; returns the directory and summary.

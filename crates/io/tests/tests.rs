@@ -1,0 +1,11 @@
+//! The integration tests of tetfem-io, one module per format, linked into one binary.
+
+mod atomic;
+mod gmsh;
+mod medit;
+mod never_panic;
+mod real_data;
+mod stl;
+mod tetgen;
+mod voxel;
+mod vtu;

@@ -1,0 +1,5 @@
+//! The integration tests of tetfem-solve, linked into one binary: the solvers against
+//! analytical answers (`solve`) and the verification suite (`verification`).
+
+mod solve;
+mod verification;
