@@ -69,7 +69,8 @@ pub enum MaterialError {
 }
 
 /// Lamé constants μ (shear modulus) and λ.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Lame {
     /// Shear modulus μ, in Pa.
     pub mu: f64,

@@ -1,6 +1,5 @@
 use crate::TetMesh;
 use nalgebra::Vector3;
-use serde::Serialize;
 
 /// The six edges of a tet as local vertex pairs `(i, j)`, each followed by the two
 /// vertices `(k, l)` off that edge, in the order of [`TetMesh::dihedral_angles`].
@@ -9,7 +8,8 @@ const EDGES: [[usize; 4]; 6] = [[0, 1, 2, 3], [0, 2, 1, 3], [0, 3, 1, 2], [1, 2,
 /// Summary of the element quality of a whole mesh, from [`TetMesh::quality`].
 ///
 /// Where several tets share the worst value exactly, the lowest tet index is reported.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct QualityStats {
     /// Smallest interior dihedral angle over all tets, in degrees.
     pub min_dihedral_deg: f64,
@@ -236,9 +236,12 @@ mod tests {
         // Edge 2√2: V = ℓ³ / (6√2) = 8/3.
         assert!((q.min_volume - 8.0 / 3.0).abs() < 1e-14);
         assert!((q.max_volume - 8.0 / 3.0).abs() < 1e-14);
-        let json: serde_json::Value = serde_json::to_value(q).unwrap();
-        assert_eq!(json["worst_aspect_tet"], 0);
-        assert!((json["min_dihedral_deg"].as_f64().unwrap() - REGULAR_DEG).abs() < 1e-12);
-        assert_eq!(json.as_object().unwrap().len(), 9);
+        #[cfg(feature = "serde")]
+        {
+            let json: serde_json::Value = serde_json::to_value(q).unwrap();
+            assert_eq!(json["worst_aspect_tet"], 0);
+            assert!((json["min_dihedral_deg"].as_f64().unwrap() - REGULAR_DEG).abs() < 1e-12);
+            assert_eq!(json.as_object().unwrap().len(), 9);
+        }
     }
 }
