@@ -236,9 +236,9 @@ fn check_tagged(result: Result<TaggedMesh, IoError>, name: &str) -> Result<(), T
             prop_assert_eq!(m.tet_regions.len(), nt);
             prop_assert_eq!(m.vertex_ids.len(), nv);
             prop_assert!(m.boundary.iter().all(|(f, _)| f.iter().all(|&v| v < nv)));
-            prop_assert!(m.vertex_refs.as_ref().map_or(true, |r| r.len() == nv));
-            prop_assert!(m.tet_entities.as_ref().map_or(true, |e| e.len() == nt));
-            prop_assert!(m.boundary_entities.as_ref().map_or(true, |e| e.len() == m.boundary.len()));
+            prop_assert!(m.vertex_refs.as_ref().is_none_or(|r| r.len() == nv));
+            prop_assert!(m.tet_entities.as_ref().is_none_or(|e| e.len() == nt));
+            prop_assert!(m.boundary_entities.as_ref().is_none_or(|e| e.len() == m.boundary.len()));
             write_gmsh41(&mut Vec::new(), &m.mesh, Some(&m.tet_regions), Some(&m.boundary)).ok();
             prop_assert!(write_medit(&mut Vec::new(), &m.mesh, Some(&m.tet_regions), Some(&m.boundary)).is_ok());
         }

@@ -724,7 +724,7 @@ impl Surface {
             if triangles_meet(points, self.triangles[i], self.triangles[j], axes[i], axes[j]) {
                 count += 1;
                 let pair = (i.min(j), i.max(j));
-                if found.map_or(true, |f| pair < f) {
+                if found.is_none_or(|f| pair < f) {
                     found = Some(pair);
                 }
             }

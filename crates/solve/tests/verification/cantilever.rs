@@ -1,4 +1,4 @@
-//! 4. A slender cantilever against Timoshenko's tip deflection, with 4- and 10-node tets.
+//! A slender cantilever against Timoshenko's tip deflection, with 4- and 10-node tets.
 
 use super::*;
 use std::time::Instant;

@@ -1,4 +1,4 @@
-//! 6. The course beam with the non-conforming course split and the conforming one, against
+//! The course beam with the non-conforming course split and the conforming one, against
 //! a refined reference.
 
 use super::*;

@@ -1,4 +1,4 @@
-//! 5. Neo-Hookean reduces to linear elasticity for small loads, and is frame indifferent
+//! Neo-Hookean reduces to linear elasticity for small loads, and is frame indifferent
 //! under a large rigid rotation where the linear model is not.
 
 use super::cantilever::cantilever;

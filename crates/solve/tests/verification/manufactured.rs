@@ -1,4 +1,4 @@
-//! 2, 3. The method of manufactured solutions, with observed convergence rates in L2 and
+//! The method of manufactured solutions, with observed convergence rates in L2 and
 //! the H1 seminorm, for 4- and 10-node tets.
 
 use super::*;

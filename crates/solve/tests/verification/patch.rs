@@ -1,4 +1,4 @@
-//! 1. The patch test: a linear displacement field is reproduced exactly on irregular
+//! The patch test: a linear displacement field is reproduced exactly on irregular
 //! meshes, with one constant stress; and its second-order version for 10-node tets.
 
 use super::*;
