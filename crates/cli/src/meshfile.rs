@@ -131,8 +131,8 @@ pub fn mesh_stl(path: &Path, how: &SurfaceMeshing) -> Result<(MeshData, MeshingR
 
 #[cfg(feature = "tetgen")]
 fn tetgen(path: &Path, stl: &tetfem_io::StlMesh, switches: &str) -> Result<TetMesh> {
-    let options = tetfem_mesh::TetgenOptions::parse_switches(switches).context("--tetgen switches")?;
-    tetfem_mesh::tetrahedralize(&stl.vertices, &stl.triangles, &options)
+    let options = tetfem_tetgen::TetgenOptions::parse_switches(switches).context("--tetgen switches")?;
+    tetfem_tetgen::tetrahedralize(&stl.vertices, &stl.triangles, &options)
         .with_context(|| format!("TetGen on {}", path.display()))
 }
 

@@ -1,9 +1,8 @@
 use crate::text::{finite, quoted, DataLines, Exact};
 use crate::IoError;
-use std::collections::HashMap;
 use std::io::{self, Write};
 use std::path::Path;
-use tetfem_mesh::Vector3;
+use tetfem_mesh::{Vector3, VertexWelder};
 
 /// A triangle surface read from an STL file.
 ///
@@ -71,29 +70,26 @@ fn starts_with_solid(bytes: &[u8]) -> bool {
     bytes[start..].get(..5).is_some_and(|w| w.eq_ignore_ascii_case(b"solid"))
 }
 
-/// Merges corners at bitwise equal positions.
+/// Welds corners into an [`StlMesh`].
 #[derive(Default)]
 struct Welder {
-    index: HashMap<[u64; 3], usize>,
-    mesh: StlMesh,
+    welder: VertexWelder,
+    triangles: Vec<[usize; 3]>,
 }
 
 impl Welder {
     fn vertex(&mut self, p: [f64; 3]) -> usize {
-        // Adding 0.0 turns -0.0 into +0.0, so the two zeros (equal positions with different
-        // bits) weld together.
-        let key = p.map(|c| (c + 0.0).to_bits());
-        let vertices = &mut self.mesh.vertices;
-        *self.index.entry(key).or_insert_with(|| {
-            vertices.push(Vector3::new(p[0], p[1], p[2]));
-            vertices.len() - 1
-        })
+        self.welder.insert(Vector3::from(p))
+    }
+
+    fn finish(self) -> StlMesh {
+        StlMesh { vertices: self.welder.into_vertices(), triangles: self.triangles }
     }
 }
 
 fn parse_binary(bytes: &[u8], count: usize, path: &Path) -> Result<StlMesh, IoError> {
     let mut welder = Welder::default();
-    welder.mesh.triangles.reserve(count);
+    welder.triangles.reserve(count);
     for (f, facet) in bytes[84..].chunks_exact(50).enumerate() {
         let float = |i: usize| f32::from_le_bytes([facet[4 * i], facet[4 * i + 1], facet[4 * i + 2], facet[4 * i + 3]]);
         let mut tri = [0; 3];
@@ -109,9 +105,9 @@ fn parse_binary(bytes: &[u8], count: usize, path: &Path) -> Result<StlMesh, IoEr
             }
             *corner = welder.vertex(p);
         }
-        welder.mesh.triangles.push(tri);
+        welder.triangles.push(tri);
     }
-    Ok(welder.mesh)
+    Ok(welder.finish())
 }
 
 fn parse_ascii(text: &str, path: &Path) -> Result<StlMesh, IoError> {
@@ -126,7 +122,7 @@ fn parse_ascii(text: &str, path: &Path) -> Result<StlMesh, IoError> {
     let mut solids = 0;
     loop {
         let (n, line, words) = match next("`solid`") {
-            Err(_) if solids > 0 => return Ok(welder.mesh),
+            Err(_) if solids > 0 => return Ok(welder.finish()),
             other => other?,
         };
         if !is(words.first(), "solid") {
@@ -165,7 +161,7 @@ fn parse_ascii(text: &str, path: &Path) -> Result<StlMesh, IoError> {
                     return Err(IoError::parse(path, n, expected, quoted(line)));
                 }
             }
-            welder.mesh.triangles.push(tri);
+            welder.triangles.push(tri);
         }
     }
 }

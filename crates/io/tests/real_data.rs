@@ -8,7 +8,7 @@ use tetfem_io::{
     write_stl_binary, write_tetgen_ele, write_tetgen_node, write_voxel_file, write_vtu_with, TaggedMesh, VtuArray,
     VtuEncoding, VtuMesh,
 };
-use tetfem_mesh::Vector3;
+use tetfem_mesh::{enclosed_volume, Vector3};
 
 fn data_dir() -> Option<PathBuf> {
     let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
@@ -113,11 +113,6 @@ fn tetgen_round_trip_of_a_real_mesh_is_bitwise_exact() {
     }
 }
 
-/// Volume enclosed by a closed, outward-oriented triangle surface.
-fn enclosed_volume(vertices: &[Vector3<f64>], triangles: &[[usize; 3]]) -> f64 {
-    triangles.iter().map(|t| vertices[t[0]].dot(&vertices[t[1]].cross(&vertices[t[2]])) / 6.0).sum()
-}
-
 #[test]
 fn stl_files_read_with_the_documented_facets_and_volume() {
     let Some(dir) = data_dir() else { return };
@@ -130,7 +125,7 @@ fn stl_files_read_with_the_documented_facets_and_volume() {
     ] {
         let stl = read_stl(dir.join("stl").join(name)).unwrap();
         assert_eq!(stl.triangles.len(), triangles, "{name}");
-        assert_rel(enclosed_volume(&stl.vertices, &stl.triangles), volume, 1e-4, name);
+        assert_rel(enclosed_volume(&stl.vertices, &stl.triangles), volume, 1e-5, name);
         // Welded, a closed triangle surface has 3 F / 2 edges; Euler V − E + F = 2 − 2 g.
         let euler = stl.vertices.len() as i64 - 3 * triangles as i64 / 2 + triangles as i64;
         assert!(euler <= 2 && euler % 2 == 0, "{name}: V − E + F = {euler}");

@@ -441,3 +441,35 @@ fn quadratic_tets_round_trip() {
     assert_ne!(swapped, text, "the types line is where the test expects it");
     assert!(parse(&swapped).is_err());
 }
+
+#[test]
+fn deep_nesting_and_truncation_are_errors() {
+    // Deeply nested unknown elements neither overflow the stack nor take long: they are refused
+    // where they go deeper than any `.vtu`.
+    let depth = 100_000;
+    let text = format!(
+        "<VTKFile type=\"UnstructuredGrid\"><UnstructuredGrid>{}{}</UnstructuredGrid></VTKFile>",
+        "<a>".repeat(depth),
+        "</a>".repeat(depth)
+    );
+    let start = std::time::Instant::now();
+    let err = message(&text);
+    assert!(err.starts_with("m.vtu line 1: expected at most 64 levels of nested elements, found `<a>"), "{err}");
+    assert!(start.elapsed().as_secs_f64() < 5.0);
+    // 62 levels below the grid are still read (and found to lack a piece).
+    let text = format!(
+        "<VTKFile type=\"UnstructuredGrid\"><UnstructuredGrid>{}<b/>{}</UnstructuredGrid></VTKFile>",
+        "<a x='>'>".repeat(62),
+        "</a>".repeat(62)
+    );
+    assert!(message(&text).contains("expected a `<Piece>` element in `<UnstructuredGrid>`"), "{}", message(&text));
+    // Cut anywhere, the sample names the file and a line within it.
+    let full = written(&sample());
+    let lines = full.lines().count() + 1;
+    for cut in (0..full.len()).step_by(7) {
+        let err = parse(&full[..cut]).unwrap_err();
+        let IoError::Parse { line, .. } = &err else { panic!("cut at {cut}: {err:?}") };
+        assert!(*line >= 1 && *line <= lines, "cut at {cut}: {err}");
+        assert!(err.to_string().starts_with("m.vtu line "), "{err}");
+    }
+}

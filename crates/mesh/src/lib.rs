@@ -10,6 +10,11 @@
 //!   into five tets, either [`BoxSplit::Conforming`] (the default) or the course's
 //!   [`BoxSplit::Legacy5`].
 //! - [`VoxelGrid`] and [`voxel_mesh`]: occupancy grids to conforming tet meshes.
+//! - [`TriangleSurface`]: triangle surfaces welded by exact position ([`VertexWelder`]), with
+//!   closedness and orientation checks ([`SurfaceDefect`]) and repair, exact self-intersection
+//!   tests, [`enclosed_volume`] and the generalized [`winding_number`]; [`voxelize`] turns one
+//!   into an occupancy grid. TetGen meshing of surfaces lives in the separate, AGPL-licensed
+//!   `tetfem-tetgen` crate.
 //! - [`TetMesh::boundary_faces`]: the outward-oriented boundary surface.
 //! - [`TetMesh::quality`]: dihedral angles, aspect ratios and volumes
 //!   ([`TetMesh::dihedral_angles`], [`TetMesh::aspect_ratio`]) summed up in [`QualityStats`].
@@ -44,8 +49,9 @@ mod quadratic;
 mod quality;
 mod refine;
 mod select;
-#[cfg(feature = "tetgen")]
-mod tetgen;
+mod surface;
+#[cfg(test)]
+mod test_shapes;
 mod tetmesh;
 mod voxel;
 mod voxelize;
@@ -58,8 +64,7 @@ pub use quadratic::{QuadraticNodes, TET_EDGES};
 pub use quality::QualityStats;
 pub use refine::{Refinement, UnknownEdge};
 pub use select::{Region, Side};
-#[cfg(feature = "tetgen")]
-pub use tetgen::{tetrahedralize, TetgenOptions};
+pub use surface::{enclosed_volume, winding_number, SurfaceDefect, TriangleSurface, VertexWelder};
 pub use tetmesh::{MeshError, MeshReport, TetMesh, DEGENERATE_VOLUME_TOLERANCE};
 pub use voxel::{voxel_mesh, VoxelGrid};
-pub use voxelize::{enclosed_volume, voxelize, winding_number, VoxelResolution, Voxelization, MAX_VOXELS};
+pub use voxelize::{voxelize, VoxelResolution, Voxelization, MAX_VOXELS};

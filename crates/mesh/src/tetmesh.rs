@@ -126,7 +126,7 @@ pub enum MeshError {
         /// The enclosed volume found.
         volume: f64,
     },
-    /// A surface that `tetrahedralize` (cargo feature `tetgen`) will not hand to TetGen, or that TetGen
+    /// A surface that `tetfem_tetgen::tetrahedralize` will not hand to TetGen, or that TetGen
     /// could not mesh: open, not manifold, inconsistently oriented, self-intersecting, degenerate, or with
     /// non-finite coordinates.
     #[error(
