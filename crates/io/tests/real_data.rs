@@ -1,14 +1,15 @@
 //! Checks against files written by the real tools, in `../shared/data` next to the
 //! repository (see its README). Each test reports a skip when the folder is absent.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 use tetfem_io::{
     parse_gmsh, parse_medit, parse_tetgen, parse_voxel_file, parse_vtu, read_gmsh, read_medit, read_stl, read_tetgen,
     read_tetgen_base, read_tetgen_faces, read_voxel_file, write_course_stl, write_gmsh41, write_medit,
     write_stl_binary, write_tetgen_ele, write_tetgen_node, write_voxel_file, write_vtu_with, TaggedMesh, VtuArray,
     VtuEncoding, VtuMesh,
 };
-use tetfem_mesh::{enclosed_volume, Vector3};
+use tetfem_mesh::{enclosed_volume, voxelize, Vector3, VoxelResolution};
 
 fn data_dir() -> Option<PathBuf> {
     let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data"));
@@ -309,4 +310,60 @@ fn gmsh_bracket_round_trips_through_both_writers() {
     let mut out = Vec::new();
     write_medit(&mut out, &m.mesh, Some(&m.tet_regions), Some(&m.boundary)).unwrap();
     same(&parse_medit(std::str::from_utf8(&out).unwrap(), "bracket.mesh".as_ref()).unwrap(), "medit");
+}
+
+/// An STL file's vertices, welded by exact position, and triangles.
+fn stl_surface(path: &Path) -> (Vec<Vector3<f64>>, Vec<[usize; 3]>) {
+    let stl = read_stl(path).unwrap();
+    (stl.vertices, stl.triangles)
+}
+
+#[test]
+fn real_stl_voxelizations() {
+    let Some(data) = data_dir() else { return };
+    let (v, t) = stl_surface(&data.join("stl/spot.stl"));
+    let coarse = voxelize(&v, &t, VoxelResolution::AlongLongest(64)).unwrap();
+    let fine = voxelize(&v, &t, VoxelResolution::AlongLongest(128)).unwrap();
+    eprintln!("spot: error {:e} at 64, {:e} at 128", coarse.relative_volume_error, fine.relative_volume_error);
+    assert_eq!((coarse.holes, coarse.reoriented_triangles), (0, 0));
+    assert!(((coarse.surface_volume - 141.67079) / 141.67079).abs() < 1e-5);
+    assert_eq!(coarse.grid.dims[2], 66, "z is spot's longest side");
+    assert!(fine.relative_volume_error.abs() < coarse.relative_volume_error.abs());
+    assert!(coarse.relative_volume_error.abs() < 3e-3);
+    // frame.stl is axis-aligned with integer corners, 26 wide: 1-unit voxels are exact.
+    for (name, n, tolerance) in
+        [("bunny", 64, 5e-3), ("frame", 26, 1e-12), ("rect_hole", 100, 5e-3), ("cube", 40, 1e-3)]
+    {
+        let (v, t) = stl_surface(&data.join(format!("stl/{name}.stl")));
+        let vox = voxelize(&v, &t, VoxelResolution::AlongLongest(n)).unwrap();
+        eprintln!("{name}: dims {:?}, error {:e}", vox.grid.dims, vox.relative_volume_error);
+        assert_eq!((vox.holes, vox.reoriented_triangles), (0, 0), "{name}");
+        assert!(vox.relative_volume_error.abs() < tolerance, "{name}: {}", vox.relative_volume_error);
+    }
+}
+
+/// Wall time of voxelizing the real models; run with
+/// `cargo test -p tetfem-io --release --test real_data -- --ignored timing_report --nocapture`.
+#[test]
+#[ignore = "timing report, run by hand in release mode"]
+fn timing_report() {
+    let Some(data) = data_dir() else { return };
+    for name in ["spot", "bunny"] {
+        let (v, t) = stl_surface(&data.join(format!("stl/{name}.stl")));
+        for n in [100, 200] {
+            let start = Instant::now();
+            let vox = voxelize(&v, &t, VoxelResolution::AlongLongest(n)).unwrap();
+            let seconds = start.elapsed().as_secs_f64();
+            eprintln!(
+                "{name} ({} triangles) at {n}: {:?} = {} centres, {} occupied, error {:+.3e}, {:.1} ms on {} threads",
+                t.len(),
+                vox.grid.dims,
+                vox.grid.occupied.len(),
+                vox.grid.count_occupied(),
+                vox.relative_volume_error,
+                seconds * 1e3,
+                rayon::current_num_threads()
+            );
+        }
+    }
 }

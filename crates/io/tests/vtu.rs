@@ -311,6 +311,10 @@ fn appended_data_is_refused_by_its_format() {
         </Piece></UnstructuredGrid>\n<AppendedData encoding=\"raw\">_\u{1}<<&\0</AppendedData></VTKFile>";
     let err = message(text);
     assert!(err.starts_with("m.vtu line 2: expected format=\"ascii\""), "{err}");
+    // Lines after the left-out raw data keep their numbers.
+    let after = text.replace("</VTKFile>", "\n\n</VTKFile>junk");
+    let after = after.replace("_\u{1}", "_\u{1}\n\u{2}\n");
+    assert_eq!(message(&after), "m.vtu line 8: expected end of file, found `junk`");
 }
 
 #[test]

@@ -40,9 +40,10 @@ pub fn read_vtu(path: impl AsRef<Path>) -> Result<VtuMesh, IoError> {
 /// element or attribute, a cell type other than 10 (VTK_TETRA), appended or compressed
 /// data (as ParaView writes by default; re-save as ASCII or uncompressed binary), a value
 /// that is not a number of the array's type, malformed base64, a non-finite coordinate, a
-/// point index out of range, or an array whose length does not match its header and the
-/// piece's `NumberOfPoints`/`NumberOfCells`. Values inside binary data are located by the
-/// line of their `<DataArray>`.
+/// point index out of range, an array whose length does not match its header and the
+/// piece's `NumberOfPoints`/`NumberOfCells`, or elements nested more than 64 levels deep
+/// (a `.vtu` has 6). Values inside binary data are located by the line of their
+/// `<DataArray>`.
 pub fn parse_vtu(text: &str, path: &Path) -> Result<VtuMesh, IoError> {
     let source = xml::Source::new(text, path)?;
     let tree = source.parse()?;

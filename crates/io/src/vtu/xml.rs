@@ -80,6 +80,7 @@ impl<'t> Source<'t> {
                 };
                 let breaks = "\n".repeat(text[close + 1..end].matches('\n').count());
                 source.text = Cow::Owned(format!("{}{breaks}{}", &text[..close + 1], &text[end..]));
+                source.lines = LineIndex::new(&source.text);
             }
         }
         Ok(source)
