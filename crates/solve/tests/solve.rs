@@ -387,7 +387,7 @@ fn a_problem_written_against_the_trait_is_solved_by_newton() {
     let mut chain: Vec<usize> =
         (0..mesh.num_vertices()).filter(|&v| x0[3 * v + 1] == 0.0 && x0[3 * v + 2] == 0.0).collect();
     chain.sort_by(|&a, &b| x0[3 * a].total_cmp(&x0[3 * b]));
-    let on_chain = |d: usize| chain.contains(&(d / 3)) && d % 3 == 0 && d / 3 != chain[0];
+    let on_chain = |d: usize| chain.contains(&(d / 3)) && d.is_multiple_of(3) && d / 3 != chain[0];
     let dofs = DofMap::new(asm.num_dofs(), (0..asm.num_dofs()).filter(|&d| !on_chain(d)).map(|d| (d, 0.0))).unwrap();
     let (k, c, force) = (100.0, 5e3, 40.0);
 

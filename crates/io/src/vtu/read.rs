@@ -69,7 +69,7 @@ fn unbase64(text: &str) -> Result<Vec<u8>, String> {
     if let Some(&b) = digits.iter().find(|&&b| !(ALPHABET.contains(&b) || b == b'=')) {
         return Err(if b.is_ascii() { quoted(&(b as char).to_string()) } else { "a non-ASCII character".into() });
     }
-    if digits.len() % 4 != 0 {
+    if !digits.len().is_multiple_of(4) {
         return Err(format!("{} characters, not a multiple of 4", digits.len()));
     }
     let mut out = Vec::with_capacity(digits.len() / 4 * 3);
@@ -491,7 +491,7 @@ impl<'a> Document<'a> {
         let length = Scalar::UInt64.decode(length, big_endian);
         let size = header.scalar.size();
         // VTK reads only as many bytes as the length says, so longer data is tolerated.
-        if length > data.len() as f64 || length as usize % size != 0 {
+        if length > data.len() as f64 || !(length as usize).is_multiple_of(size) {
             let expected = format!("a whole number of values of {} bytes in {}", size, array.tag());
             return Err(self.error(
                 array.line,

@@ -234,7 +234,7 @@ impl<'t> Source<'t> {
                 let expected = format!("`</{name}>` closing `<{name}>` from line {}", self.lines.line(start));
                 self.error(self.eof_line, expected, "end of file")
             }
-            _ if root.map_or(true, |(start, _)| at <= start) => {
+            _ if root.is_none_or(|(start, _)| at <= start) => {
                 let at = self.text[..at].find(|c: char| !c.is_whitespace()).unwrap_or(at);
                 self.error(self.lines.line(at), "`<VTKFile …>`", self.found(at))
             }

@@ -25,7 +25,7 @@ pub(super) fn check_intersections(
     for_each_meeting_pair(points, triangles, axes, |i, j| {
         pairs += 1;
         let pair = [i.min(j), i.max(j)];
-        if found.map_or(true, |f| pair < f) {
+        if found.is_none_or(|f| pair < f) {
             found = Some(pair);
         }
     });
