@@ -165,6 +165,13 @@ fn unconverged_run_says_so_and_keeps_its_iterate() {
     assert!(err.contains("did not converge"), "{err}");
     let s = summary(&dir, "summary.unconverged.json");
     assert_eq!(s["status"]["status"], "not_converged");
+    let reason = &s["status"]["reason"];
+    assert_eq!(reason["kind"], "iteration_limit", "{reason}");
+    assert_eq!(reason["iterations"], 1, "{reason}");
+    assert!(reason["residual"].as_f64().unwrap() > reason["tolerance"].as_f64().unwrap(), "{reason}");
+    let log = s["newton_log"].as_array().unwrap();
+    assert_eq!(log.last().unwrap()["notes"][0]["event"], "iteration_limit");
+    assert_eq!(log.last().unwrap()["note"], "iteration limit");
     for f in ["deformed.unconverged.stl", "surface.unconverged.stl", "deformed.unconverged.node"] {
         assert!(dir.join(f).exists(), "{f}");
     }
