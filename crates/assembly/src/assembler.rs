@@ -70,6 +70,14 @@ impl StiffnessMatrix {
     }
 }
 
+/// The error for a failed kernel of `element`.
+fn element_error((element, source): (usize, MaterialError)) -> AssemblyError {
+    match source {
+        MaterialError::Inverted { j } => AssemblyError::Inverted { element, j },
+        source => AssemblyError::Material { element, source },
+    }
+}
+
 /// Polynomial order of the elements' displacement field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ElementOrder {
@@ -368,59 +376,30 @@ impl Assembler {
         chunks.iter().fold(0.0, |s, t| s + t)
     }
 
-    /// Runs `kernel(e, out)` on every element into `width` values each, in parallel, and
-    /// reports the first inadmissible element (lowest index).
-    fn per_element(
-        &self,
-        width: usize,
-        kernel: impl Fn(usize, &mut [f64]) -> Result<(), MaterialError> + Sync,
-    ) -> Result<Vec<f64>, AssemblyError> {
-        let mut buffer = vec![0.0; width * self.tets.len()];
-        let first_bad = buffer
-            .par_chunks_mut(width)
-            .enumerate()
-            .filter_map(|(e, out)| kernel(e, out).err().map(|err| (e, err)))
-            .min_by_key(|(e, _)| *e);
-        match first_bad {
-            Some((element, MaterialError::Inverted { j })) => Err(AssemblyError::Inverted { element, j }),
-            Some((element, source)) => Err(AssemblyError::Material { element, source }),
-            None => Ok(buffer),
-        }
-    }
-
-    /// Element force vectors (3 values per element node).
-    fn element_forces(&self, x: &[f64]) -> Result<Vec<f64>, AssemblyError> {
-        assert_eq!(x.len(), self.num_dofs(), "position vector length");
-        match &self.topology {
-            Topology::Linear(_) => self.per_element(12, |e, out| {
-                let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
-                element_force(&self.rest[e], self.material(e), &f, out)
-            }),
-            Topology::Quadratic { elements, .. } => self.per_element(3 * quadratic::NODES, |e, out| {
-                quadratic::element_force(
-                    &self.rest[e],
-                    self.material(e),
-                    &Self::quadratic_positions(elements, x, e),
-                    out,
-                )
-            }),
-        }
-    }
-
-    /// Elastic force f(x) = −∂E/∂x into `out` (length [`num_dofs`](Self::num_dofs)).
+    /// Elastic force f(x) = −∂E/∂x into `out` (length [`num_dofs`](Self::num_dofs)),
+    /// summed colour by colour as in [`stiffness`](Self::stiffness).
     ///
     /// # Errors
     /// [`AssemblyError::Inverted`] naming the first element with J ≤ 0 where the material
-    /// is undefined there.
+    /// is undefined there. `out` is then zero.
     ///
     /// # Panics
     /// If `x` or `out` has the wrong length.
     #[track_caller]
     pub fn force(&self, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
         assert_eq!(out.len(), self.num_dofs(), "force vector length");
-        let per_element = self.element_forces(x)?;
-        self.gather_element_vectors(&per_element, out);
-        Ok(())
+        assert_eq!(x.len(), self.num_dofs(), "position vector length");
+        match &self.topology {
+            Topology::Linear(pattern) => pattern.assemble_vector(&self.tets, out, |e, fe| {
+                let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
+                element_force(&self.rest[e], self.material(e), &f, fe)
+            }),
+            Topology::Quadratic { elements, pattern } => pattern.assemble_vector(elements, out, |e, fe| {
+                let xe = Self::quadratic_positions(elements, x, e);
+                quadratic::element_force(&self.rest[e], self.material(e), &xe, fe)
+            }),
+        }
+        .map_err(element_error)
     }
 
     /// Sums per-element nodal vectors (3 values per element node, node-major) into `out`,
@@ -447,12 +426,13 @@ impl Assembler {
 
     /// Refills `k` with the tangent stiffness K(x) = −∂f/∂x.
     ///
-    /// Element matrices are computed in parallel; each entry is then summed over its
-    /// elements in increasing element order, so the bits do not depend on the thread count.
+    /// Elements of one colour of the assembler's element colouring add their matrices in
+    /// parallel, straight into `k`; colours follow in a fixed order, so each entry is summed
+    /// in the same order, and the bits do not depend on the thread count.
     ///
     /// # Errors
     /// [`AssemblyError::Inverted`] naming the first element with J ≤ 0 where the material
-    /// is undefined there. `k` is left unchanged.
+    /// is undefined there. `k`'s values are then zero.
     ///
     /// # Panics
     /// If `k` was not created by this assembler's [`new_stiffness`](Self::new_stiffness).
@@ -460,24 +440,18 @@ impl Assembler {
     pub fn stiffness(&self, x: &[f64], k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
         assert_eq!(k.pattern_id, self.pattern_id, "stiffness matrix from another assembler");
         assert_eq!(x.len(), self.num_dofs(), "position vector length");
+        let values = k.matrix.data_mut();
         match &self.topology {
-            Topology::Linear(pattern) => {
-                let per_element = self.per_element(144, |e, out| {
-                    let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
-                    element_stiffness(&self.rest[e], self.material(e), &f, out)
-                })?;
-                pattern.gather_matrix(&per_element, k.matrix.data_mut());
-            }
-            Topology::Quadratic { elements, pattern } => {
-                let m = 3 * quadratic::NODES;
-                let per_element = self.per_element(m * m, |e, out| {
-                    let xe = Self::quadratic_positions(elements, x, e);
-                    quadratic::element_stiffness(&self.rest[e], self.material(e), &xe, out)
-                })?;
-                pattern.gather_matrix(&per_element, k.matrix.data_mut());
-            }
+            Topology::Linear(pattern) => pattern.assemble_matrix(&self.tets, values, |e, ke| {
+                let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
+                element_stiffness(&self.rest[e], self.material(e), &f, ke)
+            }),
+            Topology::Quadratic { elements, pattern } => pattern.assemble_matrix(elements, values, |e, ke| {
+                let xe = Self::quadratic_positions(elements, x, e);
+                quadratic::element_stiffness(&self.rest[e], self.material(e), &xe, ke)
+            }),
         }
-        Ok(())
+        .map_err(element_error)
     }
 
     /// Per-element values of a deformation-dependent quantity, computed in parallel from

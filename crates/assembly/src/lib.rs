@@ -19,16 +19,22 @@
 //!   and energy density ([`ElementStress`]).
 //!
 //! # Determinism
-//! Element work runs on rayon's pool, but every sum is taken in a fixed order (each matrix
-//! entry and force component over its elements in increasing element order, the energy in
-//! fixed chunks, surface loads over their faces in order), so results are bitwise identical
-//! for any number of threads.
+//! Element work runs on rayon's pool, but every sum is taken in a fixed order, so results
+//! are bitwise identical for any number of threads. Stiffness and force use a greedy
+//! colouring of the elements, computed once per [`Assembler`], in which no two elements of
+//! a colour share a node: colours run one after the other in a fixed order, and within a
+//! colour elements run in parallel, each computing its element matrix into per-thread
+//! scratch and adding it straight into K or f. The elements of a colour write disjoint
+//! entries, so each entry is the sum of its elements in colour order, and no element
+//! matrices are stored (they would take (3N)² values per element). The energy is summed in
+//! fixed chunks, surface loads over their faces in order, and the body force over each
+//! node's elements in increasing element order.
 //!
 //! # Element order
 //! [`Assembler::new`] and [`Assembler::with_materials`] build 4-node (P1) tets;
 //! [`Assembler::quadratic`] builds 10-node (P2) tets on the same mesh with the edge nodes of
 //! [`tetfem_mesh::QuadraticNodes`] (straight edges, 4-point Gauss rule; see
-//! [`ElementOrder`]). The block pattern and the fixed-order gather are generic over the
+//! [`ElementOrder`]). The block pattern and the coloured assembly are generic over the
 //! nodes per element, so both orders share them. Surface loads on 10-node tets take 6-node
 //! faces: [`quadratic_surface_traction_load`], [`quadratic_pressure_load`] (with its
 //! [`quadratic_pressure_load_jacobian`]); [`body_force_load`] serves both orders.

@@ -1,7 +1,11 @@
-//! The block sparsity pattern of a nodal vector field and the fixed-order gather that
-//! sums element contributions into it.
+//! The block sparsity pattern of a nodal vector field, the element colouring, and the
+//! fixed-order sums of element contributions into it.
 
 use rayon::prelude::*;
+use std::marker::PhantomData;
+
+/// Values zeroed per task before an assembly.
+const ZERO_CHUNK: usize = 1 << 16;
 
 /// Node-to-node adjacency of a mesh, with each element's position in it.
 ///
@@ -22,6 +26,8 @@ pub(crate) struct BlockPattern<const N: usize> {
     pub inc_ptr: Vec<usize>,
     /// See `inc_ptr`.
     pub incidence: Vec<(u32, u8)>,
+    /// Elements grouped so that no two of a group share a node.
+    pub colouring: Colouring,
 }
 
 impl<const N: usize> BlockPattern<N> {
@@ -70,7 +76,9 @@ impl<const N: usize> BlockPattern<N> {
                 }
             }
         });
-        BlockPattern { node_ptr, node_adj, block_pos, inc_ptr, incidence }
+        let colouring = Colouring::greedy(elements, &inc_ptr, &incidence);
+        debug_assert!(colouring.is_valid(elements), "two elements of one colour share a node");
+        BlockPattern { node_ptr, node_adj, block_pos, inc_ptr, incidence, colouring }
     }
 
     pub fn num_nodes(&self) -> usize {
@@ -95,32 +103,58 @@ impl<const N: usize> BlockPattern<N> {
         (indptr, indices)
     }
 
-    /// Sums element matrices (`(3N)²` values each, row-major) into CSR `values` of the
-    /// structure from [`dof_structure`](Self::dof_structure).
+    /// Refills the CSR `values` (structure from [`dof_structure`](Self::dof_structure))
+    /// with the sum of the element matrices that `kernel(e, out)` writes (`(3N)²` values,
+    /// row-major) for every element of `elements`.
     ///
-    /// Each node's three rows are summed by one task, over the node's elements in
-    /// increasing order: the result does not depend on the number of threads.
-    pub fn gather_matrix(&self, element_matrices: &[f64], values: &mut [f64]) {
+    /// Returns the lowest-index element whose kernel failed, with its error; `values` are
+    /// then zero.
+    pub fn assemble_matrix<E: Send>(
+        &self,
+        elements: &[[usize; N]],
+        values: &mut [f64],
+        kernel: impl Fn(usize, &mut [f64]) -> Result<(), E> + Sync,
+    ) -> Result<(), (usize, E)> {
         let m = 3 * N;
-        let slices = split_by_node(values, &self.node_ptr);
-        slices.into_par_iter().enumerate().for_each(|(v, rows)| {
-            rows.fill(0.0);
-            let width = 3 * (self.node_ptr[v + 1] - self.node_ptr[v]);
-            for &(e, a) in &self.incidence[self.inc_ptr[v]..self.inc_ptr[v + 1]] {
-                let (e, a) = (e as usize, a as usize);
-                let ke = &element_matrices[e * m * m..(e + 1) * m * m];
+        self.colouring.assemble(m * m, values, kernel, |e, ke, out| {
+            let el = &elements[e];
+            for a in 0..N {
+                let v = el[a];
+                let rows = 9 * self.node_ptr[v];
+                let width = 3 * (self.node_ptr[v + 1] - self.node_ptr[v]);
                 for b in 0..N {
-                    let col = 3 * self.block_pos[e * N * N + a * N + b] as usize;
+                    let col = rows + 3 * self.block_pos[e * N * N + a * N + b] as usize;
                     for i in 0..3 {
-                        let src = &ke[(3 * a + i) * m + 3 * b..(3 * a + i) * m + 3 * b + 3];
-                        let dst = &mut rows[i * width + col..i * width + col + 3];
+                        let src = &ke[(3 * a + i) * m + 3 * b..][..3];
                         for k in 0..3 {
-                            dst[k] += src[k];
+                            // SAFETY: the entry lies in the rows of node `v`, a node of `e`.
+                            unsafe { out.add(col + i * width + k, src[k]) };
                         }
                     }
                 }
             }
-        });
+        })
+    }
+
+    /// Refills `out` (3 values per node) with the sum of the element vectors that
+    /// `kernel(e, out)` writes (`3N` values, node-major) for every element of `elements`.
+    ///
+    /// Returns the lowest-index element whose kernel failed, with its error; `out` is then
+    /// zero.
+    pub fn assemble_vector<E: Send>(
+        &self,
+        elements: &[[usize; N]],
+        out: &mut [f64],
+        kernel: impl Fn(usize, &mut [f64]) -> Result<(), E> + Sync,
+    ) -> Result<(), (usize, E)> {
+        self.colouring.assemble(3 * N, out, kernel, |e, fe, out| {
+            for (a, &v) in elements[e].iter().enumerate() {
+                for k in 0..3 {
+                    // SAFETY: the entry is a component of node `v`, a node of `e`.
+                    unsafe { out.add(3 * v + k, fe[3 * a + k]) };
+                }
+            }
+        })
     }
 
     /// Sums element vectors (`3N` values each) into a nodal vector, in fixed order.
@@ -148,4 +182,220 @@ fn split_by_node<'a>(mut values: &'a mut [f64], node_ptr: &[usize]) -> Vec<&'a m
         values = tail;
     }
     out
+}
+
+/// A partition of the elements into colours, no two elements of one colour sharing a node.
+///
+/// Elements of one colour touch disjoint rows of the matrix and disjoint entries of nodal
+/// vectors, so they can add their contributions in parallel, straight into the result;
+/// colours run one after the other in a fixed order. Each entry is then a sum over its
+/// elements in colour order (and within a colour there is only one), whatever the number
+/// of threads, without storing the element matrices.
+#[derive(Debug, Clone)]
+pub(crate) struct Colouring {
+    /// Elements colour by colour, each colour in increasing element order, which keeps
+    /// the nodes that neighbouring tasks touch close in memory.
+    elements: Vec<u32>,
+    /// Colour `c` is `elements[ptr[c]..ptr[c + 1]]`.
+    ptr: Vec<usize>,
+}
+
+impl Colouring {
+    /// Greedy colouring in increasing element order: each element takes the lowest colour
+    /// that no element sharing a node with it has taken yet. The number of colours is at
+    /// most one more than the largest number of elements an element shares nodes with.
+    fn greedy<const N: usize>(elements: &[[usize; N]], inc_ptr: &[usize], incidence: &[(u32, u8)]) -> Self {
+        let mut colour_of = vec![u32::MAX; elements.len()];
+        // `taken[c] == e` marks colour `c` as used by a neighbour of element `e`.
+        let mut taken: Vec<u32> = Vec::new();
+        for (e, el) in elements.iter().enumerate() {
+            let stamp = e as u32;
+            for &v in el {
+                for &(other, _) in &incidence[inc_ptr[v]..inc_ptr[v + 1]] {
+                    let c = colour_of[other as usize];
+                    if c != u32::MAX {
+                        taken[c as usize] = stamp;
+                    }
+                }
+            }
+            let c = taken.iter().position(|&t| t != stamp).unwrap_or(taken.len());
+            if c == taken.len() {
+                taken.push(u32::MAX);
+            }
+            colour_of[e] = c as u32;
+        }
+        let mut ptr = vec![0usize; taken.len() + 1];
+        for &c in &colour_of {
+            ptr[c as usize + 1] += 1;
+        }
+        for c in 0..taken.len() {
+            ptr[c + 1] += ptr[c];
+        }
+        let mut fill = ptr.clone();
+        let mut order = vec![0u32; elements.len()];
+        for (e, &c) in colour_of.iter().enumerate() {
+            order[fill[c as usize]] = e as u32;
+            fill[c as usize] += 1;
+        }
+        Colouring { elements: order, ptr }
+    }
+
+    /// Number of colours.
+    pub fn num_colours(&self) -> usize {
+        self.ptr.len() - 1
+    }
+
+    /// The elements of colour `c`, in increasing order.
+    pub fn colour(&self, c: usize) -> &[u32] {
+        &self.elements[self.ptr[c]..self.ptr[c + 1]]
+    }
+
+    /// Whether every element has exactly one colour and no two elements of a colour share
+    /// a node.
+    pub fn is_valid<const N: usize>(&self, elements: &[[usize; N]]) -> bool {
+        let num_nodes = elements.iter().flatten().max().map_or(0, |&v| v + 1);
+        let mut seen = vec![false; elements.len()];
+        // `owner[v] == c` marks node `v` as used by an element of colour `c`.
+        let mut owner = vec![usize::MAX; num_nodes];
+        for c in 0..self.num_colours() {
+            for &e in self.colour(c) {
+                let e = e as usize;
+                if e >= elements.len() || std::mem::replace(&mut seen[e], true) {
+                    return false;
+                }
+                for &v in &elements[e] {
+                    if std::mem::replace(&mut owner[v], c) == c {
+                        return false;
+                    }
+                }
+            }
+        }
+        seen.iter().all(|&s| s)
+    }
+
+    /// Zeroes `out`, then runs `kernel(e, scratch)` into `width` scratch values for every
+    /// element and `add(e, scratch, out)` to sum them in, colour by colour, elements of a
+    /// colour in parallel. `add` must write only to entries that belong to nodes of `e`.
+    ///
+    /// Every element runs, so the error reported is the lowest-index failure whatever the
+    /// schedule; `out` is zeroed again on failure.
+    fn assemble<E: Send>(
+        &self,
+        width: usize,
+        out: &mut [f64],
+        kernel: impl Fn(usize, &mut [f64]) -> Result<(), E> + Sync,
+        add: impl Fn(usize, &[f64], &Disjoint<'_>) + Sync,
+    ) -> Result<(), (usize, E)> {
+        out.par_chunks_mut(ZERO_CHUNK).for_each(|c| c.fill(0.0));
+        let target = Disjoint::new(out);
+        let mut first_bad: Option<(usize, E)> = None;
+        for c in 0..self.num_colours() {
+            let bad = self
+                .colour(c)
+                .par_iter()
+                .map_init(
+                    || vec![0.0; width],
+                    |scratch, &e| {
+                        let e = e as usize;
+                        match kernel(e, scratch) {
+                            Ok(()) => {
+                                add(e, scratch, &target);
+                                None
+                            }
+                            Err(err) => Some((e, err)),
+                        }
+                    },
+                )
+                .flatten()
+                .min_by_key(|(e, _)| *e);
+            first_bad = match (first_bad, bad) {
+                (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
+                (a, b) => a.or(b),
+            };
+        }
+        match first_bad {
+            Some(bad) => {
+                out.par_chunks_mut(ZERO_CHUNK).for_each(|c| c.fill(0.0));
+                Err(bad)
+            }
+            None => Ok(()),
+        }
+    }
+}
+
+/// An output that the elements of one colour add into concurrently.
+///
+/// Concurrent additions are sound only because of the colouring invariant: the elements of
+/// a colour share no node, each element adds only into entries of its own nodes (matrix
+/// rows or vector components of those nodes), and colours run one after the other, the
+/// parallel iterator of one colour completing before the next starts. So no entry is
+/// touched by two threads at once.
+struct Disjoint<'a> {
+    ptr: *mut f64,
+    len: usize,
+    _values: PhantomData<&'a mut [f64]>,
+}
+
+// SAFETY: see the type's documentation; all access goes through `add`, whose callers
+// uphold the colouring invariant.
+unsafe impl Sync for Disjoint<'_> {}
+
+impl<'a> Disjoint<'a> {
+    fn new(values: &'a mut [f64]) -> Self {
+        Disjoint { ptr: values.as_mut_ptr(), len: values.len(), _values: PhantomData }
+    }
+
+    /// `values[i] += v`.
+    ///
+    /// # Safety
+    /// No other thread may access `values[i]` during the call: `i` must belong to a node
+    /// of the element being added, within the colouring of [`Colouring::assemble`].
+    #[inline]
+    unsafe fn add(&self, i: usize, v: f64) {
+        assert!(i < self.len, "entry {i} outside the {} values", self.len);
+        // SAFETY: in bounds (checked above), and exclusive by the caller's contract.
+        unsafe { *self.ptr.add(i) += v };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tetfem_mesh::{box_mesh, BoxSplit, QuadraticNodes};
+
+    fn check<const N: usize>(num_nodes: usize, elements: &[[usize; N]]) -> usize {
+        let pattern = BlockPattern::new(num_nodes, elements);
+        let colouring = &pattern.colouring;
+        assert!(colouring.is_valid(elements), "{N}-node colouring shares a node within a colour");
+        for c in 0..colouring.num_colours() {
+            assert!(!colouring.colour(c).is_empty(), "colour {c} is empty");
+            assert!(colouring.colour(c).windows(2).all(|w| w[0] < w[1]), "colour {c} out of order");
+        }
+        // All elements in one colour put neighbours together, which must be caught.
+        let mut merged = colouring.clone();
+        merged.ptr = vec![0, merged.elements.len()];
+        assert!(!merged.is_valid(elements));
+        let mut missing = colouring.clone();
+        missing.elements.pop();
+        *missing.ptr.last_mut().unwrap() -= 1;
+        assert!(!missing.is_valid(elements));
+        colouring.num_colours()
+    }
+
+    #[test]
+    fn colourings_of_4_and_10_node_tets_are_valid() {
+        let mesh = box_mesh([9, 6, 5], 0.05, BoxSplit::Conforming).unwrap();
+        let linear = check(mesh.num_vertices(), mesh.tets());
+        let nodes = QuadraticNodes::new(&mesh);
+        let quadratic = check(nodes.num_nodes(), nodes.elements());
+        // Edge nodes add no conflicts: two tets sharing an edge node share its corners.
+        assert_eq!(linear, quadratic);
+        // A node has at most 24 tets in this mesh; greedy needs at most its conflicts + 1,
+        // and at least the tets around one node.
+        let max_degree = (0..mesh.num_vertices())
+            .map(|v| mesh.tets().iter().filter(|t| t.contains(&v)).count())
+            .max()
+            .unwrap();
+        assert!(linear >= max_degree && linear <= 4 * max_degree, "{linear} colours, degree {max_degree}");
+    }
 }

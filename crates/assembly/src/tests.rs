@@ -176,8 +176,13 @@ fn inverted_element_is_named() {
         x[21 + c] = -1.0;
     }
     assert_eq!(asm.energy(&x), f64::INFINITY);
-    let mut f = vec![0.0; 24];
+    let mut f = vec![1.0; 24];
     let err = asm.force(&x, &mut f).unwrap_err();
+    assert!(f.iter().all(|&v| v == 0.0), "force after a failure");
+    let mut k = asm.new_stiffness();
+    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+    assert_eq!(asm.stiffness(&x, &mut k).unwrap_err(), err);
+    assert!(k.as_csmat().data().iter().all(|&v| v == 0.0), "stiffness after a failure");
     let (j, e) = asm.min_jacobian(&x);
     assert!(j < 0.0);
     match err {
