@@ -172,18 +172,6 @@ impl<const N: usize> BlockPattern<N> {
     }
 }
 
-/// Splits CSR values into each node's three consecutive rows.
-fn split_by_node<'a>(mut values: &'a mut [f64], node_ptr: &[usize]) -> Vec<&'a mut [f64]> {
-    let mut out = Vec::with_capacity(node_ptr.len() - 1);
-    for v in 0..node_ptr.len() - 1 {
-        let len = 9 * (node_ptr[v + 1] - node_ptr[v]);
-        let (head, tail) = values.split_at_mut(len);
-        out.push(head);
-        values = tail;
-    }
-    out
-}
-
 /// A partition of the elements into colours, no two elements of one colour sharing a node.
 ///
 /// Elements of one colour touch disjoint rows of the matrix and disjoint entries of nodal
