@@ -172,6 +172,9 @@ impl<const N: usize> BlockPattern<N> {
     }
 }
 
+/// Consecutive elements coloured together as one group, run in order by one task.
+const GROUP: usize = 32;
+
 /// A partition of the elements into colours, no two elements of one colour sharing a node.
 ///
 /// Elements of one colour touch disjoint rows of the matrix and disjoint entries of nodal
@@ -179,30 +182,38 @@ impl<const N: usize> BlockPattern<N> {
 /// colours run one after the other in a fixed order. Each entry is then a sum over its
 /// elements in colour order (and within a colour there is only one), whatever the number
 /// of threads, without storing the element matrices.
+///
+/// The unit coloured is a group of `GROUP` consecutive elements, which one task runs in
+/// increasing order: neighbouring elements of a mesh mostly have close indices, so a group
+/// touches few nodes and stays in cache, and groups need fewer colours (fewer joins) than
+/// single elements.
 #[derive(Debug, Clone)]
 pub(crate) struct Colouring {
-    /// Elements colour by colour, each colour in increasing element order, which keeps
-    /// the nodes that neighbouring tasks touch close in memory.
-    elements: Vec<u32>,
-    /// Colour `c` is `elements[ptr[c]..ptr[c + 1]]`.
+    /// Groups colour by colour, each colour in increasing order.
+    groups: Vec<u32>,
+    /// Colour `c` is `groups[ptr[c]..ptr[c + 1]]`.
     ptr: Vec<usize>,
+    /// Number of elements.
+    num_elements: usize,
 }
 
 impl Colouring {
-    /// Greedy colouring in increasing element order: each element takes the lowest colour
-    /// that no element sharing a node with it has taken yet. The number of colours is at
-    /// most one more than the largest number of elements an element shares nodes with.
+    /// Greedy colouring in increasing group order: each group takes the lowest colour that
+    /// no group sharing a node with it has taken yet.
     fn greedy<const N: usize>(elements: &[[usize; N]], inc_ptr: &[usize], incidence: &[(u32, u8)]) -> Self {
-        let mut colour_of = vec![u32::MAX; elements.len()];
-        // `taken[c] == e` marks colour `c` as used by a neighbour of element `e`.
+        let num_groups = elements.len().div_ceil(GROUP);
+        let mut colour_of = vec![u32::MAX; num_groups];
+        // `taken[c] == g` marks colour `c` as used by a neighbour of group `g`.
         let mut taken: Vec<u32> = Vec::new();
-        for (e, el) in elements.iter().enumerate() {
-            let stamp = e as u32;
-            for &v in el {
-                for &(other, _) in &incidence[inc_ptr[v]..inc_ptr[v + 1]] {
-                    let c = colour_of[other as usize];
-                    if c != u32::MAX {
-                        taken[c as usize] = stamp;
+        for g in 0..num_groups {
+            let stamp = g as u32;
+            for el in &elements[g * GROUP..((g + 1) * GROUP).min(elements.len())] {
+                for &v in el {
+                    for &(other, _) in &incidence[inc_ptr[v]..inc_ptr[v + 1]] {
+                        let c = colour_of[other as usize / GROUP];
+                        if c != u32::MAX {
+                            taken[c as usize] = stamp;
+                        }
                     }
                 }
             }
@@ -210,7 +221,7 @@ impl Colouring {
             if c == taken.len() {
                 taken.push(u32::MAX);
             }
-            colour_of[e] = c as u32;
+            colour_of[g] = c as u32;
         }
         let mut ptr = vec![0usize; taken.len() + 1];
         for &c in &colour_of {
@@ -220,12 +231,12 @@ impl Colouring {
             ptr[c + 1] += ptr[c];
         }
         let mut fill = ptr.clone();
-        let mut order = vec![0u32; elements.len()];
-        for (e, &c) in colour_of.iter().enumerate() {
-            order[fill[c as usize]] = e as u32;
+        let mut groups = vec![0u32; num_groups];
+        for (g, &c) in colour_of.iter().enumerate() {
+            groups[fill[c as usize]] = g as u32;
             fill[c as usize] += 1;
         }
-        Colouring { elements: order, ptr }
+        Colouring { groups, ptr, num_elements: elements.len() }
     }
 
     /// Number of colours.
@@ -233,26 +244,36 @@ impl Colouring {
         self.ptr.len() - 1
     }
 
-    /// The elements of colour `c`, in increasing order.
+    /// The groups of colour `c`, in increasing order.
     pub fn colour(&self, c: usize) -> &[u32] {
-        &self.elements[self.ptr[c]..self.ptr[c + 1]]
+        &self.groups[self.ptr[c]..self.ptr[c + 1]]
     }
 
-    /// Whether every element has exactly one colour and no two elements of a colour share
-    /// a node.
+    /// The elements of group `g`.
+    fn group(&self, g: u32) -> std::ops::Range<usize> {
+        let start = g as usize * GROUP;
+        start.min(self.num_elements)..(start + GROUP).min(self.num_elements)
+    }
+
+    /// Whether every group has exactly one colour and no two groups of a colour share a
+    /// node.
     pub fn is_valid<const N: usize>(&self, elements: &[[usize; N]]) -> bool {
+        let num_groups = elements.len().div_ceil(GROUP);
+        if self.num_elements != elements.len() {
+            return false;
+        }
         let num_nodes = elements.iter().flatten().max().map_or(0, |&v| v + 1);
-        let mut seen = vec![false; elements.len()];
-        // `owner[v] == c` marks node `v` as used by an element of colour `c`.
-        let mut owner = vec![usize::MAX; num_nodes];
+        let mut seen = vec![false; num_groups];
+        // `owner[v] == (c, g)`: node `v` is used by group `g` of colour `c`.
+        let mut owner = vec![(usize::MAX, u32::MAX); num_nodes];
         for c in 0..self.num_colours() {
-            for &e in self.colour(c) {
-                let e = e as usize;
-                if e >= elements.len() || std::mem::replace(&mut seen[e], true) {
+            for &g in self.colour(c) {
+                if g as usize >= num_groups || std::mem::replace(&mut seen[g as usize], true) {
                     return false;
                 }
-                for &v in &elements[e] {
-                    if std::mem::replace(&mut owner[v], c) == c {
+                for v in self.group(g).flat_map(|e| elements[e]) {
+                    let (oc, og) = std::mem::replace(&mut owner[v], (c, g));
+                    if oc == c && og != g {
                         return false;
                     }
                 }
@@ -262,7 +283,7 @@ impl Colouring {
     }
 
     /// Zeroes `out`, then runs `kernel(e, scratch)` into `width` scratch values for every
-    /// element and `add(e, scratch, out)` to sum them in, colour by colour, elements of a
+    /// element and `add(e, scratch, out)` to sum them in, colour by colour, the groups of a
     /// colour in parallel. `add` must write only to entries that belong to nodes of `e`.
     ///
     /// Every element runs, so the error reported is the lowest-index failure whatever the
@@ -283,15 +304,17 @@ impl Colouring {
                 .par_iter()
                 .map_init(
                     || vec![0.0; width],
-                    |scratch, &e| {
-                        let e = e as usize;
-                        match kernel(e, scratch) {
-                            Ok(()) => {
-                                add(e, scratch, &target);
-                                None
+                    |scratch, &g| {
+                        let mut bad = None;
+                        for e in self.group(g) {
+                            match kernel(e, scratch) {
+                                Ok(()) => add(e, scratch, &target),
+                                Err(err) => {
+                                    bad = bad.or(Some((e, err)));
+                                }
                             }
-                            Err(err) => Some((e, err)),
                         }
+                        bad
                     },
                 )
                 .flatten()
@@ -359,12 +382,12 @@ mod tests {
             assert!(!colouring.colour(c).is_empty(), "colour {c} is empty");
             assert!(colouring.colour(c).windows(2).all(|w| w[0] < w[1]), "colour {c} out of order");
         }
-        // All elements in one colour put neighbours together, which must be caught.
+        // All groups in one colour put neighbours together, which must be caught.
         let mut merged = colouring.clone();
-        merged.ptr = vec![0, merged.elements.len()];
+        merged.ptr = vec![0, merged.groups.len()];
         assert!(!merged.is_valid(elements));
         let mut missing = colouring.clone();
-        missing.elements.pop();
+        missing.groups.pop();
         *missing.ptr.last_mut().unwrap() -= 1;
         assert!(!missing.is_valid(elements));
         colouring.num_colours()
@@ -378,10 +401,15 @@ mod tests {
         let quadratic = check(nodes.num_nodes(), nodes.elements());
         // Edge nodes add no conflicts: two tets sharing an edge node share its corners.
         assert_eq!(linear, quadratic);
-        // A node has at most 24 tets in this mesh; greedy needs at most its conflicts + 1,
-        // and at least the tets around one node.
+        // The groups around one node all need their own colour; greedy needs at most one
+        // more than the groups a group conflicts with.
         let max_degree = (0..mesh.num_vertices())
-            .map(|v| mesh.tets().iter().filter(|t| t.contains(&v)).count())
+            .map(|v| {
+                let mut groups: Vec<usize> =
+                    (0..mesh.num_tets()).filter(|&e| mesh.tets()[e].contains(&v)).map(|e| e / GROUP).collect();
+                groups.dedup();
+                groups.len()
+            })
             .max()
             .unwrap();
         assert!(linear >= max_degree && linear <= 4 * max_degree, "{linear} colours, degree {max_degree}");
