@@ -243,3 +243,44 @@ fn linear_force_is_minus_k_times_displacement() {
         assert!((f[d] + kud).abs() <= 1e-10 * scale, "dof {d}");
     }
 }
+
+/// The coloured sums agree with plain serial sums over the elements in increasing order
+/// (the order before colouring) to roundoff.
+#[test]
+fn coloured_sums_match_a_serial_sum() {
+    let mesh = box_mesh([11, 3, 3], 0.1, BoxSplit::Conforming).unwrap();
+    let (_, material) = materials().pop().unwrap();
+    let asm = Assembler::new(&mesh, material.clone());
+    let x = deformed(&asm, 0.5);
+    let n = asm.num_dofs();
+    let (mut f_ref, mut k_ref) = (vec![0.0; n], vec![vec![0.0; n]; n]);
+    for e in 0..asm.num_elements() {
+        let nodes = asm.element_nodes(e);
+        let at = |y: &[f64], a: usize| Vector3::new(y[3 * nodes[a]], y[3 * nodes[a] + 1], y[3 * nodes[a] + 2]);
+        let rest = crate::element::TetRest::new([0, 1, 2, 3].map(|a| at(asm.rest_positions(), a))).unwrap();
+        let fm = crate::element::deformation_gradient(&rest, [0, 1, 2, 3].map(|a| at(&x, a)));
+        let (mut fe, mut ke) = ([0.0; 12], [0.0; 144]);
+        crate::element::element_force(&rest, material.as_ref(), &fm, &mut fe).unwrap();
+        crate::element::element_stiffness(&rest, material.as_ref(), &fm, &mut ke).unwrap();
+        let dof = |r: usize| 3 * nodes[r / 3] + r % 3;
+        for r in 0..12 {
+            f_ref[dof(r)] += fe[r];
+            for c in 0..12 {
+                k_ref[dof(r)][dof(c)] += ke[12 * r + c];
+            }
+        }
+    }
+    let max_diff = |a: &[f64], b: &[f64]| {
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        a.iter().zip(b).fold(0.0f64, |m, (p, q)| m.max((p - q).abs())) / scale
+    };
+    let mut f = vec![0.0; n];
+    asm.force(&x, &mut f).unwrap();
+    let mut k = asm.new_stiffness();
+    asm.stiffness(&x, &mut k).unwrap();
+    // A sum of at most 24 terms in another order: a few ulps of the largest entry.
+    let f_err = max_diff(&f, &f_ref);
+    assert!(f_err <= 1e-14, "force differs from the serial sum by {f_err:e}");
+    let k_err = max_diff(&dense(&k).concat(), &k_ref.concat());
+    assert!(k_err <= 1e-14, "stiffness differs from the serial sum by {k_err:e}");
+}
