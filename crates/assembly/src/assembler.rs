@@ -426,7 +426,7 @@ impl Assembler {
 
     /// Refills `k` with the tangent stiffness K(x) = −∂f/∂x.
     ///
-    /// Elements of one colour of the assembler's element colouring add their matrices in
+    /// The element groups of one colour of the assembler's colouring add their matrices in
     /// parallel, straight into `k`; colours follow in a fixed order, so each entry is summed
     /// in the same order, and the bits do not depend on the thread count.
     ///

@@ -21,12 +21,13 @@
 //! # Determinism
 //! Element work runs on rayon's pool, but every sum is taken in a fixed order, so results
 //! are bitwise identical for any number of threads. Stiffness and force use a greedy
-//! colouring of the elements, computed once per [`Assembler`], in which no two elements of
-//! a colour share a node: colours run one after the other in a fixed order, and within a
-//! colour elements run in parallel, each computing its element matrix into per-thread
-//! scratch and adding it straight into K or f. The elements of a colour write disjoint
-//! entries, so each entry is the sum of its elements in colour order, and no element
-//! matrices are stored (they would take (3N)² values per element). The energy is summed in
+//! colouring of groups of consecutive elements, computed once per [`Assembler`], in which
+//! no two groups of a colour share a node: colours run one after the other in a fixed
+//! order, and within a colour groups run in parallel, each computing its elements'
+//! matrices in order into per-thread scratch and adding them straight into K or f. The
+//! groups of a colour write disjoint entries, so each entry is the sum of its elements in
+//! colour order, and no element matrices are stored (they would take (3N)² values per
+//! element). The energy is summed in
 //! fixed chunks, surface loads over their faces in order, and the body force over each
 //! node's elements in increasing element order.
 //!
