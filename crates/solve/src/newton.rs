@@ -484,9 +484,9 @@ impl<'p, 's> Driver<'p, 's> {
 /// `solver`.
 ///
 /// - A trial step into an inadmissible state (min J ≤ 0, or infinite energy) is halved.
-/// - Near the solution the energy change drops below the roundoff of Π itself; there a
-///   step is accepted if it lowers ‖r‖, so tight tolerances are reached instead of
-///   stalling.
+/// - Near the solution the energy change drops below the roundoff of Π itself (or the
+///   decrease the Newton step predicts, −r·d, does); there a step is accepted if it lowers
+///   ‖r‖, so tight tolerances are reached instead of stalling on energy noise.
 /// - If the tangent is not positive definite, a diagonal shift, grown tenfold until the
 ///   factorization (or, for an iterative solver, the solve) succeeds, gives a descent
 ///   direction; the log says so.
@@ -624,6 +624,7 @@ pub fn newton(
             let mut frozen_force = vec![0.0; x.len()];
             let frozen = p.problem.add_nonconservative(&x, t, &mut frozen_force).then_some(frozen_force);
             let nonconservative = frozen.is_some();
+            let energy_blind = -slope <= pi_roundoff;
             let mut accepted = None;
             let mut inverted = 0;
             let mut x_trial = x.clone();
@@ -656,7 +657,10 @@ pub fn newton(
                         }
                     }
                 }
-                if (pi_trial - pi).abs() <= pi_roundoff.max(roundoff) {
+                // Where the decrease Newton predicts is itself below the potential's
+                // roundoff, energy comparisons are noise (the terms of Ψ cancel to a few
+                // digits at small strain), so the residual decides.
+                if (pi_trial - pi).abs() <= pi_roundoff.max(roundoff) || energy_blind {
                     if let Ok(r_trial) = p.residual(&x_trial, t) {
                         if norm(&r_trial) < residual {
                             notes.push(Note::AcceptedOnResidualDecreaseRoundoff);
