@@ -84,11 +84,11 @@ pub enum ElementOrder {
     /// 4-node tets, linear displacement, constant strain (P1): cheap, but they lock in
     /// bending and near incompressibility.
     #[default]
-    Linear,
+    Tet4,
     /// 10-node tets with straight edges, quadratic displacement (P2), 4-point Gauss rule:
     /// about 7× the unknowns of P1 on the same mesh, and far more accurate per unknown
     /// in bending.
-    Quadratic,
+    Tet10,
 }
 
 /// How elements connect to nodes.
@@ -101,7 +101,7 @@ enum Topology {
 /// the elastic energy E(x), force f(x) = −∂E/∂x and tangent stiffness K(x) = −∂f/∂x.
 ///
 /// Positions `x` are flat, `x[3·n + c]` for node `n`, component `c`. The nodes are the
-/// mesh's vertices, followed for [`ElementOrder::Quadratic`] by its edge nodes
+/// mesh's vertices, followed for [`ElementOrder::Tet10`] by its edge nodes
 /// ([`QuadraticNodes`]).
 pub struct Assembler {
     tets: Vec<[usize; 4]>,
@@ -215,8 +215,8 @@ impl Assembler {
     /// The elements' order.
     pub fn order(&self) -> ElementOrder {
         match self.topology {
-            Topology::Linear(_) => ElementOrder::Linear,
-            Topology::Quadratic { .. } => ElementOrder::Quadratic,
+            Topology::Linear(_) => ElementOrder::Tet4,
+            Topology::Quadratic { .. } => ElementOrder::Tet10,
         }
     }
 

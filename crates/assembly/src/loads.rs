@@ -340,7 +340,7 @@ pub fn body_force_load(asm: &Assembler, density_of_element: &[f64], acceleration
     assert_eq!(density_of_element.len(), asm.num_elements(), "one density per element");
     assert_eq!(out.len(), asm.num_dofs(), "load vector length");
     let width = 3 * asm.nodes_per_element();
-    let quadratic = asm.order() == crate::ElementOrder::Quadratic;
+    let quadratic = asm.order() == crate::ElementOrder::Tet10;
     let mut per_element = vec![0.0; width * asm.num_elements()];
     per_element.par_chunks_mut(width).enumerate().for_each(|(e, dst)| {
         let mass = density_of_element[e] * asm.rest_volume(e);

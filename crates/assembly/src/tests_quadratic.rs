@@ -18,7 +18,7 @@ fn quadratic_force_and_stiffness_are_the_energy_derivatives() {
     let mesh = irregular_mesh();
     for (name, material) in materials() {
         let asm = quadratic(&mesh, material);
-        assert_eq!(asm.order(), ElementOrder::Quadratic);
+        assert_eq!(asm.order(), ElementOrder::Tet10);
         assert_eq!(asm.nodes_per_element(), 10);
         let x = deformed(&asm, 1.0);
         let mut f = vec![0.0; asm.num_dofs()];

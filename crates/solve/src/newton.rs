@@ -347,7 +347,10 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 pub(crate) struct Driver<'p, 's> {
     pub problem: &'p mut dyn Problem,
     solver: &'s mut dyn SymmetricSolver,
-    k_full: StiffnessMatrix,
+    k_full: Option<StiffnessMatrix>,
+    /// Whether the full tangent is kept for later refills (Newton), or dropped once reduced
+    /// so the factorization's peak memory does not hold it (one linear solve).
+    keep_full: bool,
     k_red: Option<ReducedMatrix>,
     analyzed: bool,
     pub timings: Timings,
@@ -371,7 +374,8 @@ impl<'p, 's> Driver<'p, 's> {
         Ok(Driver {
             problem,
             solver,
-            k_full,
+            k_full: Some(k_full),
+            keep_full: true,
             k_red: None,
             analyzed: false,
             timings: Timings::default(),
@@ -379,6 +383,11 @@ impl<'p, 's> Driver<'p, 's> {
             stopped: None,
             full: vec![0.0; n],
         })
+    }
+
+    /// Drops the full tangent once it is reduced: for a solve that assembles once.
+    pub fn assemble_once(&mut self) {
+        self.keep_full = false;
     }
 
     /// Free-DOF residual at x and load factor t.
@@ -403,10 +412,14 @@ impl<'p, 's> Driver<'p, 's> {
     pub fn factor(&mut self, x: &[f64], t: f64, shift: f64) -> Result<(), SolveError> {
         if shift == 0.0 || self.k_red.is_none() {
             let start = Instant::now();
-            self.problem.tangent(x, t, &mut self.k_full)?;
+            let k_full = self.k_full.as_mut().expect("the full tangent is dropped only after the last assembly");
+            self.problem.tangent(x, t, k_full)?;
             match &mut self.k_red {
-                Some(k) => k.refill(&self.k_full),
-                None => self.k_red = Some(ReducedMatrix::new(&self.k_full, self.problem.dofs())),
+                Some(k) => k.refill(k_full),
+                None => self.k_red = Some(ReducedMatrix::new(k_full, self.problem.dofs())),
+            }
+            if !self.keep_full {
+                self.k_full = None;
             }
             self.timings.assembly += start.elapsed().as_secs_f64();
         }

@@ -97,6 +97,7 @@ pub fn linear_solve(
     rtol: f64,
 ) -> Result<StaticSolution, SolveError> {
     let mut p = Driver::new(problem, solver)?;
+    p.assemble_once();
     let rest = p.problem.rest_positions().to_vec();
     let mut x = p.problem.dofs().prescribed_positions(&rest);
     p.factor(&rest, 1.0, 0.0)?;

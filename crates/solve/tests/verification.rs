@@ -190,8 +190,8 @@ fn p2_shape(l: &[f64; 4], g: &[Vector3<f64>; 4]) -> ([f64; 10], [Vector3<f64>; 1
 /// gradients `g`: λ and ∇λ for 4-node tets, [`p2_shape`] for 10-node ones.
 fn shape_functions(order: ElementOrder, l: &[f64; 4], g: &[Vector3<f64>; 4]) -> (Vec<f64>, Vec<Vector3<f64>>) {
     match order {
-        ElementOrder::Linear => (l.to_vec(), g.to_vec()),
-        ElementOrder::Quadratic => {
+        ElementOrder::Tet4 => (l.to_vec(), g.to_vec()),
+        ElementOrder::Tet10 => {
             let (n, dn) = p2_shape(l, g);
             (n.to_vec(), dn.to_vec())
         }

@@ -149,7 +149,7 @@ fn manufactured_study(
     for &n in sides {
         let h = 1.0 / (n - 1) as f64;
         let mesh = box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap();
-        let quadratic = (order == ElementOrder::Quadratic).then(|| QuadraticNodes::new(&mesh));
+        let quadratic = (order == ElementOrder::Tet10).then(|| QuadraticNodes::new(&mesh));
         let asm = match &quadratic {
             None => Assembler::new(&mesh, material.clone()),
             Some(q) => Assembler::quadratic(&mesh, q, vec![material.clone()], vec![0; mesh.num_tets()]).unwrap(),
@@ -310,14 +310,8 @@ fn manufactured_solution_linear() {
     assert!(worst < 1e-6);
 
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
-    let levels = manufactured_study(
-        &SIDES,
-        ElementOrder::Linear,
-        material,
-        &field,
-        |x| linear_body_force(&field, lame, x),
-        None,
-    );
+    let levels =
+        manufactured_study(&SIDES, ElementOrder::Tet4, material, &field, |x| linear_body_force(&field, lame, x), None);
     let (l2_rate, h1_rate) = print_rates("manufactured solution, linear elasticity (E = 1, ν = 0.3):", &levels);
     // Thresholds from the brief; measured rates between n = 9 and 17: L2 2.015, H1 0.991
     // (5 → 9: 2.006, 0.967).
@@ -359,7 +353,7 @@ fn manufactured_solution_neohookean() {
 
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
-    let levels = manufactured_study(&SIDES, ElementOrder::Linear, material, &field, body, Some(&options));
+    let levels = manufactured_study(&SIDES, ElementOrder::Tet4, material, &field, body, Some(&options));
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean (E = 1, ν = 0.3), 4 load steps:", &levels);
     let finest = levels.last().unwrap();
     eprintln!(
@@ -386,7 +380,7 @@ fn manufactured_solution_linear_quadratic_elements() {
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
     let levels = manufactured_study(
         &[3, 5, 9, 17],
-        ElementOrder::Quadratic,
+        ElementOrder::Tet10,
         material,
         &field,
         |x| linear_body_force(&field, lame, x),
@@ -413,7 +407,7 @@ fn manufactured_solution_neohookean_quadratic_elements() {
         |x: &Vector3<f64>| fd_body_force(&field, x, 1e-4, |g| neohookean_piola(&(Matrix3::identity() + g), lame));
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
-    let levels = manufactured_study(&[3, 5, 9], ElementOrder::Quadratic, material, &field, body, Some(&options));
+    let levels = manufactured_study(&[3, 5, 9], ElementOrder::Tet10, material, &field, body, Some(&options));
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean, 10-node tets, 4 load steps:", &levels);
     // Measured rates between n = 5 and 9: L2 2.949, H1 1.978 (3 → 5: 2.929, 1.952), with 24
     // Newton iterations at n = 9 and stretches up to 1.417; n = 17 is left out for time.
