@@ -187,8 +187,8 @@ fn bad_input_gets_a_clear_error() {
 }
 
 /// Near the solution the energy decrease of a Newton step falls below the roundoff of the
-/// energy itself; a pure energy test then rejects good steps and stalls at a relative
-/// residual of about 2e-8 on this beam (measured with the residual fallback disabled).
+/// energy itself; a pure energy test then rejects good steps and, with the residual
+/// fallback disabled, stalls on this beam orders of magnitude above the rtol asked here.
 #[test]
 fn newton_does_not_stall_at_energy_roundoff() {
     let (dir, output) = run_beam("nh-tight", &["--model", "neohookean", "--rtol", "1e-11", "--max-iterations", "12"]);

@@ -47,7 +47,8 @@ fn stl_by_voxels_matches_the_box_mesh() {
     let (boxed, _) = max_displacement("stl_bar_box.toml");
     let (voxels, s) = max_displacement("stl_bar_voxels.toml");
     // The voxel grid is padded by one voxel, which mirrors the cube split against the box
-    // mesh's: measured 3.8e-5 relative difference in the tip displacement.
+    // mesh's: the same bar with mirrored tets, so the tips agree well within 1e-3 though not
+    // to roundoff.
     let diff = (voxels - boxed).abs() / boxed;
     assert!(diff < 1e-3, "voxels {voxels} vs box {boxed}");
     assert!(s["mesh"]["meshing"]["relative_volume_error"].as_f64().unwrap().abs() < 1e-12);
@@ -61,7 +62,8 @@ fn stl_by_tetgen_matches_the_box_mesh_within_discretization_error() {
     let diff = (tetgen - boxed).abs() / boxed;
     eprintln!("TetGen bar: {tetgen} m against the box mesh's {boxed} m ({:.2} %)", 100.0 * diff);
     // Both are P1 meshes of about 4 elements through the depth, which lock in bending
-    // differently (Euler–Bernoulli gives 0.0125 m): measured 5.2 %, 10 % bounds it.
+    // differently (Euler–Bernoulli gives 0.0125 m), so they differ by several percent (the
+    // test prints it); 10 % bounds that and still catches a wrong mesh or load.
     assert!(diff < 0.10, "TetGen {tetgen} vs box {boxed}");
     assert!(s["mesh"]["meshing"]["relative_volume_error"].as_f64().unwrap().abs() < 1e-9);
 }

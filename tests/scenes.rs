@@ -94,9 +94,9 @@ fn hanging_bar_elongates_by_rho_g_l2_over_2e() {
     let expected = 1000.0 * 9.81 / (2.0 * 1e5);
     // The bottom (z = 0) moves down by the elongation. The field is quadratic along the
     // bar, which the tets do not hold exactly, and the cube split couples the nine bottom
-    // vertices unevenly: measured, they deviate by −3.0e-4 to +4.6e-4 relative with 20
-    // elements along the bar, their mean by 1.0e-4 (both shrink with h). The bounds leave
-    // room and still catch a wrong load or a wrong density.
+    // vertices unevenly: each deviates a little with 20 elements along the bar and their
+    // mean less (both shrink with h; the test prints them). The bounds leave room and still
+    // catch a wrong load or a wrong density.
     let mut bottom = Vec::new();
     for (v, p) in m.points.iter().enumerate() {
         if p[2] == 0.0 {
@@ -156,8 +156,9 @@ fn vtu_holds_what_was_computed() {
     let applied = &a["applied_load_n"];
     assert!((f(&applied[2]) + 0.2).abs() < 1e-3, "{applied}");
     assert!(f(&applied[0]).abs() > 1e-3, "the pressure should follow the tilted face: {applied}");
-    // With the pressure's symmetrized load stiffness in the tangent: measured 8 + 10 Newton
-    // iterations over the two load steps (12 + 35 with the elastic tangent alone).
+    // With the pressure's symmetrized load stiffness in the tangent, Newton needs far fewer
+    // iterations over the two load steps than with the elastic tangent alone, which needs
+    // well over 25: the bound tells the two apart.
     assert!(f(&a["newton_iterations"]) <= 25.0, "{}", a["newton_iterations"]);
 }
 
@@ -433,7 +434,8 @@ fn quadratic_elements_hang_the_bar_exactly() {
     let c = 1000.0 * 9.81 / (2.0 * 1e5);
     let worst =
         m.points.iter().enumerate().map(|(v, p)| (u[3 * v + 2] + c * (1.0 - p[2] * p[2])).abs()).fold(0.0, f64::max);
-    // Measured 2.3e-14 m against a 0.049 m elongation, at every node: the solver's roundoff.
+    // The field is quadratic, which 10-node tets hold exactly: what remains at every node is
+    // the solver's roundoff, far below 1e-12 m against the ρgL²/(2E) = 0.049 m elongation.
     assert!(worst < 1e-12, "max error {worst:e} m");
     // result.vtu holds 10-node cells over all nodes; read back as a mesh, it is the corners.
     assert!(m.tets.is_empty() && m.tets10.len() == 400, "{} {}", m.tets.len(), m.tets10.len());

@@ -163,7 +163,8 @@ mod tests {
         let px = &buf[..info.buffer_size()];
         let dark = px.chunks(3).filter(|c| c.iter().all(|&v| v < 80)).count();
         let white = px.chunks(3).filter(|c| c.iter().all(|&v| v == 255)).count();
-        // Measured: ~1.5 % dark (glyphs, axes, ticks), ~90 % white background.
+        // Glyphs, axes and ticks are a small share of the pixels and the white background most
+        // of them: loose bounds that catch a missing part without pinning the layout.
         assert!(dark > 2_000, "too few dark pixels ({dark}): text or axes missing");
         assert!(white > px.len() / 3 / 2, "background not white");
         std::fs::remove_dir_all(&dir).ok();

@@ -460,9 +460,10 @@ mod tests {
             // Opposite it, 90° + 35.26° = 125.26°.
             assert!((q.max_dihedral_deg - (90.0 + box_min)).abs() < 1e-9, "{q:?}");
         }
-        // Measured on the perturbed box: 27.17° before, 17.69° after one refinement, and the
-        // same 17.69° after two and three (the shortest diagonal brings back the shapes of the
-        // first refinement); the bound is that value less a margin for roundoff only.
+        // On the perturbed box the smallest angle drops at the first refinement and then stays
+        // put after two and three (the shortest diagonal brings back the shapes of the first
+        // refinement). The angles are this mesh's own, recorded from a run; the tolerance
+        // only covers roundoff.
         let mesh = perturbed_box();
         assert!((mesh.quality().min_dihedral_deg - 27.166).abs() < 1e-3);
         let once = mesh.refine_uniform().mesh.quality().min_dihedral_deg;

@@ -12,11 +12,11 @@ use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side, Spec};
 use sprs::CsMat;
 
-/// Below this many unknowns, AMD is used by [`Ordering::Auto`]. Measured on the course
-/// beam (conforming split, `bench/beam.sh`): at 3,648 DOFs the two tie (nnz(L) 420k AMD,
-/// 415k nested dissection), at 29,952 nested dissection needs 9.0M against 11.2M and
-/// factors in 0.30 s against 0.40 s, at 242,688 it needs 184M against 305M, 11.5 s
-/// against 18.2 s and 2.2 GB against 3.2 GB peak.
+/// Below this many unknowns, AMD is used by [`Ordering::Auto`]. On the 20×8×8 reference
+/// beam of `data/scenes/beam.toml` (a few thousand unknowns) the two orderings fill alike;
+/// from the 40×16×16 grid on, nested dissection's factor is smaller and faster, and its lead
+/// grows with the mesh. The README's speed section (`bench/beam.sh`) has the fill, time and
+/// memory of both.
 pub const AUTO_NESTED_DISSECTION_MIN: usize = 5000;
 
 /// Fill-reducing ordering of the unknowns before factorization.

@@ -254,13 +254,15 @@ fn conjugate_gradients_match_the_direct_solver() {
         assert_eq!(cg.solver.name, "conjugate_gradient");
         let worst = cg.linear.max_relative_residual.unwrap();
         assert!(worst <= 1e-9, "{pre:?}: {worst}");
-        // Measured: 2.2e-13 (IC) and 1.5e-13 (Jacobi) of max |u|; the bound leaves room
-        // for a few hundred times that (the error bound itself is rtol times κ(K)).
+        // Both preconditioners land at roundoff distance from the direct solution here; the
+        // bound leaves orders of magnitude of room for that while staying far below the
+        // worst case rtol·κ(K) the theory allows, so a wrong answer still fails.
         let diff = max_abs_diff(&cg.positions, &direct.positions);
         assert!(diff < 1e-10 * umax, "{pre:?}: {diff:e} against {umax:e}");
         iterations.push(cg.linear.iterations);
     }
-    // Measured at 3648 unknowns: IC(0) 127 iterations, Jacobi 376.
+    // IC(0) should take well under half of Jacobi's iterations; the README's CG table has
+    // the counts on larger grids.
     assert!(iterations[0] * 2 < iterations[1], "{iterations:?}");
 }
 

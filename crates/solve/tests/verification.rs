@@ -10,14 +10,15 @@
 //! - `small_load_linear_equals_neohookean`: Neo-Hookean reduces to linear elasticity for
 //!   small loads, and is frame indifferent under a large rigid rotation where the linear
 //!   model is not.
-//! - `legacy_split_error`: the course beam with the non-conforming course split and the
-//!   conforming one, against a refined reference.
+//! - `legacy_split_error`: the 20×8×8 reference beam of `data/scenes/beam.toml` with the
+//!   non-conforming `Legacy5` split and the conforming one, against a refined reference.
 //! - `patch_test_quadratic`, `manufactured_solution_*_quadratic_elements`,
 //!   `cantilever_quadratic_elements`: the same for 10-node tets (a quadratic field exact,
 //!   rates 3 and 2, no locking in bending).
 //!
-//! Every tolerance states the value measured when it was set (`cargo test -p tetfem-solve
-//! --test tests verification -- --nocapture` prints them).
+//! Every tolerance says why it leaves the room it does. The observed errors and rates are
+//! printed by `cargo test -p tetfem-solve --test tests verification -- --nocapture`; the
+//! README's verification paragraph lists them.
 
 mod cantilever;
 mod legacy_split;

@@ -58,7 +58,7 @@ const MAX_VOLUME_RATIO: f64 = 1e8;
 ///   thick as it is wide fails an `assert` or segfaults, depending on the options).
 /// - It never ends: on a NaN coordinate, a radius-edge bound of 1.05 or less, or a maximum volume that
 ///   tritet rounds to zero (it prints it with 15 decimals); and refining thin features takes so long and
-///   makes so many tets that it might as well not end (a disk 10⁻⁶ as thick as wide ran past 30 s).
+///   makes so many tets that it might as well not end (a disk 10⁻⁶ as thick as wide did not finish).
 ///
 /// # What this function does about it
 /// Before calling TetGen, it checks in Rust that

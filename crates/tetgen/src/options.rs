@@ -3,8 +3,8 @@
 use tetfem_mesh::MeshError;
 
 /// The smallest radius-edge bound accepted. TetGen's refinement is only guaranteed to stop for
-/// bounds of 2 and more; in practice it stops down to about 1.1, while 1.05 on `spot.stl` ran past a
-/// minute without an end in sight (1.1 takes 5 s).
+/// bounds of 2 and more; in practice it stops down to about 1.1 (`spot.stl` included), while 1.05 on
+/// `spot.stl` showed no sign of ending.
 const MIN_QUALITY: f64 = 1.1;
 
 /// The largest radius-edge bound accepted: tritet prints the bound with 15 decimals into a 32-byte

@@ -69,13 +69,14 @@ fn cantilever_converges_to_beam_theory() {
         eprintln!("{m:>6} {:>8} {deflection:>14.6e} {:>9.3}", asm.num_dofs(), 100.0 * error);
         errors.push(error);
     }
-    // Measured errors (deflection below Timoshenko at every level): 1 element through the
-    // depth 64.6 %, 2: 32.8 %, 4: 11.4 %, 8: 3.67 % (P1 tets lock in bending). A one-off run
-    // with 16 elements (139,587 DOFs, 5 s, too slow for the suite) gave 3.9717e-4, 1.46 %,
-    // and the differences between levels (1.14, 0.86, 0.31, 0.089 ×1e-4) extrapolate to about
-    // 4.00e-4, at Euler–Bernoulli and 0.7 % below Timoshenko.
+    // P1 tets lock in bending: the deflection is below Timoshenko's at every level and the
+    // error shrinks slowly with the elements through the depth (the README's verification
+    // paragraph lists the errors per level). 16 elements would be too slow for the suite;
+    // extrapolated, the sequence ends slightly below Timoshenko, as a clamped 3D beam is a
+    // little stiffer than the beam theory assumes.
     assert!(errors.windows(2).all(|w| w[1] < w[0]), "errors do not shrink: {errors:?}");
-    // Within 5 % at the finest level (brief); measured 3.67 %.
+    // Within 5 % at the finest level: close enough to show the locking wears off with
+    // refinement, with room left for the slow P1 convergence.
     assert!(*errors.last().unwrap() < 0.05, "finest error {:?}", errors.last());
     eprintln!("cantilever_converges_to_beam_theory: {:.2} s", start.elapsed().as_secs_f64());
 }
@@ -122,9 +123,10 @@ fn cantilever_quadratic_elements() {
         eprintln!("{m:>6} {:>8} {deflection:>14.6e} {:>9.3}", asm.num_dofs(), 100.0 * error);
         errors.push(error);
     }
-    // Measured errors: 1 element through the depth 2.26 % (P1: 64.6 %), 2: 1.10 %, 4: 0.80 %,
-    // approaching the 0.7 % by which the clamped 3D beam is stiffer than Timoshenko's (the
-    // P1 sequence extrapolates to the same 4.00e-4).
+    // No locking: one element through the depth is already within a few percent, and the
+    // errors approach the small amount by which the clamped 3D beam is stiffer than
+    // Timoshenko's (the P1 sequence extrapolates to the same deflection), which the 1 % bound
+    // at the finest level leaves room for.
     assert!(errors.windows(2).all(|w| w[1] < w[0]), "errors do not shrink: {errors:?}");
     assert!(errors[0] < 0.05, "one P2 element through the depth: {:?}", errors);
     assert!(*errors.last().unwrap() < 0.01, "{errors:?}");

@@ -1,5 +1,5 @@
-//! The course beam with the non-conforming course split and the conforming one, against
-//! a refined reference.
+//! The 20×8×8 reference beam of `data/scenes/beam.toml` with the non-conforming `Legacy5`
+//! split and the conforming one, against a refined reference.
 
 use super::*;
 use std::time::Instant;
@@ -7,10 +7,10 @@ use tetfem_material::LinearElastic;
 use tetfem_mesh::{box_mesh, BoxSplit};
 use tetfem_solve::{solve_linear, StaticOptions};
 
-/// The course beam (E = 1e7, ν = 0.45, linear), box `dims` with spacing `h`: clamped at
+/// The reference beam (E = 1e7, ν = 0.45, linear), box `dims` with spacing `h`: clamped at
 /// x ≤ h/2, and the total force `total` (in −z) shared equally by the bottom (z = 0)
-/// vertices with x ≥ 0.225, the region the course's rule x > (⌊20/2⌋ − 1)·h − h/2 selects on
-/// its 20 × 8 × 8 grid. Returns the largest displacement and the number of loaded vertices.
+/// vertices with x ≥ 0.225, the region the `tetfem beam` rule x > (⌊20/2⌋ − 1)·h − h/2
+/// selects on its 20 × 8 × 8 grid. Returns the largest displacement and the number of loaded vertices.
 fn course_beam(dims: [usize; 3], h: f64, split: BoxSplit, total: f64) -> (f64, usize) {
     let mesh = box_mesh(dims, h, split).unwrap();
     let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame(1e7, 0.45))));
@@ -27,9 +27,9 @@ fn course_beam(dims: [usize; 3], h: f64, split: BoxSplit, total: f64) -> (f64, u
     (max_displacement(&sol, &mesh), loaded.len())
 }
 
-/// Reference problem: the course beam (20 × 8 × 8 vertices, h = 0.025, −50 N on each of the
-/// 88 loaded bottom vertices, 4400 N in all), solved with the course's non-conforming
-/// `Legacy5` split and with the conforming split, against the same beam at h/2
+/// Reference problem: the reference beam (20 × 8 × 8 vertices, h = 0.025, −50 N on each of
+/// the 88 loaded bottom vertices, 4400 N in all), solved with the non-conforming `Legacy5`
+/// split of the original reference code and with the conforming split, against the same beam at h/2
 /// (39 × 15 × 15, conforming) with the same 4400 N shared equally by the 315 bottom vertices
 /// of the same region x ∈ [0.225, 0.475]. Both coarse and fine loads are equal node forces on
 /// that region with the same total.
@@ -37,7 +37,7 @@ fn course_beam(dims: [usize; 3], h: f64, split: BoxSplit, total: f64) -> (f64, u
 fn legacy_split_error() {
     let start = Instant::now();
     let (dims, h) = ([20, 8, 8], 0.025);
-    // The course's rule selects exactly the region used here on the coarse grid.
+    // The `tetfem beam` load rule selects exactly the region used here on the coarse grid.
     let course_rule = box_mesh(dims, h, BoxSplit::Conforming)
         .unwrap()
         .vertices()
@@ -56,10 +56,9 @@ fn legacy_split_error() {
     eprintln!("  reference h/2 conforming (39×15×15): {reference:.6e} m");
     eprintln!("  Legacy5 (20×8×8):                    {legacy:.6e} m, error {:.3} %", 100.0 * err_legacy);
     eprintln!("  Conforming (20×8×8):                 {conforming:.6e} m, error {:.3} %", 100.0 * err_conforming);
-    // Measured: Legacy5 1.26793e-1 m, error 6.82 %; conforming 1.29430e-1 m, error 4.88 %
-    // (reference 1.36073e-1 m). Both are too stiff, and the non-conforming split is the
-    // stiffer of the two (its mismatched face diagonals do not make it softer here), so its
-    // error is the larger, as the brief expected.
+    // Both splits are too stiff (the errors are in the README's verification paragraph), and
+    // the non-conforming split is the stiffer of the two: its mismatched face diagonals do
+    // not make it softer here, so its error is the larger.
     assert!(err_legacy > err_conforming, "legacy {err_legacy} vs conforming {err_conforming}");
     eprintln!("legacy_split_error: {:.2} s", start.elapsed().as_secs_f64());
 }

@@ -40,11 +40,11 @@ fn small_load_linear_equals_neohookean() {
     }
     let drop = gaps[0] / gaps[1];
     eprintln!("|ratio − 1| drops by {drop:.2}× for a tenfold smaller load");
-    // O(load): measured drop 9.71× (assert ≥ 5× as the brief asks); the gaps themselves were
-    // 2.28e-5 at 1e-3·L of linear displacement and 2.34e-6 at a tenth of that.
+    // The gap is O(load), so a tenfold smaller load should shrink it about tenfold; 5× leaves
+    // room for the higher-order terms while still telling O(load) from a constant offset.
     assert!(drop >= 5.0, "gap drops only {drop}× ({gaps:?})");
-    // At 0.5·L of linear displacement they differ by 13.0 % (measured: Neo-Hookean 0.435 m
-    // against 0.5 m); the brief asks ≥ 5 %. (At 0.3·L the gap was 5.4 %, too close to call.)
+    // At 0.5·L of linear displacement the geometric nonlinearity is well past 5 %; a smaller
+    // load (0.3·L) would put the gap too close to the bound to tell.
     assert!(gaps[2] >= 0.05, "large-load gap {}", gaps[2]);
 
     // Rigid rotation by 60° about z, prescribed on every vertex.
@@ -61,9 +61,9 @@ fn small_load_linear_equals_neohookean() {
          Neo-Hookean energy {e_nh:.3e} J; linear relative to formula {:.2e}",
         (e_lin - expected).abs() / expected
     );
-    // Measured: the linear energy 1.923e4 J matches μ ε:ε + λ/2 tr²ε to 1.9e-15 relative
-    // (1e-12 allows for summation order), and Neo-Hookean's is 9.3e-14 J, 4.8e-18 of the
-    // linear one, roundoff of ln J and tr FᵀF − 3 at J = 1; 1e-12 is a roundoff-level bound.
+    // The linear energy is μ ε:ε + λ/2 tr²ε exactly, up to summation order, and Neo-Hookean's
+    // is only the roundoff of ln J and tr FᵀF − 3 at J = 1: 1e-12 is a roundoff-level bound
+    // for both.
     assert!((e_lin - expected).abs() < 1e-12 * expected, "linear rotation energy {e_lin}");
     assert!(e_nh.abs() < 1e-12 * e_lin, "Neo-Hookean rotation energy {e_nh}");
     eprintln!("small_load_linear_equals_neohookean: {:.2} s", start.elapsed().as_secs_f64());

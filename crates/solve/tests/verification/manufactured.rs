@@ -284,17 +284,17 @@ const SIDES: [usize; 4] = [3, 5, 9, 17];
 #[test]
 fn manufactured_solution_linear() {
     let start = Instant::now();
-    // The quadrature rule itself: measured max error 5.6e-17 on degree ≤ 4 monomials
-    // (exact up to roundoff); 1e-14 leaves room for other libm/FMA roundoff.
+    // The quadrature rule itself: exact on degree ≤ 4 monomials up to roundoff; 1e-14 leaves
+    // room for other libm/FMA roundoff.
     let q_err = quadrature_error_degree4(&keast11());
     eprintln!("Keast 11-point rule: max error on degree-4 monomials {q_err:.2e}");
     assert!(q_err < 1e-14);
 
     let lame = lame(1.0, 0.3);
     let field = linear_field();
-    // The hand-derived body force against central differences (step 1e-4) of σ(∇u*): measured
-    // max relative difference 1.6e-8 over 27 points (the O(δ²) truncation of the differences
-    // plus roundoff ε|σ|/δ); 1e-6 would still catch any wrong derivative term.
+    // The hand-derived body force against central differences (step δ = 1e-4) of σ(∇u*) at
+    // 27 points: they differ by the O(δ²) truncation of the differences plus roundoff
+    // ε|σ|/δ, so 1e-6 leaves room for both and would still catch any wrong derivative term.
     let mut worst: f64 = 0.0;
     for p in [0.1, 0.45, 0.8] {
         for q in [0.2, 0.5, 0.95] {
@@ -319,8 +319,8 @@ fn manufactured_solution_linear() {
         None,
     );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, linear elasticity (E = 1, ν = 0.3):", &levels);
-    // Thresholds from the brief; measured rates between n = 9 and 17: L2 2.015, H1 0.991
-    // (5 → 9: 2.006, 0.967).
+    // Thresholds 0.9× the theoretical rates: rates read off two finite levels are not yet
+    // quite the asymptotic ones.
     assert!(l2_rate >= 1.8, "L2 rate {l2_rate}");
     assert!(h1_rate >= 0.9, "H1 rate {h1_rate}");
     eprintln!("manufactured_solution_linear: {:.2} s", start.elapsed().as_secs_f64());
@@ -339,10 +339,10 @@ fn manufactured_solution_neohookean() {
     let delta = 1e-4;
     let body =
         |x: &Vector3<f64>| fd_body_force(&field, x, delta, |g| neohookean_piola(&(Matrix3::identity() + g), lame));
-    // Central-difference error of the body force: comparing steps δ and 2δ (truncation is
-    // O(δ²), so their difference is 3× the error at δ) measured at most 3.1e-8 relative over
-    // 27 points: far below the discretization errors (≥ 1e-3 relative at n = 17) the rates
-    // are read from; 1e-6 bounds it with margin.
+    // Central-difference error of the body force, estimated by comparing steps δ and 2δ
+    // (truncation is O(δ²), so their difference is 3× the error at δ) at 27 points. It must
+    // stay far below the discretization errors the rates are read from (the test prints
+    // them, per level); 1e-6 keeps it orders of magnitude below the finest level's.
     let mut worst: f64 = 0.0;
     for p in [0.1, 0.45, 0.8] {
         for q in [0.0, 0.5, 0.95] {
@@ -366,11 +366,10 @@ fn manufactured_solution_neohookean() {
         "largest principal stretch of F* at the quadrature points {:.4}, smallest det F* {:.4}",
         finest.max_stretch, finest.min_j
     );
-    // Brief: a stretch of at least 1.3 somewhere; measured 1.417 (∂u₁/∂x alone reaches
-    // 0.25·π/2 = 0.39 at x = y = 0; the shear terms add the rest), with det F* ≥ 0.903.
+    // A stretch of at least 1.3 somewhere keeps the test in the finite-strain regime (∂u₁/∂x
+    // alone reaches 0.25·π/2 = 0.39 at x = y = 0; the shear terms add the rest).
     assert!(finest.max_stretch >= 1.3, "max stretch {}", finest.max_stretch);
-    // Thresholds from the brief; measured rates between n = 9 and 17: L2 2.010, H1 1.003
-    // (5 → 9: 2.008, 0.999), with 24 Newton iterations over the 4 load steps at n = 17.
+    // Thresholds 0.9× the theoretical rates, as in the linear case.
     assert!(l2_rate >= 1.8, "L2 rate {l2_rate}");
     assert!(h1_rate >= 0.9, "H1 rate {h1_rate}");
     eprintln!("manufactured_solution_neohookean: {:.2} s", start.elapsed().as_secs_f64());
@@ -393,9 +392,8 @@ fn manufactured_solution_linear_quadratic_elements() {
         None,
     );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, linear elasticity, 10-node tets:", &levels);
-    // Measured rates between n = 9 and 17: L2 2.979, H1 1.988 (5 → 9: 2.935, 1.957). At
-    // n = 9 (8,589 free DOFs) the L2 error 7.5e-6 is below P1's at n = 17 (10,125 free).
-    // Thresholds: 0.9× the theoretical rates, as for P1.
+    // Thresholds: 0.9× the theoretical rates, as for P1. The printed errors show the gain:
+    // at n = 9 the L2 error is already below P1's at n = 17, with fewer free DOFs.
     assert!(l2_rate >= 2.7, "L2 rate {l2_rate}");
     assert!(h1_rate >= 1.8, "H1 rate {h1_rate}");
     eprintln!("manufactured_solution_linear_quadratic_elements: {:.2} s", start.elapsed().as_secs_f64());
@@ -415,8 +413,8 @@ fn manufactured_solution_neohookean_quadratic_elements() {
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
     let levels = manufactured_study(&[3, 5, 9], ElementOrder::Quadratic, material, &field, body, Some(&options));
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean, 10-node tets, 4 load steps:", &levels);
-    // Measured rates between n = 5 and 9: L2 2.949, H1 1.978 (3 → 5: 2.929, 1.952), with 24
-    // Newton iterations at n = 9 and stretches up to 1.417; n = 17 is left out for time.
+    // n = 17 is left out to keep the suite short; n = 9 already reaches the finite-strain
+    // stretches of the P1 study, which the first assertion checks.
     assert!(levels.last().unwrap().max_stretch >= 1.3);
     assert!(l2_rate >= 2.7, "L2 rate {l2_rate}");
     assert!(h1_rate >= 1.8, "H1 rate {h1_rate}");

@@ -65,10 +65,10 @@ fn patch_test_constant_strain() {
     let start = Instant::now();
     let a = Matrix3::new(1.2, -0.7, 0.4, 0.3, 0.9, -1.1, -0.5, 0.8, 0.6) * 1e-3;
     let b = Vector3::new(2e-3, -1e-3, 5e-4);
-    // Tolerance 1e-10 relative, as the brief asks; measured (roundoff of one direct solve):
-    // perturbed box u 2.4e-14, stress 5.3e-13; TetGen rect_hole u 2.0e-14, stress 8.1e-13.
-    // The stress, a difference quotient over an element, carries ~1/h times the nodal
-    // roundoff; the bound leaves two orders of magnitude.
+    // Tolerance 1e-10 relative: the field is exact in P1, so what remains is the roundoff of
+    // one direct solve. The stress, a difference quotient over an element, carries ~1/h
+    // times the nodal roundoff; the bound leaves two orders of magnitude above that, while a
+    // field the elements could not represent would be off by far more.
     let tol = 1e-10;
 
     let mesh = perturbed_box(6, 0.2, 0x5eed_1234);
@@ -131,6 +131,6 @@ fn patch_test_quadratic() {
         .fold(0.0, f64::max)
         / scale;
     eprintln!("P2 patch test on a perturbed 5³ box: {} interior nodes, max relative error {err:.2e}", interior.len());
-    // Measured 5.4e-15 (roundoff); 1e-10 as for the P1 patch test.
+    // The field is exact in P2, so only roundoff remains; 1e-10 as for the P1 patch test.
     assert!(err < 1e-10, "quadratic field not reproduced: {err:e}");
 }
