@@ -1,5 +1,5 @@
 //! End-to-end tests: run the `tetfem` binary and check what it writes against the
-//! course's reference figures and against physics.
+//! figures of the original reference code and against physics.
 
 use crate::common::{repo, tetfem_in};
 use std::path::{Path, PathBuf};
@@ -38,10 +38,10 @@ fn six(v: f64) -> String {
     format!("{v:.6}")
 }
 
-/// The course's reference figures for the 4×2×2 Legacy5 beam: vertex (3, 0, 0) and the
-/// largest displacement magnitude. The course computed that magnitude from its six-decimal
-/// STL coordinates, so it is checked both that way (exactly, to its 7 digits) and against
-/// our unrounded value (to the 5e-7 that rounding the coordinates can move it).
+/// The reference code's figures for the 4×2×2 Legacy5 beam: vertex (3, 0, 0) and the
+/// largest displacement magnitude. The reference code computed that magnitude from its
+/// six-decimal STL coordinates, so it is checked both that way (exactly, to its 7 digits)
+/// and against our unrounded value (to the 5e-7 that rounding the coordinates can move it).
 fn check_course_beam(model: &str, vertex_3_0_0: [&str; 3], max_displacement: f64) {
     let (dir, output) =
         run_beam(&format!("course-{model}"), &["--vertices", "4", "2", "2", "--split", "legacy5", "--model", model]);
@@ -52,7 +52,7 @@ fn check_course_beam(model: &str, vertex_3_0_0: [&str; 3], max_displacement: f64
     let stl = std::fs::read_to_string(dir.join("deformed.stl")).unwrap();
     let needle = format!("vertex {} {} {}", vertex_3_0_0[0], vertex_3_0_0[1], vertex_3_0_0[2]);
     assert!(stl.contains(&needle), "deformed.stl lacks {needle}");
-    // Largest |u| from the rounded coordinates, as the course computed it.
+    // Largest |u| from the rounded coordinates, as the reference code computed it.
     let h = 0.025;
     let mut rounded_max: f64 = 0.0;
     for v in 0..16 {
@@ -127,7 +127,7 @@ fn outputs_are_complete_and_consistent() {
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let s = summary(&dir, "summary.json");
     let tets = s["tets"].as_u64().unwrap() as usize;
-    // Course-layout STL: four facets per tet in the exact course text layout.
+    // Reference-layout STL: four facets per tet in the reference code's exact text layout.
     let stl = std::fs::read_to_string(dir.join("deformed.stl")).unwrap();
     let lines: Vec<&str> = stl.lines().collect();
     assert_eq!(lines[0], "solid tet_mesh");

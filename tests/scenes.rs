@@ -461,7 +461,7 @@ fn every_shipped_scene_runs_with_quadratic_elements() {
     }
 }
 
-/// On the course beam, 10-node tets at the course's grid beat 4-node tets at twice the
+/// On the 20×8×8 reference beam, 10-node tets at its own grid beat 4-node tets at twice the
 /// resolution: the tip displacement against the Richardson limit of the P1 study in the
 /// README (1.3493e-1 m from 0.1244, 0.1314, 0.1338 at h, h/2, h/4).
 #[test]

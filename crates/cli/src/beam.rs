@@ -1,6 +1,7 @@
-//! `tetfem beam`: the course's experiment, with the same rules and outputs, so scripts
-//! and reference results can rely on it. It is a scene built from the flags and run
-//! through the same stages as `tetfem run`, with the course's summary.
+//! `tetfem beam`: the cantilever experiment of the original reference code, with the same
+//! rules and outputs, so scripts and reference results can rely on it. It is a scene built
+//! from the flags and run through the same stages as `tetfem run`, with the reference
+//! code's summary.
 
 use crate::model::Selections;
 use crate::report::{argmax, magnitudes, peak_memory_bytes, Progress};
@@ -160,13 +161,13 @@ struct Summary<'a> {
     files: Vec<String>,
 }
 
-/// The course beam as a scene: a box of `--vertices` at `--spacing`, clamped where
+/// The reference beam as a scene: a box of `--vertices` at `--spacing`, clamped where
 /// x ≤ h/2, with `--node-force` along z on every vertex with x > (⌊NX/2⌋ − 1)·h − h/2 and
-/// z < h/2, and the course's outputs.
+/// z < h/2, and the reference code's outputs.
 fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
     let h = args.spacing;
     // Each rule's threshold lies half a cell from the nearest vertex plane, so the boxes
-    // pick the same vertices as the course's comparisons; the far corners are beyond the
+    // pick the same vertices as the reference code's comparisons; the far corners are beyond the
     // grid.
     let far = [nx, ny, nz].map(|n| n as f64 * h);
     let load_x = ((nx / 2) as f64 - 1.0) * h - h / 2.0;

@@ -17,7 +17,7 @@ use tetfem_mesh::{voxel_mesh, MeshReport, TetMesh, VoxelResolution};
 pub enum Format {
     /// TetGen `.node`/`.ele` (`.face`).
     Tetgen,
-    /// The course voxelizer's file.
+    /// The reference voxelizer's occupancy file.
     Voxel,
     /// MEDIT `.mesh`.
     Medit,

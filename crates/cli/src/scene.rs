@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The embedded default scene: the course beam, linear and Neo-Hookean.
+/// The embedded default scene: the 20×8×8 reference beam, linear and Neo-Hookean.
 pub const DEFAULT_SCENE: &str = include_str!("../../../data/scenes/beam.toml");
 
 /// A whole scene.
@@ -87,7 +87,7 @@ pub struct BoxSpec {
     pub vertices: [usize; 3],
     /// Grid spacing, in the mesh unit.
     pub spacing: f64,
-    /// Cube split: `conforming` (default) or `legacy5` (the course's, not conforming).
+    /// Cube split: `conforming` (default) or `legacy5` (the reference code's, not conforming).
     #[serde(default)]
     pub split: SplitSpec,
 }
@@ -99,7 +99,7 @@ pub enum SplitSpec {
     /// Conforming five-tet split.
     #[default]
     Conforming,
-    /// The course's split, the same in every cube.
+    /// The reference code's split, the same in every cube.
     Legacy5,
 }
 
@@ -109,7 +109,7 @@ pub enum SplitSpec {
 pub enum MeshFormat {
     /// TetGen `.node`/`.ele` (and `.face`).
     Tetgen,
-    /// The course voxelizer's occupancy file.
+    /// The reference voxelizer's occupancy file.
     Voxel,
     /// MEDIT `.mesh` (libigl, Gmsh).
     Medit,
@@ -476,7 +476,7 @@ pub struct OutputSpec {
     /// Write `surface.stl` as ASCII instead of binary.
     #[serde(default)]
     pub ascii_stl: bool,
-    /// `deformed.stl` in the course's tet-soup layout.
+    /// `deformed.stl` in the reference code's tet-soup layout.
     #[serde(default)]
     pub course_stl: bool,
     /// `deformed.node` and `mesh.ele` (TetGen).

@@ -665,7 +665,7 @@ mod tests {
         assert!(t.contains("within 0.1 %: level 5, 100000.000 s"), "{t}");
     }
 
-    /// The linear course beam's max |u| (0.1294, 0.12475, 0.12483): no cost estimates.
+    /// The linear 20×8×8 reference beam's max |u| (0.1294, 0.12475, 0.12483): no cost estimates.
     #[test]
     fn oscillating_sequences_get_no_cost_estimate() {
         let mut r = rows(&[1.294301e-1, 1.247511e-1, 1.248277e-1]);

@@ -255,10 +255,11 @@ pub fn write_stl_binary<W: Write + ?Sized>(
     Ok(())
 }
 
-/// Writes every tet's four faces as an ASCII STL, exactly as the course's code does.
+/// Writes every tet's four faces as an ASCII STL, exactly as the reference code of the
+/// fabrication course (hence the name) does.
 ///
-/// The stored tets are positively oriented, while the course's tets were the same tets
-/// with their last two vertices swapped, so a stored tet `[a, b, c, d]` is the course tet
+/// The stored tets are positively oriented, while the reference code's tets were the same
+/// tets with their last two vertices swapped, so a stored tet `[a, b, c, d]` is its tet
 /// `(v0, v1, v2, v3) = (a, b, d, c)`. For every tet in element order the facets
 /// `(v0, v1, v2)`, `(v1, v3, v2)`, `(v1, v0, v3)`, `(v0, v2, v3)` are written. The file is
 /// exactly these lines, none indented, with coordinates formatted `{:.6}` (six decimals,

@@ -4,7 +4,7 @@ use std::io::{self, Write};
 use std::path::Path;
 use tetfem_mesh::{Vector3, VoxelGrid};
 
-/// Reads a voxel file of the course's voxelizer; see [`parse_voxel_file`].
+/// Reads a voxel file of the reference voxelizer (the format of `data/meshes/voxels`); see [`parse_voxel_file`].
 ///
 /// # Errors
 /// [`IoError::Io`] if the file cannot be read, otherwise as [`parse_voxel_file`].
@@ -19,7 +19,7 @@ pub fn read_voxel_file(path: impl AsRef<Path>) -> Result<VoxelGrid, IoError> {
 /// voxels along each axis. Then come `nx + 1` blocks of `ny + 1` lines, each line holding
 /// `nz + 1` characters `0` or `1`: the character at block `i`, line `j`, column `k` is
 /// voxel `(i, j, k)`. The last block, the last line of each block and the last character
-/// of each line are padding beyond the grid; they are `0` in the course's files and are
+/// of each line are padding beyond the grid; they are `0` in the reference voxelizer's files and are
 /// ignored whatever they hold. Blank lines (for instance between blocks) and surrounding
 /// spaces are skipped; nothing may follow the last block.
 ///
@@ -94,7 +94,7 @@ fn padded_len(dims: [usize; 3]) -> Option<usize> {
     (nx.checked_add(1)?).checked_mul(ny.checked_add(1)?)?.checked_mul(nz + 1)
 }
 
-/// Writes `grid` in the course's voxel file format (see [`parse_voxel_file`]), padding
+/// Writes `grid` in the reference voxelizer's file format (see [`parse_voxel_file`]), padding
 /// included and no blank lines, numbers written so that they read back bit for bit.
 ///
 /// `w` should be buffered (as in [`write_atomic`](crate::write_atomic)).

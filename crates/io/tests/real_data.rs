@@ -162,7 +162,7 @@ fn voxel_files_read_and_round_trip() {
         assert_eq!(grid.count_occupied(), occupied, "{name}");
         let mut out = Vec::new();
         write_voxel_file(&mut out, &grid).unwrap();
-        // The course's files are exactly what the writer produces.
+        // The reference voxelizer's files are exactly what the writer produces.
         assert_eq!(out, std::fs::read(&path).unwrap(), "{name}");
         let back = parse_voxel_file(std::str::from_utf8(&out).unwrap(), name.as_ref()).unwrap();
         assert_eq!(back.count_occupied(), occupied, "{name}");

@@ -15,7 +15,7 @@ fn course_layout_is_exact() {
     let mut out = Vec::new();
     write_course_stl(&mut out, &[[0, 1, 2, 3]], &unit_tet()).unwrap();
     let text = String::from_utf8(out).unwrap();
-    // Course tet (v0, v1, v2, v3) = (a, b, d, c) = (0, 1, 3, 2).
+    // Reference-code tet (v0, v1, v2, v3) = (a, b, d, c) = (0, 1, 3, 2).
     let v = [
         "0.000000 0.000000 0.000000",
         "1.000000 0.000000 0.000000",
@@ -42,7 +42,7 @@ fn course_facets_are_the_tets_faces_and_read_back() {
     let read = parse(&out).unwrap();
     assert_eq!(read.triangles.len(), 4 * mesh.num_tets());
     assert_eq!(read.vertices.len(), mesh.num_vertices());
-    // The course's facet order was chosen for its negatively oriented tets: every facet faces outward.
+    // The reference code's facet order was chosen for its negatively oriented tets: every facet faces outward.
     for (t, tet) in mesh.tets().iter().enumerate() {
         let centroid = tet.iter().map(|&i| mesh.vertices()[i]).sum::<Vector3<f64>>() / 4.0;
         for tri in &read.triangles[4 * t..4 * t + 4] {

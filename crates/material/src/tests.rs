@@ -2,7 +2,7 @@ use super::*;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use proptest::prelude::*;
 
-/// The parameter sets the derivative checks run on: the course's rubber, a nearly
+/// The parameter sets the derivative checks run on: the reference beam's rubber, a nearly
 /// incompressible solid and an auxetic one.
 fn materials() -> Vec<(&'static str, Box<dyn Material>)> {
     let mut out: Vec<(&'static str, Box<dyn Material>)> = Vec::new();

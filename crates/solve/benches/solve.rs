@@ -1,4 +1,5 @@
-//! Factorization, solve, conjugate gradients and one Newton iteration on the course beam.
+//! Factorization, solve, conjugate gradients and one Newton iteration on the 20×8×8
+//! reference beam of `data/scenes/beam.toml`.
 //!
 //! `cargo bench -p tetfem-solve`; the 80×32×32 size is left to `bench/beam.sh`, which
 //! measures it once with peak memory (a criterion sample of it takes minutes).

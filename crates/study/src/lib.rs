@@ -195,7 +195,7 @@ mod tests {
         }
     }
 
-    /// The linear course beam's max |u| (0.1294, 0.12475, 0.12483): no Richardson estimate.
+    /// The linear 20×8×8 reference beam's max |u| (0.1294, 0.12475, 0.12483): no Richardson estimate.
     #[test]
     fn oscillating_sequences_get_no_richardson_estimate() {
         let c = analyze(&[1.294301e-1, 1.247511e-1, 1.248277e-1], 2.0);
