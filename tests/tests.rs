@@ -1,5 +1,6 @@
 //! End-to-end tests of the `tetfem` binary, linked into one test binary of tetfem-cli: the
-//! reference beam of `tetfem beam` (`end_to_end`), scenes (`scenes`), and meshing and mesh formats (`meshing`).
+//! reference beam of `tetfem beam` (`end_to_end`), scenes (`scenes`), and meshing and mesh
+//! formats (`meshing`).
 
 mod common;
 mod end_to_end;

@@ -10,7 +10,8 @@ use tetfem_solve::{solve_linear, StaticOptions};
 /// The reference beam (E = 1e7, ν = 0.45, linear), box `dims` with spacing `h`: clamped at
 /// x ≤ h/2, and the total force `total` (in −z) shared equally by the bottom (z = 0)
 /// vertices with x ≥ 0.225, the region the `tetfem beam` rule x > (⌊20/2⌋ − 1)·h − h/2
-/// selects on its 20 × 8 × 8 grid. Returns the largest displacement and the number of loaded vertices.
+/// selects on its 20 × 8 × 8 grid. Returns the largest displacement and the number of
+/// loaded vertices.
 fn course_beam(dims: [usize; 3], h: f64, split: BoxSplit, total: f64) -> (f64, usize) {
     let mesh = box_mesh(dims, h, split).unwrap();
     let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame(1e7, 0.45))));
@@ -29,10 +30,10 @@ fn course_beam(dims: [usize; 3], h: f64, split: BoxSplit, total: f64) -> (f64, u
 
 /// Reference problem: the reference beam (20 × 8 × 8 vertices, h = 0.025, −50 N on each of
 /// the 88 loaded bottom vertices, 4400 N in all), solved with the non-conforming `Legacy5`
-/// split of the original reference code and with the conforming split, against the same beam at h/2
-/// (39 × 15 × 15, conforming) with the same 4400 N shared equally by the 315 bottom vertices
-/// of the same region x ∈ [0.225, 0.475]. Both coarse and fine loads are equal node forces on
-/// that region with the same total.
+/// split of the original reference code and with the conforming split, against the same
+/// beam at h/2 (39 × 15 × 15, conforming) with the same 4400 N shared equally by the 315
+/// bottom vertices of the same region x ∈ [0.225, 0.475]. Both coarse and fine loads are
+/// equal node forces on that region with the same total.
 #[test]
 fn legacy_split_error() {
     let start = Instant::now();
