@@ -4,7 +4,8 @@ use std::io::{self, Write};
 use std::path::Path;
 use tetfem_mesh::{Vector3, VoxelGrid};
 
-/// Reads a voxel file of the reference voxelizer (the format of `data/meshes/voxels`); see [`parse_voxel_file`].
+/// Reads a voxel file of the reference voxelizer (the format of `data/meshes/voxels`); see
+/// [`parse_voxel_file`].
 ///
 /// # Errors
 /// [`IoError::Io`] if the file cannot be read, otherwise as [`parse_voxel_file`].

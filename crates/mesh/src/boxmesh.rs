@@ -9,15 +9,15 @@ pub enum BoxSplit {
     /// conforming, every interior triangle is shared by exactly two tets.
     #[default]
     Conforming,
-    /// The exact split of the original reference code: the same five tets in every cube, with corners
-    /// `c0=(i,j,k)`, `c1=(i+1,j,k)`, `c2=(i+1,j+1,k)`, `c3=(i,j+1,k)`, `c4=(i,j,k+1)`,
-    /// `c5=(i+1,j,k+1)`, `c6=(i+1,j+1,k+1)`, `c7=(i,j+1,k+1)` and the tets
+    /// The exact split of the original reference code: the same five tets in every cube,
+    /// with corners `c0=(i,j,k)`, `c1=(i+1,j,k)`, `c2=(i+1,j+1,k)`, `c3=(i,j+1,k)`,
+    /// `c4=(i,j,k+1)`, `c5=(i+1,j,k+1)`, `c6=(i+1,j+1,k+1)`, `c7=(i,j+1,k+1)` and the tets
     /// `(c0,c2,c1,c5)`, `(c0,c4,c7,c5)`, `(c0,c2,c5,c7)`, `(c2,c6,c5,c7)`, `(c0,c7,c3,c2)`.
     ///
     /// Neighbouring cubes' face diagonals do not match, so the mesh is **not conforming**
     /// (displacements may jump across cube faces). Use it only to compare with the
-    /// reference code's results. Its tets are negatively oriented; they are
-    /// stored with their last two vertices swapped (see the crate's orientation convention).
+    /// reference code's results. Its tets are negatively oriented; they are stored with their
+    /// last two vertices swapped (see the crate's orientation convention).
     Legacy5,
 }
 
