@@ -1,35 +1,4 @@
-//! Constitutive models for tetfem: energy density Ψ(F), first Piola–Kirchhoff stress
-//! P = ∂Ψ/∂F and its derivative ∂P/∂F, for a deformation gradient F.
-//!
-//! Every model implements the [`Material`] trait; the assembly crate sees only the trait.
-//! Parameters come as Lamé constants ([`Lame`]), usually from Young's modulus and
-//! Poisson's ratio ([`Lame::from_youngs_poisson`]).
-//!
-//! - [`LinearElastic`]: small strain, Ψ = μ ε:ε + λ/2 tr²ε with ε = sym(F) − I.
-//! - [`NeoHookean`]: compressible, Ψ = μ/2 (tr FᵀF − 3) − μ ln J + λ/2 (ln J)².
-//!
-//! # The vec(F) convention
-//! 3×3 tensors are flattened column-major: entry `(i, j)` goes to index `i + 3 j`
-//! ([`vec_index`]). The 9×9 stress derivative ([`Matrix9`]) has
-//! `dpdf[(vec_index(i, j), vec_index(k, l))] = ∂P_ij / ∂F_kl`. This is the same layout as
-//! nalgebra's storage of a `Matrix3`, so `Matrix3::as_slice()` is vec(F).
-//!
-//! # Inadmissible states
-//! Neo-Hookean energy is infinite for J = det F ≤ 0: [`Material::energy_density`] returns
-//! `f64::INFINITY` there and the stress methods return [`MaterialError::Inverted`], so a
-//! Newton line search can reject such a step instead of meeting a NaN.
-//!
-//! # Example
-//! ```
-//! use nalgebra::Matrix3;
-//! use tetfem_material::{Lame, Material, NeoHookean};
-//! let lame = Lame::from_youngs_poisson(1e7, 0.45).unwrap();
-//! let nh = NeoHookean::new(lame);
-//! let f = Matrix3::new(1.1, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
-//! assert!(nh.energy_density(&f) > 0.0);
-//! assert_eq!(nh.energy_density(&Matrix3::identity()), 0.0);
-//! assert!(nh.first_piola(&(-Matrix3::identity())).is_err());
-//! ```
+#![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
 mod linear;
