@@ -1,29 +1,4 @@
-//! The analysis of a mesh-convergence study: given a quantity of interest computed on a
-//! sequence of meshes, each halving the mesh size h of the one before, estimate the order
-//! of convergence the sequence shows, extrapolate it to h → 0 (Richardson extrapolation)
-//! and say how far that estimate can be trusted ([`Trust`]).
-//!
-//! The analysis needs nothing but the numbers: it does not care how each level was meshed
-//! or solved, so this crate has no dependencies. A study of another solver imports it
-//! without tetfem's sparse linear algebra or graph partitioning.
-//!
-//! # The model
-//! In the asymptotic range the error of a level behaves as q_h − q₀ ≈ C hᵖ. With three
-//! levels h, h/2, h/4 and the differences d₁ = q_h − q_{h/2}, d₂ = q_{h/2} − q_{h/4}, the
-//! observed order is p = log₂(d₁ / d₂) and the extrapolated limit
-//! q₀ ≈ q_{h/4} − d₂ / (2ᵖ − 1). Both assume the differences keep their sign and shrink;
-//! when they do not, or when p is far from what theory predicts, the verdict says so.
-//!
-//! # Example
-//! ```
-//! use tetfem_study::{analyze, Trust};
-//! // q_h = 0.42 + 3 h², h = 0.1, 0.05, 0.025.
-//! let q = [0.42 + 3.0 * 0.01, 0.42 + 3.0 * 0.0025, 0.42 + 3.0 * 0.000625];
-//! let c = analyze(&q, 2.0);
-//! assert_eq!(c.trust, Trust::Asymptotic);
-//! assert!((c.observed_order.unwrap() - 2.0).abs() < 1e-9);
-//! assert!((c.limit.unwrap() - 0.42).abs() < 1e-12);
-//! ```
+#![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
 /// Order of convergence theory predicts for displacement quantities under uniform
