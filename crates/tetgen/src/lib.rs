@@ -1,24 +1,4 @@
-//! Tet meshes of closed triangle surfaces by TetGen, through the tritet crate.
-//!
-//! [`tetrahedralize`] checks a surface given as vertices and triangles and hands it to TetGen as a
-//! piecewise linear complex (TetGen's `-p`), refined to the radius-edge bound (`-q`) and maximum tet
-//! volume (`-a`) of [`TetgenOptions`]; [`TetgenOptions::parse_switches`] reads those from TetGen's own
-//! switch syntax (`pq1.414a0.1`). Meshes and errors are [`tetfem_mesh`]'s [`TetMesh`] and
-//! [`MeshError`].
-//!
-//! # Licence
-//! This crate is AGPL-3.0-or-later, unlike the rest of tetfem (MIT OR Apache-2.0): TetGen is licensed
-//! under the AGPL-3.0 only (tritet is "MIT OR AGPL-3.0": MIT without TetGen, AGPL with it). Every
-//! binary that links this crate links TetGen's code and is therefore covered by the AGPL-3.0 as a
-//! whole: whoever distributes it, or lets users interact with it over a network, must offer them its
-//! complete corresponding source under the AGPL-3.0. The `tetfem` binary links it through its
-//! `tetgen` cargo feature (on by default); built with `--no-default-features` it contains no TetGen
-//! code. Building this crate needs a C++ compiler.
-//!
-//! # Bad input
-//! TetGen's C++ gives up on some surfaces, crashes on others and never ends on a few; [`tetrahedralize`]
-//! documents which, checks the surface in Rust first and, on Unix, runs TetGen in a child process so that
-//! its crashes become errors. TetGen is not thread-safe: calls are serialized by a process-wide lock.
+#![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
 mod options;
