@@ -536,6 +536,7 @@ pub fn newton(
     let mut log = Vec::new();
     let mut newton = 0;
     let mut residual = 0.0;
+    let mut frozen_force = vec![0.0; rest.len()];
     for step in 1..=steps {
         let t = step as f64 / steps as f64;
         {
@@ -634,9 +635,8 @@ pub fn newton(
             // Non-conservative forces have no potential; within one line search they are
             // frozen at the current iterate, which keeps the merit's slope at α = 0 equal
             // to −r·d.
-            let mut frozen_force = vec![0.0; x.len()];
-            let frozen = p.problem.add_nonconservative(&x, t, &mut frozen_force).then_some(frozen_force);
-            let nonconservative = frozen.is_some();
+            frozen_force.fill(0.0);
+            let nonconservative = p.problem.add_nonconservative(&x, t, &mut frozen_force);
             let energy_blind = -slope <= pi_roundoff;
             let mut accepted = None;
             let mut inverted = 0;
@@ -645,8 +645,8 @@ pub fn newton(
                 x_trial.copy_from_slice(&x);
                 p.problem.dofs().add_free(&mut x_trial, &d, alpha);
                 let (mut pi_trial, roundoff) = p.potential(&x_trial, t);
-                if let Some(f) = &frozen {
-                    pi_trial -= f.iter().zip(&x_trial).zip(&x).map(|((f, a), b)| f * (a - b)).sum::<f64>();
+                if nonconservative {
+                    pi_trial -= frozen_force.iter().zip(&x_trial).zip(&x).map(|((f, a), b)| f * (a - b)).sum::<f64>();
                 }
                 let min_j_trial =
                     if pi_trial.is_finite() { p.problem.min_jacobian(&x_trial).0 } else { f64::NEG_INFINITY };

@@ -73,6 +73,16 @@ pub trait FollowerLoad: Sync {
         let _ = (x, t);
         Vec::new()
     }
+
+    /// Adds the load's part of the tangent, −sym(∂f/∂x), into `k`: only the symmetric part
+    /// fits a symmetric solver (for a closed surface, or one with fixed edges, that is all
+    /// of it).
+    ///
+    /// # Errors
+    /// [`AssemblyError::OutsidePattern`] for a Jacobian entry outside `k`'s pattern.
+    fn add_load_stiffness(&self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
+        k.add_triplets(&self.jacobian(x, t), -0.5, true)
+    }
 }
 
 /// Pressure that follows the deformed faces, with its exact Jacobian.
@@ -83,6 +93,10 @@ impl FollowerLoad for FollowerPressure {
 
     fn jacobian(&self, x: &[f64], t: f64) -> Vec<(usize, usize, f64)> {
         FollowerPressure::jacobian(self, x, t)
+    }
+
+    fn add_load_stiffness(&self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
+        FollowerPressure::add_load_stiffness(self, x, t, k)
     }
 }
 
@@ -211,11 +225,7 @@ impl Problem for StaticProblem<'_> {
     fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
         self.asm.stiffness(x, k)?;
         for load in &self.followers {
-            // The residual's derivative is −K + ∂f/∂x; only the symmetric part of the
-            // load's term fits a symmetric solver (for a closed surface, or one with fixed
-            // edges, that is all of it).
-            let jacobian = load.jacobian(x, t);
-            k.add_triplets(&jacobian, -0.5, true)?;
+            load.add_load_stiffness(x, t, k)?;
         }
         Ok(())
     }
