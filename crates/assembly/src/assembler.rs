@@ -352,8 +352,26 @@ impl Assembler {
     /// If `x` has the wrong length.
     #[track_caller]
     pub fn energy(&self, x: &[f64]) -> f64 {
+        self.energy_sum(x, false).0
+    }
+
+    /// The energy and a bound on its rounding error, the sum over elements of the
+    /// materials' [`energy_density_roundoff`](Material::energy_density_roundoff): what a
+    /// line search may take for noise when it compares energies.
+    ///
+    /// # Panics
+    /// If `x` has the wrong length.
+    pub fn energy_and_roundoff(&self, x: &[f64]) -> (f64, f64) {
+        self.energy_sum(x, true)
+    }
+
+    fn energy_sum(&self, x: &[f64], with_roundoff: bool) -> (f64, f64) {
         assert_eq!(x.len(), self.num_dofs());
-        let chunks: Vec<f64> = (0..self.tets.len())
+        let density = |m: &dyn Material, f: &Matrix3<f64>| {
+            let psi = m.energy_density(f);
+            (psi, if with_roundoff { m.energy_density_roundoff(f, psi) } else { 0.0 })
+        };
+        let chunks: Vec<(f64, f64)> = (0..self.tets.len())
             .into_par_iter()
             .step_by(ENERGY_CHUNK)
             .map(|start| {
@@ -362,18 +380,20 @@ impl Assembler {
                     .map(|e| match &self.topology {
                         Topology::Linear(_) => {
                             let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
-                            self.rest[e].volume * self.material(e).energy_density(&f)
+                            let (psi, err) = density(self.material(e), &f);
+                            (self.rest[e].volume * psi, self.rest[e].volume * err)
                         }
                         Topology::Quadratic { elements, .. } => quadratic::element_energy(
                             &self.rest[e],
                             self.material(e),
                             &Self::quadratic_positions(elements, x, e),
+                            density,
                         ),
                     })
-                    .fold(0.0, |s, t| s + t)
+                    .fold((0.0, 0.0), |s, t| (s.0 + t.0, s.1 + t.1))
             })
             .collect();
-        chunks.iter().fold(0.0, |s, t| s + t)
+        chunks.iter().fold((0.0, 0.0), |s, t| (s.0 + t.0, s.1 + t.1))
     }
 
     /// Elastic force f(x) = −∂E/∂x into `out` (length [`num_dofs`](Self::num_dofs)),

@@ -137,9 +137,19 @@ impl ReducedMatrix {
     pub fn new(full: &StiffnessMatrix, dofs: &DofMap) -> Self {
         let k = full.as_csmat();
         assert_eq!(k.rows(), dofs.num_dofs());
+        // Counted first so that the arrays are allocated once, at their size: they are the
+        // largest allocations of a linear solve before the factor's.
+        let count = dofs
+            .free_dofs()
+            .iter()
+            .map(|&d| {
+                let range = k.indptr().outer_inds_sz(d);
+                k.indices()[range].iter().filter(|&&c| dofs.free_index(c).is_some()).count()
+            })
+            .sum();
         let mut indptr = Vec::with_capacity(dofs.num_free() + 1);
-        let mut indices = Vec::new();
-        let mut source = Vec::new();
+        let mut indices = Vec::with_capacity(count);
+        let mut source = Vec::with_capacity(count);
         indptr.push(0);
         for &d in dofs.free_dofs() {
             let start = k.indptr().index(d);
@@ -173,5 +183,10 @@ impl ReducedMatrix {
     /// The reduced matrix (CSR, symmetric, both triangles stored).
     pub fn as_csmat(&self) -> &CsMat<f64> {
         &self.matrix
+    }
+
+    /// The reduced matrix, without the map that refills it.
+    pub fn into_csmat(self) -> CsMat<f64> {
+        self.matrix
     }
 }

@@ -60,13 +60,19 @@ pub(crate) fn min_jacobian(rest: &TetRest, x: &[Vector3<f64>; NODES]) -> f64 {
     POINTS.iter().map(|l| deformation_gradient_at(&grads(rest, l), x).determinant()).fold(f64::INFINITY, f64::min)
 }
 
-/// Σ_q (V/4) Ψ(F_q); infinite where the material is undefined.
-pub(crate) fn element_energy(rest: &TetRest, material: &dyn Material, x: &[Vector3<f64>; NODES]) -> f64 {
+/// Σ_q (V/4) Ψ(F_q), infinite where the material is undefined, and the same sum of what
+/// `density` returns second (its roundoff bound); `density` maps (material, F) to both.
+pub(crate) fn element_energy(
+    rest: &TetRest,
+    material: &dyn Material,
+    x: &[Vector3<f64>; NODES],
+    density: impl Fn(&dyn Material, &Matrix3<f64>) -> (f64, f64),
+) -> (f64, f64) {
     let w = rest.volume / 4.0;
     POINTS
         .iter()
-        .map(|l| w * material.energy_density(&deformation_gradient_at(&grads(rest, l), x)))
-        .fold(0.0, |s, t| s + t)
+        .map(|l| density(material, &deformation_gradient_at(&grads(rest, l), x)))
+        .fold((0.0, 0.0), |s, t| (s.0 + w * t.0, s.1 + w * t.1))
 }
 
 /// Elastic force f_a = −Σ_q (V/4) P(F_q) ∇N_a, as 30 values.

@@ -74,6 +74,10 @@ impl Lame {
     }
 }
 
+/// The ulps of rounding [`Material::energy_density_roundoff`] allows per evaluation: F is
+/// a product of two 3×3 matrices, Ψ a sum of a handful of terms.
+pub const ROUNDOFF_ULPS: f64 = 16.0;
+
 /// A hyperelastic constitutive model.
 ///
 /// Implementations must be consistent: [`first_piola`](Material::first_piola) is the
@@ -102,6 +106,19 @@ pub trait Material: Send + Sync {
     /// [`MaterialError::Inverted`] where F is inadmissible.
     fn stress_and_tangent(&self, f: &Matrix3<f64>) -> Result<(Matrix3<f64>, Matrix9), MaterialError> {
         Ok((self.first_piola(f)?, self.first_piola_derivative(f)?))
+    }
+
+    /// A bound on the rounding error of Ψ evaluated at `f` (whose energy density is
+    /// `psi`), per unit rest volume. F itself carries rounding of order ε·|F| from
+    /// Ds·Dm⁻¹, which moves Ψ by about |P|·|F|·ε: near rest this dominates, since P → 0
+    /// there but not relative to Ψ → 0. A Newton line search takes energy changes below
+    /// this bound for noise. The default adds a few ulps of Ψ, for a model whose Ψ is
+    /// evaluated without cancellation.
+    fn energy_density_roundoff(&self, f: &Matrix3<f64>, psi: f64) -> f64 {
+        match self.first_piola(f) {
+            Ok(p) => ROUNDOFF_ULPS * f64::EPSILON * (psi.abs() + p.norm() * f.norm()),
+            Err(_) => f64::INFINITY,
+        }
     }
 
     /// Whether P is linear in F (so ∂P/∂F is constant and one solve is the answer).

@@ -31,7 +31,7 @@ impl NeoHookean {
             return Err(MaterialError::Inverted { j });
         }
         let inv = f.try_inverse().ok_or(MaterialError::Inverted { j })?;
-        Ok((inv.transpose(), j.ln()))
+        Ok((inv.transpose(), NearRest::of(f, j).ln_j))
     }
 
     fn tangent_from(&self, f_inv_t: &Matrix3<f64>, ln_j: f64) -> Matrix9 {
@@ -55,6 +55,48 @@ impl NeoHookean {
     }
 }
 
+/// The invariants of G = F − I that Neo-Hookean's energy needs, each computed without
+/// cancellation at small strain.
+struct NearRest {
+    /// |G|².
+    g_norm_squared: f64,
+    /// I₂(G) = ½ (tr²G − tr G²).
+    i2: f64,
+    det_g: f64,
+    /// ln J.
+    ln_j: f64,
+    /// J − 1 − ln J ≥ 0.
+    jm1_minus_ln_j: f64,
+}
+
+impl NearRest {
+    /// For F with determinant `j` > 0.
+    fn of(f: &Matrix3<f64>, j: f64) -> Self {
+        let g = f - Matrix3::identity();
+        let tr = g.trace();
+        let i2 = 0.5 * (tr * tr - (g * g).trace());
+        let det_g = g.determinant();
+        // det(I + G) = 1 + tr G + I₂ + det G, exactly; J − 1 from it keeps its digits
+        // where det F rounds to 1.
+        let jm1 = tr + i2 + det_g;
+        let (ln_j, jm1_minus_ln_j) = if jm1.abs() < 1e-3 {
+            // x − ln(1 + x) = x²/2 − x³/3 + …, truncated where the next term is below ε
+            // relative to the first.
+            let x = jm1;
+            let series = x * x * (0.5 - x * (1.0 / 3.0 - x * (0.25 - x * (0.2 - x * (1.0 / 6.0 - x / 7.0)))));
+            (x.ln_1p(), series)
+        } else if jm1.abs() < 0.5 {
+            let l = jm1.ln_1p();
+            (l, jm1 - l)
+        } else {
+            // Far from rest J itself is accurate, and J − 1 is not when J is tiny.
+            let l = j.ln();
+            (l, (j - 1.0) - l)
+        };
+        NearRest { g_norm_squared: g.norm_squared(), i2, det_g, ln_j, jm1_minus_ln_j }
+    }
+}
+
 impl Material for NeoHookean {
     fn energy_density(&self, f: &Matrix3<f64>) -> f64 {
         let j = f.determinant();
@@ -63,8 +105,12 @@ impl Material for NeoHookean {
             return f64::INFINITY;
         }
         let Lame { mu, lambda } = self.lame;
-        let ln_j = j.ln();
-        0.5 * mu * (f.norm_squared() - 3.0) - mu * ln_j + 0.5 * lambda * ln_j * ln_j
+        // Written in G = F − I, μ/2 (tr FᵀF − 3) − μ ln J = μ/2 |G|² − μ (I₂ + det G) +
+        // μ (J − 1 − ln J): every term is of second order near rest. The textbook form
+        // cancels terms of order μ there, leaving roundoff of ε·μ that small loads'
+        // energy changes fall below, and Newton's line search could not see them.
+        let g = NearRest::of(f, j);
+        0.5 * mu * g.g_norm_squared - mu * (g.i2 + g.det_g) + mu * g.jm1_minus_ln_j + 0.5 * lambda * g.ln_j * g.ln_j
     }
 
     fn first_piola(&self, f: &Matrix3<f64>) -> Result<Matrix3<f64>, MaterialError> {

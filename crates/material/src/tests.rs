@@ -185,3 +185,75 @@ fn lame_from_youngs_poisson() {
     assert!(Lame::from_youngs_poisson(1.0, -0.99).is_ok());
     assert!(Lame::from_youngs_poisson(1.0, 0.4999).is_ok());
 }
+
+/// The textbook form μ/2 (tr FᵀF − 3) − μ ln J + λ/2 (ln J)², for comparison.
+fn neohookean_textbook(lame: Lame, f: &Matrix3<f64>) -> f64 {
+    let ln_j = f.determinant().ln();
+    0.5 * lame.mu * (f.norm_squared() - 3.0) - lame.mu * ln_j + 0.5 * lame.lambda * ln_j * ln_j
+}
+
+proptest! {
+    /// At strains of 1e-12 to 1e-4 the Neo-Hookean energy is its quadratic form
+    /// ½ G:C:G (C the tangent at rest) to the size of the cubic term, where the textbook
+    /// form has lost every digit below 1e-8 strain to cancellation.
+    #[test]
+    fn neohookean_energy_keeps_its_digits_at_small_strain(
+        a in prop::array::uniform9(-1.0f64..1.0),
+        exponent in -12i32..=-4,
+    ) {
+        let s = 10f64.powi(exponent);
+        let dir = matrix(a);
+        prop_assume!(dir.norm() > 0.1);
+        // The G that F = I + G represents: its diagonal is rounded to ulps of 1.
+        let g = (Matrix3::identity() + dir * s) - Matrix3::identity();
+        let lame = Lame::from_youngs_poisson(1e6, 0.45).unwrap();
+        let nh = NeoHookean::new(lame);
+        let c = nh.first_piola_derivative(&Matrix3::identity()).unwrap();
+        let vg = nalgebra::SVector::<f64, 9>::from_column_slice(g.as_slice());
+        let quadratic = 0.5 * (vg.transpose() * c * vg)[(0, 0)];
+        let psi = nh.energy_density(&(Matrix3::identity() + g));
+        // The cubic term is of relative size |G|; roundoff adds a few ε.
+        let tol = (10.0 * s + 1e-13) * quadratic.abs().max(lame.mu * s * s * 1e-3);
+        prop_assert!((psi - quadratic).abs() <= tol, "s {s:e}: Ψ {psi:e} against {quadratic:e}");
+    }
+
+    /// Far from rest (stretches to 3, compression to J = 1e-6) the cancellation-free form
+    /// agrees with the textbook one.
+    #[test]
+    fn neohookean_energy_agrees_with_the_textbook_form_at_large_strain(
+        a in prop::array::uniform9(-0.6f64..0.6),
+        squeeze in -6i32..=0,
+    ) {
+        let f = (Matrix3::identity() + matrix(a)) * 10f64.powf(squeeze as f64 / 3.0);
+        prop_assume!(f.determinant() > 0.0);
+        let lame = Lame::from_youngs_poisson(1e6, 0.45).unwrap();
+        let psi = NeoHookean::new(lame).energy_density(&f);
+        let reference = neohookean_textbook(lame, &f);
+        // Both carry the textbook form's roundoff, ε·μ·|F|² and ε·λ·ln²J in size.
+        let ln_j = f.determinant().ln();
+        let tol = 1e-13 * (lame.mu * (f.norm_squared() + 3.0 + ln_j.abs()) + lame.lambda * ln_j * ln_j);
+        prop_assert!((psi - reference).abs() <= tol, "Ψ {psi:e} against {reference:e}");
+    }
+}
+
+/// The roundoff bound is zero at rest, grows with the stress, and covers the change of Ψ
+/// when F is rounded.
+#[test]
+fn energy_roundoff_bound_covers_a_rounding_of_f() {
+    let lame = Lame::from_youngs_poisson(1e6, 0.45).unwrap();
+    for m in [&NeoHookean::new(lame) as &dyn Material, &LinearElastic::new(lame)] {
+        let id = Matrix3::identity();
+        assert_eq!(m.energy_density_roundoff(&id, 0.0), 0.0);
+        for s in [1e-10, 1e-6, 1e-2] {
+            let f = id + matrix([0.3, -0.2, 0.1, 0.05, 0.4, -0.1, 0.2, 0.1, -0.3]) * s;
+            let psi = m.energy_density(&f);
+            let bound = m.energy_density_roundoff(&f, psi);
+            assert!(bound > 0.0);
+            // Perturb every entry of F by one ulp of 1 in the direction that changes Ψ most.
+            let p = m.first_piola(&f).unwrap();
+            let worst = f + p.map(|v| f64::EPSILON * v.signum());
+            let change = (m.energy_density(&worst) - psi).abs();
+            assert!(change <= bound, "s {s:e}: change {change:e} over bound {bound:e}");
+        }
+    }
+}

@@ -4,7 +4,7 @@
 use crate::SolveError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
 };
@@ -37,22 +37,30 @@ pub enum Ordering {
 /// supernodes) is done once for a sparsity pattern and reused by every
 /// [`factor`](Self::factor) of matrices with that pattern, as Newton needs.
 ///
-/// Matrices are `sprs` CSR with both triangles stored; being symmetric they are handed to
-/// faer as CSC and only the lower triangle is read.
+/// Matrices are `sprs` CSR with both triangles stored; being symmetric they are read as
+/// CSC. Each factorization first gathers the lower triangle of the permuted matrix
+/// P A Pᵀ (adding any diagonal shift on the way): faer factors that copy as it is, so the
+/// only copy of A besides the caller's is this one, half its size.
+/// [`factor_owned`](Self::factor_owned) drops the caller's matrix before the factor is
+/// allocated, so a one-shot solve peaks at the factor plus half a matrix.
 ///
 /// Threads: the numeric factorization uses rayon's pool through faer's dense kernels, whose
 /// blocking may depend on the thread count, so solutions can differ between thread counts
 /// at roundoff level (tested); assembly itself is bitwise deterministic.
 #[derive(Debug)]
 pub struct Cholesky {
+    /// Of the permuted lower triangle, analyzed in its own (identity) order.
     symbolic: SymbolicCholesky<usize>,
     n: usize,
     nnz: usize,
-    diag_pos: Vec<usize>,
+    /// Row `i` of P A Pᵀ is row `perm[i]` of A; `perm_inv` is the inverse.
+    perm: Vec<usize>,
+    perm_inv: Vec<usize>,
+    /// Column starts of the lower triangle of P A Pᵀ.
+    lower_col_ptr: Vec<usize>,
     ordering: Ordering,
     values: Vec<f64>,
     factored: bool,
-    shifted: Vec<f64>,
 }
 
 impl Cholesky {
@@ -71,14 +79,9 @@ impl Cholesky {
         let indptr = a.indptr();
         let col_ptr = indptr.to_proper();
         let row_idx = a.indices();
-        let mut diag_pos = Vec::with_capacity(n);
         for c in 0..n {
-            let col = &row_idx[col_ptr[c]..col_ptr[c + 1]];
-            match col.binary_search(&c) {
-                Ok(p) => diag_pos.push(col_ptr[c] + p),
-                Err(_) => {
-                    return Err(SolveError::InvalidMatrix { reason: format!("row {c} has no diagonal entry") });
-                }
+            if row_idx[col_ptr[c]..col_ptr[c + 1]].binary_search(&c).is_err() {
+                return Err(SolveError::InvalidMatrix { reason: format!("row {c} has no diagonal entry") });
             }
         }
         let ordering = match ordering {
@@ -86,27 +89,52 @@ impl Cholesky {
             Ordering::Auto => Ordering::Amd,
             other => other,
         };
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, row_idx);
-        let symbolic = match ordering {
-            Ordering::NestedDissection => {
-                let (fwd, inv) = nested_dissection(n, &col_ptr, row_idx)?;
-                let perm = PermRef::new_checked(&fwd, &inv, n);
-                factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Custom(perm), Default::default())
+        let (perm, perm_inv) = match ordering {
+            Ordering::NestedDissection => nested_dissection(n, &col_ptr, row_idx)?,
+            _ => approximate_minimum_degree(n, &col_ptr, row_idx)?,
+        };
+        // faer's symbolic analysis in the identity ordering reads the upper triangle (as
+        // CSC, rows sorted); the numeric one reads the lower triangle. Only the lower
+        // triangle's column starts are kept.
+        let mut lower_col_ptr = Vec::with_capacity(n + 1);
+        lower_col_ptr.push(0);
+        let mut upper_col_ptr = Vec::with_capacity(n + 1);
+        upper_col_ptr.push(0);
+        let mut upper_rows = Vec::with_capacity((row_idx.len() + n) / 2);
+        let mut lower_len = 0;
+        for (jp, &c) in perm.iter().enumerate() {
+            let start = upper_rows.len();
+            for &r in &row_idx[col_ptr[c]..col_ptr[c + 1]] {
+                let ip = perm_inv[r];
+                if ip <= jp {
+                    upper_rows.push(ip);
+                }
+                if ip >= jp {
+                    lower_len += 1;
+                }
             }
-            _ => {
-                factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Amd, CholeskySymbolicParams::default())
-            }
+            upper_rows[start..].sort_unstable();
+            upper_col_ptr.push(upper_rows.len());
+            lower_col_ptr.push(lower_len);
         }
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &upper_col_ptr, None, &upper_rows);
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Upper,
+            SymmetricOrdering::Identity,
+            CholeskySymbolicParams::default(),
+        )
         .map_err(|_| SolveError::OutOfMemory { what: "symbolic Cholesky analysis".into() })?;
         Ok(Cholesky {
             symbolic,
             n,
             nnz: row_idx.len(),
-            diag_pos,
+            perm,
+            perm_inv,
+            lower_col_ptr,
             ordering,
             values: Vec::new(),
             factored: false,
-            shifted: Vec::new(),
         })
     }
 
@@ -153,35 +181,69 @@ impl Cholesky {
     /// If `a`'s pattern differs from the analyzed one.
     #[track_caller]
     pub fn factor_shifted(&mut self, a: &CsMat<f64>, shift: f64) -> Result<(), SolveError> {
-        // The pattern is the caller's: only its size is checked here, the structure once
-        // in debug builds, so a refactorization costs the numeric work alone.
+        let (rows, vals) = self.permuted_lower(a, shift);
+        self.factor_permuted(&rows, &vals)
+    }
+
+    /// As [`factor_shifted`](Self::factor_shifted), taking `a` and dropping it before the
+    /// factor is allocated: for a caller that needs `a` no more, this lowers the peak
+    /// memory by the size of `a`.
+    ///
+    /// # Errors
+    /// As [`factor`](Self::factor).
+    ///
+    /// # Panics
+    /// If `a`'s pattern differs from the analyzed one.
+    #[track_caller]
+    pub fn factor_owned(&mut self, a: CsMat<f64>, shift: f64) -> Result<(), SolveError> {
+        let (rows, vals) = self.permuted_lower(&a, shift);
+        drop(a);
+        self.factor_permuted(&rows, &vals)
+    }
+
+    /// Row indices and values of the lower triangle of P (A + shift·I) Pᵀ, column by
+    /// column in the order of `lower_col_ptr` (rows unsorted within a column, which faer's
+    /// numeric factorization accepts).
+    #[track_caller]
+    fn permuted_lower(&mut self, a: &CsMat<f64>, shift: f64) -> (Vec<usize>, Vec<f64>) {
+        // Only the counts are checked, column by column: a refactorization costs the
+        // numeric work alone, yet a matrix of another pattern cannot slip through.
         assert!(
-            a.rows() == self.n && a.cols() == self.n && a.nnz() == self.nnz,
+            a.rows() == self.n && a.cols() == self.n && a.nnz() == self.nnz && a.is_csr(),
             "matrix pattern differs from the analyzed one"
-        );
-        debug_assert!(
-            self.diag_pos.iter().enumerate().all(|(c, &p)| a.indices().get(p) == Some(&c)),
-            "matrix pattern differs from the analyzed one"
-        );
-        let indptr = a.indptr();
-        let col_ptr = indptr.to_proper();
-        let data: &[f64] = if shift == 0.0 {
-            a.data()
-        } else {
-            self.shifted.clear();
-            self.shifted.extend_from_slice(a.data());
-            for &p in &self.diag_pos {
-                self.shifted[p] += shift;
-            }
-            &self.shifted
-        };
-        let mat = SparseColMatRef::new(
-            SymbolicSparseColMatRef::new_checked(self.n, self.n, &col_ptr, None, a.indices()),
-            data,
         );
         self.factored = false;
-        if self.values.len() != self.symbolic.len_val() {
-            self.values = vec![0.0; self.symbolic.len_val()];
+        let len = self.lower_col_ptr[self.n];
+        let mut rows = Vec::with_capacity(len);
+        let mut vals = Vec::with_capacity(len);
+        let indptr = a.indptr();
+        let (indices, data) = (a.indices(), a.data());
+        for (jp, &c) in self.perm.iter().enumerate() {
+            let range = indptr.outer_inds_sz(c);
+            for (&r, &v) in indices[range.clone()].iter().zip(&data[range]) {
+                let ip = self.perm_inv[r];
+                if ip >= jp {
+                    rows.push(ip);
+                    vals.push(if ip == jp { v + shift } else { v });
+                }
+            }
+            assert_eq!(rows.len(), self.lower_col_ptr[jp + 1], "matrix pattern differs from the analyzed one");
+        }
+        (rows, vals)
+    }
+
+    fn factor_permuted(&mut self, rows: &[usize], vals: &[f64]) -> Result<(), SolveError> {
+        let mat = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_unsorted_checked(self.n, self.n, &self.lower_col_ptr, None, rows),
+            vals,
+        );
+        let len = self.symbolic.len_val();
+        if self.values.len() != len {
+            self.values = Vec::new();
+            self.values
+                .try_reserve_exact(len)
+                .map_err(|_| SolveError::OutOfMemory { what: format!("the Cholesky factor ({len} values)") })?;
+            self.values.resize(len, 0.0);
         }
         let par = Par::rayon(0);
         let req = self.symbolic.factorize_numeric_llt_scratch::<f64>(par, Spec::default());
@@ -201,15 +263,8 @@ impl Cholesky {
                 self.factored = true;
                 Ok(())
             }
-            Err(err) => {
-                let permuted = match err {
-                    faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => index,
-                };
-                let unknown = match self.symbolic.perm() {
-                    Some(p) => p.arrays().0.get(permuted).copied().unwrap_or(permuted),
-                    None => permuted,
-                };
-                Err(SolveError::NotPositiveDefinite { unknown })
+            Err(faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index }) => {
+                Err(SolveError::NotPositiveDefinite { unknown: self.perm.get(index).copied().unwrap_or(index) })
             }
         }
     }
@@ -222,6 +277,7 @@ impl Cholesky {
     pub fn solve_in_place(&self, rhs: &mut [f64]) {
         assert!(self.factored, "solve before a successful factorization");
         assert_eq!(rhs.len(), self.n);
+        let mut permuted: Vec<f64> = self.perm.iter().map(|&i| rhs[i]).collect();
         let llt = LltRef::new(&self.symbolic, &self.values);
         let par = Par::rayon(0);
         let req = self.symbolic.solve_in_place_scratch::<f64>(1, par);
@@ -229,11 +285,31 @@ impl Cholesky {
         let n = self.n;
         llt.solve_in_place_with_conj(
             Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            MatMut::from_column_major_slice_mut(&mut permuted, n, 1),
             par,
             MemStack::new(&mut mem),
         );
+        for (&i, &x) in self.perm.iter().zip(&permuted) {
+            rhs[i] = x;
+        }
     }
+}
+
+/// faer's approximate minimum degree ordering of a symmetric pattern (both triangles),
+/// as (forward, inverse) permutation arrays.
+fn approximate_minimum_degree(
+    n: usize,
+    col_ptr: &[usize],
+    row_idx: &[usize],
+) -> Result<(Vec<usize>, Vec<usize>), SolveError> {
+    let mut fwd = vec![0usize; n];
+    let mut inv = vec![0usize; n];
+    let req = amd::order_maybe_unsorted_scratch::<usize>(n, row_idx.len());
+    let mut mem = MemBuffer::try_new(req).map_err(|_| SolveError::OutOfMemory { what: "AMD ordering".into() })?;
+    let pattern = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
+    amd::order_maybe_unsorted(&mut fwd, &mut inv, pattern, amd::Control::default(), MemStack::new(&mut mem))
+        .map_err(|_| SolveError::OutOfMemory { what: "AMD ordering".into() })?;
+    Ok((fwd, inv))
 }
 
 /// METIS nested dissection of the graph of a symmetric pattern, as faer's

@@ -41,6 +41,29 @@ pub trait SymmetricSolver: Send {
     /// non-positive curvature; [`SolveError::InvalidMatrix`] before a factorization.
     fn solve(&mut self, a: &CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError>;
 
+    /// As [`factor`](Self::factor), for a caller that needs `a` no more (a one-shot
+    /// solve): a solver that keeps what it needs (a factorization) drops `a` as early as
+    /// it can, so the peak memory is not the factor's plus the matrix's. Returns `a`
+    /// back if [`solve`](Self::solve) needs it, as the default does; `None` means later
+    /// solves go through [`solve_factored`](Self::solve_factored).
+    ///
+    /// # Errors
+    /// As [`factor`](Self::factor).
+    fn factor_owned(&mut self, a: CsMat<f64>, shift: f64) -> Result<Option<CsMat<f64>>, SolveError> {
+        self.factor(&a, shift)?;
+        Ok(Some(a))
+    }
+
+    /// Solves without the matrix, after a [`factor_owned`](Self::factor_owned) that kept
+    /// none.
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidMatrix`] for a solver that needs the matrix (the default).
+    fn solve_factored(&mut self, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
+        let _ = rhs;
+        Err(SolveError::InvalidMatrix { reason: "this solver needs the matrix to solve".into() })
+    }
+
     /// What the solver is and holds, for reports.
     fn info(&self) -> SolverInfo;
 }
@@ -139,6 +162,17 @@ impl SymmetricSolver for DirectSolver {
     }
 
     fn solve(&mut self, _a: &CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
+        self.solve_factored(rhs)
+    }
+
+    fn factor_owned(&mut self, a: CsMat<f64>, shift: f64) -> Result<Option<CsMat<f64>>, SolveError> {
+        match &mut self.factor {
+            Some(chol) => chol.factor_owned(a, shift).map(|()| None),
+            None => Err(SolveError::InvalidMatrix { reason: "factor before analyze".into() }),
+        }
+    }
+
+    fn solve_factored(&mut self, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
         match &self.factor {
             Some(chol) if chol.is_factored() && chol.dim() == rhs.len() => {
                 chol.solve_in_place(rhs);

@@ -5,6 +5,7 @@
 use crate::linear::{SolveReport, SolverInfo, SymmetricSolver};
 use crate::problem::Problem;
 use crate::SolveError;
+use sprs::CsMat;
 use std::fmt;
 use std::time::Instant;
 use tetfem_assembly::{AssemblyError, ReducedMatrix, StiffnessMatrix};
@@ -348,10 +349,15 @@ pub(crate) struct Driver<'p, 's> {
     pub problem: &'p mut dyn Problem,
     solver: &'s mut dyn SymmetricSolver,
     k_full: Option<StiffnessMatrix>,
-    /// Whether the full tangent is kept for later refills (Newton), or dropped once reduced
-    /// so the factorization's peak memory does not hold it (one linear solve).
+    /// Whether the tangent is kept for later refills (Newton), or, for one linear solve,
+    /// dropped once reduced and the reduced one handed to the solver, so that the
+    /// factorization's peak memory holds neither.
     keep_full: bool,
     k_red: Option<ReducedMatrix>,
+    /// The reduced tangent a one-shot solver handed back because its solves need it.
+    k_kept: Option<CsMat<f64>>,
+    /// Mean |K_ii| of the last reduced tangent, kept for after it is handed away.
+    mean_diag: f64,
     analyzed: bool,
     pub timings: Timings,
     pub linear: LinearSolveStats,
@@ -377,6 +383,8 @@ impl<'p, 's> Driver<'p, 's> {
             k_full: Some(k_full),
             keep_full: true,
             k_red: None,
+            k_kept: None,
+            mean_diag: 0.0,
             analyzed: false,
             timings: Timings::default(),
             linear: LinearSolveStats::default(),
@@ -385,7 +393,10 @@ impl<'p, 's> Driver<'p, 's> {
         })
     }
 
-    /// Drops the full tangent once it is reduced: for a solve that assembles once.
+    /// For a solve that assembles and factors once: the full tangent is dropped once
+    /// reduced, and the reduced one is given to the solver's
+    /// [`factor_owned`](SymmetricSolver::factor_owned). A second [`factor`](Self::factor)
+    /// is an error.
     pub fn assemble_once(&mut self) {
         self.keep_full = false;
     }
@@ -412,7 +423,11 @@ impl<'p, 's> Driver<'p, 's> {
     pub fn factor(&mut self, x: &[f64], t: f64, shift: f64) -> Result<(), SolveError> {
         if shift == 0.0 || self.k_red.is_none() {
             let start = Instant::now();
-            let k_full = self.k_full.as_mut().expect("the full tangent is dropped only after the last assembly");
+            let Some(k_full) = self.k_full.as_mut() else {
+                return Err(SolveError::InvalidMatrix {
+                    reason: "a solve that assembles once was asked to factor a second time".into(),
+                });
+            };
             self.problem.tangent(x, t, k_full)?;
             match &mut self.k_red {
                 Some(k) => k.refill(k_full),
@@ -421,6 +436,9 @@ impl<'p, 's> Driver<'p, 's> {
             if !self.keep_full {
                 self.k_full = None;
             }
+            let k = self.k_red.as_ref().expect("assembled above").as_csmat();
+            let s: f64 = k.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).sum();
+            self.mean_diag = s / k.rows() as f64;
             self.timings.assembly += start.elapsed().as_secs_f64();
         }
         let k = self.k_red.as_ref().expect("assembled above").as_csmat();
@@ -431,7 +449,12 @@ impl<'p, 's> Driver<'p, 's> {
             self.timings.analysis += start.elapsed().as_secs_f64();
         }
         let start = Instant::now();
-        let result = self.solver.factor(k, shift);
+        let result = if self.keep_full {
+            self.solver.factor(k, shift)
+        } else {
+            let k = self.k_red.take().expect("assembled above").into_csmat();
+            self.solver.factor_owned(k, shift).map(|kept| self.k_kept = kept)
+        };
         self.timings.factorization += start.elapsed().as_secs_f64();
         result
     }
@@ -440,8 +463,12 @@ impl<'p, 's> Driver<'p, 's> {
     /// solver's report, and a solve that stopped short of its tolerance.
     pub fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolveError> {
         let start = Instant::now();
-        let k = self.k_red.as_ref().expect("factored before solving").as_csmat();
-        let result = self.solver.solve(k, rhs).map(|report| {
+        let k = self.k_red.as_ref().map(ReducedMatrix::as_csmat).or(self.k_kept.as_ref());
+        let result = match k {
+            Some(k) => self.solver.solve(k, rhs),
+            None => self.solver.solve_factored(rhs),
+        }
+        .map(|report| {
             self.linear.add(&report);
             if !report.converged {
                 self.stopped = Some(report);
@@ -453,14 +480,12 @@ impl<'p, 's> Driver<'p, 's> {
 
     /// Mean |K_ii| of the reduced tangent: the scale of diagonal shifts.
     pub fn mean_diagonal(&self) -> f64 {
-        let k = self.k_red.as_ref().expect("assembled").as_csmat();
-        let s: f64 = k.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).sum();
-        s / k.rows() as f64
+        self.mean_diag
     }
 
     /// A force below which a residual is roundoff: ε-level relative to K·L.
     pub fn residual_floor(&self) -> f64 {
-        let k = self.k_red.as_ref().map_or(0.0, |_| self.mean_diagonal());
+        let k = self.mean_diag;
         let x0 = self.problem.rest_positions();
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
         for (d, &x) in x0.iter().enumerate() {

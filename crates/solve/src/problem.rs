@@ -187,10 +187,15 @@ impl Problem for StaticProblem<'_> {
     }
 
     fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64) {
-        let e = self.asm.energy(x);
-        let w: f64 =
-            t * x.iter().zip(self.asm.rest_positions()).zip(self.f_ext).map(|((x, x0), f)| f * (x - x0)).sum::<f64>();
-        (e - w, ENERGY_ROUNDOFF * (e.abs() + w.abs()))
+        let (e, e_roundoff) = self.asm.energy_and_roundoff(x);
+        // x − X is rounded to ε·|x|, which a small load's work can fall below.
+        let (w, w_roundoff) = x
+            .iter()
+            .zip(self.asm.rest_positions())
+            .zip(self.f_ext)
+            .fold((0.0, 0.0), |(w, r), ((x, x0), f)| (w + f * (x - x0), r + (f * x).abs()));
+        let (w, w_roundoff) = (t * w, t * f64::EPSILON * w_roundoff);
+        (e - w, e_roundoff + w_roundoff + ENERGY_ROUNDOFF * (e.abs() + w.abs()))
     }
 
     fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {

@@ -175,6 +175,65 @@ fn cholesky_solves_with_both_orderings_and_nested_dissection_fills_less() {
     assert_eq!(Cholesky::analyze(a, Ordering::Auto).unwrap().ordering(), Ordering::Amd);
 }
 
+/// The three ways to factor agree: borrowing the matrix, taking it (one-shot solves drop
+/// it before the factor is allocated), and with a diagonal shift against the shifted
+/// matrix itself; a matrix of another pattern with as many entries is refused.
+#[test]
+fn cholesky_factor_owned_and_shifted_agree_with_factor() {
+    let mesh = box_mesh([8, 6, 6], 0.1, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame())));
+    let mut k = asm.new_stiffness();
+    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+    let x0 = asm.rest_positions();
+    let dofs =
+        DofMap::new(asm.num_dofs(), (0..asm.num_dofs()).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0))).unwrap();
+    let a = tetfem_assembly::ReducedMatrix::new(&k, &dofs).into_csmat();
+    let n = a.rows();
+    let b: Vec<f64> = (0..n).map(|i| ((i * 13) % 7) as f64 - 3.0).collect();
+    for ordering in [Ordering::NestedDissection, Ordering::Amd] {
+        let solve = |chol: &Cholesky| {
+            let mut x = b.clone();
+            chol.solve_in_place(&mut x);
+            x
+        };
+        let mut chol = Cholesky::analyze(&a, ordering).unwrap();
+        chol.factor(&a).unwrap();
+        let borrowed = solve(&chol);
+        chol.factor_owned(a.clone(), 0.0).unwrap();
+        assert_eq!(solve(&chol), borrowed, "{ordering:?}: factor_owned differs from factor");
+
+        // (A + s·I) x = b, against the factor of A + s·I built explicitly.
+        let shift = 0.3 * a.diag_iter().map(|v| v.copied().unwrap_or(0.0)).sum::<f64>() / n as f64;
+        let mut shifted = a.clone();
+        for i in 0..n {
+            *shifted.get_mut(i, i).unwrap() += shift;
+        }
+        chol.factor_shifted(&a, shift).unwrap();
+        let x = solve(&chol);
+        chol.factor(&shifted).unwrap();
+        let reference = solve(&chol);
+        let scale = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(max_abs_diff(&x, &reference) <= 1e-12 * scale, "{ordering:?}: shifted factor");
+        assert!(max_abs_diff(&x, &borrowed) > 1e-6 * scale, "{ordering:?}: the shift had no effect");
+
+        // Same size and number of entries, other pattern: row 0 loses its diagonal, row 1
+        // gains an entry it did not have.
+        let free_col = (0..n).find(|&c| a.get(1, c).is_none()).unwrap();
+        let mut moved = sprs::TriMat::new((n, n));
+        for (v, (r, c)) in a.iter() {
+            if (r, c) == (0, 0) {
+                moved.add_triplet(1, free_col, *v);
+            } else {
+                moved.add_triplet(r, c, *v);
+            }
+        }
+        let other: sprs::CsMat<f64> = moved.to_csr();
+        assert_eq!(other.nnz(), a.nnz());
+        let refused = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| chol.factor(&other)));
+        assert!(refused.is_err(), "{ordering:?}: a matrix of another pattern was factored");
+    }
+}
+
 #[test]
 fn thread_count_changes_the_solution_at_most_at_roundoff() {
     let mesh = box_mesh([16, 6, 6], 0.05, BoxSplit::Conforming).unwrap();
@@ -501,4 +560,42 @@ fn an_overflowing_load_is_not_converged() {
     let sol = solve_linear(&lin, &dofs, &f, &StaticOptions::default()).unwrap();
     assert!(!sol.status.is_converged(), "{:?}", sol.status);
     assert!(sol.status.failure().unwrap().to_string().contains("not a finite number"), "{:?}", sol.status);
+}
+
+/// Newton on a 5×3×3-vertex Neo-Hookean box (E = 1 MPa, ν = 0.45, clamped at x = 0) with
+/// a force on each tip node swept over 12 orders of magnitude, 1 nN to 100 N, in one load
+/// step: each converges within a bounded number of iterations, and where the response is
+/// linear (up to 1 mN) the tip deflection is proportional to the force to 1e-6. Small
+/// loads used to stall: Ψ's terms of order μ cancelled to roundoff far above their energy
+/// changes, and the line search rejected every full step.
+#[test]
+fn newton_converges_for_tip_loads_over_twelve_orders_of_magnitude() {
+    let h = 0.025;
+    let mesh = box_mesh([5, 3, 3], h, BoxSplit::Conforming).unwrap();
+    let lame = Lame::from_youngs_poisson(1e6, 0.45).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(NeoHookean::new(lame)));
+    let x0 = asm.rest_positions().to_vec();
+    let length = 4.0 * h;
+    let dofs =
+        DofMap::new(asm.num_dofs(), (0..asm.num_dofs()).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0))).unwrap();
+    let tip: Vec<usize> = (0..mesh.num_vertices()).filter(|&v| x0[3 * v] == length).collect();
+    assert_eq!(tip.len(), 9);
+    let mut compliance = None;
+    for k in -9..=2 {
+        let force = 10f64.powi(k);
+        let mut f = vec![0.0; asm.num_dofs()];
+        for &v in &tip {
+            f[3 * v + 2] = -force;
+        }
+        let sol = solve_newton(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+        assert!(sol.status.is_converged(), "{force:e} N: {:?}", sol.status);
+        assert!(sol.newton_iterations <= 12, "{force:e} N: {} iterations", sol.newton_iterations);
+        let deflection = -tip.iter().map(|&v| sol.positions[3 * v + 2] - x0[3 * v + 2]).sum::<f64>() / 9.0;
+        if force <= 1e-3 {
+            let c = deflection / force;
+            let c0 = *compliance.get_or_insert(c);
+            assert!((c - c0).abs() <= 1e-6 * c0, "{force:e} N: compliance {c:e} against {c0:e}");
+        }
+        assert!(deflection > 0.0, "{force:e} N: the tip did not move down");
+    }
 }
