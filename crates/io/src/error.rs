@@ -56,6 +56,21 @@ pub enum IoError {
         /// What is wrong with the mesh.
         source: MeshError,
     },
+    /// Another process holds the lock on an output folder (see
+    /// [`OutputSet`](crate::OutputSet)).
+    #[error(
+        "{}: another tetfem ({}) is writing its results into this folder; wait for it to finish or choose \
+         another output folder (lock file {})",
+        .dir.display(),
+        match .pid { Some(pid) => format!("process {pid}"), None => "process".to_string() },
+        .dir.join(crate::LOCK_FILE).display()
+    )]
+    Locked {
+        /// The output folder.
+        dir: PathBuf,
+        /// The holder's process id, as it wrote it into the lock file.
+        pid: Option<u32>,
+    },
 }
 
 impl IoError {

@@ -4,6 +4,7 @@ mod atomic;
 mod gmsh;
 mod medit;
 mod never_panic;
+mod output_set;
 mod real_data;
 mod stl;
 mod tetgen;
