@@ -3,6 +3,7 @@
 //! from the flags and run through the same stages as `tetfem run`, with the reference
 //! code's summary.
 
+use crate::console::errln;
 use crate::model::Selections;
 use crate::report::{argmax, magnitudes, peak_memory_bytes, Progress};
 use crate::run::Picture;
@@ -271,6 +272,8 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         bail!("--node-force must be a finite number, got {}", args.node_force);
     }
     let scene = beam_scene(args, [nx, ny, nz]);
+    // Taken before any work, so a second run into the same folder fails at once.
+    let set = crate::run::begin_outputs(&args.out)?;
     let model = crate::run::prepare(&scene, Path::new(""), &progress).context("building the beam")?;
     let (mesh, dofs) = (&model.data.mesh, &model.setup.dofs);
     let fixed_vertices = model.setup.fixes[0].1.len() / 3;
@@ -318,7 +321,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         &magnitude,
         None,
         &model.setup,
-        &args.out,
+        set.staging(),
         converged,
         &picture,
     )?;
@@ -364,14 +367,15 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         newton_log: crate::report::log_entries(&solution.iterations),
         files,
     };
-    let summary_path = args.out.join(if converged { "summary.json" } else { "summary.unconverged.json" });
+    let summary_path = set.staging().join(if converged { "summary.json" } else { "summary.unconverged.json" });
     tetfem_io::write_atomic(&summary_path, |w| {
         serde_json::to_writer_pretty(&mut *w, &summary)?;
         w.write_all(b"\n")
     })?;
+    crate::run::commit_outputs(set)?;
     progress.finish();
     if !args.quiet {
-        eprintln!(
+        errln!(
             "max displacement {max_u:.6e} m at vertex {max_v}; {} Newton iterations, residual {:.3e} N; \
              assembly {assembly:.3} s, factorization {factorization:.3} s, solve {solve:.3} s; results in {}",
             solution.newton_iterations,
@@ -382,8 +386,8 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     match &solution.status {
         Status::Converged => Ok(ExitCode::SUCCESS),
         Status::NotConverged(reason) => {
-            eprintln!("error: the solve did not converge: {reason}");
-            eprintln!("  the last iterate is in {} (files marked 'unconverged')", args.out.display());
+            errln!("error: the solve did not converge: {reason}");
+            errln!("  the last iterate is in {} (files marked 'unconverged')", args.out.display());
             Ok(ExitCode::from(crate::EXIT_UNCONVERGED))
         }
     }

@@ -2,6 +2,7 @@
 //! prints; the physics lives in the libraries.
 
 mod beam;
+mod console;
 mod meshfile;
 mod model;
 mod plot;
@@ -45,9 +46,21 @@ enum Command {
 
 /// Exit code of a run that finished but did not converge (its files say `unconverged`).
 pub const EXIT_UNCONVERGED: u8 = 2;
+/// Exit code of every error: bad arguments or input, an output folder in use, a failed
+/// write. Nothing was replaced.
+const EXIT_ERROR: u8 = 1;
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // clap's own exit code for bad arguments is 2, which tetfem keeps for "computed but not
+    // converged".
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            // Help and --version go to stdout; a closed pipe there is no error.
+            let _ = e.print();
+            return if e.use_stderr() { ExitCode::from(EXIT_ERROR) } else { ExitCode::SUCCESS };
+        }
+    };
     let result = match cli.command {
         Command::Run(args) => run::run(&args),
         Command::Check(args) => run::check(&args),
@@ -56,14 +69,22 @@ fn main() -> ExitCode {
         Command::Study(args) => study::study(&args),
         Command::Beam(args) => beam::run(&args),
     };
+    console::flush();
     match result {
-        Ok(code) => code,
-        Err(err) => {
-            eprintln!("error: {err}");
-            for cause in err.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+        Ok(code) => match console::stdout_error() {
+            // What the command printed is its result (`info`, `check`): losing it is an error.
+            Some(e) if code == ExitCode::SUCCESS => {
+                console::errln!("error: writing to standard output: {e}");
+                ExitCode::from(EXIT_ERROR)
             }
-            ExitCode::FAILURE
+            _ => code,
+        },
+        Err(err) => {
+            console::errln!("error: {err}");
+            for cause in err.chain().skip(1) {
+                console::errln!("  caused by: {cause}");
+            }
+            ExitCode::from(EXIT_ERROR)
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Mesh files by extension: reading every supported tet format (and meshing STL surfaces),
 //! writing every writable one, and the `tetfem mesh` and `tetfem info` commands.
 
+use crate::console::{errln, outln};
 use crate::model::MeshData;
 use anyhow::{bail, Context, Result};
 use clap::Args;
@@ -213,9 +214,12 @@ pub fn write_mesh(path: &Path, data: &MeshData) -> Result<()> {
     let positions = mesh.vertices();
     match format_of(path)? {
         Format::Tetgen => {
+            // Both or neither: a new .node beside an old .ele would be another mesh.
             let base = path.with_extension("");
-            tetfem_io::write_atomic(base.with_extension("node"), |w| tetfem_io::write_tetgen_node(w, positions))?;
-            tetfem_io::write_atomic(base.with_extension("ele"), |w| tetfem_io::write_tetgen_ele(w, mesh.tets()))?;
+            let mut files = tetfem_io::AtomicFiles::new();
+            files.write(base.with_extension("node"), |w| tetfem_io::write_tetgen_node(w, positions))?;
+            files.write(base.with_extension("ele"), |w| tetfem_io::write_tetgen_ele(w, mesh.tets()))?;
+            files.commit()?;
         }
         Format::Medit => tetfem_io::write_atomic(path, |w| {
             tetfem_io::write_medit(w, mesh, regions.as_deref(), data.face_markers.as_deref())
@@ -275,7 +279,7 @@ pub fn mesh_command(args: &MeshArgs) -> Result<ExitCode> {
         (Format::Stl, Some(how)) => {
             let (data, report) = mesh_stl(&args.input, &how)?;
             if !args.quiet {
-                eprintln!(
+                errln!(
                     "{}: {} vertices, {} tets in {:.3} s; volume {:.6e} against the surface's {:.6e} ({:+.3} %)",
                     report.method,
                     data.mesh.num_vertices(),
@@ -299,7 +303,7 @@ pub fn mesh_command(args: &MeshArgs) -> Result<ExitCode> {
     };
     write_mesh(&args.output, &data)?;
     if !args.quiet {
-        eprintln!(
+        errln!(
             "wrote {} ({} vertices, {} tets)",
             args.output.display(),
             data.mesh.num_vertices(),
@@ -381,18 +385,18 @@ pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
         problems,
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&info)?);
+        outln!("{}", serde_json::to_string_pretty(&info)?);
     } else {
         let q = &info.quality;
-        println!(
+        outln!(
             "{}: {} vertices, {} tets, {} boundary faces",
             info.file, info.vertices, info.tets, info.boundary_faces
         );
-        println!(
+        outln!(
             "volume {:.8e}, bounding box ({:.6}, {:.6}, {:.6}) to ({:.6}, {:.6}, {:.6})",
             info.volume, lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
         );
-        println!(
+        outln!(
             "dihedral angles {:.2}° (tet {}) to {:.2}°; aspect ratio R/(3r) up to {:.3} (tet {}), mean {:.3}",
             q.min_dihedral_deg,
             q.worst_dihedral_tet,
@@ -402,16 +406,16 @@ pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
             q.mean_aspect_ratio
         );
         if !info.regions.is_empty() {
-            println!("regions (id: tets): {:?}", info.regions);
+            outln!("regions (id: tets): {:?}", info.regions);
         }
         if !info.boundary_markers.is_empty() {
-            println!("boundary markers (id: faces): {:?}", info.boundary_markers);
+            outln!("boundary markers (id: faces): {:?}", info.boundary_markers);
         }
         if info.problems.is_empty() {
-            println!("no problems found");
+            outln!("no problems found");
         }
         for p in &info.problems {
-            println!("problem: {p}");
+            outln!("problem: {p}");
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -1,5 +1,6 @@
 //! What a run tells its user: progress, the Newton table, memory.
 
+use crate::console::errln;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::{Duration, Instant};
 use tetfem_solve::IterationLog;
@@ -30,9 +31,10 @@ impl Progress {
         if self.quiet {
             return;
         }
-        // indicatif drops lines when stderr is not a terminal; logs still want them.
+        // indicatif drops lines when stderr is not a terminal; logs still want them. Both
+        // paths survive a closed stderr (indicatif ignores its write errors).
         if self.bar.is_hidden() {
-            eprintln!("{}", line.as_ref());
+            errln!("{}", line.as_ref());
         } else {
             self.bar.println(line.as_ref());
         }

@@ -1,5 +1,6 @@
 //! `tetfem run` and `tetfem check`: a scene file in, results and a report out.
 
+use crate::console::{errln, outln};
 use crate::model::{assembler_for, build_mesh, build_setup, MeshData, Selections, Setup};
 use crate::report::{argmax, magnitudes, newton_table, peak_memory_bytes, Progress};
 use crate::scene::{AnalysisModel, Scene, DEFAULT_SCENE};
@@ -135,6 +136,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let total = Instant::now();
     let progress = Progress::new(args.quiet);
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
+    let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
+    // Taken before any work, so a second run into the same folder fails at once.
+    let set = begin_outputs(&out_root)?;
     let model = prepare(&scene, &base, &progress)?;
     let Model { data, setup, mesh_time, setup_time } = &model;
     for w in &setup.warnings {
@@ -158,13 +162,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         Some(name) => Some((name.clone(), Selections::new(&scene, data, &base).nodes(name, "[output] probe")?)),
         None => None,
     };
-    let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
+    let staging = set.staging();
     let analyses = scene.analysis.model.to_vec();
     let mut summaries = Vec::new();
     let mut all_converged = true;
     for &analysis in &analyses {
         let dir =
-            if analyses.len() > 1 { out_root.join(format!("{analysis:?}").to_lowercase()) } else { out_root.clone() };
+            if analyses.len() > 1 { staging.join(format!("{analysis:?}").to_lowercase()) } else { staging.to_path_buf() };
         let (summary, converged) = run_analysis(&scene, &model, analysis, &dir, &progress, probe.as_ref())?;
         all_converged &= converged;
         summaries.push(summary);
@@ -196,23 +200,59 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         "peak_memory_bytes": peak_memory_bytes(),
         "analyses": summaries,
     });
-    std::fs::create_dir_all(&out_root).with_context(|| format!("creating {}", out_root.display()))?;
     let name = if all_converged { "summary.json" } else { "summary.unconverged.json" };
-    tetfem_io::write_atomic(out_root.join(name), |w| {
+    tetfem_io::write_atomic(staging.join(name), |w| {
         serde_json::to_writer_pretty(&mut *w, &summary)?;
         w.write_all(b"\n")
     })?;
+    commit_outputs(set)?;
     if !all_converged {
-        eprintln!(
+        errln!(
             "error: a solve did not converge; the last iterates are in {} (files marked 'unconverged')",
             out_root.display()
         );
         return Ok(ExitCode::from(crate::EXIT_UNCONVERGED));
     }
     if !args.quiet {
-        eprintln!("results in {}", out_root.display());
+        errln!("results in {}", out_root.display());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Locks the output folder `dir` and opens a staging folder in it for one run's results
+/// (see [`tetfem_io::OutputSet`]).
+pub fn begin_outputs(dir: &Path) -> Result<tetfem_io::OutputSet> {
+    tetfem_io::OutputSet::begin(dir).with_context(|| format!("opening the output folder {}", dir.display()))
+}
+
+/// Swaps a run's staged results into its output folder, replacing every entry a
+/// previous `tetfem run` or `tetfem beam` wrote there (see [`is_result_entry`]).
+pub fn commit_outputs(set: tetfem_io::OutputSet) -> Result<()> {
+    let dir = set.target().to_path_buf();
+    set.commit(is_result_entry).with_context(|| format!("putting the results in place in {}", dir.display()))
+}
+
+/// Whether `name` is an entry that `tetfem run` or `tetfem beam` writes into its output
+/// folder (in either its converged or its `unconverged` form): the previous set, which a
+/// new run replaces whole, so that no file of an earlier run with other outputs or another
+/// outcome stays beside the new ones.
+pub fn is_result_entry(name: &str) -> bool {
+    const FILES: [(&str, &str); 8] = [
+        ("summary", "json"),
+        ("result", "vtu"),
+        ("surface", "stl"),
+        ("deformed", "stl"),
+        ("deformed", "node"),
+        ("picture", "svg"),
+        ("beam", "svg"),
+        ("mesh", "ele"),
+    ];
+    if name == "linear" || name == "nonlinear" {
+        return true;
+    }
+    FILES.iter().any(|(base, ext)| {
+        name == format!("{base}.{ext}") || name == format!("{base}.unconverged.{ext}")
+    })
 }
 
 /// A scene's mesh and setup, checked to hold the body against rigid motion, with the
@@ -518,19 +558,19 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     let setup = build_setup(&scene, &data, &base)?;
     check_held(&data, &setup)?;
     let q = data.mesh.quality();
-    println!("scene: {origin}");
-    println!("mesh: {}", data.source);
-    println!(
+    outln!("scene: {origin}");
+    outln!("mesh: {}", data.source);
+    outln!(
         "  {} vertices, {} tets, volume {:.6e} m³",
         data.mesh.num_vertices(),
         data.mesh.num_tets(),
         data.mesh.total_volume()
     );
-    println!(
+    outln!(
         "  quality: dihedral angles {:.1}° to {:.1}°, max aspect ratio {:.2}",
         q.min_dihedral_deg, q.max_dihedral_deg, q.max_aspect_ratio
     );
-    println!(
+    outln!(
         "DOFs: {} in all, {} free ({})",
         setup.dofs.num_dofs(),
         setup.dofs.num_free(),
@@ -538,18 +578,18 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     );
     for (i, m) in setup.materials.iter().enumerate() {
         let n = setup.material_of.iter().filter(|&&k| k == i).count();
-        println!(
+        outln!(
             "material \"{}\": {:?}, μ = {:.4e} Pa, λ = {:.4e} Pa, {n} elements",
             m.name, m.model, m.lame.mu, m.lame.lambda
         );
     }
     for (name, dofs) in &setup.fixes {
-        println!("fix on \"{name}\": {} DOFs", dofs.len());
+        outln!("fix on \"{name}\": {} DOFs", dofs.len());
     }
     let asm = assembler_for(&data, &setup, AnalysisModel::Linear)?;
     let f = setup.dead_load(&asm);
     let total: [f64; 3] = [0, 1, 2].map(|c| f.iter().skip(c).step_by(3).sum());
-    println!(
+    outln!(
         "dead loads: total [{:.4e}, {:.4e}, {:.4e}] N; {} pressure loads",
         total[0],
         total[1],
@@ -563,7 +603,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                 format!("Newton, {} load step(s), rtol {:e}", scene.analysis.load_steps, scene.analysis.rtol)
             }
         };
-        println!("analysis {a:?}: {what}");
+        outln!("analysis {a:?}: {what}");
     }
     let start = Instant::now();
     let mut k = asm.new_stiffness();
@@ -572,7 +612,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     match scene.analysis.solver {
         crate::scene::SolverKind::Direct => {
             let chol = tetfem_solve::Cholesky::analyze(reduced.as_csmat(), scene.analysis.ordering)?;
-            println!(
+            outln!(
                 "factorization: {:?} ordering, nnz(L) = {}, about {:.2} GB for L (symbolic analysis took {:.2} s)",
                 chol.ordering(),
                 chol.factor_len(),
@@ -582,7 +622,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
         }
         crate::scene::SolverKind::ConjugateGradient => {
             let nnz = reduced.as_csmat().nnz();
-            println!(
+            outln!(
                 "conjugate gradients ({:?} preconditioner, rtol {:e}): nnz(K) = {nnz}, about {:.2} GB for K and \
                  the preconditioner; no factorization",
                 scene.analysis.preconditioner,
@@ -592,10 +632,10 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
         }
     }
     for w in &setup.warnings {
-        println!("warning: {w}");
+        outln!("warning: {w}");
     }
     let o = &scene.output;
-    println!(
+    outln!(
         "outputs in {}: vtu {}, surface_stl {}, course_stl {}, tetgen {}, picture {}",
         o.directory.display(),
         o.vtu,

@@ -4,6 +4,7 @@
 //! Every run is a separate `tetfem run` process on a generated scene, so its wall time and
 //! peak memory are its own.
 
+use crate::console::{errln, outln};
 use crate::scene::SolverKind;
 use crate::scene::{AnalysisModel, OneOrMany, Scene};
 use anyhow::{bail, Context, Result};
@@ -265,7 +266,10 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     let scene = Scene::read(&args.scene)?;
     let base = args.scene.parent().map(Path::to_path_buf).unwrap_or_default();
     let out = args.out.clone().unwrap_or_else(|| scene.output.directory.join("study"));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    // Every run and file of the study goes into a staging folder swapped in at the end, so
+    // `out` holds one complete study; a second study into it fails at once.
+    let set = crate::run::begin_outputs(&out)?;
+    let staging = set.staging().to_path_buf();
     let models: Vec<AnalysisModel> = if args.models.is_empty() {
         scene.analysis.model.to_vec()
     } else {
@@ -331,20 +335,20 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                             level - 1
                         );
                         if !args.quiet {
-                            eprintln!("study: {skip}");
+                            errln!("study: {skip}");
                         }
                         warnings.push(skip);
                         break;
                     }
                 }
                 let tag = format!("{}-level{level}", knob.replace([' ', '='], "_"));
-                let dir = out.join(&tag);
-                std::fs::create_dir_all(&dir)?;
+                let dir = staging.join(&tag);
+                std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
                 if level_scenes[level].is_none() {
-                    let (s, fine) = refined(&scene, &base, level, &out, coarse.as_ref())?;
+                    let (s, fine) = refined(&scene, &base, level, &staging, coarse.as_ref())?;
                     if let (Some(coarse), Some(fine)) = (&coarse, fine) {
                         for w in selection_drift(&coarse.extents, &fine.extents, level, coarse.size) {
-                            eprintln!("warning: {w}");
+                            errln!("warning: {w}");
                             warnings.push(w);
                         }
                     }
@@ -355,7 +359,15 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 s.analysis.rtol = rtol;
                 s.analysis.solver = solver;
                 s.mesh.order = order;
-                s.output.directory = dir.clone();
+                // The scene names where its results end up, so it can be run again from there;
+                // this study's run writes them into the staging folder (`--out`).
+                s.output.directory = out.join(&tag);
+                if let Some(file) = &s.mesh.file {
+                    if file.parent() == Some(staging.as_path()) {
+                        // A refined mesh of this study, beside the scene's folder in either place.
+                        s.mesh.file = Some(Path::new("..").join(file.file_name().expect("a mesh file name")));
+                    }
+                }
                 s.output.vtu = false;
                 s.output.surface_stl = false;
                 s.output.picture = false;
@@ -363,12 +375,14 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 s.output.tetgen = false;
                 s.output.probe = probe.clone();
                 let scene_path = dir.join("scene.toml");
-                std::fs::write(&scene_path, toml::to_string(&s).context("writing a study scene")?)?;
+                let text = toml::to_string(&s).context("writing a study scene")?;
+                tetfem_io::write_atomic(&scene_path, |w| w.write_all(text.as_bytes()))?;
                 if !args.quiet {
-                    eprintln!("study: {knob}, level {level} ...");
+                    errln!("study: {knob}, level {level} ...");
                 }
                 let status = Command::new(&exe)
-                    .args(["run", "--quiet"])
+                    .args(["run", "--quiet", "--out"])
+                    .arg(&dir)
                     .arg(&scene_path)
                     .status()
                     .with_context(|| format!("running {}", scene_path.display()))?;
@@ -376,9 +390,9 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                     ["summary.json", "summary.unconverged.json"].iter().map(|f| dir.join(f)).find(|p| p.exists());
                 let Some(summary_file) = summary_file else {
                     bail!(
-                        "study run {} failed (status {status}); run it alone to see why: tetfem run {}",
-                        tag,
-                        scene_path.display()
+                        "study run {tag} ({knob}, level {level}) failed ({status}); its error is printed above; \
+                         nothing was written to {}",
+                        out.display()
                     );
                 };
                 let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary_file)?)?;
@@ -418,8 +432,8 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
         }
     }
     let estimates = estimate_errors(&mut rows);
-    write_csv(&out.join("study.csv"), &rows)?;
-    tetfem_io::write_atomic(out.join("study.json"), |w| {
+    write_csv(&staging.join("study.csv"), &rows)?;
+    tetfem_io::write_atomic(staging.join("study.json"), |w| {
         serde_json::to_writer_pretty(
             &mut *w,
             &serde_json::json!({
@@ -441,13 +455,33 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
         )?;
         w.write_all(b"\n")
     })?;
-    crate::plot::error_vs_time(&out.join("study.svg"), &out.join("study.png"), &rows_for_plot(&rows))?;
-    print!("{}", table(&rows, &estimates));
+    crate::plot::error_vs_time(&staging.join("study.svg"), &staging.join("study.png"), &rows_for_plot(&rows))?;
+    set.commit(is_study_entry).with_context(|| format!("putting the study in place in {}", out.display()))?;
+    crate::console::out(format_args!("{}", table(&rows, &estimates)));
     for w in &warnings {
-        println!("warning: {w}");
+        outln!("warning: {w}");
     }
-    println!("wrote {}/study.csv, study.json, study.svg and study.png", out.display());
+    outln!("wrote {}/study.csv, study.json, study.svg and study.png", out.display());
+    let unconverged = rows.iter().filter(|r| !r.converged).count();
+    if unconverged > 0 {
+        errln!(
+            "error: {unconverged} of the study's {} runs did not converge (rows marked NOT CONVERGED); their \
+             error estimates are not to be trusted",
+            rows.len()
+        );
+        return Ok(ExitCode::from(crate::EXIT_UNCONVERGED));
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Whether `name` is an entry `tetfem study` writes into its folder: the previous study,
+/// which a new one replaces whole (its files, the refined meshes `mesh-levelN.mesh` and a
+/// folder `KNOB-levelN` per run).
+fn is_study_entry(name: &str) -> bool {
+    let level_number = |n: &str| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit());
+    matches!(name, "study.csv" | "study.json" | "study.svg" | "study.png")
+        || name.strip_prefix("mesh-level").and_then(|r| r.strip_suffix(".mesh")).is_some_and(level_number)
+        || name.rsplit_once("-level").is_some_and(|(knob, n)| !knob.is_empty() && level_number(n))
 }
 
 /// The error model of one knob: how its estimates were made.
@@ -643,6 +677,16 @@ mod tests {
                 order_used: None,
             })
             .collect()
+    }
+
+    #[test]
+    fn a_study_replaces_its_own_entries_only() {
+        for name in ["study.csv", "study.png", "mesh-level2.mesh", "linear-level0", "nonlinear_rtol_1e-6_P2-level12"] {
+            assert!(is_study_entry(name), "{name}");
+        }
+        for name in ["notes.txt", "mesh-level.mesh", "mesh-levelx.mesh", "-level1", "linear-level", "study.toml"] {
+            assert!(!is_study_entry(name), "{name}");
+        }
     }
 
     /// q = 1 + h²: each row gets its level's Richardson error, and the table the cost of
