@@ -388,13 +388,16 @@ pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
         outln!("{}", serde_json::to_string_pretty(&info)?);
     } else {
         let q = &info.quality;
-        outln!(
-            "{}: {} vertices, {} tets, {} boundary faces",
-            info.file, info.vertices, info.tets, info.boundary_faces
-        );
+        outln!("{}: {} vertices, {} tets, {} boundary faces", info.file, info.vertices, info.tets, info.boundary_faces);
         outln!(
             "volume {:.8e}, bounding box ({:.6}, {:.6}, {:.6}) to ({:.6}, {:.6}, {:.6})",
-            info.volume, lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+            info.volume,
+            lo.x,
+            lo.y,
+            lo.z,
+            hi.x,
+            hi.y,
+            hi.z
         );
         outln!(
             "dihedral angles {:.2}° (tet {}) to {:.2}°; aspect ratio R/(3r) up to {:.3} (tet {}), mean {:.3}",

@@ -167,8 +167,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let mut summaries = Vec::new();
     let mut all_converged = true;
     for &analysis in &analyses {
-        let dir =
-            if analyses.len() > 1 { staging.join(format!("{analysis:?}").to_lowercase()) } else { staging.to_path_buf() };
+        let dir = if analyses.len() > 1 {
+            staging.join(format!("{analysis:?}").to_lowercase())
+        } else {
+            staging.to_path_buf()
+        };
         let (summary, converged) = run_analysis(&scene, &model, analysis, &dir, &progress, probe.as_ref())?;
         all_converged &= converged;
         summaries.push(summary);
@@ -250,9 +253,7 @@ pub fn is_result_entry(name: &str) -> bool {
     if name == "linear" || name == "nonlinear" {
         return true;
     }
-    FILES.iter().any(|(base, ext)| {
-        name == format!("{base}.{ext}") || name == format!("{base}.unconverged.{ext}")
-    })
+    FILES.iter().any(|(base, ext)| name == format!("{base}.{ext}") || name == format!("{base}.unconverged.{ext}"))
 }
 
 /// A scene's mesh and setup, checked to hold the body against rigid motion, with the
@@ -568,7 +569,9 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     );
     outln!(
         "  quality: dihedral angles {:.1}° to {:.1}°, max aspect ratio {:.2}",
-        q.min_dihedral_deg, q.max_dihedral_deg, q.max_aspect_ratio
+        q.min_dihedral_deg,
+        q.max_dihedral_deg,
+        q.max_aspect_ratio
     );
     outln!(
         "DOFs: {} in all, {} free ({})",
@@ -580,7 +583,10 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
         let n = setup.material_of.iter().filter(|&&k| k == i).count();
         outln!(
             "material \"{}\": {:?}, μ = {:.4e} Pa, λ = {:.4e} Pa, {n} elements",
-            m.name, m.model, m.lame.mu, m.lame.lambda
+            m.name,
+            m.model,
+            m.lame.mu,
+            m.lame.lambda
         );
     }
     for (name, dofs) in &setup.fixes {
