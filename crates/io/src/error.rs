@@ -62,7 +62,7 @@ pub enum IoError {
         "{}: another tetfem ({}) is writing its results into this folder; wait for it to finish or choose \
          another output folder (lock file {})",
         .dir.display(),
-        match .pid { Some(pid) => format!("process {pid}"), None => "process".to_string() },
+        match .pid { Some(pid) => format!("process {pid}"), None => "its pid not yet written".to_string() },
         .dir.join(crate::LOCK_FILE).display()
     )]
     Locked {
