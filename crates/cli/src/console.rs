@@ -46,14 +46,14 @@ fn note_stdout(result: std::io::Result<()>) {
     }
 }
 
-/// `println!` that survives a closed standard output (see [`out`](crate::console::out)).
+/// `println!` that survives a closed standard output (see [`out`]).
 macro_rules! outln {
     ($($arg:tt)*) => {
         $crate::console::out(format_args!("{}\n", format_args!($($arg)*)))
     };
 }
 
-/// `eprintln!` that survives a closed standard error (see [`err`](crate::console::err)).
+/// `eprintln!` that survives a closed standard error (see [`err`]).
 macro_rules! errln {
     ($($arg:tt)*) => {
         $crate::console::err(format_args!("{}\n", format_args!($($arg)*)))
