@@ -59,7 +59,8 @@ const COMMIT_HEADER: &str = "tetfem output set 1";
 /// ```
 #[derive(Debug)]
 pub struct OutputSet {
-    // Dropped before the lock: the staging folder goes while the folder is still held.
+    // Dropped before the lock, so an uncommitted staging folder is deleted (by TempDir,
+    // which removes links inside, never following them) while the folder is still held.
     staging: Option<TempDir>,
     target: PathBuf,
     _lock: FolderLock,
@@ -122,14 +123,6 @@ impl OutputSet {
         // the lock finishes it, so the staging folder must outlive an error too.
         let staging = staging.keep();
         swap(&self.target, &staging, &plan)
-    }
-}
-
-impl Drop for OutputSet {
-    fn drop(&mut self) {
-        // An uncommitted set is deleted by TempDir's own drop (symbolic links inside are
-        // removed, never followed).
-        self.staging.take();
     }
 }
 
