@@ -9,6 +9,7 @@ mod report;
 mod run;
 mod scene;
 mod study;
+mod validate;
 mod vtk;
 
 use clap::{Parser, Subcommand};

@@ -36,10 +36,8 @@ pub struct MeshData {
 /// Builds the mesh of a scene; file paths are relative to `base`.
 pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
     let spec = &scene.mesh;
+    // `unit`, `scale` and `translate` are in range: `validate::problems` checked them.
     let unit = spec.unit.metres() * spec.scale;
-    if !(unit.is_finite() && unit > 0.0) || spec.translate.iter().any(|t| !t.is_finite()) {
-        bail!("[mesh]: scale must be positive and finite and translate finite, got scale {}", spec.scale);
-    }
     let mut meshing = None;
     let mut data = if let Some(grid) = &spec.grid {
         let split = match grid.split {
@@ -132,7 +130,7 @@ impl<'a> Selections<'a> {
         } else if let Some(n) = &spec.nodes {
             Region::Nodes(n.clone())
         } else if let Some(file) = &spec.nodes_file {
-            Region::Nodes(read_node_list(&self.base.join(file), name)?)
+            Region::Nodes(read_node_list(&self.base.join(file), name, self.data.mesh.num_vertices())?)
         } else if spec.all == Some(true) {
             Region::All
         } else if spec.all == Some(false) {
@@ -273,9 +271,12 @@ fn describe_bbox(mesh: &TetMesh) -> String {
     format!("({:.4}, {:.4}, {:.4}) to ({:.4}, {:.4}, {:.4}) m", lo.x, lo.y, lo.z, hi.x, hi.y, hi.z)
 }
 
-fn read_node_list(path: &Path, name: &str) -> Result<Vec<usize>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("[selection.{name}] nodes_file {}", path.display()))?;
+/// The node indices of a `nodes_file`, each checked against the mesh's `vertices`; a word
+/// that is not one is quoted alone (shortened), with its line, so a file of another kind
+/// does not flood the message.
+fn read_node_list(path: &Path, name: &str, vertices: usize) -> Result<Vec<usize>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("[selection.{name}] nodes_file = \"{}\"", path.display()))?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("");
@@ -283,17 +284,37 @@ fn read_node_list(path: &Path, name: &str) -> Result<Vec<usize>> {
             if word.is_empty() {
                 continue;
             }
-            let n = word.parse().with_context(|| {
-                format!(
-                    "{} line {}: expected a node index (non-negative integer), found {word:?}",
+            let Ok(n) = word.parse::<usize>() else {
+                bail!(
+                    "{} line {}: [selection.{name}] nodes_file: expected a node index (an integer from 0 to {}), \
+                     found {}",
                     path.display(),
-                    i + 1
-                )
-            })?;
+                    i + 1,
+                    vertices.saturating_sub(1),
+                    shortened(word)
+                );
+            };
+            if n >= vertices {
+                bail!(
+                    "{} line {}: [selection.{name}] nodes_file: node {n} is out of range: the mesh has {vertices} \
+                     vertices, numbered from 0 to {}",
+                    path.display(),
+                    i + 1,
+                    vertices.saturating_sub(1)
+                );
+            }
             out.push(n);
         }
     }
     Ok(out)
+}
+
+/// A word of a file quoted for a message, cut to 40 characters.
+fn shortened(word: &str) -> String {
+    match word.char_indices().nth(40) {
+        Some((cut, _)) => format!("`{}…`", &word[..cut]),
+        None => format!("`{word}`"),
+    }
 }
 
 /// One material as the scene gives it.
@@ -341,13 +362,8 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
         if m.youngs < 1e3 {
             warnings.push(format!(
                 "material \"{name}\": E = {} Pa is below 1 kPa, softer than any gel; is the unit right (E is in pascals)?",
-                m.youngs
+                crate::validate::num(m.youngs)
             ));
-        }
-        if let Some(rho) = m.density {
-            if !(rho.is_finite() && rho > 0.0) {
-                bail!("[[material]] \"{name}\": density must be positive and finite, got {rho}");
-            }
         }
         let tets = match &m.elements {
             Some(s) => sel.elements(s, &format!("material \"{name}\""))?,
@@ -383,7 +399,35 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     let n = 3 * quadratic.as_ref().map_or(mesh.num_vertices(), QuadraticNodes::num_nodes);
     let mut fixed: Vec<(usize, f64)> = Vec::new();
     let mut fixes = Vec::new();
-    for f in &scene.fix {
+    // Who prescribed each DOF, and to what: a DOF holds one value, and DofMap would keep
+    // the last one silently.
+    let mut holder: Vec<Option<(usize, f64)>> = vec![None; n];
+    let mut hold = |d: usize, value: f64, by: usize| -> Result<()> {
+        match holder[d] {
+            Some((first, w)) if w != value => {
+                let what = |i: usize| match scene.fix.get(i) {
+                    Some(f) => format!("[[fix]] number {} (selection \"{}\")", i + 1, f.selection),
+                    None => "tetfem, as the node belongs to no tet,".to_string(),
+                };
+                bail!(
+                    "{} prescribes u{} = {} m at node {}, but {} prescribes {} m there: a displacement component \
+                     holds one value; make the fixes' selections disjoint or their displacements agree",
+                    what(by),
+                    ["x", "y", "z"][d % 3],
+                    crate::validate::num(value),
+                    d / 3,
+                    what(first),
+                    crate::validate::num(w)
+                );
+            }
+            Some(_) => Ok(()),
+            None => {
+                holder[d] = Some((by, value));
+                Ok(())
+            }
+        }
+    };
+    for (i, f) in scene.fix.iter().enumerate() {
         let nodes = sel.dof_nodes(&f.selection, "a [[fix]]", quadratic.as_ref())?;
         let mut dofs = Vec::new();
         for &v in &nodes {
@@ -393,6 +437,7 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
                     Component::Y => 1,
                     Component::Z => 2,
                 };
+                hold(3 * v + k, f.displacement[k], i)?;
                 fixed.push((3 * v + k, f.displacement[k]));
                 dofs.push(3 * v + k);
             }
@@ -401,6 +446,9 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     }
     // Vertices no tet uses carry no stiffness: hold them so K stays definite.
     for &v in &data.report.unreferenced {
+        for c in 0..3 {
+            hold(3 * v + c, 0.0, usize::MAX)?;
+        }
         fixed.extend((0..3).map(|c| (3 * v + c, 0.0)));
     }
     if !data.report.unreferenced.is_empty() {

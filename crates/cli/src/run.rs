@@ -135,8 +135,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let total = Instant::now();
     let progress = Progress::new(args.quiet);
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
+    let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
+    crate::validate::output_dir_writable(&out_root, if args.out.is_some() { "--out" } else { "[output] directory" })?;
     let model = prepare(&scene, &base, &progress)?;
-    let Model { data, setup, mesh_time, setup_time } = &model;
+    let Model { data, setup, mesh_time, setup_time, probe } = &model;
     for w in &setup.warnings {
         progress.println(format!("warning: {w}"));
     }
@@ -154,11 +156,6 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         quality.min_dihedral_deg,
         quality.max_aspect_ratio
     ));
-    let probe = match &scene.output.probe {
-        Some(name) => Some((name.clone(), Selections::new(&scene, data, &base).nodes(name, "[output] probe")?)),
-        None => None,
-    };
-    let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
     let analyses = scene.analysis.model.to_vec();
     let mut summaries = Vec::new();
     let mut all_converged = true;
@@ -226,9 +223,12 @@ pub struct Model {
     pub mesh_time: f64,
     /// Seconds resolving the setup.
     pub setup_time: f64,
+    /// The `[output] probe` selection's name and nodes.
+    pub probe: Option<(String, Vec<usize>)>,
 }
 
-/// The first stages of every run: scene → mesh → setup; file paths are relative to `base`.
+/// The first stages of every run and check: scene → mesh → setup and probe; file paths are
+/// relative to `base`.
 pub fn prepare(scene: &Scene, base: &Path, progress: &Progress) -> Result<Model> {
     let t = progress.stage("reading the mesh");
     let data = build_mesh(scene, base)?;
@@ -236,7 +236,11 @@ pub fn prepare(scene: &Scene, base: &Path, progress: &Progress) -> Result<Model>
     let t = progress.stage("resolving selections, materials, fixes and loads");
     let setup = build_setup(scene, &data, base)?;
     check_held(&data, &setup)?;
-    Ok(Model { data, setup, mesh_time, setup_time: t.elapsed().as_secs_f64() })
+    let probe = match &scene.output.probe {
+        Some(name) => Some((name.clone(), Selections::new(scene, &data, base).nodes(name, "[output] probe")?)),
+        None => None,
+    };
+    Ok(Model { data, setup, mesh_time, setup_time: t.elapsed().as_secs_f64(), probe })
 }
 
 /// The elements of one analysis and its dead load.
@@ -514,9 +518,8 @@ pub fn write_results(
 /// Prints what a run would build and compute, without solving.
 pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
-    let data = build_mesh(&scene, &base)?;
-    let setup = build_setup(&scene, &data, &base)?;
-    check_held(&data, &setup)?;
+    crate::validate::output_dir_writable(&scene.output.directory, "[output] directory")?;
+    let Model { data, setup, probe, .. } = prepare(&scene, &base, &Progress::new(true))?;
     let q = data.mesh.quality();
     println!("scene: {origin}");
     println!("mesh: {}", data.source);
@@ -545,6 +548,9 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     }
     for (name, dofs) in &setup.fixes {
         println!("fix on \"{name}\": {} DOFs", dofs.len());
+    }
+    if let Some((name, nodes)) = &probe {
+        println!("probe \"{name}\": mean displacement of {} nodes", nodes.len());
     }
     let asm = assembler_for(&data, &setup, AnalysisModel::Linear)?;
     let f = setup.dead_load(&asm);

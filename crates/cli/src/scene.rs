@@ -2,6 +2,7 @@
 //! loads, analysis and outputs. Every key is documented here; every table rejects keys it
 //! does not know, naming the file, line and column and the keys allowed there.
 
+use crate::validate;
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -441,13 +442,68 @@ pub enum AnalysisModel {
 }
 
 /// A value or a list of values.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum OneOrMany<T> {
     /// One value.
     One(T),
     /// Several values.
     Many(Vec<T>),
+}
+
+/// The values a [`OneOrMany`] may hold, in words, for the message when a scene gives
+/// something else (serde's untagged enums say only "did not match any variant").
+pub trait Choices {
+    /// E.g. `"linear" or "nonlinear"`.
+    const CHOICES: &'static str;
+}
+
+impl Choices for AnalysisModel {
+    const CHOICES: &'static str = "\"linear\" or \"nonlinear\"";
+}
+
+/// One of a [`OneOrMany`]'s values, read from a string only, so that anything else gets a
+/// message naming the [`Choices`].
+struct Choice<T>(T);
+
+impl<'de, T: Deserialize<'de> + Choices> Deserialize<'de> for Choice<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> std::result::Result<Self, D::Error> {
+        struct Visit<T>(std::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de> + Choices> serde::de::Visitor<'de> for Visit<T> {
+            type Value = Choice<T>;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(T::CHOICES)
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Self::Value, E> {
+                use serde::de::IntoDeserializer;
+                T::deserialize(v.into_deserializer()).map(Choice)
+            }
+        }
+        deserializer.deserialize_any(Visit(std::marker::PhantomData))
+    }
+}
+
+impl<'de, T: Deserialize<'de> + Choices> Deserialize<'de> for OneOrMany<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> std::result::Result<Self, D::Error> {
+        struct Visit<T>(std::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de> + Choices> serde::de::Visitor<'de> for Visit<T> {
+            type Value = OneOrMany<T>;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "{}, or a list of them", T::CHOICES)
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Self::Value, E> {
+                Choice::<T>::deserialize(serde::de::value::StrDeserializer::new(v)).map(|c| OneOrMany::One(c.0))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Self::Value, A::Error> {
+                let mut items = Vec::new();
+                while let Some(Choice(item)) = seq.next_element::<Choice<T>>()? {
+                    items.push(item);
+                }
+                Ok(OneOrMany::Many(items))
+            }
+        }
+        deserializer.deserialize_any(Visit(std::marker::PhantomData))
+    }
 }
 
 impl<T: Clone> OneOrMany<T> {
@@ -516,11 +572,16 @@ impl Scene {
     /// Parses a scene; `origin` names the file in messages.
     ///
     /// # Errors
-    /// Syntax errors, unknown keys (with the keys allowed there), wrong types, and scenes
-    /// that are inconsistent on their face (two shape keys in one selection, no load kind).
+    /// Syntax errors, unknown keys (with the keys allowed there), wrong types, scenes that
+    /// are inconsistent on their face (two shape keys in one selection, no load kind), and
+    /// every value [`validate::problems`] refuses, each with its key, value and line.
     pub fn parse(text: &str, origin: &str) -> Result<Scene> {
-        let scene: Scene = toml::from_str(text).map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
-        scene.check_shape(origin)?;
+        let scene: Scene = toml::from_str(text).map_err(|e| anyhow::anyhow!(syntax_message(&e, text, origin)))?;
+        validate::shape(&scene).map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+        let problems = validate::problems(&scene);
+        if !problems.is_empty() {
+            bail!(validate::located(&problems, origin, Some(text)));
+        }
         Ok(scene)
     }
 
@@ -532,65 +593,6 @@ impl Scene {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading the scene file {}", path.display()))?;
         Scene::parse(&text, &path.display().to_string())
-    }
-
-    fn check_shape(&self, origin: &str) -> Result<()> {
-        let m = &self.mesh;
-        let sources = [m.grid.is_some(), m.file.is_some(), m.stl.is_some()].iter().filter(|&&b| b).count();
-        if sources != 1 {
-            bail!(
-                "{origin}: [mesh] needs exactly one of `box = {{ vertices = [..], spacing = .. }}`, `file = \"..\"` \
-                 or `stl = \"..\"`"
-            );
-        }
-        let methods = [m.voxel_size.is_some(), m.voxels.is_some(), m.tetgen.is_some()].iter().filter(|&&b| b).count();
-        if m.stl.is_some() && methods != 1 {
-            bail!("{origin}: [mesh] `stl` needs exactly one of `voxel_size`, `voxels` or `tetgen`");
-        }
-        if !(1..=2).contains(&m.order) {
-            bail!("{origin}: [mesh] order must be 1 (4-node tets) or 2 (10-node tets), got {}", m.order);
-        }
-        if m.stl.is_none() && methods > 0 {
-            bail!("{origin}: [mesh] `voxel_size`, `voxels` and `tetgen` mesh an `stl` surface; there is none");
-        }
-        for (name, s) in &self.selection {
-            let keys = s.shape_keys();
-            if keys.len() != 1 {
-                bail!(
-                    "{origin}: [selection.{name}] needs exactly one shape key (side, box, relative_box, plane, \
-                     half_space, sphere, nodes, nodes_file, marker, region, all), found {}",
-                    if keys.is_empty() { "none".to_string() } else { keys.join(", ") }
-                );
-            }
-        }
-        if self.material.is_empty() {
-            bail!("{origin}: the scene has no [[material]]");
-        }
-        for (i, l) in self.load.iter().enumerate() {
-            let kinds = l.kinds();
-            if kinds.len() != 1 {
-                bail!(
-                    "{origin}: [[load]] number {} needs exactly one of node_force, total_force, traction, pressure, \
-                     gravity, found {}",
-                    i + 1,
-                    if kinds.is_empty() { "none".to_string() } else { kinds.join(", ") }
-                );
-            }
-            if l.selection.is_none() && l.gravity.is_none() {
-                bail!("{origin}: [[load]] number {} ({}) needs a `selection`", i + 1, kinds[0]);
-            }
-        }
-        let a = &self.analysis;
-        if !(a.cg_rtol > 0.0 && a.cg_rtol < 1.0) {
-            bail!("{origin}: [analysis] cg_rtol must lie between 0 and 1 (e.g. 1e-10), got {}", a.cg_rtol);
-        }
-        if a.cg_max_iterations == 0 {
-            bail!("{origin}: [analysis] cg_max_iterations must be at least 1");
-        }
-        if self.analysis.model.to_vec().is_empty() {
-            bail!("{origin}: [analysis] model is an empty list");
-        }
-        Ok(())
     }
 }
 
@@ -632,4 +634,20 @@ impl LoadSpec {
         ];
         pairs.into_iter().filter(|p| p.1).map(|p| p.0).collect()
     }
+}
+
+/// A TOML error as `origin line L, column C: [table] key: message`, the key found from the
+/// document where it parses (toml's own text names neither the table nor the key).
+fn syntax_message(e: &toml::de::Error, text: &str, origin: &str) -> String {
+    let Some(span) = e.span() else { return format!("{origin}: {}", e.message()) };
+    let line = validate::line_at(text, span.start);
+    let line_start = text[..span.start.min(text.len())].rfind('\n').map_or(0, |i| i + 1);
+    let column = 1 + text[line_start..span.start.min(text.len())].chars().count();
+    let key = toml::de::DeTable::parse(text)
+        .ok()
+        .map(|doc| validate::key_at(doc.get_ref(), span.start))
+        .filter(|p| !p.is_empty())
+        .map(|p| format!("{}: ", validate::key_name(&p)))
+        .unwrap_or_default();
+    format!("{origin} line {line}, column {column}: {key}{}", e.message().trim_end())
 }

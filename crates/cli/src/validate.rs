@@ -1,0 +1,644 @@
+//! Every check of a scene's values that needs no mesh, in one place: `tetfem check`, `run`
+//! and `study` reach it through [`Scene::parse`], `tetfem beam` and `study`'s own flags call
+//! [`problems`] on the scene they build, so no command accepts what another refuses.
+//!
+//! A refused value is an [`Invalid`]: the key with its table path, the value given and what
+//! is allowed. [`located`] adds the scene file and, from the TOML document's spans, the line.
+
+use crate::scene::{AnalysisModel, LoadSpec, Scene, SelectionSpec};
+use std::fmt;
+use std::path::Path;
+
+/// Lengths in metres outside this range (grid spacings, voxel sizes, extents) make element
+/// volumes (length³) and stiffness products under- or overflow double precision.
+pub const LENGTH_RANGE_M: (f64, f64) = (1e-100, 1e100);
+
+/// Elastic moduli in pascals outside this range make the squared stresses, residuals and
+/// energies that the solvers compare under- or overflow double precision: Newton then sees
+/// a zero residual where there is none, or an infinite one.
+pub const MODULUS_RANGE_PA: (f64, f64) = (1e-30, 1e30);
+
+/// One step of a key's path from the root of the scene document.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Step {
+    /// A key of a table.
+    Key(String),
+    /// An entry of an array (of tables, or of values), 0-based.
+    Index(usize),
+}
+
+/// A value of a scene that tetfem refuses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Invalid {
+    /// The key's path from the document root: `analysis` › `rtol`, `material` › 0 › `youngs`.
+    pub path: Vec<Step>,
+    /// The value as given (TOML spelling: `nan`, `[0, 0, 1]`, `""`).
+    pub value: String,
+    /// What is allowed, and why.
+    pub allowed: String,
+}
+
+impl Invalid {
+    fn new(path: &[Step], value: impl Into<String>, allowed: impl Into<String>) -> Self {
+        Invalid { path: path.to_vec(), value: value.into(), allowed: allowed.into() }
+    }
+
+    /// The key as a person reads it: `[analysis] rtol`, `[[material]] number 2 youngs`,
+    /// `[mesh] box.spacing`, `[selection.left] sphere.radius`.
+    pub fn key(&self) -> String {
+        key_name(&self.path)
+    }
+}
+
+impl fmt::Display for Invalid {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {}: {}", self.key(), self.value, self.allowed)
+    }
+}
+
+/// A key path as a person reads it (see [`Invalid::key`]).
+pub fn key_name(path: &[Step]) -> String {
+    let name = |s: &Step| match s {
+        Step::Key(k) => k.clone(),
+        Step::Index(i) => format!("number {}", i + 1),
+    };
+    let (table, rest) = match path {
+        [Step::Key(t), Step::Index(i), rest @ ..] => (format!("[[{t}]] number {}", i + 1), rest),
+        [Step::Key(t), Step::Key(name), rest @ ..] if t == "selection" => (format!("[selection.{name}]"), rest),
+        [Step::Key(t), rest @ ..] => (format!("[{t}]"), rest),
+        _ => return "the scene".into(),
+    };
+    if rest.is_empty() {
+        return table;
+    }
+    let mut key = String::new();
+    for s in rest {
+        match s {
+            Step::Key(_) if !key.is_empty() => key.push('.'),
+            Step::Index(_) => key.push(' '),
+            Step::Key(_) => {}
+        }
+        key.push_str(&name(s));
+    }
+    format!("{table} {key}")
+}
+
+/// A number as TOML spells it, short: `nan`, `-inf`, `1e-300`, `0.025`.
+pub fn num(x: f64) -> String {
+    if x.is_nan() {
+        "nan".into()
+    } else if x.is_infinite() {
+        if x > 0.0 { "inf" } else { "-inf" }.into()
+    } else if x == 0.0 || (1e-5..1e16).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+fn vec3(v: &[f64; 3]) -> String {
+    format!("[{}, {}, {}]", num(v[0]), num(v[1]), num(v[2]))
+}
+
+fn quoted(s: &str) -> String {
+    format!("{s:?}")
+}
+
+fn path(steps: &[&str]) -> Vec<Step> {
+    steps.iter().map(|s| Step::Key(s.to_string())).collect()
+}
+
+fn at(prefix: &[Step], key: &str) -> Vec<Step> {
+    let mut p = prefix.to_vec();
+    p.push(Step::Key(key.into()));
+    p
+}
+
+/// The values of `scene` that tetfem refuses, in document order, each naming its key.
+pub fn problems(scene: &Scene) -> Vec<Invalid> {
+    let mut out = Vec::new();
+    mesh(scene, &mut out);
+    for (name, s) in &scene.selection {
+        selection(&[Step::Key("selection".into()), Step::Key(name.clone())], s, &mut out);
+    }
+    let defined = |p: &[Step], name: &str, out: &mut Vec<Invalid>| {
+        if !scene.selection.contains_key(name) {
+            let known: Vec<String> = scene.selection.keys().map(|k| quoted(k)).collect();
+            let known = if known.is_empty() { "none".to_string() } else { known.join(", ") };
+            out.push(Invalid::new(
+                p,
+                quoted(name),
+                format!("is not defined: must name a [selection.NAME] table of the scene (defined: {known})"),
+            ));
+        }
+    };
+    for (i, m) in scene.material.iter().enumerate() {
+        let p = [Step::Key("material".into()), Step::Index(i)];
+        material(&p, m.youngs, m.poisson, m.density, &mut out);
+        if let Some(s) = &m.elements {
+            defined(&at(&p, "elements"), s, &mut out);
+        }
+    }
+    for (i, f) in scene.fix.iter().enumerate() {
+        let p = [Step::Key("fix".into()), Step::Index(i)];
+        defined(&at(&p, "selection"), &f.selection, &mut out);
+        if f.components.is_empty() {
+            out.push(Invalid::new(
+                &at(&p, "components"),
+                "[]",
+                "holds nothing: list one or more of \"x\", \"y\", \"z\" (or leave the key out to hold all three)",
+            ));
+        }
+        if f.displacement.iter().any(|d| !d.is_finite()) {
+            out.push(Invalid::new(
+                &at(&p, "displacement"),
+                vec3(&f.displacement),
+                "must be three finite numbers, in metres",
+            ));
+        }
+    }
+    for (i, l) in scene.load.iter().enumerate() {
+        let p = [Step::Key("load".into()), Step::Index(i)];
+        if let Some(s) = &l.selection {
+            defined(&at(&p, "selection"), s, &mut out);
+        }
+        load(&p, l, &mut out);
+    }
+    analysis(scene, &mut out);
+    let o = &scene.output;
+    if o.directory.as_os_str().is_empty() {
+        out.push(Invalid::new(
+            &path(&["output", "directory"]),
+            "\"\"",
+            "must name a folder (relative to the working directory); write \".\" for the working directory itself",
+        ));
+    }
+    if let Some(probe) = &o.probe {
+        defined(&path(&["output", "probe"]), probe, &mut out);
+    }
+    out
+}
+
+fn mesh(scene: &Scene, out: &mut Vec<Invalid>) {
+    let m = &scene.mesh;
+    let (lo, hi) = LENGTH_RANGE_M;
+    if !(m.scale.is_finite() && m.scale > 0.0 && m.scale.is_normal()) {
+        out.push(Invalid::new(
+            &path(&["mesh", "scale"]),
+            num(m.scale),
+            "must be a positive, finite number (the factor the coordinates are multiplied by)",
+        ));
+        return;
+    }
+    if m.translate.iter().any(|t| !t.is_finite()) {
+        out.push(Invalid::new(
+            &path(&["mesh", "translate"]),
+            vec3(&m.translate),
+            "must be three finite numbers, in metres",
+        ));
+    } else if let Some(t) = m.translate.iter().find(|t| t.abs() > hi) {
+        out.push(Invalid::new(
+            &path(&["mesh", "translate"]),
+            vec3(&m.translate),
+            format!(
+                "moves the mesh {} m away: coordinates beyond {} m make volumes overflow double precision",
+                num(t.abs()),
+                num(hi)
+            ),
+        ));
+    }
+    let metres = m.unit.metres() * m.scale;
+    if let Some(grid) = &m.grid {
+        if let Some(&n) = grid.vertices.iter().find(|&&n| n < 2) {
+            out.push(Invalid::new(
+                &path(&["mesh", "box", "vertices"]),
+                format!("{:?}", grid.vertices),
+                format!("has a count of {n}: each count must be at least 2 (vertices along x, y and z)"),
+            ));
+        }
+        let h = grid.spacing;
+        let p = path(&["mesh", "box", "spacing"]);
+        if !(h.is_finite() && h > 0.0) {
+            out.push(Invalid::new(&p, num(h), "must be a positive, finite length (in the mesh unit)"));
+        } else {
+            let h_m = h * metres;
+            let cells = grid.vertices.iter().max().map_or(0, |n| n.saturating_sub(1)) as f64;
+            let extent = h_m * cells;
+            if !(lo..=hi).contains(&h_m) || extent > hi {
+                out.push(Invalid::new(
+                    &p,
+                    num(h),
+                    format!(
+                        "gives cells of {} m (after `unit` and `scale`) and a box {} m long: spacings and \
+                         extents must lie between {} and {} m, where the cells' volumes (spacing³ = {} m³) \
+                         neither under- nor overflow double precision",
+                        num(h_m),
+                        num(extent),
+                        num(lo),
+                        num(hi),
+                        num(h_m * h_m * h_m)
+                    ),
+                ));
+            }
+        }
+    }
+    if let Some(size) = m.voxel_size {
+        let p = path(&["mesh", "voxel_size"]);
+        if !(size.is_finite() && size > 0.0) {
+            out.push(Invalid::new(&p, num(size), "must be a positive, finite length in metres"));
+        } else if !(lo..=hi).contains(&size) {
+            out.push(Invalid::new(
+                &p,
+                num(size),
+                format!(
+                    "must lie between {} and {} m: outside, the voxels' volumes under- or overflow double precision",
+                    num(lo),
+                    num(hi)
+                ),
+            ));
+        }
+    }
+    if m.voxels == Some(0) {
+        out.push(Invalid::new(
+            &path(&["mesh", "voxels"]),
+            "0",
+            "must be at least 1 (voxels along the surface's longest side)",
+        ));
+    }
+}
+
+fn selection(p: &[Step], s: &SelectionSpec, out: &mut Vec<Invalid>) {
+    let finite3 = |key: &str, v: &[f64; 3], out: &mut Vec<Invalid>| {
+        if v.iter().any(|x| !x.is_finite()) {
+            out.push(Invalid::new(&at(p, key), vec3(v), "must be three finite numbers, in metres"));
+        }
+    };
+    if let Some(b) = &s.aabb {
+        finite3("box.min", &b.min, out);
+        finite3("box.max", &b.max, out);
+    }
+    if let Some(b) = &s.relative_box {
+        finite3("relative_box.min", &b.min, out);
+        finite3("relative_box.max", &b.max, out);
+    }
+    if let Some(pl) = &s.plane {
+        finite3("plane.point", &pl.point, out);
+        finite3("plane.normal", &pl.normal, out);
+        if !(pl.tolerance.is_finite() && pl.tolerance >= 0.0) {
+            out.push(Invalid::new(
+                &at(p, "plane.tolerance"),
+                num(pl.tolerance),
+                "must be a finite distance of at least 0, in metres",
+            ));
+        }
+    }
+    if let Some(h) = &s.half_space {
+        finite3("half_space.point", &h.point, out);
+        finite3("half_space.normal", &h.normal, out);
+    }
+    if let Some(sp) = &s.sphere {
+        finite3("sphere.center", &sp.center, out);
+        if !(sp.radius.is_finite() && sp.radius >= 0.0) {
+            out.push(Invalid::new(
+                &at(p, "sphere.radius"),
+                num(sp.radius),
+                "must be a finite radius of at least 0, in metres",
+            ));
+        }
+    }
+    if let Some(r) = s.region {
+        if !r.is_finite() {
+            out.push(Invalid::new(&at(p, "region"), num(r), "must be a finite region attribute"));
+        }
+    }
+    if s.all == Some(false) {
+        out.push(Invalid::new(&at(p, "all"), "false", "selects nothing: write `all = true`, or remove the selection"));
+    }
+    if s.nodes_file.as_ref().is_some_and(|f| f.as_os_str().is_empty()) {
+        out.push(Invalid::new(&at(p, "nodes_file"), "\"\"", "must name a file of node indices"));
+    }
+}
+
+/// The checks of one material's constants: `p` is its path (`material` › index).
+fn material(p: &[Step], youngs: f64, poisson: f64, density: Option<f64>, out: &mut Vec<Invalid>) {
+    let (lo, hi) = MODULUS_RANGE_PA;
+    let range = format!(
+        "must lie between {} and {} Pa: no solid is that {}, and the squared stresses, residuals and energies \
+         of such a material under- or overflow double precision, so the solver would report a wrong \
+         equilibrium (E is in pascals: 1 MPa = 1e6)",
+        num(lo),
+        num(hi),
+        if youngs < lo { "soft" } else { "stiff" }
+    );
+    let e_ok = youngs.is_finite() && youngs > 0.0;
+    if !e_ok {
+        out.push(Invalid::new(&at(p, "youngs"), num(youngs), "must be a positive, finite modulus in pascals"));
+    } else if !(lo..=hi).contains(&youngs) {
+        out.push(Invalid::new(&at(p, "youngs"), num(youngs), range));
+    }
+    if !(poisson.is_finite() && poisson > -1.0 && poisson < 0.5) {
+        out.push(Invalid::new(
+            &at(p, "poisson"),
+            num(poisson),
+            "Poisson's ratio must lie strictly between -1 and 0.5 (0.5 is incompressible, which a \
+             displacement-only model cannot represent)",
+        ));
+    } else if e_ok && (lo..=hi).contains(&youngs) {
+        // ν near −1 or 0.5 makes μ or λ arbitrarily large even for a modest E.
+        let mu = youngs / (2.0 * (1.0 + poisson));
+        let lambda = youngs * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
+        if mu > hi || lambda.abs() > hi {
+            out.push(Invalid::new(
+                &at(p, "poisson"),
+                num(poisson),
+                format!(
+                    "gives Lamé constants μ = {} Pa and λ = {} Pa with youngs = {}: both must stay below {} Pa, \
+                     where squared stresses overflow double precision; move ν away from {}",
+                    num(mu),
+                    num(lambda),
+                    num(youngs),
+                    num(hi),
+                    if poisson > 0.0 { "0.5" } else { "-1" }
+                ),
+            ));
+        }
+    }
+    if let Some(rho) = density {
+        if !(rho.is_finite() && rho > 0.0) {
+            out.push(Invalid::new(&at(p, "density"), num(rho), "must be a positive, finite density in kg/m³"));
+        }
+    }
+}
+
+fn load(p: &[Step], l: &LoadSpec, out: &mut Vec<Invalid>) {
+    let vectors =
+        [("node_force", l.node_force, "N"), ("total_force", l.total_force, "N"), ("traction", l.traction, "Pa")];
+    for (key, v, unit) in vectors {
+        if let Some(v) = v.filter(|v| v.iter().any(|x| !x.is_finite())) {
+            out.push(Invalid::new(&at(p, key), vec3(&v), format!("must be three finite numbers, in {unit}")));
+        }
+    }
+    if let Some(g) = l.gravity.filter(|v| v.iter().any(|x| !x.is_finite())) {
+        out.push(Invalid::new(&at(p, "gravity"), vec3(&g), "must be three finite numbers, in m/s²"));
+    }
+    if let Some(pr) = l.pressure.filter(|x| !x.is_finite()) {
+        out.push(Invalid::new(&at(p, "pressure"), num(pr), "must be a finite pressure in pascals"));
+    }
+}
+
+fn analysis(scene: &Scene, out: &mut Vec<Invalid>) {
+    let a = &scene.analysis;
+    let p = |k: &str| path(&["analysis", k]);
+    let models = a.model.to_vec();
+    if models.is_empty() {
+        out.push(Invalid::new(&p("model"), "[]", "must name \"linear\", \"nonlinear\" or both"));
+    } else if models.len() == 2 && models[0] == models[1] {
+        out.push(Invalid::new(
+            &p("model"),
+            format!("{:?}", models.iter().map(|m| format!("{m:?}").to_lowercase()).collect::<Vec<_>>()),
+            "names the same analysis twice: both would write to the same folder",
+        ));
+    } else if models.len() > 2 {
+        out.push(Invalid::new(
+            &p("model"),
+            format!("{} entries", models.len()),
+            "must name \"linear\", \"nonlinear\" or both, each once",
+        ));
+    }
+    let nonlinear = models.contains(&AnalysisModel::Nonlinear);
+    if a.load_steps == 0 {
+        out.push(Invalid::new(
+            &p("load_steps"),
+            "0",
+            "must be at least 1 (the load is applied in this many equal increments)",
+        ));
+    }
+    if !(a.rtol.is_finite() && a.rtol > 0.0 && a.rtol < 1.0) {
+        out.push(Invalid::new(
+            &p("rtol"),
+            num(a.rtol),
+            "must lie strictly between 0 and 1, e.g. 1e-9: a solve has converged when the residual is below \
+             rtol times the load",
+        ));
+    }
+    if a.max_iterations == 0 {
+        out.push(Invalid::new(
+            &p("max_iterations"),
+            "0",
+            if nonlinear {
+                "must be at least 1: with 0 Newton iterations no nonlinear analysis can converge"
+            } else {
+                "must be at least 1 (Newton iterations allowed per load step)"
+            },
+        ));
+    }
+    if !(a.cg_rtol.is_finite() && a.cg_rtol > 0.0 && a.cg_rtol < 1.0) {
+        out.push(Invalid::new(
+            &p("cg_rtol"),
+            num(a.cg_rtol),
+            "must lie between 0 and 1 (e.g. 1e-10): the relative residual each conjugate-gradient solve reaches",
+        ));
+    }
+    if a.cg_max_iterations == 0 {
+        out.push(Invalid::new(
+            &p("cg_max_iterations"),
+            "0",
+            "must be at least 1 (conjugate-gradient iterations allowed per linear solve)",
+        ));
+    }
+}
+
+/// The shape rules of a scene (which keys go together), for [`Scene::parse`]: one mesh
+/// source, one meshing method for an STL, one shape per selection, one kind per load.
+///
+/// # Errors
+/// The first rule broken, in words, naming the table.
+pub fn shape(scene: &Scene) -> Result<(), String> {
+    let m = &scene.mesh;
+    let sources = [m.grid.is_some(), m.file.is_some(), m.stl.is_some()].iter().filter(|&&b| b).count();
+    if sources != 1 {
+        return Err("[mesh] needs exactly one of `box = { vertices = [..], spacing = .. }`, `file = \"..\"` \
+                    or `stl = \"..\"`"
+            .into());
+    }
+    let methods = [m.voxel_size.is_some(), m.voxels.is_some(), m.tetgen.is_some()].iter().filter(|&&b| b).count();
+    if m.stl.is_some() && methods != 1 {
+        return Err("[mesh] `stl` needs exactly one of `voxel_size`, `voxels` or `tetgen`".into());
+    }
+    if !(1..=2).contains(&m.order) {
+        return Err(format!("[mesh] order = {}: must be 1 (4-node tets) or 2 (10-node tets)", m.order));
+    }
+    if m.stl.is_none() && methods > 0 {
+        return Err("[mesh] `voxel_size`, `voxels` and `tetgen` mesh an `stl` surface; there is none".into());
+    }
+    for (name, s) in &scene.selection {
+        let keys = s.shape_keys();
+        if keys.len() != 1 {
+            return Err(format!(
+                "[selection.{name}] needs exactly one shape key (side, box, relative_box, plane, half_space, \
+                 sphere, nodes, nodes_file, marker, region, all), found {}",
+                if keys.is_empty() { "none".to_string() } else { keys.join(", ") }
+            ));
+        }
+    }
+    if scene.material.is_empty() {
+        return Err("the scene has no [[material]]".into());
+    }
+    for (i, l) in scene.load.iter().enumerate() {
+        let kinds = l.kinds();
+        if kinds.len() != 1 {
+            return Err(format!(
+                "[[load]] number {} needs exactly one of node_force, total_force, traction, pressure, gravity, \
+                 found {}",
+                i + 1,
+                if kinds.is_empty() { "none".to_string() } else { kinds.join(", ") }
+            ));
+        }
+        if l.selection.is_none() && l.gravity.is_none() {
+            return Err(format!("[[load]] number {} ({}) needs a `selection`", i + 1, kinds[0]));
+        }
+    }
+    Ok(())
+}
+
+/// `problems` as one message: `origin line N: key = value: allowed` per problem, the line
+/// found in `text` (the scene's TOML) where the key is written there.
+pub fn located(problems: &[Invalid], origin: &str, text: Option<&str>) -> String {
+    let doc = text.and_then(|t| toml::de::DeTable::parse(t).ok().map(|d| (t, d)));
+    let line = |p: &Invalid| -> Option<usize> {
+        let (text, doc) = doc.as_ref()?;
+        let offset = span_of(doc.get_ref(), &p.path)?;
+        Some(line_at(text, offset))
+    };
+    let one = |p: &Invalid| match line(p) {
+        Some(n) => format!("line {n}: {p}"),
+        None => p.to_string(),
+    };
+    match problems {
+        [p] => match line(p) {
+            Some(n) => format!("{origin} line {n}: {p}"),
+            None => format!("{origin}: {p}"),
+        },
+        _ => {
+            let mut s = format!("{origin}: {} values are not allowed:", problems.len());
+            for p in problems {
+                s.push_str("\n  ");
+                s.push_str(&one(p));
+            }
+            s
+        }
+    }
+}
+
+/// The 1-based line of byte `offset` in `text`.
+pub fn line_at(text: &str, offset: usize) -> usize {
+    1 + text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count()
+}
+
+/// Where the deepest part of `path` that the document writes starts (its key, for a key).
+fn span_of(doc: &toml::de::DeTable<'_>, path: &[Step]) -> Option<usize> {
+    let Some(Step::Key(first)) = path.first() else { return None };
+    let (key, mut value) = doc.get_key_value(first.as_str())?;
+    let mut best = key.span().start;
+    for step in &path[1..] {
+        match step {
+            Step::Key(k) => {
+                // Dotted display keys (`box.spacing`) are nested tables in the document.
+                for part in k.split('.') {
+                    let table = value.get_ref().as_table()?;
+                    let Some((key, v)) = table.get_key_value(part) else { return Some(best) };
+                    best = key.span().start;
+                    value = v;
+                }
+            }
+            Step::Index(i) => {
+                let Some(v) = value.get_ref().as_array().and_then(|a| a.get(*i)) else { return Some(best) };
+                best = v.span().start;
+                value = v;
+            }
+        }
+    }
+    Some(best)
+}
+
+/// The key path of the innermost key or value whose text holds byte `offset` (where a
+/// TOML error points). A table's own span may not cover the keys under its `[header]`, so
+/// the whole document is searched and the deepest match kept.
+pub fn key_at(doc: &toml::de::DeTable<'_>, offset: usize) -> Vec<Step> {
+    fn table(t: &toml::de::DeTable<'_>, offset: usize, path: &mut Vec<Step>, best: &mut Vec<Step>) {
+        for (k, v) in t {
+            path.push(Step::Key(k.get_ref().to_string()));
+            if (k.span().contains(&offset) || v.span().contains(&offset)) && path.len() > best.len() {
+                *best = path.clone();
+            }
+            value(v.get_ref(), offset, path, best);
+            path.pop();
+        }
+    }
+    fn value(v: &toml::de::DeValue<'_>, offset: usize, path: &mut Vec<Step>, best: &mut Vec<Step>) {
+        if let Some(t) = v.as_table() {
+            table(t, offset, path, best);
+        } else if let Some(array) = v.as_array() {
+            for (i, v) in array.iter().enumerate() {
+                path.push(Step::Index(i));
+                if v.span().contains(&offset) && path.len() > best.len() {
+                    *best = path.clone();
+                }
+                value(v.get_ref(), offset, path, best);
+                path.pop();
+            }
+        }
+    }
+    let mut best = Vec::new();
+    table(doc, offset, &mut Vec::new(), &mut best);
+    best
+}
+
+/// Checks that tetfem can write its results into `dir` (creating it where missing) before
+/// any computing, by creating and removing a probe file in `dir` or its nearest existing
+/// parent: nothing is left behind, and no folder is created. `key` names where `dir` came
+/// from (`[output] directory`, `--out`).
+///
+/// # Errors
+/// An empty path, a part of the path that is a file, or a folder tetfem may not write in.
+pub fn output_dir_writable(dir: &Path, key: &str) -> anyhow::Result<()> {
+    let shown = dir.display();
+    if dir.as_os_str().is_empty() {
+        anyhow::bail!(
+            "{key} = \"\": must name a folder (relative to the working directory); write \".\" for the working \
+             directory itself"
+        );
+    }
+    let mut existing = dir;
+    while std::fs::symlink_metadata(existing).is_err() {
+        match existing.parent() {
+            Some(p) if !p.as_os_str().is_empty() => existing = p,
+            _ => {
+                existing = Path::new(".");
+                break;
+            }
+        }
+    }
+    let meta = std::fs::metadata(existing)
+        .map_err(|e| anyhow::anyhow!("{key} = \"{shown}\": cannot use {}: {e}", existing.display()))?;
+    if !meta.is_dir() {
+        anyhow::bail!(
+            "{key} = \"{shown}\": {} is a file, not a folder; allowed: a folder tetfem can create and write in",
+            existing.display()
+        );
+    }
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.subsec_nanos());
+    let probe = existing.join(format!(".tetfem-write-test-{}-{nanos}", std::process::id()));
+    match std::fs::OpenOptions::new().write(true).create_new(true).open(&probe) {
+        Ok(file) => {
+            drop(file);
+            std::fs::remove_file(&probe)
+                .map_err(|e| anyhow::anyhow!("removing the write test {}: {e}", probe.display()))?;
+            Ok(())
+        }
+        Err(e) => anyhow::bail!(
+            "{key} = \"{shown}\": tetfem cannot write in {} ({e}); allowed: a folder tetfem can create and write in",
+            if existing == dir { "it".to_string() } else { existing.display().to_string() }
+        ),
+    }
+}
