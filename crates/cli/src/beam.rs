@@ -255,6 +255,48 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
     }
 }
 
+/// The flags, checked as a scene is ([`crate::validate::problems`] on the beam's scene), each
+/// problem named by its flag.
+fn check_flags(args: &BeamArgs, scene: &Scene) -> Result<()> {
+    use crate::validate::num;
+    let flag = |key: &str| -> Option<(&str, String)> {
+        Some(match key {
+            "[mesh] box.spacing" => ("--spacing", num(args.spacing)),
+            "[mesh] box.vertices" => ("--vertices", format!("{:?}", args.vertices)),
+            "[[material]] number 1 youngs" => ("--youngs", num(args.youngs)),
+            "[[material]] number 1 poisson" => ("--poisson", num(args.poisson)),
+            "[[load]] number 1 node_force" => ("--node-force", num(args.node_force)),
+            "[analysis] rtol" => ("--rtol", num(args.rtol)),
+            "[analysis] cg_rtol" => ("--cg-rtol", num(args.cg_rtol)),
+            "[analysis] max_iterations" => ("--max-iterations", args.max_iterations.to_string()),
+            "[analysis] load_steps" => ("--load-steps", args.load_steps.to_string()),
+            _ => return None,
+        })
+    };
+    let problems = crate::validate::problems(scene);
+    let named: Vec<String> = problems
+        .iter()
+        .filter_map(|p| {
+            let (f, v) = flag(&p.key())?;
+            // The scene's words where they do not fit a flag: a scalar force, no unit or scale.
+            let allowed = p
+                .allowed
+                .replace("three finite numbers, in N", "a finite force in newtons")
+                .replace(" (after `unit` and `scale`)", "")
+                .replace("in the mesh unit", "in metres");
+            Some(format!("{f} {v}: {allowed}"))
+        })
+        .collect();
+    // Problems no flag names (the selections' boxes, made from the spacing) follow from one
+    // that does; they are shown only alone.
+    let lines: Vec<String> = if named.is_empty() { problems.iter().map(|p| p.to_string()).collect() } else { named };
+    match lines.as_slice() {
+        [] => Ok(()),
+        [one] => bail!("{one}"),
+        many => bail!("{} flags are not allowed:\n  {}", many.len(), many.join("\n  ")),
+    }
+}
+
 /// The clamped vertices' selection in the beam scene.
 const FIXED: &str = "clamped";
 /// The loaded vertices' selection in the beam scene.
@@ -265,12 +307,11 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     let progress = Progress::new(args.quiet);
     let [nx, ny, nz] = <[usize; 3]>::try_from(args.vertices.as_slice()).context("--vertices takes three counts")?;
     let h = args.spacing;
+    let scene = beam_scene(args, [nx, ny, nz]);
+    check_flags(args, &scene)?;
+    crate::validate::output_dir_writable(&args.out, "--out")?;
     let lame =
         Lame::from_youngs_poisson(args.youngs, args.poisson).context("material parameters (--youngs, --poisson)")?;
-    if !args.node_force.is_finite() {
-        bail!("--node-force must be a finite number, got {}", args.node_force);
-    }
-    let scene = beam_scene(args, [nx, ny, nz]);
     let model = crate::run::prepare(&scene, Path::new(""), &progress).context("building the beam")?;
     let (mesh, dofs) = (&model.data.mesh, &model.setup.dofs);
     let fixed_vertices = model.setup.fixes[0].1.len() / 3;

@@ -260,11 +260,42 @@ fn get(v: &serde_json::Value, path: &[&str]) -> f64 {
     path.iter().fold(v, |v, k| &v[*k]).as_f64().unwrap_or(f64::NAN)
 }
 
+/// The flags that stand in for scene keys, checked as those keys are
+/// ([`crate::validate::problems`] on the scene with the flag's value), before any run.
+fn check_args(args: &StudyArgs, scene: &Scene) -> Result<()> {
+    if args.levels == 0 {
+        bail!("--levels 0: must be at least 1 (level 0 is the scene's own mesh; each further level halves its size)");
+    }
+    let mut lines = Vec::new();
+    let mut flagged = |s: &Scene, key: &str, flag: &str| {
+        for p in crate::validate::problems(s).into_iter().filter(|p| p.key() == key) {
+            lines.push(format!("{flag} {}: {}", p.value, p.allowed));
+        }
+    };
+    if let Some(probe) = &args.probe {
+        let mut s = scene.clone();
+        s.output.probe = Some(probe.clone());
+        flagged(&s, "[output] probe", "--probe");
+    }
+    for &rtol in &args.rtol {
+        let mut s = scene.clone();
+        s.analysis.rtol = rtol;
+        flagged(&s, "[analysis] rtol", "--rtol");
+    }
+    match lines.as_slice() {
+        [] => Ok(()),
+        [one] => bail!("{one}"),
+        many => bail!("{} flags are not allowed:\n  {}", many.len(), many.join("\n  ")),
+    }
+}
+
 /// `tetfem study`.
 pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     let scene = Scene::read(&args.scene)?;
+    check_args(args, &scene)?;
     let base = args.scene.parent().map(Path::to_path_buf).unwrap_or_default();
     let out = args.out.clone().unwrap_or_else(|| scene.output.directory.join("study"));
+    crate::validate::output_dir_writable(&out, if args.out.is_some() { "--out" } else { "[output] directory" })?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let models: Vec<AnalysisModel> = if args.models.is_empty() {
         scene.analysis.model.to_vec()

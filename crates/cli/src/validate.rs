@@ -602,10 +602,15 @@ pub fn key_at(doc: &toml::de::DeTable<'_>, offset: usize) -> Vec<Step> {
 /// # Errors
 /// An empty path, a part of the path that is a file, or a folder tetfem may not write in.
 pub fn output_dir_writable(dir: &Path, key: &str) -> anyhow::Result<()> {
-    let shown = dir.display();
+    // A flag is followed by its value, a scene key by `= value`.
+    let given = if key.starts_with("--") {
+        format!("{key} \"{}\"", dir.display())
+    } else {
+        format!("{key} = \"{}\"", dir.display())
+    };
     if dir.as_os_str().is_empty() {
         anyhow::bail!(
-            "{key} = \"\": must name a folder (relative to the working directory); write \".\" for the working \
+            "{given}: must name a folder (relative to the working directory); write \".\" for the working \
              directory itself"
         );
     }
@@ -619,11 +624,11 @@ pub fn output_dir_writable(dir: &Path, key: &str) -> anyhow::Result<()> {
             }
         }
     }
-    let meta = std::fs::metadata(existing)
-        .map_err(|e| anyhow::anyhow!("{key} = \"{shown}\": cannot use {}: {e}", existing.display()))?;
+    let meta =
+        std::fs::metadata(existing).map_err(|e| anyhow::anyhow!("{given}: cannot use {}: {e}", existing.display()))?;
     if !meta.is_dir() {
         anyhow::bail!(
-            "{key} = \"{shown}\": {} is a file, not a folder; allowed: a folder tetfem can create and write in",
+            "{given}: {} is a file, not a folder; allowed: a folder tetfem can create and write in",
             existing.display()
         );
     }
@@ -637,7 +642,7 @@ pub fn output_dir_writable(dir: &Path, key: &str) -> anyhow::Result<()> {
             Ok(())
         }
         Err(e) => anyhow::bail!(
-            "{key} = \"{shown}\": tetfem cannot write in {} ({e}); allowed: a folder tetfem can create and write in",
+            "{given}: tetfem cannot write in {} ({e}); allowed: a folder tetfem can create and write in",
             if existing == dir { "it".to_string() } else { existing.display().to_string() }
         ),
     }

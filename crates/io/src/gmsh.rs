@@ -10,7 +10,7 @@ use crate::tagged::{error_tet, Parts, TaggedMesh};
 use crate::text::plural;
 use crate::IoError;
 use sections::{elements_v2, elements_v4, entities, nodes_v2, nodes_v4, Data};
-use source::{end_section, header, lossy, skip_section, Src};
+use source::{end_section, header, lossy_line, skip_section, Src};
 use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
 
@@ -73,7 +73,7 @@ pub fn parse_gmsh(bytes: &[u8], path: &Path) -> Result<TaggedMesh, IoError> {
         let name = line.strip_prefix(b"$").and_then(|n| std::str::from_utf8(n).ok());
         let Some(name) = name.filter(|n| !n.is_empty() && !n.starts_with("End") && !n.contains(char::is_whitespace))
         else {
-            return Err(src.error(pos, "a section such as `$Nodes`", lossy(line)));
+            return Err(src.error(pos, "a section such as `$Nodes`", lossy_line(line)));
         };
         let once = |present: bool| {
             if present {

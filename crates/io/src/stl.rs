@@ -1,4 +1,4 @@
-use crate::text::{finite, quoted, DataLines, Exact};
+use crate::text::{finite, first_word, quoted, DataLines, Exact};
 use crate::IoError;
 use std::io::{self, Write};
 use std::path::Path;
@@ -126,7 +126,7 @@ fn parse_ascii(text: &str, path: &Path) -> Result<StlMesh, IoError> {
             other => other?,
         };
         if !is(words.first(), "solid") {
-            return Err(IoError::parse(path, n, "`solid`", quoted(line)));
+            return Err(IoError::parse(path, n, "`solid`", first_word(line)));
         }
         solids += 1;
         loop {

@@ -59,6 +59,17 @@ pub(crate) fn quoted(s: &str) -> String {
     }
 }
 
+/// The first word of a line quoted for an error message (shortened as by [`quoted`]),
+/// noting when more follows: a line of a file of another kind is not echoed whole.
+pub(crate) fn first_word(line: &str) -> String {
+    let mut words = line.split_whitespace();
+    match (words.next(), words.next()) {
+        (None, _) => "an empty line".into(),
+        (Some(w), None) => quoted(w),
+        (Some(w), Some(_)) => format!("{} and more on the line", quoted(w)),
+    }
+}
+
 /// Formats an `f64` so that parsing the text gives back the same bits.
 ///
 /// Plain `{}` is already round-trip exact but never uses an exponent, so `1e-300` would
@@ -110,6 +121,14 @@ mod tests {
         assert_eq!(lines, vec![(3, "a b"), (5, "d")]);
         assert_eq!(DataLines::new(text, true).eof_line(), 6);
         assert_eq!(DataLines::new("x\ny", true).eof_line(), 3);
+    }
+
+    #[test]
+    fn first_word_quotes_one_word_only() {
+        assert_eq!(first_word("  solid  "), "`solid`");
+        assert_eq!(first_word("This is prose"), "`This` and more on the line");
+        assert_eq!(first_word(&"x".repeat(100)), format!("`{}…`", "x".repeat(40)));
+        assert_eq!(first_word(" \t"), "an empty line");
     }
 
     #[test]

@@ -192,7 +192,7 @@ fn header_errors_name_the_line() {
     );
     assert_eq!(
         message("solid x\n"),
-        "t.msh line 1: expected `$MeshFormat` (the start of a Gmsh .msh file), found `solid x`"
+        "t.msh line 1: expected `$MeshFormat` (the start of a Gmsh .msh file), found `solid` and more on the line"
     );
     assert_eq!(message(""), "t.msh line 1: expected `$MeshFormat` (the start of a Gmsh .msh file), found end of file");
     assert_eq!(message("$MeshFormat\n4.1 0 8\n"), "t.msh line 3: expected `$EndMeshFormat`, found end of file");

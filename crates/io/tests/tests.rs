@@ -4,6 +4,7 @@ mod atomic;
 mod gmsh;
 mod medit;
 mod never_panic;
+mod other_kind;
 mod real_data;
 mod stl;
 mod tetgen;

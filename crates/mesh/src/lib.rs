@@ -24,6 +24,6 @@ pub use quality::QualityStats;
 pub use refine::{Refinement, UnknownEdge};
 pub use select::{Region, Side};
 pub use surface::{enclosed_volume, winding_number, SurfaceDefect, TriangleSurface, VertexWelder};
-pub use tetmesh::{MeshError, MeshReport, TetMesh, DEGENERATE_VOLUME_TOLERANCE};
+pub use tetmesh::{MeshError, MeshReport, TetMesh, DEGENERATE_VOLUME_TOLERANCE, MEASURABLE_EDGE_RANGE};
 pub use voxel::{voxel_mesh, VoxelGrid};
 pub use voxelize::{voxelize, VoxelResolution, Voxelization, MAX_VOXELS};

@@ -9,6 +9,11 @@ use nalgebra::Vector3;
 /// (about `1e-16 ℓ³`).
 pub const DEGENERATE_VOLUME_TOLERANCE: f64 = 1e-12;
 
+/// Mean edge lengths outside this range cannot be measured in double precision: an edge's
+/// squared length, on the way to its length, under- or overflows, and with it every area,
+/// volume and quality measure.
+pub const MEASURABLE_EDGE_RANGE: (f64, f64) = (1e-152, 1e152);
+
 /// Why a set of vertices and tets is not a usable tet mesh.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -63,6 +68,21 @@ pub enum MeshError {
         threshold: f64,
         /// How many tets of the mesh are degenerate.
         count: usize,
+    },
+    /// The mesh is too large or too small to measure in double precision (see
+    /// [`MEASURABLE_EDGE_RANGE`]).
+    #[error(
+        "the mesh's mean edge length is {mean_edge:e} (vertex {vertex} lies at {coordinate:e}): lengths, areas and \
+         volumes at that scale under- or overflow double precision; allowed: mean edge lengths from 1e-152 to \
+         1e152 (rescale the coordinates)"
+    )]
+    ScaleOutOfRange {
+        /// The mean edge length computed (infinite or zero where it over- or underflowed).
+        mean_edge: f64,
+        /// The vertex with the largest coordinate magnitude.
+        vertex: usize,
+        /// That coordinate.
+        coordinate: f64,
     },
     /// Grid parameters of a generated mesh are unusable.
     #[error("invalid grid: {reason}")]
@@ -205,6 +225,18 @@ impl TetMesh {
         }
         let mut mesh = TetMesh { vertices, tets: Vec::new() };
         let edge = mean_edge_length(&mesh.vertices, &tets);
+        let (lo, hi) = MEASURABLE_EDGE_RANGE;
+        // A zero mean edge of coincident vertices is degenerate, and reported as such below.
+        let coincident = || tets.iter().all(|t| t.iter().all(|&v| mesh.vertices[v] == mesh.vertices[t[0]]));
+        if !(edge <= hi && (edge >= lo || coincident())) {
+            let (vertex, coordinate) = mesh
+                .vertices
+                .iter()
+                .enumerate()
+                .flat_map(|(v, p)| p.iter().map(move |&c| (v, c)))
+                .fold((0, 0.0f64), |best, (v, c)| if c.abs() > best.1.abs() { (v, c) } else { best });
+            return Err(MeshError::ScaleOutOfRange { mean_edge: edge, vertex, coordinate });
+        }
         let threshold = DEGENERATE_VOLUME_TOLERANCE * edge.powi(3) / 6.0;
         let mut report = MeshReport::default();
         let mut first_degenerate = None;
@@ -370,6 +402,22 @@ mod tests {
         v.extend(tiny);
         let (mesh, _) = TetMesh::new(v, vec![[0, 1, 2, 3], [4, 5, 6, 7]]).unwrap();
         assert!(mesh.tet_volume(1) > 0.0);
+    }
+
+    #[test]
+    fn meshes_beyond_measurable_scales_are_refused_by_their_scale() {
+        for (scale, vertex) in [(1e308, 1), (1e200, 1), (1e-200, 1)] {
+            let v: Vec<_> = unit_tet().into_iter().map(|p| p * scale).collect();
+            match TetMesh::new(v, vec![[0, 1, 2, 3]]) {
+                Err(MeshError::ScaleOutOfRange { vertex: got, coordinate, .. }) => {
+                    assert_eq!((got, coordinate), (vertex, scale), "scale {scale:e}");
+                }
+                other => panic!("scale {scale:e}: {other:?}"),
+            }
+        }
+        // Four coincident vertices are degenerate, not out of scale.
+        let same = vec![Vector3::new(1.0, 2.0, 3.0); 4];
+        assert!(matches!(TetMesh::new(same, vec![[0, 1, 2, 3]]), Err(MeshError::DegenerateTet { .. })));
     }
 
     #[test]

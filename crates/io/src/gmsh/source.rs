@@ -1,7 +1,7 @@
 //! The bytes of a `.msh` file: ASCII records and binary values, with their positions for errors.
 
 use super::{Order, Version};
-use crate::text::quoted;
+use crate::text::{first_word, quoted};
 use crate::IoError;
 use std::path::Path;
 use tetfem_mesh::Vector3;
@@ -82,7 +82,7 @@ impl<'a> Src<'a> {
             Some((pos, line)) => std::str::from_utf8(line)
                 .ok()
                 .and_then(|t| t.parse().ok())
-                .ok_or_else(|| self.error(pos, what, lossy(line))),
+                .ok_or_else(|| self.error(pos, what, lossy_line(line))),
             None => Err(self.error(self.bytes.len(), what, "end of file")),
         }
     }
@@ -220,12 +220,17 @@ pub(super) fn lossy(bytes: &[u8]) -> String {
     quoted(&String::from_utf8_lossy(bytes))
 }
 
+/// The first word of a line quoted for a message, not the whole line.
+pub(super) fn lossy_line(line: &[u8]) -> String {
+    first_word(&String::from_utf8_lossy(line))
+}
+
 /// Reads `$MeshFormat … $EndMeshFormat` and, for binary files, the byte order.
 pub(super) fn header(src: &mut Src) -> Result<Version, IoError> {
     let expected = "`$MeshFormat` (the start of a Gmsh .msh file)";
     match src.line()? {
         Some((_, b"$MeshFormat")) => {}
-        Some((pos, line)) => return Err(src.error(pos, expected, lossy(line))),
+        Some((pos, line)) => return Err(src.error(pos, expected, lossy_line(line))),
         None => return Err(src.error(src.bytes.len(), expected, "end of file")),
     }
     src.record();
@@ -263,7 +268,7 @@ pub(super) fn end_section(src: &mut Src, name: &str) -> Result<(), IoError> {
     let expected = format!("`$End{name}`");
     match src.line()? {
         Some((_, line)) if line.strip_prefix(b"$End") == Some(name.as_bytes()) => Ok(()),
-        Some((pos, line)) => Err(src.error(pos, expected, lossy(line))),
+        Some((pos, line)) => Err(src.error(pos, expected, lossy_line(line))),
         None => Err(src.error(src.bytes.len(), expected, "end of file")),
     }
 }

@@ -2,7 +2,7 @@
 //! lines, and roxmltree's errors turned into messages that name the line and what was
 //! expected there.
 
-use crate::text::quoted;
+use crate::text::{first_word, quoted};
 use crate::IoError;
 use std::borrow::Cow;
 use std::collections::HashMap;
@@ -152,7 +152,7 @@ impl<'t> Source<'t> {
     /// What the text holds at `at`, for messages.
     fn found(&self, at: usize) -> String {
         match self.text.get(at..).and_then(|rest| rest.split('\n').next()).map(str::trim_end) {
-            Some(rest) if !rest.is_empty() => quoted(rest),
+            Some(rest) if !rest.trim().is_empty() => first_word(rest),
             Some(_) if at < self.text.len() => "a line break".into(),
             _ => "end of file".into(),
         }
