@@ -83,6 +83,23 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
             TetMesh::new(vertices, data.mesh.tets().to_vec()).context("[mesh] after scale and translate")?;
         data.mesh = mesh;
     }
+    // Volumes go as edge³: a file's or surface's mesh at a scale where they under- or
+    // overflow is refused here, as a box's spacing is by `validate::problems`.
+    let edge = data.mesh.mean_edge_length();
+    let (lo, hi) = crate::validate::LENGTH_RANGE_M;
+    if !(lo..=hi).contains(&edge) {
+        bail!(
+            "[mesh]: the mesh's mean edge length is {} m (unit = \"{}\", scale = {}): it must lie between {} and \
+             {} m, where tet volumes (about edge³ = {} m³) neither under- nor overflow double precision; change \
+             `scale`",
+            crate::validate::num(edge),
+            format!("{:?}", spec.unit).to_lowercase(),
+            crate::validate::num(spec.scale),
+            crate::validate::num(lo),
+            crate::validate::num(hi),
+            crate::validate::num(edge.powi(3))
+        );
+    }
     data.meshing = meshing;
     Ok(data)
 }

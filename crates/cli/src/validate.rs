@@ -323,12 +323,13 @@ fn selection(p: &[Step], s: &SelectionSpec, out: &mut Vec<Invalid>) {
 fn material(p: &[Step], youngs: f64, poisson: f64, density: Option<f64>, out: &mut Vec<Invalid>) {
     let (lo, hi) = MODULUS_RANGE_PA;
     let range = format!(
-        "must lie between {} and {} Pa: no solid is that {}, and the squared stresses, residuals and energies \
-         of such a material under- or overflow double precision, so the solver would report a wrong \
-         equilibrium (E is in pascals: 1 MPa = 1e6)",
+        "must lie between {} and {} Pa: no solid is that {}, and at its stress scale the squared residuals and \
+         energies the solver compares {} double precision, so it would report an equilibrium that is wrong \
+         (E is in pascals: 1 MPa = 1e6)",
         num(lo),
         num(hi),
-        if youngs < lo { "soft" } else { "stiff" }
+        if youngs < lo { "soft" } else { "stiff" },
+        if youngs < lo { "underflow to 0 in" } else { "overflow" }
     );
     let e_ok = youngs.is_finite() && youngs > 0.0;
     if !e_ok {
