@@ -24,6 +24,9 @@ selection = "right"
 node_force = [0, 0, -1]
 "#;
 
+/// A bad scene: its name, its text, what its message must hold, and the files it needs.
+type BadScene<'a> = (&'a str, String, Vec<&'a str>, Vec<(&'a str, &'a str)>);
+
 /// Writes `text` as scene.toml (and `files`) into a fresh folder; returns the folder.
 fn scene_dir(name: &str, text: &str, files: &[(&str, &str)]) -> PathBuf {
     let dir = out_dir("validation", name);
@@ -60,7 +63,7 @@ fn check_and_run_refuse_each_bad_value_alike() {
     let ele_file = "1 4 0\n1 1 2 3 4\n";
     let unit_node_file = node_file.replace("1e308", "1");
     #[rustfmt::skip]
-    let cases: Vec<(&str, String, Vec<&str>, Vec<(&str, &str)>)> = vec![
+    let cases: Vec<BadScene> = vec![
         ("rtol-negative", with("[analysis]\nrtol = -1\n"),
             vec!["scene.toml line 17: [analysis] rtol = -1", "between 0 and 1"], vec![]),
         ("rtol-zero", with("[analysis]\nrtol = 0\n"), vec!["[analysis] rtol = 0:", "between 0 and 1"], vec![]),

@@ -333,7 +333,11 @@ fn material(p: &[Step], youngs: f64, poisson: f64, density: Option<f64>, out: &m
     );
     let e_ok = youngs.is_finite() && youngs > 0.0;
     if !e_ok {
-        out.push(Invalid::new(&at(p, "youngs"), num(youngs), "must be a positive, finite modulus in pascals"));
+        out.push(Invalid::new(
+            &at(p, "youngs"),
+            num(youngs),
+            "Young's modulus must be positive and finite, in pascals",
+        ));
     } else if !(lo..=hi).contains(&youngs) {
         out.push(Invalid::new(&at(p, "youngs"), num(youngs), range));
     }
@@ -646,5 +650,116 @@ pub fn output_dir_writable(dir: &Path, key: &str) -> anyhow::Result<()> {
             "{given}: tetfem cannot write in {} ({e}); allowed: a folder tetfem can create and write in",
             if existing == dir { "it".to_string() } else { existing.display().to_string() }
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = "[mesh]\nbox = { vertices = [4, 2, 2], spacing = 0.1 }\n[selection.left]\nside = \"x_min\"\n\
+                        [[material]]\nmodel = \"linear\"\nyoungs = 1e6\npoisson = 0.3\n[[fix]]\nselection = \"left\"\n";
+
+    fn scene(text: &str) -> Scene {
+        toml::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn every_shipped_scene_passes() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/scenes");
+        let mut seen = 0;
+        let files = |d: &Path| std::fs::read_dir(d).unwrap().map(|e| e.unwrap().path()).collect::<Vec<_>>();
+        for path in files(&dir).into_iter().chain(files(&dir.join("verify"))) {
+            if path.extension().is_some_and(|e| e == "toml") {
+                let text = std::fs::read_to_string(&path).unwrap();
+                let s = scene(&text);
+                assert_eq!(shape(&s), Ok(()), "{}", path.display());
+                assert_eq!(problems(&s), vec![], "{}", path.display());
+                seen += 1;
+            }
+        }
+        assert!(seen >= 10, "only {seen} scenes in {}", dir.display());
+        assert_eq!(problems(&scene(BASE)), vec![]);
+    }
+
+    #[test]
+    fn keys_are_named_with_their_tables() {
+        let k = |steps: &[Step]| key_name(steps);
+        let key = |s: &str| Step::Key(s.into());
+        assert_eq!(k(&[key("analysis"), key("rtol")]), "[analysis] rtol");
+        assert_eq!(k(&[key("material"), Step::Index(1), key("youngs")]), "[[material]] number 2 youngs");
+        assert_eq!(k(&[key("mesh"), key("box"), key("spacing")]), "[mesh] box.spacing");
+        assert_eq!(k(&[key("selection"), key("left"), key("sphere.radius")]), "[selection.left] sphere.radius");
+        assert_eq!(k(&[key("analysis"), key("model"), Step::Index(1)]), "[analysis] model number 2");
+        assert_eq!(k(&[key("fix"), Step::Index(0)]), "[[fix]] number 1");
+        assert_eq!(k(&[]), "the scene");
+    }
+
+    #[test]
+    fn problems_name_key_value_and_line() {
+        let text = BASE.replace("spacing = 0.1", "spacing = 1e300").replace("youngs = 1e6", "youngs = nan")
+            + "[[fix]]\nselection = \"left\"\ncomponents = []\n[analysis]\nrtol = 0\n";
+        let found = problems(&scene(&text));
+        let keys: Vec<(String, &str)> = found.iter().map(|p| (p.key(), p.value.as_str())).collect();
+        assert_eq!(
+            keys,
+            [
+                ("[mesh] box.spacing".to_string(), "1e300"),
+                ("[[material]] number 1 youngs".to_string(), "nan"),
+                ("[[fix]] number 2 components".to_string(), "[]"),
+                ("[analysis] rtol".to_string(), "0"),
+            ]
+        );
+        let message = located(&found, "s.toml", Some(&text));
+        let lines: Vec<&str> = message.lines().collect();
+        assert_eq!(lines[0], "s.toml: 4 values are not allowed:");
+        assert!(lines[1].starts_with("  line 2: [mesh] box.spacing = 1e300: "), "{message}");
+        assert!(lines[2].starts_with("  line 7: [[material]] number 1 youngs = nan: "), "{message}");
+        assert!(lines[3].starts_with("  line 13: [[fix]] number 2 components = []: "), "{message}");
+        assert!(lines[4].starts_with("  line 15: [analysis] rtol = 0: must lie strictly between 0 and 1"), "{message}");
+        // Without the text (a scene built by `tetfem beam`), no line.
+        assert_eq!(located(&found[3..], "beam", None), format!("beam: {}", found[3]));
+    }
+
+    #[test]
+    fn a_repeated_model_is_found_at_its_key() {
+        let text = format!("{BASE}[analysis]\nmodel = [\"nonlinear\", \"nonlinear\"]\n");
+        let found = problems(&scene(&text));
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(located(&found, "s", Some(&text)).split(": ").next(), Some("s line 12"));
+    }
+
+    #[test]
+    fn lame_constants_and_moduli_have_a_range() {
+        let material = |e: f64, nu: f64| {
+            let mut out = Vec::new();
+            material(&[Step::Key("material".into()), Step::Index(0)], e, nu, None, &mut out);
+            out.into_iter().map(|p| p.key()).collect::<Vec<_>>()
+        };
+        assert!(material(1e-30, 0.3).is_empty() && material(1e30 / 2.0, 0.0).is_empty());
+        assert_eq!(material(1e-31, 0.3), ["[[material]] number 1 youngs"]);
+        assert_eq!(material(2e30, 0.3), ["[[material]] number 1 youngs"]);
+        // E is fine, but ν this close to 0.5 (or −1) makes λ (or μ) overflow the range.
+        assert_eq!(material(1e20, 0.4999999999999), ["[[material]] number 1 poisson"]);
+        assert_eq!(material(1e29, -0.99), ["[[material]] number 1 poisson"]);
+        assert!(material(1e6, 0.4999999999999).is_empty());
+    }
+
+    #[test]
+    fn folder_test_creates_nothing() {
+        let root = std::env::temp_dir().join(format!("tetfem-validate-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        std::fs::create_dir_all(&root).unwrap();
+        let listing = || std::fs::read_dir(&root).unwrap().map(|e| e.unwrap().file_name()).collect::<Vec<_>>();
+        output_dir_writable(&root.join("a/b/c"), "[output] directory").unwrap();
+        output_dir_writable(&root, "--out").unwrap();
+        assert!(listing().is_empty(), "{:?}", listing());
+        std::fs::write(root.join("file"), "x").unwrap();
+        let err = output_dir_writable(&root.join("file/out"), "--out").unwrap_err().to_string();
+        assert!(err.contains("--out \"") && err.contains("file is a file, not a folder"), "{err}");
+        let err = output_dir_writable(Path::new(""), "[output] directory").unwrap_err().to_string();
+        assert!(err.starts_with("[output] directory = \"\": must name a folder"), "{err}");
+        assert_eq!(listing(), ["file"]);
+        std::fs::remove_dir_all(&root).unwrap();
     }
 }
