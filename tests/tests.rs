@@ -1,6 +1,7 @@
 //! End-to-end tests of the `tetfem` binary, linked into one test binary of tetfem-cli: the
 //! reference beam of `tetfem beam` (`end_to_end`), scenes (`scenes`), meshing and mesh
-//! formats (`meshing`), and what tetfem guarantees about its outputs (`outputs`).
+//! formats (`meshing`), what tetfem guarantees about its outputs (`outputs`), and the
+//! refusal of bad scene values and flags (`validation`).
 
 mod common;
 mod end_to_end;
@@ -8,3 +9,4 @@ mod meshing;
 #[cfg(unix)]
 mod outputs;
 mod scenes;
+mod validation;
