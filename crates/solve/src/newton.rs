@@ -336,8 +336,21 @@ impl StaticSolution {
     }
 }
 
+/// ‖v‖₂, scaled by max |vᵢ| so that the squares neither underflow nor overflow: residuals
+/// of 1e-160 N (a scene in tiny units) are not zero, nor those of 1e160 N infinite. NaN if
+/// any entry is NaN.
 pub(crate) fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+    let mut scale = 0.0f64;
+    for &x in v {
+        if x.is_nan() {
+            return f64::NAN;
+        }
+        scale = scale.max(x.abs());
+    }
+    if scale == 0.0 || scale.is_infinite() {
+        return scale;
+    }
+    scale * v.iter().map(|x| (x / scale) * (x / scale)).sum::<f64>().sqrt()
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -551,15 +551,44 @@ fn an_overflowing_load_is_not_converged() {
     f[n - 1] = 1e160;
     let neo = Assembler::new(&mesh, Arc::new(NeoHookean::new(lame())));
     let sol = solve_newton(&neo, &dofs, &f, &StaticOptions::default()).unwrap();
-    assert!(
-        matches!(sol.status, Status::NotConverged(Failure::NonFinite { load_step: 1, iteration: 0 })),
-        "{:?}",
-        sol.status
-    );
+    assert!(!sol.status.is_converged(), "{:?}", sol.status);
+    assert!(sol.positions.iter().all(|x| x.is_finite()));
+    // The linear answer, 1e155 m, overflows det F on the displaced mesh: not a success.
     let lin = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame())));
     let sol = solve_linear(&lin, &dofs, &f, &StaticOptions::default()).unwrap();
-    assert!(!sol.status.is_converged(), "{:?}", sol.status);
     assert!(sol.status.failure().unwrap().to_string().contains("not a finite number"), "{:?}", sol.status);
+    // A non-finite load is never solved.
+    f[n - 1] = f64::INFINITY;
+    let sol = solve_linear(&lin, &dofs, &f, &StaticOptions::default()).unwrap();
+    assert!(sol.status.failure().unwrap().to_string().contains("not a finite number"), "{:?}", sol.status);
+}
+
+/// Scaling the moduli and the loads by the same factor leaves the displacement unchanged,
+/// from 1e-156 (whose squared residuals, 1e-312, would underflow to zero and pass the rest
+/// state off as converged) to 1e150.
+#[test]
+fn newton_is_invariant_to_the_scale_of_moduli_and_loads() {
+    let mesh = box_mesh([5, 3, 3], 0.025, BoxSplit::Conforming).unwrap();
+    let x0: Vec<f64> = mesh.vertices().iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let n = x0.len();
+    let dofs = DofMap::new(n, (0..n).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0))).unwrap();
+    let solve = |s: f64| {
+        let lame = Lame::from_youngs_poisson(1e6 * s, 0.45).unwrap();
+        let asm = Assembler::new(&mesh, Arc::new(NeoHookean::new(lame)));
+        let f: Vec<f64> = (0..n).map(|d| if d % 3 == 2 && x0[d - 2] == 0.1 { -s } else { 0.0 }).collect();
+        let sol = solve_newton(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+        assert!(sol.status.is_converged(), "scale {s:e}: {:?}", sol.status);
+        (sol.displacement(&x0), sol.newton_iterations)
+    };
+    let (reference, iterations) = solve(1.0);
+    let umax = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(umax > 1e-6);
+    for s in [1e-156, 1e150] {
+        let (u, its) = solve(s);
+        assert!(its <= iterations + 1, "scale {s:e}: {its} iterations against {iterations}");
+        let diff = max_abs_diff(&u, &reference);
+        assert!(diff <= 1e-8 * umax, "scale {s:e}: displacement differs by {diff:e} of {umax:e}");
+    }
 }
 
 /// Newton on a 5×3×3-vertex Neo-Hookean box (E = 1 MPa, ν = 0.45, clamped at x = 0) with
