@@ -1,11 +1,17 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
+mod invariant;
 mod linear;
 mod neohookean;
+mod ogden;
+mod rubber;
 
+pub use invariant::{MooneyRivlin, Yeoh};
 pub use linear::LinearElastic;
 pub use neohookean::NeoHookean;
+pub use ogden::Ogden;
+pub use rubber::Compressibility;
 
 use nalgebra::{Matrix3, SMatrix};
 
@@ -34,6 +40,31 @@ pub enum MaterialError {
     Inverted {
         /// The determinant of F.
         j: f64,
+    },
+    /// A constant of a rubber model ([`MooneyRivlin`], [`Yeoh`], [`Ogden`]) outside the
+    /// range its formula allows.
+    #[error("{model}: {name} = {value} is not allowed: {allowed}")]
+    InvalidConstant {
+        /// The model: `mooney_rivlin`, `yeoh` or `ogden`.
+        model: &'static str,
+        /// The constant as the model names it (`c10`, `mu[2]`, `alpha[0]`, `bulk`,
+        /// `poisson`), or the derived quantity that is wrong (`initial shear modulus …`).
+        name: String,
+        /// The value given, or derived.
+        value: f64,
+        /// What is allowed, in words.
+        allowed: String,
+    },
+    /// An Ogden model's moduli and exponents do not pair up into 1 to 6 terms.
+    #[error(
+        "ogden: {mu} moduli (mu) and {alpha} exponents (alpha) given; \
+         they must pair up into 1 to 6 terms"
+    )]
+    OgdenTerms {
+        /// How many moduli μₚ were given.
+        mu: usize,
+        /// How many exponents αₚ were given.
+        alpha: usize,
     },
 }
 
@@ -151,3 +182,5 @@ pub(crate) fn isotropic_tangent(lame: Lame) -> Matrix9 {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_rubber;

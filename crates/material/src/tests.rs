@@ -3,13 +3,21 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use proptest::prelude::*;
 
 /// The parameter sets the derivative checks run on: the reference beam's rubber, a nearly
-/// incompressible solid and an auxetic one.
+/// incompressible solid and an auxetic one, for every model. The rubber models have
+/// silicone-like constants, with the negative C₂₀ and μ₃ that fits often have.
 fn materials() -> Vec<(&'static str, Box<dyn Material>)> {
     let mut out: Vec<(&'static str, Box<dyn Material>)> = Vec::new();
     for nu in [0.45, 0.499, -0.5] {
         let lame = Lame::from_youngs_poisson(1e7, nu).unwrap();
         out.push(("linear", Box::new(LinearElastic::new(lame))));
         out.push(("neohookean", Box::new(NeoHookean::new(lame))));
+        let volume = Compressibility::Poisson(nu);
+        out.push(("mooney_rivlin", Box::new(MooneyRivlin::new(1.4e6, 0.3e6, volume).unwrap())));
+        out.push(("yeoh", Box::new(Yeoh::new(1.7e6, -1.2e5, 1.5e4, volume).unwrap())));
+        out.push((
+            "ogden",
+            Box::new(Ogden::new(&[1.6e6, 8e3, 6e4], &[1.3, 5.0, -2.0], volume).unwrap()),
+        ));
     }
     out
 }

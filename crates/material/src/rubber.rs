@@ -1,0 +1,235 @@
+//! What the rubber models ([`MooneyRivlin`](crate::MooneyRivlin), [`Yeoh`](crate::Yeoh),
+//! [`Ogden`](crate::Ogden)) share: the bulk modulus from κ or ν, the volumetric energy
+//! U(J) and the volume measures of F, each evaluated without cancellation near rest.
+
+use crate::{vec_index, Lame, LinearElastic, MaterialError, Matrix9};
+use nalgebra::Matrix3;
+
+/// How a rubber model resists a change of volume: through its bulk modulus κ directly, or
+/// through the small-strain Poisson ratio ν that, with the model's initial shear modulus
+/// μ₀, gives κ = 2μ₀(1 + ν) / (3(1 − 2ν)).
+///
+/// The volumetric energy is U(J) = κ/2 ((J² − 1)/2 − ln J) in every model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(rename_all = "snake_case"))]
+pub enum Compressibility {
+    /// The bulk modulus κ, in Pa: positive and finite.
+    Bulk(f64),
+    /// Poisson's ratio ν at small strain, −1 < ν < 0.5 (silicone: 0.49 to 0.4999).
+    Poisson(f64),
+}
+
+impl Compressibility {
+    /// κ for a model whose initial shear modulus is `mu0` (already checked positive).
+    pub(crate) fn bulk_modulus(self, model: &'static str, mu0: f64) -> Result<f64, MaterialError> {
+        match self {
+            Compressibility::Bulk(kappa) => {
+                if kappa.is_finite() && kappa > 0.0 {
+                    Ok(kappa)
+                } else {
+                    Err(invalid(model, "bulk", kappa, "the bulk modulus must be positive and finite (Pa)"))
+                }
+            }
+            Compressibility::Poisson(nu) => {
+                if nu.is_finite() && nu > -1.0 && nu < 0.5 {
+                    Ok(2.0 * mu0 * (1.0 + nu) / (3.0 * (1.0 - 2.0 * nu)))
+                } else {
+                    Err(invalid(
+                        model,
+                        "poisson",
+                        nu,
+                        "Poisson's ratio must satisfy -1 < nu < 0.5 (0.5 is incompressible, which \
+                         needs a finite bulk modulus here; 0.4999 gives kappa = 5000 mu0)",
+                    ))
+                }
+            }
+        }
+    }
+}
+
+/// The error for constant `name` of `model`.
+pub(crate) fn invalid(model: &'static str, name: impl Into<String>, value: f64, allowed: impl Into<String>) -> MaterialError {
+    MaterialError::InvalidConstant { model, name: name.into(), value, allowed: allowed.into() }
+}
+
+/// Checks that every constant is finite.
+pub(crate) fn require_finite(model: &'static str, constants: &[(&str, f64)]) -> Result<(), MaterialError> {
+    for &(name, value) in constants {
+        if !value.is_finite() {
+            return Err(invalid(model, name, value, "must be a finite number (Pa)"));
+        }
+    }
+    Ok(())
+}
+
+/// Checks that the initial shear modulus, `mu0 = formula`, is positive.
+pub(crate) fn require_positive_shear(model: &'static str, formula: &str, mu0: f64) -> Result<(), MaterialError> {
+    if mu0 > 0.0 && mu0.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(
+            model,
+            format!("initial shear modulus {formula}"),
+            mu0,
+            "must be positive: with mu0 <= 0 the solid has no stiffness against shear at rest",
+        ))
+    }
+}
+
+/// The small-strain model with shear modulus μ₀ and bulk modulus κ.
+pub(crate) fn linearized(mu0: f64, kappa: f64) -> LinearElastic {
+    LinearElastic::new(Lame { mu: mu0, lambda: kappa - 2.0 * mu0 / 3.0 })
+}
+
+/// The measures of F = I + G a rubber model needs, each without cancellation near rest.
+pub(crate) struct Kinematics {
+    /// G = F − I.
+    pub g: Matrix3<f64>,
+    /// |G|².
+    pub g_norm_squared: f64,
+    /// I₂(G) = ½ (tr²G − tr G²).
+    pub i2_g: f64,
+    /// det G.
+    pub det_g: f64,
+    /// J = det F.
+    pub j: f64,
+    /// J − 1.
+    pub jm1: f64,
+    /// ln J.
+    pub ln_j: f64,
+}
+
+impl Kinematics {
+    /// The measures of `f`, or the reason it is inadmissible (J ≤ 0, or not finite).
+    pub fn of(f: &Matrix3<f64>) -> Result<Self, MaterialError> {
+        let j = f.determinant();
+        if !(j > 0.0 && j.is_finite()) || !f.iter().all(|v| v.is_finite()) {
+            return Err(MaterialError::Inverted { j });
+        }
+        let g = f - Matrix3::identity();
+        let tr = g.trace();
+        let i2_g = 0.5 * (tr * tr - (g * g).trace());
+        let det_g = g.determinant();
+        // det(I + G) = 1 + tr G + I₂(G) + det G exactly: J − 1 from it keeps its digits
+        // where det F rounds to 1; far from rest J itself is the accurate one.
+        let x = tr + i2_g + det_g;
+        let (jm1, ln_j) = if x.abs() < 0.5 { (x, x.ln_1p()) } else { (j - 1.0, j.ln()) };
+        Ok(Kinematics { g, g_norm_squared: g.norm_squared(), i2_g, det_g, j, jm1, ln_j })
+    }
+
+    /// J^p − 1 − p (J − 1), of second order in J − 1, without cancellation.
+    pub fn pow_minus_linear(&self, p: f64) -> f64 {
+        pow1p_minus_linear(self.jm1, self.ln_j, p)
+    }
+
+    /// Ī₁ − 3, where Ī₁ = J^(−2/3) tr C.
+    ///
+    /// Ī₁ and 3 agree to O(|G|²), so the difference is written in G:
+    /// tr C − 3 J^(2/3) = |G|² − 2 I₂(G) − 2 det G − 3 (J^(2/3) − 1 − ⅔ (J − 1)), every term
+    /// of second order.
+    pub fn i1_bar_minus_3(&self) -> f64 {
+        let diff = self.g_norm_squared - 2.0 * (self.i2_g + self.det_g) - 3.0 * self.pow_minus_linear(2.0 / 3.0);
+        (-2.0 / 3.0 * self.ln_j).exp() * diff
+    }
+
+    /// Ī₂ − 3, where Ī₂ = J^(−4/3) ½ ((tr C)² − tr C²).
+    ///
+    /// With E = C − I: I₂(C) − 3 J^(4/3) = 2|G|² + I₂(E) − 4 I₂(G) − 4 det G
+    /// − 3 (J^(4/3) − 1 − 4/3 (J − 1)), every term of second order.
+    pub fn i2_bar_minus_3(&self) -> f64 {
+        let e = self.g + self.g.transpose() + self.g.transpose() * self.g;
+        let tr_e = e.trace();
+        let i2_e = 0.5 * (tr_e * tr_e - (e * e).trace());
+        let diff = 2.0 * self.g_norm_squared + i2_e - 4.0 * (self.i2_g + self.det_g) - 3.0 * self.pow_minus_linear(4.0 / 3.0);
+        (-4.0 / 3.0 * self.ln_j).exp() * diff
+    }
+}
+
+/// (1 + x)^p − 1 − p x for x = J − 1 with ln(1 + x) = `ln_j`: its Taylor series near 0,
+/// where the direct form loses the digits of a second-order quantity.
+pub(crate) fn pow1p_minus_linear(x: f64, ln_j: f64, p: f64) -> f64 {
+    if x.abs() < 1e-2 {
+        // Σₙ≥₂ binom(p, n) xⁿ; at |x| < 1e-2 twelve terms reach ε relative to the first.
+        let mut coeff = p * (p - 1.0) / 2.0;
+        let mut power = x * x;
+        let mut sum = 0.0;
+        for n in 2..14 {
+            sum += coeff * power;
+            coeff *= (p - n as f64) / (n as f64 + 1.0);
+            power *= x;
+        }
+        sum
+    } else {
+        (p * ln_j).exp_m1() - p * x
+    }
+}
+
+/// x − ln(1 + x) ≥ 0 for x = J − 1 with ln(1 + x) = `ln_j`.
+pub(crate) fn x_minus_ln_1p(x: f64, ln_j: f64) -> f64 {
+    if x.abs() < 1e-3 {
+        // x²/2 − x³/3 + …, truncated where the next term is below ε relative to the first.
+        x * x * (0.5 - x * (1.0 / 3.0 - x * (0.25 - x * (0.2 - x * (1.0 / 6.0 - x / 7.0)))))
+    } else {
+        x - ln_j
+    }
+}
+
+/// eʸ − 1 − y ≥ 0, of second order in y, without cancellation.
+pub(crate) fn expm1_minus_x(y: f64) -> f64 {
+    if y.abs() < 1e-2 {
+        // y²/2! + y³/3! + …: eleven terms reach ε relative to the first at |y| < 1e-2.
+        let mut term = y * y / 2.0;
+        let mut sum = 0.0;
+        for n in 3..14 {
+            sum += term;
+            term *= y / n as f64;
+        }
+        sum
+    } else {
+        y.exp_m1() - y
+    }
+}
+
+/// The volumetric energy U(J) = κ/2 ((J² − 1)/2 − ln J): convex, zero with zero slope at
+/// J = 1, infinite as J → 0⁺, with U'' (1) = κ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Volumetric {
+    pub kappa: f64,
+}
+
+impl Volumetric {
+    /// U(J), written as κ/2 ((J − 1 − ln J) + (J − 1)²/2) so that near rest it is a sum of
+    /// second-order terms.
+    pub fn energy(&self, k: &Kinematics) -> f64 {
+        0.5 * self.kappa * (x_minus_ln_1p(k.jm1, k.ln_j) + 0.5 * k.jm1 * k.jm1)
+    }
+
+    /// J U'(J) = κ/2 (J² − 1), the Kirchhoff pressure: P_vol = J U'(J) F⁻ᵀ.
+    pub fn kirchhoff_pressure(&self, k: &Kinematics) -> f64 {
+        0.5 * self.kappa * k.jm1 * (2.0 + k.jm1)
+    }
+
+    /// Adds ∂P_vol/∂F = κ J² F⁻ᵀ ⊗ F⁻ᵀ − J U'(J) ∂F⁻ᵀ/∂F to `c`, `h` being F⁻ᵀ.
+    pub fn add_tangent(&self, k: &Kinematics, h: &Matrix3<f64>, c: &mut Matrix9) {
+        add_inverse_terms(c, h, self.kappa * k.j * k.j, -self.kirchhoff_pressure(k));
+    }
+}
+
+/// Adds `hh` H ⊗ H + `t` 𝕋 to `c`, where H = F⁻ᵀ and 𝕋_ijkl = H_il H_kj = −∂H_ij/∂F_kl.
+pub(crate) fn add_inverse_terms(c: &mut Matrix9, h: &Matrix3<f64>, hh: f64, t: f64) {
+    for l in 0..3 {
+        for k in 0..3 {
+            let col = vec_index(k, l);
+            for j in 0..3 {
+                for i in 0..3 {
+                    c[(vec_index(i, j), col)] += hh * h[(i, j)] * h[(k, l)] + t * h[(i, l)] * h[(k, j)];
+                }
+            }
+        }
+    }
+}
+
+/// F⁻ᵀ, for F with J > 0.
+pub(crate) fn inverse_transpose(f: &Matrix3<f64>, j: f64) -> Result<Matrix3<f64>, MaterialError> {
+    Ok(f.try_inverse().ok_or(MaterialError::Inverted { j })?.transpose())
+}
