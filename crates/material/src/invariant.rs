@@ -68,9 +68,7 @@ impl MooneyRivlin {
 impl Material for MooneyRivlin {
     fn energy_density(&self, f: &Matrix3<f64>) -> f64 {
         match Kinematics::of(f) {
-            Ok(k) => {
-                self.c10 * k.i1_bar_minus_3() + self.c01 * k.i2_bar_minus_3() + self.volumetric.energy(&k)
-            }
+            Ok(k) => self.c10 * k.i1_bar_minus_3() + self.c01 * k.i2_bar_minus_3() + self.volumetric.energy(&k),
             Err(_) => f64::INFINITY,
         }
     }

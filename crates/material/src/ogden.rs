@@ -17,7 +17,8 @@ use nalgebra::{Matrix3, SVector, SymmetricEigen, Vector3};
 /// only μ₀ > 0 is checked, not stability at large strain (μₚ αₚ > 0 for every term is
 /// Ogden's sufficient condition in his normalization; here it reads μₚ > 0).
 ///
-/// The stretches come from a symmetric eigen-decomposition of C − I (accurate near rest).
+/// The stretches come from a symmetric eigen-decomposition of C − I near rest (where it
+/// keeps the digits of small strains, rotated or not) and of C elsewhere.
 /// The tangent needs the divided differences (f(c_a) − f(c_b)) / (c_a − c_b) of powers of the
 /// eigenvalues, which are written as c_a^(γ−1) expm1(γ t) / expm1(t) with t = ln(c_b / c_a):
 /// no difference of nearly equal stretches is ever divided by their gap, so the tangent is
@@ -31,7 +32,7 @@ pub struct Ogden {
     volumetric: Volumetric,
 }
 
-/// The principal values of C = I + E, E = G + Gᵀ + GᵀG, and their deviatoric logarithms.
+/// The principal values of C = FᵀF and their deviatoric logarithms.
 struct Principal {
     /// The eigenvectors Nₐ (columns).
     n: Matrix3<f64>,
@@ -45,21 +46,21 @@ struct Principal {
 
 impl Principal {
     fn of(k: &Kinematics) -> Result<Self, MaterialError> {
-        let gt = k.g.transpose();
-        let e = k.g + gt + gt * k.g;
+        // Near rest C − I keeps the digits of the small strains; far from it (a small F
+        // among them, where C − I ≈ −I) C itself does.
+        let m = if k.near_rest() { k.e } else { k.f.transpose() * k.f };
         // Ten sweeps are plenty for a 3×3 matrix; the cap only guards against a state the
         // finiteness check let through.
-        let eig = SymmetricEigen::try_new(e, f64::EPSILON, 1000).ok_or(MaterialError::Inverted { j: k.j })?;
+        let eig = SymmetricEigen::try_new(m, f64::EPSILON, 1000).ok_or(MaterialError::Inverted { j: k.j })?;
         let mut c = [0.0; 3];
         let mut ln_c = [0.0; 3];
         for a in 0..3 {
-            let ea = eig.eigenvalues[a];
-            c[a] = 1.0 + ea;
+            let v = eig.eigenvalues[a];
+            (c[a], ln_c[a]) = if k.near_rest() { (1.0 + v, v.ln_1p()) } else { (v, v.ln()) };
             // A squashed direction whose λ² rounds to zero or below is as flat as J ≤ 0.
-            if c[a] <= 0.0 {
+            if !(c[a] > 0.0) {
                 return Err(MaterialError::Inverted { j: k.j });
             }
-            ln_c[a] = ea.ln_1p();
         }
         let ln_j3 = (ln_c[0] + ln_c[1] + ln_c[2]) / 6.0;
         let ell = [0.5 * ln_c[0] - ln_j3, 0.5 * ln_c[1] - ln_j3, 0.5 * ln_c[2] - ln_j3];
@@ -232,7 +233,9 @@ impl Material for Ogden {
         // Σₐ (λ̄ₐ^α − 1) = Σₐ (e^(α ℓₐ) − 1 − α ℓₐ) since Σₐ ℓₐ = 0: each term of second order.
         let iso: f64 = self
             .terms()
-            .map(|(mu, alpha)| 2.0 * mu / (alpha * alpha) * pr.ell.iter().map(|&l| expm1_minus_x(alpha * l)).sum::<f64>())
+            .map(|(mu, alpha)| {
+                2.0 * mu / (alpha * alpha) * pr.ell.iter().map(|&l| expm1_minus_x(alpha * l)).sum::<f64>()
+            })
             .sum();
         iso + self.volumetric.energy(&k)
     }

@@ -48,7 +48,12 @@ impl Compressibility {
 }
 
 /// The error for constant `name` of `model`.
-pub(crate) fn invalid(model: &'static str, name: impl Into<String>, value: f64, allowed: impl Into<String>) -> MaterialError {
+pub(crate) fn invalid(
+    model: &'static str,
+    name: impl Into<String>,
+    value: f64,
+    allowed: impl Into<String>,
+) -> MaterialError {
     MaterialError::InvalidConstant { model, name: name.into(), value, allowed: allowed.into() }
 }
 
@@ -81,20 +86,29 @@ pub(crate) fn linearized(mu0: f64, kappa: f64) -> LinearElastic {
     LinearElastic::new(Lame { mu: mu0, lambda: kappa - 2.0 * mu0 / 3.0 })
 }
 
-/// The measures of F = I + G a rubber model needs, each without cancellation near rest.
+/// The measures of F a rubber model needs, each without cancellation near rest.
+///
+/// They are written in E = C − I = G + Gᵀ + GᵀG (G = F − I) rather than in G: E is zero
+/// under a rigid rotation, so a rotated body at small strain keeps its digits too. F carries
+/// rounding of order ε, so E is known to ε absolutely, and an energy of second order in E
+/// (the forms below) is then known to about ε |E| μ, of the order of |P| ε: what
+/// [`Material::energy_density_roundoff`](crate::Material::energy_density_roundoff)'s
+/// default allows.
 pub(crate) struct Kinematics {
-    /// G = F − I.
-    pub g: Matrix3<f64>,
-    /// |G|².
-    pub g_norm_squared: f64,
-    /// I₂(G) = ½ (tr²G − tr G²).
-    pub i2_g: f64,
-    /// det G.
-    pub det_g: f64,
+    /// F.
+    pub f: Matrix3<f64>,
+    /// E = C − I.
+    pub e: Matrix3<f64>,
+    /// |E|².
+    e_norm_squared: f64,
+    /// I₂(E) = ½ (tr²E − tr E²).
+    i2_e: f64,
+    /// det E.
+    det_e: f64,
     /// J = det F.
     pub j: f64,
-    /// J − 1.
-    pub jm1: f64,
+    /// J² − 1.
+    pub j2m1: f64,
     /// ln J.
     pub ln_j: f64,
 }
@@ -107,47 +121,64 @@ impl Kinematics {
             return Err(MaterialError::Inverted { j });
         }
         let g = f - Matrix3::identity();
-        let tr = g.trace();
-        let i2_g = 0.5 * (tr * tr - (g * g).trace());
-        let det_g = g.determinant();
-        // det(I + G) = 1 + tr G + I₂(G) + det G exactly: J − 1 from it keeps its digits
-        // where det F rounds to 1; far from rest J itself is the accurate one.
-        let x = tr + i2_g + det_g;
-        let (jm1, ln_j) = if x.abs() < 0.5 { (x, x.ln_1p()) } else { (j - 1.0, j.ln()) };
-        Ok(Kinematics { g, g_norm_squared: g.norm_squared(), i2_g, det_g, j, jm1, ln_j })
+        let gt = g.transpose();
+        let e = g + gt + gt * g;
+        let tr = e.trace();
+        let i2_e = 0.5 * (tr * tr - (e * e).trace());
+        let det_e = e.determinant();
+        // det C = det(I + E) = 1 + tr E + I₂(E) + det E exactly: J² − 1 from it keeps its
+        // digits where det F rounds to 1. Far from rest J itself is the accurate one (the
+        // terms in E grow like |E|³ and cancel).
+        let e_norm_squared = e.norm_squared();
+        let y = tr + i2_e + det_e;
+        let (j2m1, ln_j) =
+            if e_norm_squared <= 1.0 && y.abs() < 0.5 { (y, 0.5 * y.ln_1p()) } else { (j * j - 1.0, j.ln()) };
+        Ok(Kinematics { f: *f, e, e_norm_squared, i2_e, det_e, j, j2m1, ln_j })
     }
 
-    /// J^p − 1 − p (J − 1), of second order in J − 1, without cancellation.
-    pub fn pow_minus_linear(&self, p: f64) -> f64 {
-        pow1p_minus_linear(self.jm1, self.ln_j, p)
+    /// Whether |E| ≤ 1, where the forms in E are the accurate ones. Beyond, F's own
+    /// invariants are: a small F (E ≈ −I) would have terms of order 1 in E cancel to leave
+    /// tr C ≪ 1.
+    pub fn near_rest(&self) -> bool {
+        self.e_norm_squared <= 1.0
+    }
+
+    /// J^(2p) − 1 − p (J² − 1), of second order in J² − 1, without cancellation.
+    fn pow_minus_linear(&self, p: f64) -> f64 {
+        pow1p_minus_linear(self.j2m1, 2.0 * self.ln_j, p)
     }
 
     /// Ī₁ − 3, where Ī₁ = J^(−2/3) tr C.
     ///
-    /// Ī₁ and 3 agree to O(|G|²), so the difference is written in G:
-    /// tr C − 3 J^(2/3) = |G|² − 2 I₂(G) − 2 det G − 3 (J^(2/3) − 1 − ⅔ (J − 1)), every term
-    /// of second order.
+    /// Ī₁ and 3 agree to O(|E|²), so near rest the difference is written in E:
+    /// tr C − 3 J^(2/3) = −I₂(E) − det E − 3 ((J²)^(1/3) − 1 − ⅓ (J² − 1)), every term of
+    /// second order.
     pub fn i1_bar_minus_3(&self) -> f64 {
-        let diff = self.g_norm_squared - 2.0 * (self.i2_g + self.det_g) - 3.0 * self.pow_minus_linear(2.0 / 3.0);
+        if !self.near_rest() {
+            return (-2.0 / 3.0 * self.ln_j).exp() * self.f.norm_squared() - 3.0;
+        }
+        let diff = -self.i2_e - self.det_e - 3.0 * self.pow_minus_linear(1.0 / 3.0);
         (-2.0 / 3.0 * self.ln_j).exp() * diff
     }
 
     /// Ī₂ − 3, where Ī₂ = J^(−4/3) ½ ((tr C)² − tr C²).
     ///
-    /// With E = C − I: I₂(C) − 3 J^(4/3) = 2|G|² + I₂(E) − 4 I₂(G) − 4 det G
-    /// − 3 (J^(4/3) − 1 − 4/3 (J − 1)), every term of second order.
+    /// Near rest: I₂(C) − 3 J^(4/3) = −I₂(E) − 2 det E − 3 ((J²)^(2/3) − 1 − ⅔ (J² − 1)),
+    /// every term of second order.
     pub fn i2_bar_minus_3(&self) -> f64 {
-        let e = self.g + self.g.transpose() + self.g.transpose() * self.g;
-        let tr_e = e.trace();
-        let i2_e = 0.5 * (tr_e * tr_e - (e * e).trace());
-        let diff = 2.0 * self.g_norm_squared + i2_e - 4.0 * (self.i2_g + self.det_g) - 3.0 * self.pow_minus_linear(4.0 / 3.0);
+        if !self.near_rest() {
+            let c = self.f.transpose() * self.f;
+            let i1 = c.trace();
+            return (-4.0 / 3.0 * self.ln_j).exp() * 0.5 * (i1 * i1 - c.norm_squared()) - 3.0;
+        }
+        let diff = -self.i2_e - 2.0 * self.det_e - 3.0 * self.pow_minus_linear(2.0 / 3.0);
         (-4.0 / 3.0 * self.ln_j).exp() * diff
     }
 }
 
-/// (1 + x)^p − 1 − p x for x = J − 1 with ln(1 + x) = `ln_j`: its Taylor series near 0,
-/// where the direct form loses the digits of a second-order quantity.
-pub(crate) fn pow1p_minus_linear(x: f64, ln_j: f64, p: f64) -> f64 {
+/// (1 + x)^p − 1 − p x, given ln(1 + x) too: its Taylor series near 0, where the direct form
+/// loses the digits of a second-order quantity.
+pub(crate) fn pow1p_minus_linear(x: f64, ln_1p_x: f64, p: f64) -> f64 {
     if x.abs() < 1e-2 {
         // Σₙ≥₂ binom(p, n) xⁿ; at |x| < 1e-2 twelve terms reach ε relative to the first.
         let mut coeff = p * (p - 1.0) / 2.0;
@@ -160,17 +191,17 @@ pub(crate) fn pow1p_minus_linear(x: f64, ln_j: f64, p: f64) -> f64 {
         }
         sum
     } else {
-        (p * ln_j).exp_m1() - p * x
+        (p * ln_1p_x).exp_m1() - p * x
     }
 }
 
-/// x − ln(1 + x) ≥ 0 for x = J − 1 with ln(1 + x) = `ln_j`.
-pub(crate) fn x_minus_ln_1p(x: f64, ln_j: f64) -> f64 {
+/// x − ln(1 + x) ≥ 0, given ln(1 + x) too.
+pub(crate) fn x_minus_ln_1p(x: f64, ln_1p_x: f64) -> f64 {
     if x.abs() < 1e-3 {
         // x²/2 − x³/3 + …, truncated where the next term is below ε relative to the first.
         x * x * (0.5 - x * (1.0 / 3.0 - x * (0.25 - x * (0.2 - x * (1.0 / 6.0 - x / 7.0)))))
     } else {
-        x - ln_j
+        x - ln_1p_x
     }
 }
 
@@ -198,20 +229,19 @@ pub(crate) struct Volumetric {
 }
 
 impl Volumetric {
-    /// U(J), written as κ/2 ((J − 1 − ln J) + (J − 1)²/2) so that near rest it is a sum of
-    /// second-order terms.
+    /// U(J) = κ/4 ((J² − 1) − ln J²), of second order in J² − 1 and evaluated as such.
     pub fn energy(&self, k: &Kinematics) -> f64 {
-        0.5 * self.kappa * (x_minus_ln_1p(k.jm1, k.ln_j) + 0.5 * k.jm1 * k.jm1)
+        0.25 * self.kappa * x_minus_ln_1p(k.j2m1, 2.0 * k.ln_j)
     }
 
     /// J U'(J) = κ/2 (J² − 1), the Kirchhoff pressure: P_vol = J U'(J) F⁻ᵀ.
     pub fn kirchhoff_pressure(&self, k: &Kinematics) -> f64 {
-        0.5 * self.kappa * k.jm1 * (2.0 + k.jm1)
+        0.5 * self.kappa * k.j2m1
     }
 
     /// Adds ∂P_vol/∂F = κ J² F⁻ᵀ ⊗ F⁻ᵀ − J U'(J) ∂F⁻ᵀ/∂F to `c`, `h` being F⁻ᵀ.
     pub fn add_tangent(&self, k: &Kinematics, h: &Matrix3<f64>, c: &mut Matrix9) {
-        add_inverse_terms(c, h, self.kappa * k.j * k.j, -self.kirchhoff_pressure(k));
+        add_inverse_terms(c, h, self.kappa * (1.0 + k.j2m1), -self.kirchhoff_pressure(k));
     }
 }
 

@@ -14,10 +14,7 @@ fn materials() -> Vec<(&'static str, Box<dyn Material>)> {
         let volume = Compressibility::Poisson(nu);
         out.push(("mooney_rivlin", Box::new(MooneyRivlin::new(1.4e6, 0.3e6, volume).unwrap())));
         out.push(("yeoh", Box::new(Yeoh::new(1.7e6, -1.2e5, 1.5e4, volume).unwrap())));
-        out.push((
-            "ogden",
-            Box::new(Ogden::new(&[1.6e6, 8e3, 6e4], &[1.3, 5.0, -2.0], volume).unwrap()),
-        ));
+        out.push(("ogden", Box::new(Ogden::new(&[1.6e6, 8e3, 6e4], &[1.3, 5.0, -2.0], volume).unwrap())));
     }
     out
 }
