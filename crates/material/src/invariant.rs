@@ -98,11 +98,12 @@ impl Material for MooneyRivlin {
 /// with Ī₁ = J^(−2/3) tr FᵀF and J = det F. The initial shear modulus is μ₀ = 2 C₁₀.
 ///
 /// Constants in Pa. Fits to silicone often have C₂₀ < 0, the softening at moderate
-/// stretch before the upturn: such a model loses convexity (and then stability) where
-/// ∂W/∂Ī₁ = C₁₀ + 2 C₂₀ (Ī₁ − 3) + 3 C₃₀ (Ī₁ − 3)² turns negative or the stress–stretch curve
-/// falls, which for C₃₀ ≥ 0 can only happen when C₂₀² > 3 C₁₀ C₃₀. Only C₁₀ > 0 is checked;
-/// check the range of stretch a fit is valid for. The energy is infinite for J ≤ 0 and
-/// evaluated without cancellation near rest.
+/// stretch before the upturn. Such a model can lose convexity: its stress–stretch curve can
+/// fall over a range of stretch (a material instability, where a mesh localizes or Newton
+/// fails), and where ∂W/∂Ī₁ = C₁₀ + 2 C₂₀ (Ī₁ − 3) + 3 C₃₀ (Ī₁ − 3)² < 0 (for C₃₀ > 0 only
+/// if C₂₀² > 3 C₁₀ C₃₀) it resists shear not at all. C₃₀ < 0 makes W unbounded below at
+/// large stretch. Only C₁₀ > 0 is checked: check the range of stretch a fit is valid for.
+/// The energy is infinite for J ≤ 0 and evaluated without cancellation near rest.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Yeoh {
     c: [f64; 3],

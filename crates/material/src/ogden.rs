@@ -58,7 +58,7 @@ impl Principal {
             let v = eig.eigenvalues[a];
             (c[a], ln_c[a]) = if k.near_rest() { (1.0 + v, v.ln_1p()) } else { (v, v.ln()) };
             // A squashed direction whose λ² rounds to zero or below is as flat as J ≤ 0.
-            if !(c[a] > 0.0) {
+            if c[a].is_nan() || c[a] <= 0.0 {
                 return Err(MaterialError::Inverted { j: k.j });
             }
         }

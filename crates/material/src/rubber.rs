@@ -117,7 +117,7 @@ impl Kinematics {
     /// The measures of `f`, or the reason it is inadmissible (J ≤ 0, or not finite).
     pub fn of(f: &Matrix3<f64>) -> Result<Self, MaterialError> {
         let j = f.determinant();
-        if !(j > 0.0 && j.is_finite()) || !f.iter().all(|v| v.is_finite()) {
+        if !(j > 0.0 && j.is_finite() && f.iter().all(|v| v.is_finite())) {
             return Err(MaterialError::Inverted { j });
         }
         let g = f - Matrix3::identity();
