@@ -144,8 +144,8 @@ impl Kinematics {
     }
 
     /// J^(2p) − 1 − p (J² − 1), of second order in J² − 1, without cancellation.
-    fn pow_minus_linear(&self, p: f64) -> f64 {
-        pow1p_minus_linear(self.j2m1, 2.0 * self.ln_j, p)
+    fn pow_minus_linear(&self, p: f64, series: &[f64; SERIES_TERMS]) -> f64 {
+        pow1p_minus_linear(self.j2m1, 2.0 * self.ln_j, p, series)
     }
 
     /// Ī₁ − 3, where Ī₁ = J^(−2/3) tr C.
@@ -157,7 +157,7 @@ impl Kinematics {
         if !self.near_rest() {
             return (-2.0 / 3.0 * self.ln_j).exp() * self.f.norm_squared() - 3.0;
         }
-        let diff = -self.i2_e - self.det_e - 3.0 * self.pow_minus_linear(1.0 / 3.0);
+        let diff = -self.i2_e - self.det_e - 3.0 * self.pow_minus_linear(1.0 / 3.0, &THIRD_SERIES);
         (-2.0 / 3.0 * self.ln_j).exp() * diff
     }
 
@@ -171,28 +171,43 @@ impl Kinematics {
             let i1 = c.trace();
             return (-4.0 / 3.0 * self.ln_j).exp() * 0.5 * (i1 * i1 - c.norm_squared()) - 3.0;
         }
-        let diff = -self.i2_e - 2.0 * self.det_e - 3.0 * self.pow_minus_linear(2.0 / 3.0);
+        let diff = -self.i2_e - 2.0 * self.det_e - 3.0 * self.pow_minus_linear(2.0 / 3.0, &TWO_THIRDS_SERIES);
         (-4.0 / 3.0 * self.ln_j).exp() * diff
     }
 }
 
-/// (1 + x)^p − 1 − p x, given ln(1 + x) too: its Taylor series near 0, where the direct form
-/// loses the digits of a second-order quantity.
-pub(crate) fn pow1p_minus_linear(x: f64, ln_1p_x: f64, p: f64) -> f64 {
-    if x.abs() < 1e-2 {
-        // Σₙ≥₂ binom(p, n) xⁿ; at |x| < 1e-2 twelve terms reach ε relative to the first.
-        let mut coeff = p * (p - 1.0) / 2.0;
-        let mut power = x * x;
-        let mut sum = 0.0;
-        for n in 2..14 {
-            sum += coeff * power;
-            coeff *= (p - n as f64) / (n as f64 + 1.0);
-            power *= x;
-        }
-        sum
+/// (1 + x)^p − 1 − p x, given ln(1 + x) too and the series coefficients of p
+/// ([`binomial_series`]): its Taylor series near 0, where the direct form loses the digits
+/// of a second-order quantity.
+fn pow1p_minus_linear(x: f64, ln_1p_x: f64, p: f64, series: &[f64; SERIES_TERMS]) -> f64 {
+    if x.abs() < 1e-3 {
+        // The terms to x⁸ reach ε relative to the first.
+        x * x * series.iter().rev().fold(0.0, |acc, &cn| acc * x + cn)
     } else {
         (p * ln_1p_x).exp_m1() - p * x
     }
+}
+
+/// The series of (1 + x)^(1/3), computed at compile time.
+const THIRD_SERIES: [f64; SERIES_TERMS] = binomial_series(1.0 / 3.0);
+/// The series of (1 + x)^(2/3).
+const TWO_THIRDS_SERIES: [f64; SERIES_TERMS] = binomial_series(2.0 / 3.0);
+
+/// How many terms of (1 + x)^p − 1 − p x [`pow1p_minus_linear`] sums, from x² on.
+const SERIES_TERMS: usize = 7;
+
+/// binom(p, n) for n = 2, 3, …: the coefficients of (1 + x)^p − 1 − p x.
+const fn binomial_series(p: f64) -> [f64; SERIES_TERMS] {
+    let mut out = [0.0; SERIES_TERMS];
+    let mut coeff = p * (p - 1.0) / 2.0;
+    let mut n = 0;
+    while n < SERIES_TERMS {
+        out[n] = coeff;
+        let k = (n + 2) as f64;
+        coeff *= (p - k) / (k + 1.0);
+        n += 1;
+    }
+    out
 }
 
 /// x − ln(1 + x) ≥ 0, given ln(1 + x) too.
@@ -262,4 +277,33 @@ pub(crate) fn add_inverse_terms(c: &mut Matrix9, h: &Matrix3<f64>, hh: f64, t: f
 /// F⁻ᵀ, for F with J > 0.
 pub(crate) fn inverse_transpose(f: &Matrix3<f64>, j: f64) -> Result<Matrix3<f64>, MaterialError> {
     Ok(f.try_inverse().ok_or(MaterialError::Inverted { j })?.transpose())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each series agrees with the direct form where both are accurate (|x| ≈ 1e-3, where
+    /// the direct form's cancellation costs ε/|x| ≈ 1e-13 relative), and keeps the exact
+    /// leading term where the direct form has no digits left.
+    #[test]
+    fn series_agree_with_the_direct_forms() {
+        for x in [9.9e-4, -9.9e-4, 5e-4, -3e-4] {
+            let l = f64::ln_1p(x);
+            for (p, series) in [(1.0 / 3.0, &THIRD_SERIES), (2.0 / 3.0, &TWO_THIRDS_SERIES)] {
+                let direct = (p * l).exp_m1() - p * x;
+                let s = pow1p_minus_linear(x, l, p, series);
+                assert!((s - direct).abs() <= 1e-11 * direct.abs(), "p {p}, x {x}: {s:e} against {direct:e}");
+            }
+            assert!((x_minus_ln_1p(x, l) - (x - l)).abs() <= 1e-11 * (x - l));
+            let e = x.exp_m1() - x;
+            assert!((expm1_minus_x(x) - e).abs() <= 1e-11 * e);
+        }
+        let x = 1e-9;
+        let l = f64::ln_1p(x);
+        assert!((pow1p_minus_linear(x, l, 1.0 / 3.0, &THIRD_SERIES) - (-x * x / 9.0)).abs() <= 1e-8 * x * x / 9.0);
+        assert!((pow1p_minus_linear(x, l, 2.0 / 3.0, &TWO_THIRDS_SERIES) - (-x * x / 9.0)).abs() <= 1e-8 * x * x / 9.0);
+        assert!((x_minus_ln_1p(x, l) - x * x / 2.0).abs() <= 1e-8 * x * x / 2.0);
+        assert!((expm1_minus_x(x) - x * x / 2.0).abs() <= 1e-8 * x * x / 2.0);
+    }
 }
