@@ -684,18 +684,23 @@ fn inadmissible_states_are_reported() {
 
 proptest! {
     /// At strains of 1e-12 to 1e-4 each model's energy is its quadratic form ½ G:C:G (C the
-    /// tangent at rest) to the size of the cubic term: Ψ is evaluated in G = F − I without
+    /// tangent at rest) to the size of the cubic term: Ψ is evaluated in E = C − I without
     /// the cancellation of Ī₁ − 3, Ī₂ − 3, Σ λ̄^α − 3 and U(J) written plainly, which would
-    /// leave roundoff of ε·μ₀ and lose every digit below strains of 1e-8.
+    /// leave roundoff of ε·μ₀ and lose every digit below strains of 1e-8. Turned by a large
+    /// rotation R, F = R (I + G) carries rounding of ε, which makes E uncertain by ε and Ψ
+    /// by about ε |G| |C|: the energy keeps the digits above that.
     #[test]
     fn energy_keeps_its_digits_at_small_strain(
         a in prop::array::uniform9(-1.0f64..1.0),
         exponent in -12i32..=-4,
+        axis in prop::array::uniform3(-1.0f64..1.0),
+        angle in 0.5f64..3.1,
     ) {
         let s = 10f64.powi(exponent);
         let dir = Matrix3::from_column_slice(&a);
-        prop_assume!(dir.norm() > 0.1);
+        prop_assume!(dir.norm() > 0.1 && Vector3::from(axis).norm() > 1e-3);
         let g = (Matrix3::identity() + dir * s) - Matrix3::identity();
+        let r = rot(axis, angle);
         for rubber in rubbers() {
             let m = rubber.build(10.0 * rubber.mu0());
             let c = m.first_piola_derivative(&Matrix3::identity()).unwrap();
@@ -704,6 +709,12 @@ proptest! {
             // The cubic term's relative size is about max|α|/3 · |G| for Ogden.
             let tol = (50.0 * s + 1e-13) * quadratic.abs().max(rubber.mu0() * s * s * 1e-3);
             prop_assert!((psi - quadratic).abs() <= tol, "{}: s {s:e}: Psi {psi:e} against {quadratic:e}", rubber.name());
+            let turned = m.energy_density(&(r * (Matrix3::identity() + g)));
+            let tol_turned = tol + 64.0 * f64::EPSILON * s * c.norm();
+            prop_assert!(
+                (turned - quadratic).abs() <= tol_turned,
+                "{}: s {s:e}, rotated: Psi {turned:e} against {quadratic:e}", rubber.name()
+            );
         }
     }
 
