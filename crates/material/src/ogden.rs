@@ -49,7 +49,7 @@ impl Principal {
         // Near rest C − I keeps the digits of the small strains; far from it (a small F
         // among them, where C − I ≈ −I) C itself does.
         let m = if k.near_rest() { k.e } else { k.f.transpose() * k.f };
-        // Ten sweeps are plenty for a 3×3 matrix; the cap only guards against a state the
+        // A 3×3 matrix converges in a few sweeps; the cap only guards against a state the
         // finiteness check let through.
         let eig = SymmetricEigen::try_new(m, f64::EPSILON, 1000).ok_or(MaterialError::Inverted { j: k.j })?;
         let mut c = [0.0; 3];
