@@ -1,6 +1,7 @@
 //! The integration tests of tetfem-io, one module per format, linked into one binary.
 
 mod atomic;
+mod fuzz;
 mod gmsh;
 mod medit;
 mod never_panic;

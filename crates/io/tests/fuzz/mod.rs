@@ -1,0 +1,126 @@
+//! The fuzz suite of the readers: for every format,
+//! - valid files written from random meshes (by our writers, and by writers in these tests
+//!   for the layouts we only read: Gmsh 2.2 and binary 4.1, TetGen files with attributes,
+//!   markers and 0-based numbering) read back to exactly what was written;
+//! - valid files, generated and real (`tests/data`, `data/meshes`), with random damage never
+//!   make a reader panic, and what a reader accepts is consistent and reads back the same
+//!   after our writer has written it;
+//! - no reader holds more than [`allocation_bound`] bytes for an input, whatever its header
+//!   counts claim, measured by a counting global allocator ([`alloc`]).
+//!
+//! Each property runs a fixed number of cases chosen to keep the whole suite within a few
+//! seconds; `TETFEM_FUZZ_CASES=N` runs `N` cases of every property instead, for a long run.
+
+pub mod alloc;
+mod gmsh;
+mod medit;
+mod meshes;
+mod mutate;
+mod stl;
+mod tetgen;
+mod voxel;
+mod vtu;
+
+use proptest::test_runner::{Config, TestCaseError};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+/// The proptest configuration of a property: `cases` cases, or `TETFEM_FUZZ_CASES`.
+pub fn config(cases: u32) -> Config {
+    let cases = std::env::var("TETFEM_FUZZ_CASES").ok().and_then(|v| v.trim().parse().ok()).unwrap_or(cases);
+    Config { cases, ..Config::default() }
+}
+
+/// The most bytes a reader may hold at once for an input of `len` bytes.
+///
+/// Text formats expand to a few times their size in memory (a 4-byte `0 0` line is a 24-byte
+/// point), so 64 times leaves room for every reader while still catching any allocation
+/// sized by a count the input does not back up.
+pub fn allocation_bound(len: usize) -> usize {
+    64 * len + (1 << 20)
+}
+
+/// The input, shortened, for a failure message.
+fn preview(input: &[u8]) -> String {
+    const MAX: usize = 300;
+    let shown = String::from_utf8_lossy(&input[..input.len().min(MAX)]).escape_debug().to_string();
+    if input.len() > MAX {
+        format!("\"{shown}\"… ({} bytes)", input.len())
+    } else {
+        format!("\"{shown}\"")
+    }
+}
+
+/// Runs `read` on `input`, failing the case if it panics or holds more than
+/// [`allocation_bound`] bytes at once.
+pub fn guarded<T>(reader: &str, input: &[u8], read: impl FnOnce() -> T) -> Result<T, TestCaseError> {
+    let (result, peak) = alloc::peak_bytes(|| catch_unwind(AssertUnwindSafe(read)));
+    let value = result.map_err(|payload| {
+        let message = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        TestCaseError::fail(format!("{reader} panicked ({message}) on {}", preview(input)))
+    })?;
+    let bound = allocation_bound(input.len());
+    if peak > bound {
+        return Err(TestCaseError::fail(format!(
+            "{reader} held {peak} bytes for {} bytes of input (bound {bound}) on {}",
+            input.len(),
+            preview(input)
+        )));
+    }
+    Ok(value)
+}
+
+/// Runs `read` on an input whose counts claim far more than it holds, and returns the error
+/// with the peak it held, which must stay below `limit`: such inputs are refused before any
+/// allocation sized by the count.
+pub fn refused_within<T: std::fmt::Debug, E: std::fmt::Display>(
+    input: &[u8],
+    limit: usize,
+    read: impl FnOnce() -> Result<T, E>,
+) -> String {
+    let (result, peak) = alloc::peak_bytes(read);
+    let err = match result {
+        Ok(v) => panic!("accepted {}: {v:?}", preview(input)),
+        Err(e) => e.to_string(),
+    };
+    assert!(peak <= limit, "held {peak} bytes (limit {limit}) refusing {}: {err}", preview(input));
+    err
+}
+
+#[test]
+fn the_allocator_counts_what_a_thread_holds() {
+    // `black_box` keeps the optimizer from removing allocations nothing reads.
+    use std::hint::black_box;
+    let (v, peak) = alloc::peak_bytes(|| {
+        let a = black_box(vec![0u8; 10_000]);
+        let b = black_box(vec![0u8; 5_000]);
+        drop(a);
+        let c = black_box(vec![0u8; 1_000]);
+        b.len() + c.len()
+    });
+    assert_eq!(v, 6_000);
+    assert!((15_000..15_100).contains(&peak), "{peak}");
+    // A vector grown by doubling holds its old and new buffers at once while it moves.
+    let (_, peak) = alloc::peak_bytes(|| {
+        let mut v: Vec<u64> = Vec::new();
+        for i in 0..1000 {
+            v.push(black_box(i));
+        }
+        black_box(v)
+    });
+    assert!(peak >= 8 * 1000, "{peak}");
+    let ((), nothing) = alloc::peak_bytes(|| {});
+    assert_eq!(nothing, 0);
+}
+
+#[test]
+fn guarded_catches_panics_and_excess() {
+    let err = guarded("r", b"abc", || panic!("boom")).unwrap_err();
+    assert!(err.to_string().contains("r panicked (boom) on \"abc\""), "{err}");
+    let err = guarded("r", b"abc", || std::hint::black_box(vec![0u8; 2 << 20]).len()).unwrap_err();
+    assert!(err.to_string().contains("held 2097152 bytes for 3 bytes of input (bound 1048768)"), "{err}");
+    assert_eq!(guarded("r", b"abc", || std::hint::black_box(vec![0u8; 1000]).len()).unwrap(), 1000);
+}
