@@ -157,12 +157,18 @@ impl<'a> Src<'a> {
         word.parse().map_err(|_| self.error_last(what, quoted(word)))
     }
 
-    /// An `int` of the format.
+    /// An `int` of the format: 32 bits in ASCII files too, so that what is read can be
+    /// written again (and as Gmsh itself reads it).
     pub(super) fn int(&mut self, what: &str) -> Result<i64, IoError> {
         match self.order {
             Some(Order::Little) => Ok(i32::from_le_bytes(self.take(what)?).into()),
             Some(Order::Big) => Ok(i32::from_be_bytes(self.take(what)?).into()),
-            None => self.parsed(what),
+            None => {
+                let v: i64 = self.parsed(what)?;
+                i32::try_from(v)
+                    .map(i64::from)
+                    .map_err(|_| self.error_last(format!("{what} (a 32-bit integer)"), v.to_string()))
+            }
         }
     }
 

@@ -16,6 +16,7 @@ mod gmsh;
 mod medit;
 mod meshes;
 mod mutate;
+mod regressions;
 mod stl;
 mod tetgen;
 mod voxel;
@@ -27,7 +28,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 /// The proptest configuration of a property: `cases` cases, or `TETFEM_FUZZ_CASES`.
 pub fn config(cases: u32) -> Config {
     let cases = std::env::var("TETFEM_FUZZ_CASES").ok().and_then(|v| v.trim().parse().ok()).unwrap_or(cases);
-    Config { cases, ..Config::default() }
+    // Failures are reported with their minimal input; the files proptest would save them in
+    // need a lib.rs or main.rs beside the test, which an integration test has not.
+    Config { cases, failure_persistence: None, ..Config::default() }
 }
 
 /// The most bytes a reader may hold at once for an input of `len` bytes.

@@ -111,6 +111,9 @@ pub enum Mutation {
     DeleteLine(usize),
     SwapLines(usize, usize),
     ReplaceToken(usize, &'static str),
+    /// Replaces the `k`-th numeric token by a number near it or anywhere in range (from the
+    /// seed): such files are often still valid, so the checks of accepted input run.
+    Number(usize, u64),
     InsertToken(usize, &'static str),
     /// Overwrites `width` (4 or 8) bytes with a word, little- or big-endian.
     Word(usize, usize, u64, bool),
@@ -133,14 +136,16 @@ pub fn mutation() -> impl Strategy<Value = Mutation> {
         1 => (any::<usize>(), any::<usize>()).prop_map(|(a, b)| Mutation::SwapLines(a, b)),
         6 => (any::<usize>(), token()).prop_map(|(at, t)| Mutation::ReplaceToken(at, t)),
         2 => (any::<usize>(), token()).prop_map(|(at, t)| Mutation::InsertToken(at, t)),
+        6 => (any::<usize>(), any::<u64>()).prop_map(|(at, seed)| Mutation::Number(at, seed)),
         3 => (any::<usize>(), prop_oneof![Just(4usize), Just(8usize)], prop::sample::select(WORDS), any::<bool>())
             .prop_map(|(at, width, word, big)| Mutation::Word(at, width, word, big)),
     ]
 }
 
-/// One to `max` mutations.
+/// One to `max` mutations; half the cases get a single one, which a reader more often
+/// accepts, so that the checks of accepted input run often too.
 pub fn mutations(max: usize) -> impl Strategy<Value = Vec<Mutation>> {
-    prop::collection::vec(mutation(), 1..=max)
+    prop_oneof![prop::collection::vec(mutation(), 1..=1), prop::collection::vec(mutation(), 1..=max)]
 }
 
 /// Byte ranges of the lines (without their line breaks).
@@ -177,6 +182,29 @@ fn tokens(data: &[u8]) -> Vec<(usize, usize)> {
         out.push((s, data.len()));
     }
     out
+}
+
+/// A number in place of `old` (a numeric token): a neighbour, a sign change, zero, or any
+/// finite `f64`, chosen by `seed`.
+fn replacement(old: &str, seed: u64) -> String {
+    let mut rng = super::meshes::Rng::new(seed);
+    if let Ok(i) = old.parse::<i64>() {
+        return match rng.below(4) {
+            0 => i.wrapping_add(1).to_string(),
+            1 => i.wrapping_sub(1).to_string(),
+            2 => i.wrapping_add(rng.below(10) as i64).to_string(),
+            _ => (rng.below(3) as i64 - 1).to_string(),
+        };
+    }
+    let v: f64 = old.parse().unwrap_or(0.0);
+    let new = match rng.below(5) {
+        0 => -v,
+        1 => v * (1.0 + 1e-15),
+        2 => v + rng.unit(),
+        3 => 0.0,
+        _ => rng.any_finite(),
+    };
+    format!("{new:e}")
 }
 
 /// `data` with `mutations` applied in order.
@@ -232,6 +260,17 @@ pub fn apply(data: &[u8], mutations: &[Mutation]) -> Vec<u8> {
                 if !l.is_empty() {
                     let (s, e) = l[k % l.len()];
                     d.splice(s..e, t.bytes());
+                }
+            }
+            Mutation::Number(k, seed) => {
+                let numeric: Vec<(usize, usize)> = tokens(&d)
+                    .into_iter()
+                    .filter(|&(s, e)| std::str::from_utf8(&d[s..e]).is_ok_and(|t| t.parse::<f64>().is_ok()))
+                    .collect();
+                if !numeric.is_empty() {
+                    let (s, e) = numeric[k % numeric.len()];
+                    let new = replacement(std::str::from_utf8(&d[s..e]).unwrap_or("0"), seed);
+                    d.splice(s..e, new.into_bytes());
                 }
             }
             Mutation::InsertToken(k, t) => {
