@@ -8,6 +8,8 @@ mod plot;
 mod report;
 mod run;
 mod scene;
+#[cfg(test)]
+mod scene_fuzz;
 mod study;
 mod vtk;
 

@@ -17,6 +17,7 @@ mod medit;
 mod meshes;
 mod mutate;
 mod regressions;
+mod rng;
 mod stl;
 mod tetgen;
 mod voxel;
@@ -126,4 +127,17 @@ fn guarded_catches_panics_and_excess() {
     let err = guarded("r", b"abc", || std::hint::black_box(vec![0u8; 2 << 20]).len()).unwrap_err();
     assert!(err.to_string().contains("held 2097152 bytes for 3 bytes of input (bound 1048768)"), "{err}");
     assert_eq!(guarded("r", b"abc", || std::hint::black_box(vec![0u8; 1000]).len()).unwrap(), 1000);
+}
+
+#[test]
+fn mutations_do_what_they_say() {
+    let text = b"4 3 0\n1 0.5 x\n";
+    assert_eq!(mutate::apply(text, &[mutate::Mutation::ReplaceToken(1, "1e309")]), b"4 1e309 0\n1 0.5 x\n");
+    assert_eq!(mutate::apply(text, &[mutate::Mutation::DuplicateLine(1)]), b"4 3 0\n1 0.5 x\n1 0.5 x\n");
+    assert_eq!(mutate::apply(text, &[mutate::Mutation::DeleteLine(0)]), b"1 0.5 x\n");
+    assert_eq!(mutate::apply(text, &[mutate::Mutation::SwapLines(0, 1)]), b"1 0.5 x\n4 3 0\n");
+    assert_eq!(mutate::apply(text, &[mutate::Mutation::InsertToken(3, "-1")]), b"4 3 0\n-1 1 0.5 x\n");
+    assert_eq!(mutate::apply(text, &[mutate::Mutation::Truncate(7)]), b"4 3 0\n1");
+    assert_eq!(mutate::apply(&[0; 8], &[mutate::Mutation::Word(2, 4, 0x0102_0304, true)]), [0, 0, 1, 2, 3, 4, 0, 0]);
+    assert_eq!(mutate::apply(&[0; 8], &[mutate::Mutation::Word(6, 4, 0x0102_0304, false)]), [0, 4, 3, 2, 1, 0, 0, 0]);
 }

@@ -1,6 +1,7 @@
 //! Mutations of valid files: byte edits, line edits, token replacements by values that
 //! readers must refuse or survive (huge and negative counts, NaN, infinities, overflowing
-//! integers, keywords out of place) and overwritten binary words.
+//! integers, keywords out of place) and overwritten binary words. Depends only on `std`,
+//! proptest and [`super::rng`], since tetfem-cli's scene fuzz tests include it too.
 
 use proptest::prelude::*;
 
@@ -187,7 +188,7 @@ fn tokens(data: &[u8]) -> Vec<(usize, usize)> {
 /// A number in place of `old` (a numeric token): a neighbour, a sign change, zero, or any
 /// finite `f64`, chosen by `seed`.
 fn replacement(old: &str, seed: u64) -> String {
-    let mut rng = super::meshes::Rng::new(seed);
+    let mut rng = super::rng::Rng::new(seed);
     if let Ok(i) = old.parse::<i64>() {
         return match rng.below(4) {
             0 => i.wrapping_add(1).to_string(),
@@ -295,17 +296,4 @@ pub fn apply(data: &[u8], mutations: &[Mutation]) -> Vec<u8> {
         }
     }
     d
-}
-
-#[test]
-fn mutations_do_what_they_say() {
-    let text = b"4 3 0\n1 0.5 x\n";
-    assert_eq!(apply(text, &[Mutation::ReplaceToken(1, "1e309")]), b"4 1e309 0\n1 0.5 x\n");
-    assert_eq!(apply(text, &[Mutation::DuplicateLine(1)]), b"4 3 0\n1 0.5 x\n1 0.5 x\n");
-    assert_eq!(apply(text, &[Mutation::DeleteLine(0)]), b"1 0.5 x\n");
-    assert_eq!(apply(text, &[Mutation::SwapLines(0, 1)]), b"1 0.5 x\n4 3 0\n");
-    assert_eq!(apply(text, &[Mutation::InsertToken(3, "-1")]), b"4 3 0\n-1 1 0.5 x\n");
-    assert_eq!(apply(text, &[Mutation::Truncate(7)]), b"4 3 0\n1");
-    assert_eq!(apply(&[0; 8], &[Mutation::Word(2, 4, 0x0102_0304, true)]), [0, 0, 1, 2, 3, 4, 0, 0]);
-    assert_eq!(apply(&[0; 8], &[Mutation::Word(6, 4, 0x0102_0304, false)]), [0, 4, 3, 2, 1, 0, 0, 0]);
 }
