@@ -1,7 +1,10 @@
-//! The readers must turn any input into a mesh or an error, never a panic. Besides random
-//! text and bytes, inputs are valid files with random damage, which reach deeper into the
-//! parsers than noise does.
+//! The readers must turn any input into a mesh or an error, never a panic, and hold no more
+//! memory than [`allocation_bound`] allows for the input. Besides random text and bytes,
+//! inputs are valid files with random damage, which reach deeper into the parsers than noise
+//! does. (The fuzz suite, `fuzz/`, checks what is accepted much further.)
 
+use crate::fuzz::alloc::peak_bytes;
+use crate::fuzz::allocation_bound;
 use proptest::prelude::*;
 use std::path::Path;
 use tetfem_io::{
@@ -75,8 +78,40 @@ fn damage(text: &str, edits: &[Edit]) -> String {
     chars.into_iter().collect()
 }
 
+/// Runs a reader, asserting that it holds at most [`allocation_bound`] bytes for `len` bytes
+/// of input.
+fn bounded<T>(len: usize, read: impl FnOnce() -> T) -> T {
+    let (value, peak) = peak_bytes(read);
+    assert!(peak <= allocation_bound(len), "held {peak} bytes for {len} bytes of input");
+    value
+}
+
 fn tetgen(node: &str, ele: &str) -> Result<tetfem_io::TetGenMesh, IoError> {
-    parse_tetgen(node, Path::new("p.node"), ele, Path::new("p.ele"))
+    bounded(node.len() + ele.len(), || parse_tetgen(node, Path::new("p.node"), ele, Path::new("p.ele")))
+}
+
+fn voxel(text: &str) -> Result<tetfem_mesh::VoxelGrid, IoError> {
+    bounded(text.len(), || parse_voxel_file(text, Path::new("p.txt")))
+}
+
+fn stl(bytes: &[u8]) -> Result<tetfem_io::StlMesh, IoError> {
+    bounded(bytes.len(), || parse_stl(bytes, Path::new("p.stl")))
+}
+
+fn faces(text: &str, first: usize) -> Result<Vec<([usize; 3], i64)>, IoError> {
+    bounded(text.len(), || parse_tetgen_faces(text, Path::new("p.face"), first))
+}
+
+fn vtu(text: &str) -> Result<VtuMesh, IoError> {
+    bounded(text.len(), || parse_vtu(text, Path::new("p.vtu")))
+}
+
+fn medit(text: &str) -> Result<TaggedMesh, IoError> {
+    bounded(text.len(), || parse_medit(text, Path::new("p.mesh")))
+}
+
+fn gmsh(bytes: &[u8]) -> Result<TaggedMesh, IoError> {
+    bounded(bytes.len(), || parse_gmsh(bytes, Path::new("p.msh")))
 }
 
 /// Every parse error names its file.
@@ -126,7 +161,7 @@ proptest! {
 
     #[test]
     fn voxel_survives_random_text(header in "[0-9 .e-]{0,30}", body in "[01 \n2]{0,120}") {
-        check(parse_voxel_file(&format!("{header}\n{body}"), Path::new("p.txt")), &["p.txt"]);
+        check(voxel(&format!("{header}\n{body}")), &["p.txt"]);
     }
 
     #[test]
@@ -135,23 +170,23 @@ proptest! {
         body in "[01\n]{0,80}",
     ) {
         let text = format!("0 0 0 1 {} {} {}\n{body}", dims[0], dims[1], dims[2]);
-        if let Ok(grid) = parse_voxel_file(&text, Path::new("p.txt")) {
+        if let Ok(grid) = voxel(&text) {
             prop_assert_eq!(grid.occupied.len(), dims.iter().product::<usize>());
         }
     }
 
     #[test]
     fn voxel_survives_damaged_files(edits in prop::collection::vec(edit(), 1..4), text in any::<String>()) {
-        check(parse_voxel_file(&damage(VOXEL, &edits), Path::new("p.txt")), &["p.txt"]);
-        check(parse_voxel_file(&text, Path::new("p.txt")), &["p.txt"]);
+        check(voxel(&damage(VOXEL, &edits)), &["p.txt"]);
+        check(voxel(&text), &["p.txt"]);
     }
 
     #[test]
     fn stl_survives_arbitrary_bytes(bytes in prop::collection::vec(any::<u8>(), 0..400)) {
-        check(parse_stl(&bytes, Path::new("p.stl")), &["p.stl"]);
+        check(stl(&bytes), &["p.stl"]);
         let mut solid = b"solid x\n".to_vec();
         solid.extend_from_slice(&bytes);
-        check(parse_stl(&solid, Path::new("p.stl")), &["p.stl"]);
+        check(stl(&solid), &["p.stl"]);
     }
 
     #[test]
@@ -160,7 +195,7 @@ proptest! {
         let mut bytes = vec![0u8; 80];
         bytes.extend_from_slice(&count.to_le_bytes());
         bytes.extend((0..50 * count as usize).map(|i| fill.get(i).copied().unwrap_or(0x3f)));
-        if let Ok(stl) = parse_stl(&bytes, Path::new("p.stl")) {
+        if let Ok(stl) = stl(&bytes) {
             prop_assert_eq!(stl.triangles.len(), count as usize);
             prop_assert!(stl.vertices.iter().all(|v| v.iter().all(|c| c.is_finite())));
         }
@@ -173,18 +208,18 @@ proptest! {
         let mut ascii = Vec::new();
         write_stl_ascii(&mut ascii, mesh.vertices(), faces, "d").unwrap();
         let ascii = damage(std::str::from_utf8(&ascii).unwrap(), &edits);
-        check(parse_stl(ascii.as_bytes(), Path::new("p.stl")), &["p.stl"]);
+        check(stl(ascii.as_bytes()), &["p.stl"]);
         let mut binary = Vec::new();
         write_stl_binary(&mut binary, mesh.vertices(), faces).unwrap();
-        check(parse_stl(&binary[..cut % (binary.len() + 1)], Path::new("p.stl")), &["p.stl"]);
+        check(stl(&binary[..cut % (binary.len() + 1)]), &["p.stl"]);
     }
 }
 
 proptest! {
     #[test]
     fn faces_survive_random_text(text in "[0-9 .#\n-]{0,100}", first in 0usize..2) {
-        check(parse_tetgen_faces(&text, Path::new("p.face"), first), &["p.face"]);
-        check(parse_tetgen_faces(&format!("3 1\n{text}"), Path::new("p.face"), first), &["p.face"]);
+        check(faces(&text, first), &["p.face"]);
+        check(faces(&format!("3 1\n{text}"), first), &["p.face"]);
     }
 
     #[test]
@@ -193,20 +228,20 @@ proptest! {
         edits in prop::collection::vec(edit(), 1..4),
         first in any::<usize>(),
     ) {
-        check(parse_tetgen_faces(&text, Path::new("p.face"), first), &["p.face"]);
+        check(faces(&text, first), &["p.face"]);
         let damaged = damage(FACE, &edits);
-        check(parse_tetgen_faces(&damaged, Path::new("p.face"), first), &["p.face"]);
-        if let Ok(faces) = parse_tetgen_faces(&damaged, Path::new("p.face"), 1) {
+        check(faces(&damaged, first), &["p.face"]);
+        if let Ok(faces) = faces(&damaged, 1) {
             prop_assert!(faces.iter().all(|(f, _)| f[0] != f[1] && f[1] != f[2] && f[0] != f[2]));
         }
     }
 
     #[test]
     fn vtu_survives_arbitrary_strings(text in any::<String>(), markup in "[<>/=\"'!?a-zA-Z0-9 &;#\n-]{0,120}") {
-        check(parse_vtu(&text, Path::new("p.vtu")), &["p.vtu"]);
-        check(parse_vtu(&markup, Path::new("p.vtu")), &["p.vtu"]);
+        check(vtu(&text), &["p.vtu"]);
+        check(vtu(&markup), &["p.vtu"]);
         let wrapped = format!("<VTKFile type=\"UnstructuredGrid\"><UnstructuredGrid>{markup}");
-        check(parse_vtu(&wrapped, Path::new("p.vtu")), &["p.vtu"]);
+        check(vtu(&wrapped), &["p.vtu"]);
     }
 
     #[test]
@@ -217,8 +252,8 @@ proptest! {
     ) {
         let text = vtu_text(if binary { VtuEncoding::Binary } else { VtuEncoding::Ascii });
         let cut = cut % (text.len() + 1);
-        check(parse_vtu(&text[..cut], Path::new("p.vtu")), &["p.vtu"]);
-        if let Ok(m) = parse_vtu(&damage(&text, &edits), Path::new("p.vtu")) {
+        check(vtu(&text[..cut]), &["p.vtu"]);
+        if let Ok(m) = vtu(&damage(&text, &edits)) {
             // Whatever was read is consistent, so it can be written again.
             prop_assert!(m.tets.iter().flatten().all(|&v| v < m.points.len()));
             prop_assert!(m.point_data.iter().all(|a| a.values.len() == a.components * m.points.len()));
@@ -271,10 +306,10 @@ proptest! {
         words in "[0-9 .#\nA-Za-z-]{0,120}",
         edits in prop::collection::vec(edit(), 1..5),
     ) {
-        check_tagged(parse_medit(&text, Path::new("p.mesh")), "p.mesh")?;
+        check_tagged(medit(&text), "p.mesh")?;
         let headed = format!("MeshVersionFormatted 2\nDimension 3\n{words}");
-        check_tagged(parse_medit(&headed, Path::new("p.mesh")), "p.mesh")?;
-        check_tagged(parse_medit(&damage(MEDIT, &edits), Path::new("p.mesh")), "p.mesh")?;
+        check_tagged(medit(&headed), "p.mesh")?;
+        check_tagged(medit(&damage(MEDIT, &edits)), "p.mesh")?;
     }
 
     #[test]
@@ -286,13 +321,13 @@ proptest! {
             "MeshVersionFormatted 1\nDimension 3\nVertices\n{}\nTriangles\n{}\nTetrahedra {}\n{body}",
             counts[0], counts[1], counts[2]
         );
-        check_tagged(parse_medit(&text, Path::new("p.mesh")), "p.mesh")?;
+        check_tagged(medit(&text), "p.mesh")?;
     }
 
     #[test]
     fn gmsh_survives_arbitrary_bytes(bytes in prop::collection::vec(any::<u8>(), 0..400), text in any::<String>()) {
-        check_tagged(parse_gmsh(&bytes, Path::new("p.msh")), "p.msh")?;
-        check_tagged(parse_gmsh(text.as_bytes(), Path::new("p.msh")), "p.msh")?;
+        check_tagged(gmsh(&bytes), "p.msh")?;
+        check_tagged(gmsh(text.as_bytes()), "p.msh")?;
         for header in [
             &b"$MeshFormat\n4.1 0 8\n$EndMeshFormat\n"[..],
             b"$MeshFormat\n2.2 0 8\n$EndMeshFormat\n",
@@ -301,7 +336,7 @@ proptest! {
         ] {
             let mut data = header.to_vec();
             data.extend_from_slice(&bytes);
-            check_tagged(parse_gmsh(&data, Path::new("p.msh")), "p.msh")?;
+            check_tagged(gmsh(&data), "p.msh")?;
         }
     }
 
@@ -313,7 +348,7 @@ proptest! {
     ) {
         let version = if v4 { "4.1" } else { "2.2" };
         let text = format!("$MeshFormat\n{version} 0 8\n$EndMeshFormat\n${section}\n{body}\n$End{section}\n");
-        check_tagged(parse_gmsh(text.as_bytes(), Path::new("p.msh")), "p.msh")?;
+        check_tagged(gmsh(text.as_bytes()), "p.msh")?;
     }
 
     #[test]
@@ -324,12 +359,12 @@ proptest! {
         write_gmsh41(&mut written, &mesh, Some(&[1, 1, 3, 3, 1]), Some(&boundary)).unwrap();
         let written = String::from_utf8(written).unwrap();
         let text = [GMSH_V22, GMSH_V41, &written][which];
-        check_tagged(parse_gmsh(damage(text, &edits).as_bytes(), Path::new("p.msh")), "p.msh")?;
+        check_tagged(gmsh(damage(text, &edits).as_bytes()), "p.msh")?;
     }
 
     #[test]
     fn gmsh_survives_damaged_binary_files(edits in byte_edits(), v4 in any::<bool>()) {
         let data = if v4 { GMSH_V41_BINARY } else { GMSH_V22_BINARY };
-        check_tagged(parse_gmsh(&damage_bytes(data, &edits), Path::new("p.msh")), "p.msh")?;
+        check_tagged(gmsh(&damage_bytes(data, &edits)), "p.msh")?;
     }
 }
