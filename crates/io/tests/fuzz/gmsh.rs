@@ -3,7 +3,7 @@
 use super::medit::check_consistent;
 use super::meshes::{tagged_case, Rng, TaggedCase};
 use super::mutate::{apply, mutations};
-use super::{config, guarded, refused_within};
+use super::{check_every_writer, config, guarded, refused_within};
 use proptest::prelude::*;
 use std::path::Path;
 use tetfem_io::{parse_gmsh, write_gmsh41, IoError, TaggedMesh};
@@ -380,7 +380,7 @@ fn check_round_trip(m: &TaggedMesh) -> Result<(), TestCaseError> {
     prop_assert_eq!(&again.mesh, &m.mesh);
     prop_assert_eq!(&again.tet_regions, &m.tet_regions);
     prop_assert_eq!(&again.boundary, &m.boundary);
-    Ok(())
+    check_every_writer(&m.mesh)
 }
 
 fn encoding() -> impl Strategy<Value = (bool, Option<bool>)> {

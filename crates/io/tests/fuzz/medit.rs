@@ -2,7 +2,7 @@
 
 use super::meshes::{tagged_case, Rng, TaggedCase, TAGS};
 use super::mutate::{apply, mutations};
-use super::{config, guarded, refused_within};
+use super::{check_every_writer, config, guarded, refused_within};
 use proptest::prelude::*;
 use std::path::Path;
 use tetfem_io::{parse_medit, write_medit, IoError, TaggedMesh};
@@ -50,7 +50,7 @@ fn check_round_trip(m: &TaggedMesh) -> Result<(), TestCaseError> {
     prop_assert_eq!(&again.tet_regions, &m.tet_regions);
     prop_assert_eq!(&again.boundary, &m.boundary);
     prop_assert_eq!(again.vertex_refs, Some(vec![0; m.mesh.num_vertices()]));
-    Ok(())
+    check_every_writer(&m.mesh)
 }
 
 /// Sections read past, with their entry widths (a few of the reader's list).
@@ -146,6 +146,7 @@ proptest! {
         prop_assert_eq!(&read.mesh, &case.mesh);
         prop_assert_eq!(&read.tet_regions, &case.regions);
         prop_assert_eq!(&read.boundary, &case.boundary);
+        check_every_writer(&case.mesh)?;
     }
 
     #[test]

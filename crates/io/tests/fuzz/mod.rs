@@ -141,3 +141,44 @@ fn mutations_do_what_they_say() {
     assert_eq!(mutate::apply(&[0; 8], &[mutate::Mutation::Word(2, 4, 0x0102_0304, true)]), [0, 0, 1, 2, 3, 4, 0, 0]);
     assert_eq!(mutate::apply(&[0; 8], &[mutate::Mutation::Word(6, 4, 0x0102_0304, false)]), [0, 4, 3, 2, 1, 0, 0, 0]);
 }
+
+/// Every mesh writer's file of `mesh` reads back as `mesh`: the formats agree on what a mesh
+/// is, so converting between them (as `tetfem mesh` does) loses nothing. Gmsh files keep only
+/// the nodes elements use, so there the unreferenced vertices are left out of the comparison.
+pub fn check_every_writer(mesh: &tetfem_mesh::TetMesh) -> Result<(), TestCaseError> {
+    use proptest::prelude::*;
+    use std::path::Path;
+    use tetfem_io::*;
+    let (mut node, mut ele, mut medit, mut gmsh) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    write_tetgen_node(&mut node, mesh.vertices()).unwrap();
+    write_tetgen_ele(&mut ele, mesh.tets()).unwrap();
+    write_medit(&mut medit, mesh, None, None).unwrap();
+    write_gmsh41(&mut gmsh, mesh, None, None).unwrap();
+    let text = |b: &[u8]| String::from_utf8(b.to_vec()).unwrap();
+    let read = parse_tetgen(&text(&node), Path::new("w.node"), &text(&ele), Path::new("w.ele"));
+    prop_assert_eq!(read.map(|m| m.mesh).ok(), Some(mesh.clone()), "TetGen");
+    let read = parse_medit(&text(&medit), Path::new("w.mesh"));
+    prop_assert_eq!(read.map(|m| m.mesh).ok(), Some(mesh.clone()), "MEDIT");
+    let used: Vec<usize> = {
+        let mut used = vec![false; mesh.num_vertices()];
+        mesh.tets().iter().flatten().for_each(|&v| used[v] = true);
+        (0..used.len()).filter(|&v| used[v]).collect()
+    };
+    let mut new_index = vec![usize::MAX; mesh.num_vertices()];
+    used.iter().enumerate().for_each(|(i, &v)| new_index[v] = i);
+    let kept = tetfem_mesh::TetMesh::new(
+        used.iter().map(|&v| mesh.vertices()[v]).collect(),
+        mesh.tets().iter().map(|t| t.map(|v| new_index[v])).collect(),
+    )
+    .unwrap()
+    .0;
+    let read = parse_gmsh(&gmsh, Path::new("w.msh"));
+    prop_assert_eq!(read.map(|m| m.mesh).ok(), Some(kept), "Gmsh");
+    for encoding in [VtuEncoding::Ascii, VtuEncoding::Binary] {
+        let mut vtu = Vec::new();
+        write_vtu_with(&mut vtu, &VtuMesh::from_tet_mesh(mesh), encoding).unwrap();
+        let read = parse_vtu(&text(&vtu), Path::new("w.vtu")).unwrap();
+        prop_assert_eq!(&read, &VtuMesh::from_tet_mesh(mesh), "VTU");
+    }
+    Ok(())
+}

@@ -2,7 +2,7 @@
 
 use super::meshes::{tagged_case, Rng, TaggedCase};
 use super::mutate::{apply, mutations};
-use super::{config, guarded, refused_within};
+use super::{check_every_writer, config, guarded, refused_within};
 use proptest::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -141,7 +141,7 @@ fn check_accepted(m: &TetGenMesh) -> Result<(), TestCaseError> {
     prop_assert_eq!(&again.mesh, &m.mesh);
     prop_assert_eq!(again.report.reoriented, 0);
     prop_assert_eq!(&again.report.unreferenced, &m.report.unreferenced);
-    Ok(())
+    check_every_writer(&m.mesh)
 }
 
 /// A face list as a `.face` file, numbered from `first`.
