@@ -307,7 +307,8 @@ impl<'a> Words<'a> {
 ///
 /// # Errors
 /// Errors of `w`; [`io::ErrorKind::InvalidInput`] if `tet_regions` does not have one entry
-/// per tet or a boundary triangle names a vertex out of range (nothing is written then).
+/// per tet or a boundary triangle names a vertex out of range or one vertex twice (nothing
+/// is written then).
 pub fn write_medit<W: Write + ?Sized>(
     w: &mut W,
     mesh: &TetMesh,

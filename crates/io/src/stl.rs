@@ -166,6 +166,30 @@ fn parse_ascii(text: &str, path: &Path) -> Result<StlMesh, IoError> {
     }
 }
 
+/// Checks every corner that `elements` use before anything is written: in range, finite,
+/// and for a binary file (`single`) within the range of `f32`, so that [`parse_stl`] reads
+/// back what is written.
+fn check_corners<'a>(
+    positions: &[Vector3<f64>],
+    elements: impl Iterator<Item = &'a [usize]>,
+    single: bool,
+) -> io::Result<()> {
+    for element in elements {
+        for &i in element {
+            let p = corner(positions, i)?;
+            let bad =
+                if single { p.iter().find(|&&c| !(c as f32).is_finite()) } else { p.iter().find(|c| !c.is_finite()) };
+            if let Some(c) = bad {
+                let what =
+                    if c.is_finite() { "beyond the range of a binary STL's 32-bit floats" } else { "not finite" };
+                let msg = format!("stl: vertex {i} has the coordinate {c}, {what}");
+                return Err(io::Error::new(io::ErrorKind::InvalidInput, msg));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn corner(positions: &[Vector3<f64>], i: usize) -> io::Result<&Vector3<f64>> {
     positions.get(i).ok_or_else(|| {
         io::Error::new(
@@ -196,13 +220,15 @@ fn unit_normal(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Vector3<
 /// [`write_atomic`](crate::write_atomic)).
 ///
 /// # Errors
-/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a face index out of range.
+/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a face index out of range or a
+/// non-finite coordinate of a corner (nothing is written then).
 pub fn write_stl_ascii<W: Write + ?Sized>(
     w: &mut W,
     positions: &[Vector3<f64>],
     faces: &[[usize; 3]],
     name: &str,
 ) -> io::Result<()> {
+    check_corners(positions, faces.iter().map(|f| &f[..]), false)?;
     let name = name.replace(['\n', '\r'], " ");
     writeln!(w, "solid {name}")?;
     for face in faces {
@@ -226,13 +252,15 @@ pub fn write_stl_ascii<W: Write + ?Sized>(
 /// triangle) and the three corners as little-endian `f32`, and a zero `u16` attribute.
 ///
 /// # Errors
-/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a face index out of range or
-/// more than `u32::MAX` faces.
+/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a face index out of range, a
+/// corner coordinate that is not finite as an `f32` (beyond ±3.4e38), or more than
+/// `u32::MAX` faces (nothing is written then).
 pub fn write_stl_binary<W: Write + ?Sized>(
     w: &mut W,
     positions: &[Vector3<f64>],
     faces: &[[usize; 3]],
 ) -> io::Result<()> {
+    check_corners(positions, faces.iter().map(|f| &f[..]), true)?;
     let count = u32::try_from(faces.len()).map_err(|_| {
         io::Error::new(io::ErrorKind::InvalidInput, format!("{} faces do not fit a binary STL", faces.len()))
     })?;
@@ -279,12 +307,14 @@ pub fn write_stl_binary<W: Write + ?Sized>(
 /// ```
 ///
 /// # Errors
-/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a tet index out of range.
+/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a tet index out of range or a
+/// non-finite coordinate of a corner (nothing is written then).
 pub fn write_course_stl<W: Write + ?Sized>(
     w: &mut W,
     tets: &[[usize; 4]],
     positions: &[Vector3<f64>],
 ) -> io::Result<()> {
+    check_corners(positions, tets.iter().map(|t| &t[..]), false)?;
     writeln!(w, "solid tet_mesh")?;
     for &[a, b, c, d] in tets {
         let v = [a, b, d, c];

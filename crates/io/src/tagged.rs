@@ -122,10 +122,14 @@ pub(crate) fn check_tags(
         }
     }
     let n = mesh.num_vertices();
-    if let Some((i, (face, _))) =
-        boundary.unwrap_or(&[]).iter().enumerate().find(|(_, (f, _))| f.iter().any(|&v| v >= n))
-    {
-        return Err(invalid(format!("boundary triangle {i} {face:?} is out of range for {n} vertices")));
+    for (i, (face, _)) in boundary.unwrap_or(&[]).iter().enumerate() {
+        if face.iter().any(|&v| v >= n) {
+            return Err(invalid(format!("boundary triangle {i} {face:?} is out of range for {n} vertices")));
+        }
+        // The readers refuse such a triangle, so no file may hold one.
+        if face[0] == face[1] || face[0] == face[2] || face[1] == face[2] {
+            return Err(invalid(format!("boundary triangle {i} {face:?} uses a vertex twice")));
+        }
     }
     Ok(())
 }

@@ -443,9 +443,14 @@ fn parse_faces(
 /// [`write_atomic`](crate::write_atomic)).
 ///
 /// # Errors
-/// Errors of `w`.
+/// Errors of `w`; [`io::ErrorKind::InvalidInput`] for a non-finite coordinate, which
+/// [`read_tetgen`] would refuse (nothing is written then).
 pub fn write_tetgen_node<W: Write + ?Sized>(w: &mut W, positions: &[Vector3<f64>]) -> io::Result<()> {
     use crate::text::Exact;
+    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.iter().all(|c| c.is_finite())) {
+        let msg = format!("tetgen: point {i} has a non-finite coordinate ({}, {}, {})", p.x, p.y, p.z);
+        return Err(io::Error::new(io::ErrorKind::InvalidInput, msg));
+    }
     writeln!(w, "{} 3 0 0", positions.len())?;
     for (i, p) in positions.iter().enumerate() {
         writeln!(w, "{} {} {} {}", i + 1, Exact(p.x), Exact(p.y), Exact(p.z))?;

@@ -136,6 +136,8 @@ fn vtu_text(encoding: VtuEncoding) -> String {
 }
 
 proptest! {
+    #![proptest_config(crate::fuzz::config(256))]
+
     #[test]
     fn tetgen_survives_random_text(node in "[0-9 .#e\n-]{0,120}", ele in "[0-9 .#\n-]{0,80}") {
         check(tetgen(&node, &ele), &["p.node", "p.ele"]);
@@ -216,6 +218,8 @@ proptest! {
 }
 
 proptest! {
+    #![proptest_config(crate::fuzz::config(256))]
+
     #[test]
     fn faces_survive_random_text(text in "[0-9 .#\n-]{0,100}", first in 0usize..2) {
         check(faces(&text, first), &["p.face"]);
@@ -300,6 +304,8 @@ fn damage_bytes(data: &[u8], edits: &[(usize, u8, u8)]) -> Vec<u8> {
 }
 
 proptest! {
+    #![proptest_config(crate::fuzz::config(256))]
+
     #[test]
     fn medit_survives_arbitrary_and_damaged_text(
         text in any::<String>(),

@@ -25,7 +25,7 @@ use tetfem_mesh::TetMesh;
 ///
 /// # Errors
 /// Errors of `w`; [`io::ErrorKind::InvalidInput`] if `tet_regions` does not have one entry
-/// per tet, a boundary triangle names a vertex out of range, or a tag does not fit Gmsh's
+/// per tet, a boundary triangle names a vertex out of range or one vertex twice, or a tag does not fit Gmsh's
 /// 32-bit `int` (nothing is written then).
 pub fn write_gmsh41<W: Write + ?Sized>(
     w: &mut W,

@@ -22,6 +22,7 @@ mod stl;
 mod tetgen;
 mod voxel;
 mod vtu;
+mod writers;
 
 use proptest::test_runner::{Config, TestCaseError};
 use std::panic::{catch_unwind, AssertUnwindSafe};

@@ -30,3 +30,61 @@ fn gmsh_ascii_ints_beyond_32_bits_are_refused() {
     let m = parse_gmsh(v22.as_bytes(), Path::new("f.msh")).unwrap();
     assert_eq!(m.boundary.iter().filter(|(_, tag)| *tag == 2147483647).count(), 1);
 }
+
+/// Writers wrote files that our readers then refused: boundary triangles using a vertex
+/// twice (MEDIT, Gmsh), non-finite coordinates (TetGen, STL) and coordinates beyond `f32`
+/// (binary STL, where they became infinities). They now refuse such input and write nothing.
+#[test]
+fn writers_refuse_what_the_readers_would_refuse() {
+    use std::io::ErrorKind::InvalidInput;
+    use tetfem_io::{
+        write_course_stl, write_gmsh41, write_medit, write_stl_ascii, write_stl_binary, write_tetgen_node,
+    };
+    use tetfem_mesh::{box_mesh, BoxSplit, Vector3};
+    let mesh = box_mesh([2, 2, 2], 1.0, BoxSplit::Conforming).unwrap();
+    let boundary = [([0, 1, 2], 3), ([4, 5, 4], 2)];
+    let mut out = Vec::new();
+    let err = write_medit(&mut out, &mesh, None, Some(&boundary)).unwrap_err();
+    assert_eq!(
+        (err.kind(), err.to_string().as_str()),
+        (InvalidInput, "boundary triangle 1 [4, 5, 4] uses a vertex twice")
+    );
+    let err = write_gmsh41(&mut out, &mesh, None, Some(&boundary)).unwrap_err();
+    assert_eq!(
+        (err.kind(), err.to_string().as_str()),
+        (InvalidInput, "boundary triangle 1 [4, 5, 4] uses a vertex twice")
+    );
+    assert!(out.is_empty());
+
+    let mut p = vec![Vector3::zeros(), Vector3::x(), Vector3::y(), Vector3::z()];
+    p[2].y = f64::NAN;
+    let err = write_tetgen_node(&mut out, &p).unwrap_err();
+    assert_eq!(
+        (err.kind(), err.to_string().as_str()),
+        (InvalidInput, "tetgen: point 2 has a non-finite coordinate (0, NaN, 0)")
+    );
+    let err = write_stl_ascii(&mut out, &p, &[[0, 1, 3], [0, 2, 1]], "s").unwrap_err();
+    assert_eq!(
+        (err.kind(), err.to_string().as_str()),
+        (InvalidInput, "stl: vertex 2 has the coordinate NaN, not finite")
+    );
+    let err = write_course_stl(&mut out, &[[0, 1, 2, 3]], &p).unwrap_err();
+    assert_eq!(err.kind(), InvalidInput);
+    assert!(out.is_empty());
+    // A vertex no face uses is not written, so it may hold anything.
+    write_stl_ascii(&mut out, &p, &[[0, 1, 3]], "s").unwrap();
+    out.clear();
+
+    p[2].y = 1e39;
+    let err = write_stl_binary(&mut out, &p, &[[0, 2, 1]]).unwrap_err();
+    assert_eq!(
+        (err.kind(), err.to_string().as_str()),
+        (InvalidInput, "stl: vertex 2 has the coordinate 1000000000000000000000000000000000000000, beyond the range of a binary STL's 32-bit floats")
+    );
+    assert!(out.is_empty());
+    // The largest f32 itself is written and read back.
+    p[2].y = f64::from(f32::MAX);
+    write_stl_binary(&mut out, &p, &[[0, 2, 1]]).unwrap();
+    let read = tetfem_io::parse_stl(&out, std::path::Path::new("s.stl")).unwrap();
+    assert_eq!(read.vertices[1].y, f64::from(f32::MAX));
+}
