@@ -2,7 +2,7 @@
 //! either writes a file the reader accepts or refuses with `InvalidInput` and writes nothing.
 
 use super::config;
-use super::meshes::{tagged_case, Rng};
+use super::meshes::{tagged_case, vtu_mesh, Rng};
 use proptest::prelude::*;
 use std::io::ErrorKind;
 use std::path::Path;
@@ -97,6 +97,36 @@ proptest! {
         if let Some(bytes) = written(write_gmsh41(&mut out, &case.mesh, Some(&regions), Some(&boundary)), out)? {
             let read = parse_gmsh(&bytes, Path::new("w.msh"));
             prop_assert!(read.is_ok(), "write_gmsh41 wrote a file the reader refuses: {:?}", read.err());
+        }
+    }
+
+    #[test]
+    fn vtu_writer_never_writes_what_the_reader_refuses(mut mesh in vtu_mesh(), seed in any::<u64>(), binary in any::<bool>()) {
+        // Wild values in the points and arrays, an index out of range, a name XML cannot hold.
+        let mut rng = Rng::new(seed);
+        for p in mesh.points.iter_mut().flatten() {
+            if rng.chance(0.05) {
+                *p = wild(&mut rng);
+            }
+        }
+        for a in mesh.point_data.iter_mut().chain(&mut mesh.cell_data).chain(&mut mesh.field_data) {
+            for v in &mut a.values {
+                if rng.chance(0.05) {
+                    *v = wild(&mut rng);
+                }
+            }
+            if rng.chance(0.05) {
+                a.name.push('\u{1}');
+            }
+        }
+        if let Some(t) = mesh.tets.first_mut().filter(|_| rng.chance(0.1)) {
+            t[0] = mesh.points.len();
+        }
+        let encoding = if binary { VtuEncoding::Binary } else { VtuEncoding::Ascii };
+        let mut out = Vec::new();
+        if let Some(bytes) = written(write_vtu_with(&mut out, &mesh, encoding), out)? {
+            let read = parse_vtu(std::str::from_utf8(&bytes).unwrap(), Path::new("w.vtu"));
+            prop_assert!(read.is_ok(), "write_vtu_with wrote a file the reader refuses: {:?}", read.err());
         }
     }
 
