@@ -12,7 +12,9 @@ pub const TAGS: [i64; 8] = [0, 1, 2, 3, 7, -4, i32::MAX as i64, i32::MIN as i64]
 /// A valid tet mesh with a region per tet and tagged boundary triangles.
 #[derive(Debug, Clone)]
 pub struct TaggedCase {
+    /// The mesh, valid and positively oriented.
     pub mesh: TetMesh,
+    /// One region per tet, from [`TAGS`].
     pub regions: Vec<i64>,
     /// Boundary faces (some), in random winding, with tags.
     pub boundary: Vec<([usize; 3], i64)>,

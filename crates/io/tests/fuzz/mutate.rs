@@ -103,18 +103,28 @@ const WORDS: &[u64] = &[
 /// One edit; positions are taken modulo the length of the data when applied.
 #[derive(Debug, Clone)]
 pub enum Mutation {
+    /// Cuts the data at a position.
     Truncate(usize),
+    /// Overwrites one byte.
     SetByte(usize, u8),
+    /// Flips one bit of a byte.
     FlipBit(usize, u8),
+    /// Inserts bytes.
     Insert(usize, Vec<u8>),
+    /// Deletes up to the given number of bytes.
     Delete(usize, usize),
+    /// Repeats a line.
     DuplicateLine(usize),
+    /// Removes a line.
     DeleteLine(usize),
+    /// Exchanges two lines.
     SwapLines(usize, usize),
+    /// Puts a word of [`TOKENS`] in place of a whitespace-separated token.
     ReplaceToken(usize, &'static str),
     /// Replaces the `k`-th numeric token by a number near it or anywhere in range (from the
     /// seed): such files are often still valid, so the checks of accepted input run.
     Number(usize, u64),
+    /// Inserts a word of [`TOKENS`] before a token.
     InsertToken(usize, &'static str),
     /// Overwrites `width` (4 or 8) bytes with a word, little- or big-endian.
     Word(usize, usize, u64, bool),
