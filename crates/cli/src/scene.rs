@@ -588,13 +588,26 @@ impl Scene {
     /// Reads and parses a scene file.
     ///
     /// # Errors
-    /// As [`parse`](Self::parse), and a missing or unreadable file.
+    /// As [`parse`](Self::parse), a missing or unreadable file, and one larger than
+    /// [`MAX_SCENE_BYTES`].
     pub fn read(path: &Path) -> Result<Scene> {
+        let size = std::fs::metadata(path).with_context(|| format!("reading the scene file {}", path.display()))?.len();
+        if size > MAX_SCENE_BYTES {
+            anyhow::bail!(
+                "the scene file {} is {size} bytes; a scene is at most {MAX_SCENE_BYTES} bytes (meshes and node \
+                 lists go in files of their own, named by the scene)",
+                path.display()
+            );
+        }
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading the scene file {}", path.display()))?;
         Scene::parse(&text, &path.display().to_string())
     }
 }
+
+/// The largest scene file read: TOML's parser holds about 100 bytes per token, so a
+/// pathological file costs 100 times its size before it is refused.
+pub const MAX_SCENE_BYTES: u64 = 1 << 20;
 
 impl SelectionSpec {
     /// The shape keys that are set.
