@@ -19,7 +19,7 @@ pub use gmsh::{parse_gmsh, read_gmsh, write_gmsh41};
 pub use medit::{parse_medit, read_medit, write_medit};
 pub use stl::{parse_stl, read_stl, write_course_stl, write_stl_ascii, write_stl_binary, StlMesh};
 pub use svg::{write_svg_surface, SvgView};
-pub use tagged::TaggedMesh;
+pub use tagged::{TaggedMesh, TenNodeTets};
 pub use tetgen::{
     parse_tetgen, parse_tetgen_faces, read_tetgen, read_tetgen_base, read_tetgen_faces, write_tetgen_ele,
     write_tetgen_node, TetGenMesh,

@@ -157,6 +157,7 @@ pub fn parse_medit(text: &str, path: &Path) -> Result<TaggedMesh, IoError> {
         }
     }
     let parts = Parts {
+        ten_node_tets: None,
         vertex_ids: (1..=num_vertices as u64).collect(),
         positions,
         vertex_refs: Some(refs),

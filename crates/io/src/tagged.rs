@@ -30,6 +30,26 @@ pub struct TaggedMesh {
     pub boundary_entities: Option<Vec<i64>>,
     /// Notes about what the reader left out, e.g. `skipped 120 line elements (type 1)`.
     pub skipped: Vec<String>,
+    /// Gmsh only: the file's 10-node tets, which [`mesh`](Self::mesh) holds as 4-node tets
+    /// on their corners; `None` where the file has none.
+    pub ten_node_tets: Option<TenNodeTets>,
+}
+
+/// The 10-node tets (Gmsh type 11) of a file, read as 4-node tets on their corners.
+///
+/// A program that wants 10-node tets puts their edge nodes back: where they lie at the edge
+/// midpoints (`max_offset` within roundoff), nodes at the midpoints of the corner mesh's
+/// edges are the file's; where they do not, the file's elements have curved edges, which
+/// straight-sided 10-node tets only approximate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TenNodeTets {
+    /// How many tets of the mesh were 10-node tets in the file.
+    pub count: usize,
+    /// The largest distance of an edge node from the midpoint of its edge, relative to the
+    /// edge's length: 0 (to roundoff) for straight-sided elements.
+    pub max_offset: f64,
+    /// The element tag, as in the file, of the tet with that largest offset.
+    pub worst_element: u64,
 }
 
 /// What a reader collected, before unused vertices are dropped and the mesh is validated.
@@ -43,6 +63,7 @@ pub(crate) struct Parts {
     pub boundary: Vec<([usize; 3], i64)>,
     pub boundary_entities: Option<Vec<i64>>,
     pub skipped: Vec<String>,
+    pub ten_node_tets: Option<TenNodeTets>,
 }
 
 impl Parts {
@@ -86,6 +107,7 @@ impl Parts {
             tet_entities: self.tet_entities,
             boundary_entities: self.boundary_entities,
             skipped: self.skipped,
+            ten_node_tets: self.ten_node_tets,
         })
     }
 }

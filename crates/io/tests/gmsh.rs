@@ -155,7 +155,7 @@ $Elements
 2 4 2 8 1 1 2 3 4
 3 2 0 2 3 4
 4 4 3 3 2 0 2 3 4 5
-5 9 2 1 1 1 2 3 4 5 6
+5 9 2 1 1 1 2 3 4 5 2
 $EndElements
 ";
 
@@ -165,15 +165,17 @@ fn msh22_drops_repeated_tets_and_reads_untagged_elements() {
     assert_eq!(m.mesh.num_tets(), 2);
     assert_eq!(m.tet_regions, vec![3, 3]);
     assert_eq!(m.tet_entities, Some(vec![1, 2]));
-    assert_eq!(m.boundary, vec![([1, 2, 3], 0)]);
-    assert_eq!(m.boundary_entities, Some(vec![0]));
+    // The 6-node triangle counts by its corners.
+    assert_eq!(m.boundary, vec![([1, 2, 3], 0), ([0, 1, 2], 1)]);
+    assert_eq!(m.boundary_entities, Some(vec![0, 1]));
     assert_eq!(
         m.skipped,
         [
-            "skipped 1 6-node triangle element (type 9)",
+            "read 1 6-node triangle (type 9) as 3-node triangles on their corners",
             "dropped 1 repeated tetrahedron (MSH 2.2 writes an element once per physical group; the first is kept)",
         ]
     );
+    assert_eq!(m.ten_node_tets, None);
     assert!((m.mesh.total_volume() - (1.0 / 6.0 + 1.0 / 3.0)).abs() < 1e-15);
 }
 
@@ -226,7 +228,7 @@ fn data_errors_name_the_line() {
     );
     assert_eq!(
         message(&V22_SMALL.replace("3 2 0 2 3 4", "3 2 0 2 3 4 5")),
-        "t.msh line 16: expected the end of the line after an element, found `5`"
+        "t.msh line 16: expected 3 node tags for a triangle (element type 2), found 4 in element 3"
     );
     assert_eq!(
         message(&V22_SMALL.replace("$EndNodes", "$EndNode")),
@@ -248,7 +250,7 @@ fn data_errors_name_the_line() {
     assert!(parse(&V41_SMALL.replace("2 6 10 90", "2 7 10 90")).is_ok());
     assert_eq!(
         message(&V41_SMALL.replace("3 9 4 1", "3 9 4 2")),
-        "t.msh line 37: expected a node tag, found end of line"
+        "t.msh line 37: expected 4 node tags for a tetrahedron (element type 4), found 3 in element 2"
     );
 }
 
@@ -283,14 +285,16 @@ fn binary_errors_name_the_byte_offset() {
         parse_gmsh(&bad, Path::new("b.msh")).unwrap_err().to_string(),
         "b.msh byte 20: expected the integer 1 that gives the byte order, found bytes 02 00 00 00"
     );
-    // An element type without a known node count cannot be skipped in binary.
+    // An element type Gmsh does not define cannot be read past: its node count is unknown.
     let elements = V22_BINARY.windows(10).position(|w| w == b"$Elements\n").unwrap() + 10;
     let header = elements + V22_BINARY[elements..].iter().position(|&b| b == b'\n').unwrap() + 1;
     let mut bad = V22_BINARY.to_vec();
     bad[header..header + 4].copy_from_slice(&77i32.to_le_bytes());
     assert_eq!(
         parse_gmsh(&bad, Path::new("b.msh")).unwrap_err().to_string(),
-        format!("b.msh byte {header}: expected an element type whose number of nodes is known, found 77")
+        format!(
+            "b.msh byte {header}: expected a Gmsh element type (1 to 31, 92 or 93), found element type 77 (unknown)"
+        )
     );
     // Every cut of the binary files gives an error, never a panic or a partial mesh.
     for data in [V22_BINARY, V41_BINARY] {
@@ -374,4 +378,154 @@ fn gmsh_writer_rejects_mismatched_tags() {
     let err = write_gmsh41(&mut out, &mesh, Some(&[1, 2, 3, 4, 1 << 40]), None).unwrap_err();
     assert_eq!(err.to_string(), "tag 1099511627776 does not fit a Gmsh physical tag (a 32-bit int)");
     assert!(out.is_empty());
+}
+
+const ORDER2_V22: &[u8] = include_bytes!("data/two_blocks_order2_v22.msh");
+const ORDER2_V22_BINARY: &[u8] = include_bytes!("data/two_blocks_order2_v22_binary.msh");
+const ORDER2_V41: &[u8] = include_bytes!("data/two_blocks_order2_v41.msh");
+const ORDER2_V41_BINARY: &[u8] = include_bytes!("data/two_blocks_order2_v41_binary.msh");
+const CYLINDER_ORDER2: &[u8] = include_bytes!("data/cylinder_order2_v41.msh");
+
+#[test]
+fn ten_node_tets_read_as_their_corners_in_all_four_encodings() {
+    // Gmsh made these from the same first-order mesh as two_blocks*.msh (setOrder(2)):
+    // the corner mesh, its tags and its boundary are that mesh's, bit for bit.
+    let linear = parse_gmsh(V41, Path::new("two_blocks_v41.msh")).unwrap();
+    for (name, bytes) in
+        [("v22", ORDER2_V22), ("v22 binary", ORDER2_V22_BINARY), ("v41", ORDER2_V41), ("v41 binary", ORDER2_V41_BINARY)]
+    {
+        let m = parse_gmsh(bytes, Path::new(name)).unwrap();
+        assert_eq!(bits(&m), bits(&linear), "{name}");
+        assert_eq!(m.mesh.tets(), linear.mesh.tets(), "{name}");
+        // Gmsh renumbers the nodes when it adds the edge nodes.
+        assert_eq!(m.vertex_ids.len(), 23, "{name}");
+        assert_eq!(m.tet_regions, linear.tet_regions, "{name}");
+        assert_eq!(m.tet_entities, linear.tet_entities, "{name}");
+        // The 6-node boundary triangles give the 3-node ones' faces and tags.
+        assert_eq!(m.boundary, linear.boundary, "{name}");
+        assert_eq!(m.boundary_entities, linear.boundary_entities, "{name}");
+        let ten = m.ten_node_tets.unwrap();
+        assert_eq!(ten.count, 48, "{name}");
+        // Flat faces: Gmsh puts every edge node at its edge's midpoint.
+        assert!(ten.max_offset < 1e-15, "{name}: {ten:?}");
+        assert_eq!(
+            m.skipped,
+            [
+                "skipped 1 3-node line element (type 8)",
+                "skipped 1 point element (type 15)",
+                "read 48 10-node tetrahedra (type 11) as 4-node tets on their corners; their edge nodes lie at the \
+                 edge midpoints",
+                "read 8 6-node triangles (type 9) as 3-node triangles on their corners",
+            ],
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn curved_ten_node_tets_are_measured() {
+    // A cylinder of radius 0.5 meshed by Gmsh at order 2: edge nodes on the curved surface
+    // lie on the cylinder, off the straight edges' midpoints.
+    let m = parse_gmsh(CYLINDER_ORDER2, Path::new("cylinder_order2_v41.msh")).unwrap();
+    let ten = m.ten_node_tets.unwrap();
+    assert_eq!(ten.count, m.mesh.num_tets());
+    assert!(ten.max_offset > 1e-3 && ten.max_offset < 0.2, "{ten:?}");
+    let note = &m.skipped[0];
+    assert!(note.contains("their edges are curved"), "{note}");
+    assert!(note.contains(&format!("(element {})", ten.worst_element)), "{note}");
+    // The corner mesh is inscribed in the cylinder, so its volume is a little less than π/4.
+    let volume = m.mesh.total_volume();
+    assert!(volume < std::f64::consts::FRAC_PI_4 && volume > 0.9 * std::f64::consts::FRAC_PI_4, "{volume}");
+}
+
+/// One 10-node tet on the unit corner, in MSH 2.2, edge nodes at the midpoints in Gmsh's
+/// order (0-1, 1-2, 2-0, 3-0, 3-2, 3-1), written after a 4-node tet on the same face.
+const V22_TET10: &str = "$MeshFormat
+2.2 0 8
+$EndMeshFormat
+$Nodes
+11
+1 0 0 0
+2 1 0 0
+3 0 1 0
+4 0 0 1
+5 0.5 0 0
+6 0.5 0.5 0
+7 0 0.5 0
+8 0 0 0.5
+9 0 0.5 0.5
+10 0.5 0 0.5
+11 0 0 -1
+$EndNodes
+$Elements
+2
+1 4 2 1 1 1 3 2 11
+2 11 2 1 1 1 2 3 4 5 6 7 8 9 10
+$EndElements
+";
+
+#[test]
+fn ten_node_tets_keep_file_order_and_check_edge_nodes() {
+    let m = parse(V22_TET10).unwrap();
+    assert_eq!(m.mesh.num_tets(), 2);
+    assert_eq!(m.vertex_ids, vec![1, 2, 3, 4, 11]);
+    assert_eq!(m.mesh.tets()[1], [0, 1, 2, 3]);
+    assert_eq!(m.ten_node_tets.unwrap().count, 1);
+    assert_eq!(m.ten_node_tets.unwrap().max_offset, 0.0);
+    // Gmsh's last two edges are 3-2 and 3-1: swapped (as VTK orders them), nodes 9 and 10
+    // are each off their edge's midpoint by half an edge.
+    let swapped = V22_TET10.replace("5 6 7 8 9 10\n", "5 6 7 8 10 9\n");
+    let ten = parse(&swapped).unwrap().ten_node_tets.unwrap();
+    assert!((ten.max_offset - 0.5).abs() < 1e-15, "{ten:?}");
+    assert_eq!(ten.worst_element, 2);
+    assert_eq!(
+        message(&V22_TET10.replace("5 6 7 8 9 10\n", "5 6 7 8 9 12\n")),
+        "t.msh line 21: expected a node tag listed in `$Nodes`, found node 12 (in element 2)"
+    );
+}
+
+#[test]
+fn malformed_or_unknown_elements_are_errors_naming_the_line() {
+    // A 10-node tet with four nodes.
+    assert_eq!(
+        message(&V22_TET10.replace("1 2 3 4 5 6 7 8 9 10", "1 2 3 4")),
+        "t.msh line 21: expected 10 node tags for a 10-node tetrahedron (element type 11), found 4 in element 2"
+    );
+    // A type Gmsh does not define.
+    assert_eq!(
+        message(&V22_SMALL.replace("3 2 0 2 3 4", "3 999 0 2 3 4")),
+        "t.msh line 16: expected a Gmsh element type (1 to 31, 92 or 93), found element 3 of type 999 (unknown)"
+    );
+    // A volume element that is not a tet would cut the solid if it were left out.
+    let hex = V22_SMALL.replace("3 2 0 2 3 4", "3 5 0 1 2 3 4 5 1 2 3");
+    assert_eq!(
+        message(&hex),
+        "t.msh line 16: expected tetrahedra (element type 4 or 11) as the volume elements: tetfem meshes solids \
+         with tets only, found element 3 of type 5 (hexahedron)"
+    );
+    // MSH 4.1: the block header names the type; each element line must hold its nodes.
+    assert_eq!(
+        message(&V41_SMALL.replace("2 4 2 1\n", "2 4 999 1\n")),
+        "t.msh line 37: expected a Gmsh element type (1 to 31, 92 or 93), found element type 999 (unknown)"
+    );
+    assert_eq!(
+        message(&V41_SMALL.replace("3 9 4 1\n1 10 30 20 40", "3 9 11 1\n1 10 30 20 40")),
+        "t.msh line 36: expected 10 node tags for a 10-node tetrahedron (element type 11), found 4 in element 1"
+    );
+    assert_eq!(
+        message(&V41_SMALL.replace("3 9 4 1\n", "3 9 7 1\n")),
+        "t.msh line 35: expected tetrahedra (element type 4 or 11) as the volume elements: tetfem meshes solids \
+         with tets only, found element type 7 (pyramid)"
+    );
+    assert_eq!(
+        message(&V41_SMALL.replace("1 10 30 20 40", "1 10 30 20")),
+        "t.msh line 36: expected 4 node tags for a tetrahedron (element type 4), found 3 in element 1"
+    );
+    // Binary MSH 2.2: a hexahedron block is refused at its header.
+    let elements = V22_BINARY.windows(10).position(|w| w == b"$Elements\n").unwrap() + 10;
+    let header = elements + V22_BINARY[elements..].iter().position(|&b| b == b'\n').unwrap() + 1;
+    let mut bad = V22_BINARY.to_vec();
+    bad[header..header + 4].copy_from_slice(&5i32.to_le_bytes());
+    let err = parse_gmsh(&bad, Path::new("b.msh")).unwrap_err().to_string();
+    assert!(err.starts_with(&format!("b.msh byte {header}: expected tetrahedra (element type 4 or 11)")), "{err}");
 }

@@ -54,7 +54,16 @@ pub(super) struct Raw<const N: usize> {
 #[derive(Default)]
 pub(super) struct Elements {
     pub(super) tets: Vec<Raw<4>>,
+    /// 10-node tets, nodes in Gmsh's order: corners, then the edges 0-1, 1-2, 2-0, 3-0,
+    /// 3-2, 3-1.
+    pub(super) tets10: Vec<Raw<10>>,
+    /// Triangles, and the corners of 6-node triangles.
     pub(super) triangles: Vec<Raw<3>>,
+    /// How many of `triangles` were 6-node triangles.
+    pub(super) triangles6: usize,
+    /// The edge nodes of 6-node triangles, with the element's tag and start, checked
+    /// against `$Nodes` like the nodes that are kept.
+    pub(super) edge_nodes: Vec<(u64, u64, usize)>,
     /// Count of skipped elements per type.
     pub(super) skipped: BTreeMap<i64, usize>,
 }
@@ -63,6 +72,16 @@ impl Elements {
     pub(super) fn skip(&mut self, etype: i64, count: usize) {
         let n = self.skipped.entry(etype).or_default();
         *n = n.saturating_add(count);
+    }
+
+    /// Room for `n` more elements of a kept kind.
+    fn reserve(&mut self, used: Use, n: usize) {
+        match used {
+            Use::Tet => self.tets.reserve(n),
+            Use::Tet10 => self.tets10.reserve(n),
+            Use::Triangle | Use::Triangle6 => self.triangles.reserve(n),
+            Use::Skip => {}
+        }
     }
 }
 
@@ -153,16 +172,128 @@ pub(super) fn nodes_v2(src: &mut Src) -> Result<Nodes, IoError> {
     Ok(nodes)
 }
 
-/// The rest of a kept element: its `N` node tags.
-pub(super) fn element_nodes<const N: usize>(src: &mut Src, v4: bool) -> Result<[u64; N], IoError> {
+/// What the reader does with the elements of one type.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub(super) enum Use {
+    /// 4-node tetrahedra (type 4): the mesh.
+    Tet,
+    /// 10-node tetrahedra (type 11): their corners join the mesh.
+    Tet10,
+    /// 3-node triangles (type 2): the tagged boundary.
+    Triangle,
+    /// 6-node triangles (type 9): their corners join the tagged boundary.
+    Triangle6,
+    /// Points, lines, quadrangles and higher-order triangles: read past, counted in a note.
+    Skip,
+}
+
+/// A known element type: its node count, its name for messages and its use.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Kind {
+    pub(super) nodes: usize,
+    pub(super) name: &'static str,
+    pub(super) used: Use,
+}
+
+/// The kind of element type `etype`, read at `pos`; `element` is the element's tag where
+/// the type belongs to one element (MSH 2.2 ASCII), not to a block.
+///
+/// Unknown types are errors, whatever the format, because their node count (and so where
+/// the next element starts) is a guess; so are volume elements other than tetrahedra,
+/// because leaving them out would silently cut the solid.
+pub(super) fn classify(src: &Src, etype: i64, pos: usize, element: Option<u64>) -> Result<Kind, IoError> {
+    let which = || match element {
+        Some(tag) => format!("element {tag} of type {etype}"),
+        None => format!("element type {etype}"),
+    };
+    let Some((nodes, dim, name)) = element_type(etype) else {
+        return Err(src.error(pos, "a Gmsh element type (1 to 31, 92 or 93)", format!("{} (unknown)", which())));
+    };
+    let used = match etype {
+        4 => Use::Tet,
+        11 => Use::Tet10,
+        2 => Use::Triangle,
+        9 => Use::Triangle6,
+        _ if dim == 3 => {
+            let expected =
+                "tetrahedra (element type 4 or 11) as the volume elements: tetfem meshes solids with tets only";
+            return Err(src.error(pos, expected, format!("{} ({name})", which())));
+        }
+        _ => Use::Skip,
+    };
+    Ok(Kind { nodes, name, used })
+}
+
+/// What locates an element: its tag, entity and physical group, and where it starts.
+#[derive(Clone, Copy)]
+pub(super) struct Meta {
+    pub(super) tag: u64,
+    pub(super) dim: i64,
+    pub(super) entity: i64,
+    pub(super) physical: Option<i64>,
+    pub(super) pos: usize,
+}
+
+impl Elements {
+    /// Reads the node tags of an element of `kind` (type `etype`) and keeps or counts it.
+    ///
+    /// In ASCII files the rest of the element's line must hold exactly the type's number
+    /// of node tags: a 10-node tet with four nodes is an error, not a tet.
+    pub(super) fn read(&mut self, src: &mut Src, kind: Kind, etype: i64, meta: Meta, v4: bool) -> Result<(), IoError> {
+        if !src.binary() {
+            let left = src.words_left();
+            if left != kind.nodes {
+                let expected = format!("{} node tags for a {} (element type {etype})", kind.nodes, kind.name);
+                return Err(src.error(meta.pos, expected, format!("{left} in element {}", meta.tag)));
+            }
+        }
+        let Meta { tag, dim, entity, physical, pos } = meta;
+        match kind.used {
+            Use::Tet => {
+                let nodes = element_nodes(src, v4)?;
+                self.tets.push(Raw { nodes, tag, dim, entity, physical, pos });
+            }
+            Use::Tet10 => {
+                let nodes = element_nodes(src, v4)?;
+                self.tets10.push(Raw { nodes, tag, dim, entity, physical, pos });
+            }
+            Use::Triangle => {
+                let nodes = element_nodes(src, v4)?;
+                self.triangles.push(Raw { nodes, tag, dim, entity, physical, pos });
+            }
+            Use::Triangle6 => {
+                let [a, b, c, edge_nodes @ ..]: [u64; 6] = element_nodes(src, v4)?;
+                let nodes = [a, b, c];
+                self.edge_nodes.extend(edge_nodes.map(|node| (node, tag, pos)));
+                self.triangles.push(Raw { nodes, tag, dim, entity, physical, pos });
+                self.triangles6 += 1;
+            }
+            Use::Skip => {
+                for _ in 0..kind.nodes {
+                    node_tag(src, v4)?;
+                }
+                self.skip(etype, 1);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A node tag: a `size_t` in MSH 4.1, an `int` of at least 1 in MSH 2.2.
+fn node_tag(src: &mut Src, v4: bool) -> Result<u64, IoError> {
+    if v4 {
+        src.size("a node tag")
+    } else {
+        let tag = src.int("a node tag")?;
+        u64::try_from(tag).map_err(|_| src.error_last("a node tag of at least 1", tag.to_string()))
+    }
+}
+
+/// The `N` node tags of a kept element.
+fn element_nodes<const N: usize>(src: &mut Src, v4: bool) -> Result<[u64; N], IoError> {
     let mut nodes = [0; N];
     for v in &mut nodes {
-        *v = if v4 {
-            src.size("a node tag")?
-        } else {
-            let tag = src.int("a node tag")?;
-            u64::try_from(tag).map_err(|_| src.error_last("a node tag of at least 1", tag.to_string()))?
-        };
+        *v = node_tag(src, v4)?;
     }
     Ok(nodes)
 }
@@ -184,55 +315,14 @@ pub(super) fn elements_v4(src: &mut Src) -> Result<Elements, IoError> {
         let type_pos = src.last;
         let n = src.count("the number of elements in the block")?;
         src.done("the element block header")?;
-        let cap = n.min(src.remaining() / 16);
-        match etype {
-            4 => {
-                elements.tets.reserve(cap);
-                for _ in 0..n {
-                    src.record();
-                    let pos = src.pos;
-                    let tag = src.size("an element tag")?;
-                    let nodes = element_nodes(src, true)?;
-                    src.done("a tetrahedron (tag and 4 nodes)")?;
-                    elements.tets.push(Raw { nodes, tag, dim, entity, physical: None, pos });
-                }
-            }
-            2 => {
-                elements.triangles.reserve(cap);
-                for _ in 0..n {
-                    src.record();
-                    let pos = src.pos;
-                    let tag = src.size("an element tag")?;
-                    let nodes = element_nodes(src, true)?;
-                    src.done("a triangle (tag and 3 nodes)")?;
-                    elements.triangles.push(Raw { nodes, tag, dim, entity, physical: None, pos });
-                }
-            }
-            _ => {
-                elements.skip(etype, n);
-                match element_type(etype) {
-                    Some((per, _)) => {
-                        for _ in 0..n {
-                            src.record();
-                            src.size("an element tag")?;
-                            for _ in 0..per {
-                                src.size("a node tag")?;
-                            }
-                            src.done(&format!("an element of type {etype} (tag and {per} nodes)"))?;
-                        }
-                    }
-                    // An ASCII element is one line, so its node count need not be known.
-                    None if !src.binary() => {
-                        for _ in 0..n {
-                            src.skip_record(&format!("an element of type {etype}"))?;
-                        }
-                    }
-                    None => {
-                        let expected = "an element type whose number of nodes is known";
-                        return Err(src.error(type_pos, expected, etype.to_string()));
-                    }
-                }
-            }
+        let kind = classify(src, etype, type_pos, None)?;
+        elements.reserve(kind.used, n.min(src.remaining() / 16));
+        for _ in 0..n {
+            src.record();
+            let pos = src.pos;
+            let tag = src.size("an element tag")?;
+            elements.read(src, kind, etype, Meta { tag, dim, entity, physical: None, pos }, true)?;
+            src.done(&format!("a {} (tag and {} nodes)", kind.name, kind.nodes))?;
         }
     }
     Ok(elements)
@@ -252,6 +342,15 @@ pub(super) fn tags_v2(src: &mut Src, count: usize) -> Result<(i64, i64), IoError
     Ok((physical, entity))
 }
 
+/// The dimension of the entity an MSH 2.2 element lies on, for notes (MSH 2.2 gives the
+/// physical group with each element, so the entity's dimension is never looked up).
+fn dim_of(kind: Kind) -> i64 {
+    match kind.used {
+        Use::Tet | Use::Tet10 => 3,
+        _ => 2,
+    }
+}
+
 /// MSH 2.2 `$Elements`: a count, then per element `tag type ntags tags… nodes…` (ASCII),
 /// or groups of elements of one type behind a header `type count ntags` (binary).
 pub(super) fn elements_v2(src: &mut Src) -> Result<Elements, IoError> {
@@ -263,24 +362,12 @@ pub(super) fn elements_v2(src: &mut Src) -> Result<Elements, IoError> {
             let pos = src.pos;
             let tag = src.int_in("an element tag", 0..=i64::MAX)? as u64;
             let etype = src.int("an element type")?;
+            let type_pos = src.last;
             let ntags = src.int_in("the number of tags", 0..=i64::from(i32::MAX))? as usize;
             let (physical, entity) = tags_v2(src, ntags)?;
-            let dim = if etype == 4 { 3 } else { 2 };
-            match etype {
-                4 => {
-                    let nodes = element_nodes(src, false)?;
-                    elements.tets.push(Raw { nodes, tag, dim, entity, physical: Some(physical), pos });
-                }
-                2 => {
-                    let nodes = element_nodes(src, false)?;
-                    elements.triangles.push(Raw { nodes, tag, dim, entity, physical: Some(physical), pos });
-                }
-                _ => {
-                    // An ASCII element is one line, so its node count need not be known.
-                    elements.skip(etype, 1);
-                    src.pos = src.end;
-                }
-            }
+            let kind = classify(src, etype, type_pos, Some(tag))?;
+            let meta = Meta { tag, dim: dim_of(kind), entity, physical: Some(physical), pos };
+            elements.read(src, kind, etype, meta, false)?;
             src.done("an element")?;
         }
         return Ok(elements);
@@ -294,31 +381,14 @@ pub(super) fn elements_v2(src: &mut Src) -> Result<Elements, IoError> {
             src.error_last(format!("from 1 to {} elements (of {total} in all)", total - read), follow.to_string())
         })?;
         let ntags = src.int_in("the number of tags", 0..=i64::from(i32::MAX))? as usize;
-        let Some((per, _)) = element_type(etype) else {
-            return Err(src.error(type_pos, "an element type whose number of nodes is known", etype.to_string()));
-        };
+        let kind = classify(src, etype, type_pos, None)?;
+        elements.reserve(kind.used, follow.min(src.remaining() / 16));
         for _ in 0..follow {
             let pos = src.pos;
             let tag = src.int_in("an element tag", 0..=i64::MAX)? as u64;
             let (physical, entity) = tags_v2(src, ntags)?;
-            match etype {
-                4 => {
-                    let nodes = element_nodes(src, false)?;
-                    elements.tets.push(Raw { nodes, tag, dim: 3, entity, physical: Some(physical), pos });
-                }
-                2 => {
-                    let nodes = element_nodes(src, false)?;
-                    elements.triangles.push(Raw { nodes, tag, dim: 2, entity, physical: Some(physical), pos });
-                }
-                _ => {
-                    for _ in 0..per {
-                        src.int("a node tag")?;
-                    }
-                }
-            }
-        }
-        if etype != 2 && etype != 4 {
-            elements.skip(etype, follow);
+            let meta = Meta { tag, dim: dim_of(kind), entity, physical: Some(physical), pos };
+            elements.read(src, kind, etype, meta, false)?;
         }
         read += follow;
     }

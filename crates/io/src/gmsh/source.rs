@@ -97,16 +97,6 @@ impl<'a> Src<'a> {
         self.end = self.bytes[self.pos..].iter().position(|&b| b == b'\n').map_or(self.bytes.len(), |i| self.pos + i);
     }
 
-    /// Passes over the current ASCII record whatever it holds.
-    pub(super) fn skip_record(&mut self, what: &str) -> Result<(), IoError> {
-        self.record();
-        if self.pos == self.bytes.len() {
-            return Err(self.error(self.pos, what, "end of file"));
-        }
-        self.pos = self.end;
-        Ok(())
-    }
-
     /// Checks that the current ASCII record holds nothing more.
     pub(super) fn done(&mut self, what: &str) -> Result<(), IoError> {
         if self.binary() {
@@ -119,6 +109,12 @@ impl<'a> Src<'a> {
             return Err(self.error(self.pos, format!("the end of the line after {what}"), lossy(word)));
         }
         Ok(())
+    }
+
+    /// Number of words left in the current ASCII record.
+    pub(super) fn words_left(&self) -> usize {
+        let rest = &self.bytes[self.pos.min(self.end)..self.end];
+        rest.split(|b| b.is_ascii_whitespace()).filter(|w| !w.is_empty()).count()
     }
 
     /// The next word of the current ASCII record.
