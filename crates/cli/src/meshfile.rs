@@ -59,6 +59,8 @@ fn tagged(tm: tetfem_io::TaggedMesh, source: String) -> MeshData {
         regions,
         source,
         meshing: None,
+        notes: tm.skipped,
+        ten_node_tets: tm.ten_node_tets,
     }
 }
 
@@ -125,6 +127,8 @@ pub fn mesh_stl(path: &Path, how: &SurfaceMeshing) -> Result<(MeshData, MeshingR
         regions: None,
         source: format!("{} meshed by {method}", path.display()),
         meshing: None,
+        notes: Vec::new(),
+        ten_node_tets: None,
     };
     Ok((data, report))
 }
@@ -162,6 +166,8 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 regions,
                 source,
                 meshing: None,
+                notes: Vec::new(),
+                ten_node_tets: None,
             }
         }
         Format::Voxel => {
@@ -175,6 +181,8 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 regions: None,
                 source,
                 meshing: None,
+                notes: Vec::new(),
+                ten_node_tets: None,
             }
         }
         Format::Medit => tagged(tetfem_io::read_medit(path)?, source),
@@ -200,7 +208,22 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
             let tets: Vec<[usize; 4]> = tets.iter().map(|t| t.map(|k| new_index[k])).collect();
             let (mesh, report) =
                 TetMesh::new(vertices, tets).with_context(|| format!("the tets of {}", path.display()))?;
-            MeshData { mesh, report, node_markers: None, face_markers: None, regions: None, source, meshing: None }
+            let notes = if v.tets10.is_empty() {
+                Vec::new()
+            } else {
+                vec![format!("read {} 10-node tets (VTK cell type 24) as 4-node tets on their corners", v.tets10.len())]
+            };
+            MeshData {
+                mesh,
+                report,
+                node_markers: None,
+                face_markers: None,
+                regions: None,
+                source,
+                meshing: None,
+                notes,
+                ten_node_tets: None,
+            }
         }
         Format::Stl => bail!("{}: an STL file is a surface; say how to mesh it (voxels or TetGen)", path.display()),
     })
@@ -297,6 +320,11 @@ pub fn mesh_command(args: &MeshArgs) -> Result<ExitCode> {
         }
         (format, None) => read_mesh(&args.input, format)?,
     };
+    if !args.quiet {
+        for n in &data.notes {
+            eprintln!("note: {n}");
+        }
+    }
     write_mesh(&args.output, &data)?;
     if !args.quiet {
         eprintln!(
@@ -332,6 +360,7 @@ struct Info {
     components: usize,
     regions: BTreeMap<String, usize>,
     boundary_markers: BTreeMap<String, usize>,
+    notes: Vec<String>,
     problems: Vec<String>,
 }
 
@@ -378,6 +407,7 @@ pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
         components,
         regions,
         boundary_markers: markers,
+        notes: data.notes.clone(),
         problems,
     };
     if args.json {
@@ -406,6 +436,9 @@ pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
         }
         if !info.boundary_markers.is_empty() {
             println!("boundary markers (id: faces): {:?}", info.boundary_markers);
+        }
+        for n in &info.notes {
+            println!("note: {n}");
         }
         if info.problems.is_empty() {
             println!("no problems found");
@@ -441,5 +474,7 @@ pub fn refine(data: &MeshData) -> Result<MeshData> {
         regions,
         source: format!("{} refined", data.source),
         meshing: None,
+        notes: data.notes.clone(),
+        ten_node_tets: None,
     })
 }

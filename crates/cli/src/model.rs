@@ -31,6 +31,11 @@ pub struct MeshData {
     pub source: String,
     /// What meshing a surface measured, when the mesh came from an STL.
     pub meshing: Option<MeshingReport>,
+    /// What the reader left out or read another way (Gmsh lines skipped, 10-node tets read
+    /// by their corners), for the person running it.
+    pub notes: Vec<String>,
+    /// The file's 10-node tets, which `mesh` holds by their corners (Gmsh files).
+    pub ten_node_tets: Option<tetfem_io::TenNodeTets>,
 }
 
 /// Builds the mesh of a scene; file paths are relative to `base`.
@@ -55,6 +60,8 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
             regions: None,
             source: format!("box {:?} vertices, spacing {}", grid.vertices, grid.spacing),
             meshing: None,
+            notes: Vec::new(),
+            ten_node_tets: None,
         }
     } else if let Some(stl) = &spec.stl {
         let how = match (spec.voxel_size, spec.voxels, &spec.tetgen) {
@@ -86,6 +93,20 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
         data.mesh = mesh;
     }
     data.meshing = meshing;
+    if let Some(ten) = data.ten_node_tets {
+        data.notes.push(match spec.order {
+            2 if ten.is_straight_sided() => "the file's 10-node tets are straight-sided: the 10-node tets of [mesh] \
+                 order = 2, with their edge nodes at the edge midpoints, are the file's"
+                .to_string(),
+            2 => "the file's 10-node tets have curved edges, but tetfem's are straight-sided: see the warning"
+                .to_string(),
+            _ => format!(
+                "[mesh] order = 1: the file's {} 10-node tets are used as 4-node tets; set `order = 2` in [mesh] for \
+                 10-node tets",
+                ten.count
+            ),
+        });
+    }
     Ok(data)
 }
 
@@ -443,6 +464,14 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
                 "{user} acts on {on_fixed} fixed DOFs: that part goes straight into the supports' reactions"
             ));
         }
+    }
+    if let Some(ten) = data.ten_node_tets.filter(|t| scene.mesh.order == 2 && !t.is_straight_sided()) {
+        warnings.push(format!(
+            "the file's 10-node tets have curved edges (an edge node lies {:.3e} of its edge's length off the \
+             midpoint, element {}), but tetfem's 10-node tets put their edge nodes at the midpoints: the geometry \
+             is that of the straight-sided tets on the file's corners",
+            ten.max_offset, ten.worst_element
+        ));
     }
     let (lo, hi) = mesh.bounding_box();
     let size = (hi - lo).norm();

@@ -140,6 +140,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     for w in &setup.warnings {
         progress.println(format!("warning: {w}"));
     }
+    for n in &data.notes {
+        progress.println(format!("note: {n}"));
+    }
     if data.report.reoriented > 0 {
         progress.println(format!("note: {} negatively oriented tets were re-oriented", data.report.reoriented));
     }
@@ -184,6 +187,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             "unreferenced_vertices": data.report.unreferenced.len(),
             "quality": quality,
             "meshing": data.meshing,
+            "notes": data.notes,
         },
         "dofs": {
             "total": setup.dofs.num_dofs(),
@@ -593,6 +597,9 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     }
     for w in &setup.warnings {
         println!("warning: {w}");
+    }
+    for n in &data.notes {
+        println!("note: {n}");
     }
     let o = &scene.output;
     println!(

@@ -185,11 +185,6 @@ fn element_type(etype: i64) -> Option<(usize, u8, &'static str)> {
 /// coordinates Gmsh 4.15's `getElementProperties(11)` gives).
 const GMSH_TET10_EDGES: [[usize; 2]; 6] = [[0, 1], [1, 2], [2, 0], [3, 0], [3, 2], [3, 1]];
 
-/// Edge nodes closer to their edge's midpoint than this fraction of the edge's length are
-/// at the midpoint: Gmsh writes 17 significant digits, so a midpoint it computed is off by
-/// roundoff alone.
-const MIDPOINT_TOLERANCE: f64 = 1e-9;
-
 /// Resolves tags to vertices and physical groups, drops unused nodes and builds the mesh.
 fn finish(src: &Src, version: Version, data: Data) -> Result<TaggedMesh, IoError> {
     let eof = src.bytes.len();
@@ -270,7 +265,7 @@ fn finish(src: &Src, version: Version, data: Data) -> Result<TaggedMesh, IoError
         tet_tags.push(raw.tag);
     }
     if let Some(t) = &ten_node {
-        let edges = if t.max_offset <= MIDPOINT_TOLERANCE {
+        let edges = if t.is_straight_sided() {
             "their edge nodes lie at the edge midpoints".to_string()
         } else {
             format!(

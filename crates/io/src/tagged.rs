@@ -52,6 +52,20 @@ pub struct TenNodeTets {
     pub worst_element: u64,
 }
 
+impl TenNodeTets {
+    /// Edge nodes closer to their edge's midpoint than this fraction of the edge's length
+    /// are at the midpoint: Gmsh writes 17 significant digits, so a midpoint it computed is
+    /// off by roundoff alone.
+    pub const MIDPOINT_TOLERANCE: f64 = 1e-9;
+
+    /// Whether every edge node lies at its edge's midpoint (within
+    /// [`MIDPOINT_TOLERANCE`](Self::MIDPOINT_TOLERANCE)), so that the elements are the
+    /// straight-sided 10-node tets of their corners.
+    pub fn is_straight_sided(&self) -> bool {
+        self.max_offset <= Self::MIDPOINT_TOLERANCE
+    }
+}
+
 /// What a reader collected, before unused vertices are dropped and the mesh is validated.
 pub(crate) struct Parts {
     pub positions: Vec<Vector3<f64>>,
