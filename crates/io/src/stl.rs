@@ -1,4 +1,4 @@
-use crate::text::{finite, quoted, DataLines, Exact};
+use crate::text::{check_writable, finite, quoted, DataLines, Exact};
 use crate::IoError;
 use std::io::{self, Write};
 use std::path::Path;
@@ -196,13 +196,15 @@ fn unit_normal(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>) -> Vector3<
 /// [`write_atomic`](crate::write_atomic)).
 ///
 /// # Errors
-/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a face index out of range.
+/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a face index out of range or a
+/// corner with a non-finite coordinate (nothing is written then).
 pub fn write_stl_ascii<W: Write + ?Sized>(
     w: &mut W,
     positions: &[Vector3<f64>],
     faces: &[[usize; 3]],
     name: &str,
 ) -> io::Result<()> {
+    check_writable(positions, Some(&mut faces.iter().flatten().copied()), f64::MAX)?;
     let name = name.replace(['\n', '\r'], " ");
     writeln!(w, "solid {name}")?;
     for face in faces {
@@ -226,8 +228,9 @@ pub fn write_stl_ascii<W: Write + ?Sized>(
 /// triangle) and the three corners as little-endian `f32`, and a zero `u16` attribute.
 ///
 /// # Errors
-/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a face index out of range or
-/// more than `u32::MAX` faces.
+/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a face index out of range, more
+/// than `u32::MAX` faces, or a corner with a coordinate that is not finite or not finite as
+/// an `f32` (beyond about `3.4e38`; nothing is written then).
 pub fn write_stl_binary<W: Write + ?Sized>(
     w: &mut W,
     positions: &[Vector3<f64>],
@@ -236,6 +239,8 @@ pub fn write_stl_binary<W: Write + ?Sized>(
     let count = u32::try_from(faces.len()).map_err(|_| {
         io::Error::new(io::ErrorKind::InvalidInput, format!("{} faces do not fit a binary STL", faces.len()))
     })?;
+    // Four-byte floats: 1e39 would read back as infinity, which our reader refuses.
+    check_writable(positions, Some(&mut faces.iter().flatten().copied()), f64::from(f32::MAX))?;
     let mut header = [0u8; 80];
     let text = b"binary STL written by tetfem";
     header[..text.len()].copy_from_slice(text);
@@ -279,12 +284,14 @@ pub fn write_stl_binary<W: Write + ?Sized>(
 /// ```
 ///
 /// # Errors
-/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a tet index out of range.
+/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a tet index out of range or a
+/// vertex with a non-finite coordinate (nothing is written then).
 pub fn write_course_stl<W: Write + ?Sized>(
     w: &mut W,
     tets: &[[usize; 4]],
     positions: &[Vector3<f64>],
 ) -> io::Result<()> {
+    check_writable(positions, Some(&mut tets.iter().flatten().copied()), f64::MAX)?;
     writeln!(w, "solid tet_mesh")?;
     for &[a, b, c, d] in tets {
         let v = [a, b, d, c];

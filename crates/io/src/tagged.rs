@@ -140,7 +140,8 @@ pub(crate) fn error_tet(error: &MeshError) -> Option<usize> {
     match *error {
         MeshError::IndexOutOfRange { tet, .. }
         | MeshError::RepeatedVertex { tet, .. }
-        | MeshError::DegenerateTet { tet, .. } => Some(tet),
+        | MeshError::DegenerateTet { tet, .. }
+        | MeshError::VolumeOutOfRange { tet, .. } => Some(tet),
         _ => None,
     }
 }

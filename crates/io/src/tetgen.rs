@@ -134,7 +134,8 @@ pub fn parse_tetgen(node_text: &str, node_path: &Path, ele_text: &str, ele_path:
         let tet = match source {
             MeshError::IndexOutOfRange { tet, .. }
             | MeshError::RepeatedVertex { tet, .. }
-            | MeshError::DegenerateTet { tet, .. } => Some(tet),
+            | MeshError::DegenerateTet { tet, .. }
+            | MeshError::VolumeOutOfRange { tet, .. } => Some(tet),
             _ => None,
         };
         IoError::Mesh {
@@ -443,9 +444,11 @@ fn parse_faces(
 /// [`write_atomic`](crate::write_atomic)).
 ///
 /// # Errors
-/// Errors of `w`.
+/// Errors of `w`, and [`io::ErrorKind::InvalidInput`] for a non-finite coordinate, which
+/// [`read_tetgen`] would refuse (nothing is written then).
 pub fn write_tetgen_node<W: Write + ?Sized>(w: &mut W, positions: &[Vector3<f64>]) -> io::Result<()> {
     use crate::text::Exact;
+    crate::text::check_writable(positions, None, f64::MAX)?;
     writeln!(w, "{} 3 0 0", positions.len())?;
     for (i, p) in positions.iter().enumerate() {
         writeln!(w, "{} {} {} {}", i + 1, Exact(p.x), Exact(p.y), Exact(p.z))?;

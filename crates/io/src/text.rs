@@ -4,6 +4,33 @@ use crate::IoError;
 use std::fmt;
 use std::path::Path;
 
+/// Refuses to write coordinates that our readers refuse to read: any beyond `limit` in
+/// magnitude (`f64::MAX` for text, `f32::MAX` for binary STL's 4-byte floats), NaN
+/// included. Only the positions that `used` lists are checked, where it is given.
+pub(crate) fn check_writable(
+    positions: &[tetfem_mesh::Vector3<f64>],
+    used: Option<&mut dyn Iterator<Item = usize>>,
+    limit: f64,
+) -> std::io::Result<()> {
+    let bad = |i: usize| positions.get(i).and_then(|p| p.iter().find(|c| !(c.abs() <= limit)).map(|&c| (i, c)));
+    let mut found = None;
+    match used {
+        Some(used) => {
+            for i in used {
+                found = found.or_else(|| bad(i));
+            }
+        }
+        None => found = (0..positions.len()).find_map(bad),
+    }
+    match found {
+        Some((i, c)) => Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("vertex {i} has the coordinate {c:e}, which the file could not hold (largest {limit:e}); nothing was written"),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Reads a whole file as UTF-8 text, naming the line of the first invalid byte.
 pub(crate) fn read_text(path: &Path) -> Result<String, IoError> {
     let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;

@@ -26,8 +26,10 @@ pub fn read_voxel_file(path: impl AsRef<Path>) -> Result<VoxelGrid, IoError> {
 ///
 /// # Errors
 /// [`IoError::Parse`] naming the file and line for a malformed header (including a voxel
-/// size that is not positive and finite, or dimensions too large to index), a line of the
-/// wrong length or with other characters, too few lines or extra lines.
+/// size that is not positive and finite, dimensions too large to index, or a grid that
+/// [`check_grid_geometry`](tetfem_mesh::check_grid_geometry) refuses: corners that
+/// overflow, voxels too small for their coordinates, tet volumes out of range), a line of
+/// the wrong length or with other characters, too few lines or extra lines.
 pub fn parse_voxel_file(text: &str, path: &Path) -> Result<VoxelGrid, IoError> {
     let mut lines = DataLines::new(text, false);
     let expected = "a header `x0 y0 z0 dx nx ny nz`";
@@ -58,6 +60,14 @@ pub fn parse_voxel_file(text: &str, path: &Path) -> Result<VoxelGrid, IoError> {
             "dimensions whose voxel count fits in memory",
             format!("{nx} × {ny} × {nz}"),
         ));
+    }
+    // The header alone fixes every coordinate and volume of the mesh: refuse here, naming
+    // the line, what voxel_mesh would refuse (dx = 1e308 overflows the corners, 1e-320
+    // gives tets of no volume).
+    if let Err(tetfem_mesh::MeshError::InvalidGrid { reason }) =
+        tetfem_mesh::check_grid_geometry(Vector3::new(x0, y0, z0), dx, dims)
+    {
+        return Err(IoError::parse(path, n, "a header whose grid tetfem can mesh", reason));
     }
     // Occupancy is pushed in file order, which is already the grid's (i, j, k) order once
     // padding is skipped, so nothing is allocated up front from a possibly bogus header.
@@ -102,7 +112,8 @@ fn padded_len(dims: [usize; 3]) -> Option<usize> {
 ///
 /// # Errors
 /// Errors of `w`, and [`io::ErrorKind::InvalidInput`] if the occupancy length does not
-/// match the dimensions.
+/// match the dimensions or the grid is one [`parse_voxel_file`] refuses (see
+/// [`check_grid_geometry`](tetfem_mesh::check_grid_geometry)).
 pub fn write_voxel_file<W: Write + ?Sized>(w: &mut W, grid: &VoxelGrid) -> io::Result<()> {
     let [nx, ny, nz] = grid.dims;
     // With a zero dimension the occupancy is empty whatever the others are, but the padded
@@ -115,6 +126,10 @@ pub fn write_voxel_file<W: Write + ?Sized>(w: &mut W, grid: &VoxelGrid) -> io::R
             io::ErrorKind::InvalidInput,
             format!("occupancy has {} entries for {nx} × {ny} × {nz} voxels", grid.occupied.len()),
         ));
+    }
+    // What the reader would refuse is not written.
+    if let Err(e) = tetfem_mesh::check_grid_geometry(grid.origin, grid.voxel_size, grid.dims) {
+        return Err(io::Error::new(io::ErrorKind::InvalidInput, e.to_string()));
     }
     let o = grid.origin;
     writeln!(w, "{} {} {} {} {nx} {ny} {nz}", Exact(o.x), Exact(o.y), Exact(o.z), Exact(grid.voxel_size))?;

@@ -193,3 +193,32 @@ fn binary_errors_give_the_offset() {
     let err = parse(&out).unwrap_err().to_string();
     assert_eq!(err, "s.stl byte 158: expected finite coordinates for corner 2 of facet 1, found (-1.25, NaN, 0.25)");
 }
+
+#[test]
+fn writers_refuse_coordinates_the_reader_refuses() {
+    let (mut positions, faces) = surface();
+    let text = |p: &[Vector3<f64>]| {
+        let mut out = Vec::new();
+        write_stl_ascii(&mut out, p, &faces, "s").map(|_| out)
+    };
+    let binary = |p: &[Vector3<f64>]| {
+        let mut out = Vec::new();
+        write_stl_binary(&mut out, p, &faces).map(|_| out)
+    };
+    // 1e300 fits the ASCII file (and reads back) but not binary STL's f32.
+    positions[1].x = 1e300;
+    let back = parse(&text(&positions).unwrap()).unwrap();
+    assert_eq!(back.vertices.iter().map(|p| p.x).fold(0.0, f64::max), 1e300);
+    let err = binary(&positions).unwrap_err();
+    assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
+    assert!(err.to_string().contains("vertex 1 has the coordinate 1e300"), "{err}");
+    for bad in [f64::INFINITY, f64::NAN] {
+        positions[1].x = bad;
+        assert_eq!(text(&positions).unwrap_err().kind(), std::io::ErrorKind::InvalidInput, "{bad}");
+        assert_eq!(binary(&positions).unwrap_err().kind(), std::io::ErrorKind::InvalidInput, "{bad}");
+        let mut out = Vec::new();
+        let err = write_course_stl(&mut out, &[[0, 1, 2, 3]], &positions).unwrap_err();
+        assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput, "{bad}");
+        assert!(out.is_empty(), "nothing is written");
+    }
+}

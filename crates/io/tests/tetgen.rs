@@ -293,3 +293,15 @@ fn read_base_reads_a_face_file_next_to_the_mesh() {
     assert!(matches!(err, IoError::Io { .. }), "{err:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn node_writer_refuses_coordinates_the_reader_refuses() {
+    for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+        let positions = vec![Vector3::zeros(), Vector3::new(1.0, bad, 0.0)];
+        let mut node = Vec::new();
+        let err = write_tetgen_node(&mut node, &positions).unwrap_err();
+        assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput, "{bad}");
+        assert!(err.to_string().starts_with(&format!("vertex 1 has the coordinate {bad}")), "{err}");
+        assert!(node.is_empty(), "nothing is written");
+    }
+}

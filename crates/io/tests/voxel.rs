@@ -90,6 +90,30 @@ fn errors_name_the_line() {
 }
 
 #[test]
+fn headers_whose_mesh_would_overflow_or_underflow_are_refused() {
+    // dx = 1e308: the far corner is 2e308, beyond the largest f64.
+    assert_eq!(
+        message("0 0 0 1e308 2 1 3\n"),
+        "v.txt line 1: expected a header whose grid tetfem can mesh, found the grid's far corner \
+         along x (0 + 2 × 1e308) overflows to inf: the spacing or the count is too large"
+    );
+    // dx = 1e-320 (subnormal): tets of volume zero.
+    let tiny = message("0 0 0 1e-320 2 1 3\n");
+    assert!(tiny.starts_with("v.txt line 1: expected a header whose grid tetfem can mesh"), "{tiny}");
+    assert!(tiny.contains("the spacing is too small"), "{tiny}");
+    // Voxels far smaller than their distance from the origin.
+    let rounded = message("1e9 0 0 1e-3 2 1 3\n");
+    assert!(rounded.contains("would round together"), "{rounded}");
+    // What the reader refuses the writer does not write.
+    for size in [1e308, 1e-320, 1e100] {
+        let mut g = VoxelGrid::new(Vector3::zeros(), size, [2, 1, 3]);
+        g.occupied[1] = true;
+        let err = write_voxel_file(&mut Vec::new(), &g).unwrap_err();
+        assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput, "{size}");
+    }
+}
+
+#[test]
 fn writer_rejects_unwritable_dimensions() {
     let g = VoxelGrid { origin: Vector3::zeros(), voxel_size: 1.0, dims: [0, 0, usize::MAX], occupied: Vec::new() };
     assert_eq!(write_voxel_file(&mut Vec::new(), &g).unwrap_err().kind(), std::io::ErrorKind::InvalidInput);

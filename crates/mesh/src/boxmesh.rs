@@ -1,4 +1,5 @@
-use crate::{tetmesh::six_volume, MeshError, TetMesh};
+use crate::tetmesh::{six_volume, MAX_TET_VOLUME, MIN_TET_VOLUME};
+use crate::{MeshError, TetMesh};
 use nalgebra::Vector3;
 
 /// How each grid cube of a [`box_mesh`] is split into tets.
@@ -44,6 +45,59 @@ pub(crate) fn cube_template(mirrored: bool) -> [[usize; 4]; 5] {
     })
 }
 
+/// The smallest spacing of a grid relative to its largest coordinate: below it, the
+/// coordinates of neighbouring vertices differ in their last few bits only, and the tets
+/// between them are flat at roundoff level.
+pub const MIN_RELATIVE_SPACING: f64 = 1e-9;
+
+/// Checks that a grid of `cells` cubes of edge `spacing`, whose lowest corner is `origin`,
+/// can be split into tets that tetfem computes with, as [`box_mesh`] and
+/// [`voxel_mesh`](crate::voxel_mesh) split it.
+///
+/// The spacing must be positive and finite; every corner of the grid finite; the spacing at
+/// least [`MIN_RELATIVE_SPACING`] of the largest coordinate; and the tets of a cube (the
+/// smallest has volume `spacing³ / 6`, the largest `spacing³ / 3`) within
+/// [`MIN_TET_VOLUME`]..=[`MAX_TET_VOLUME`].
+///
+/// # Errors
+/// [`MeshError::InvalidGrid`] saying which condition fails, with the numbers.
+pub fn check_grid_geometry(origin: Vector3<f64>, spacing: f64, cells: [usize; 3]) -> Result<(), MeshError> {
+    let invalid = |reason: String| Err(MeshError::InvalidGrid { reason });
+    if !(spacing.is_finite() && spacing > 0.0) {
+        return invalid(format!("spacing must be positive and finite, got {spacing}"));
+    }
+    if origin.iter().any(|c| !c.is_finite()) {
+        return invalid(format!("the grid's origin must be finite, got {:?}", origin.as_slice()));
+    }
+    let mut largest = origin.amax();
+    for (axis, (&o, &n)) in ["x", "y", "z"].iter().zip(origin.iter().zip(&cells)) {
+        let far = o + n as f64 * spacing;
+        if !far.is_finite() {
+            return invalid(format!(
+                "the grid's far corner along {axis} ({o} + {n} × {spacing:e}) overflows to {far}: the spacing or the \
+                 count is too large"
+            ));
+        }
+        largest = largest.max(far.abs());
+    }
+    if spacing < MIN_RELATIVE_SPACING * largest {
+        return invalid(format!(
+            "the spacing {spacing:e} is below {MIN_RELATIVE_SPACING:e} of the grid's largest coordinate \
+             {largest:e}: neighbouring vertices would round together"
+        ));
+    }
+    let cube = spacing * spacing * spacing;
+    let (smallest, biggest) = (cube / 6.0, cube / 3.0);
+    if !(smallest >= MIN_TET_VOLUME && biggest <= MAX_TET_VOLUME) {
+        let (volume, which) = if smallest < MIN_TET_VOLUME { (smallest, "small") } else { (biggest, "large") };
+        return invalid(format!(
+            "a spacing of {spacing:e} gives tets of volume {volume:e}, outside the volumes tetfem computes with \
+             ({MIN_TET_VOLUME:e} to {MAX_TET_VOLUME:e}): the spacing is too {which} (is the unit right?)"
+        ));
+    }
+    Ok(())
+}
+
 /// Corner `c` of the cube whose lowest corner is `(i, j, k)`, as grid coordinates.
 pub(crate) fn corner_of(c: usize, i: usize, j: usize, k: usize) -> [usize; 3] {
     let o = CORNERS[c];
@@ -57,8 +111,9 @@ pub(crate) fn corner_of(c: usize, i: usize, j: usize, k: usize) -> [usize; 3] {
 /// [`BoxSplit::Legacy5`] (mirrored for odd `i + j + k` with [`BoxSplit::Conforming`]).
 ///
 /// # Errors
-/// [`MeshError::InvalidGrid`] if a count is below 2, the vertex count overflows, or `h` is
-/// not a positive finite number.
+/// [`MeshError::InvalidGrid`] if a count is below 2, the vertex count overflows, or `h`
+/// fails [`check_grid_geometry`] (not positive and finite, or coordinates or volumes out of
+/// range).
 pub fn box_mesh(dims: [usize; 3], h: f64, split: BoxSplit) -> Result<TetMesh, MeshError> {
     let [nx, ny, nz] = dims;
     if dims.iter().any(|&n| n < 2) {
@@ -66,9 +121,7 @@ pub fn box_mesh(dims: [usize; 3], h: f64, split: BoxSplit) -> Result<TetMesh, Me
             reason: format!("a box needs at least 2 vertices along each axis, got {nx} × {ny} × {nz}"),
         });
     }
-    if !(h.is_finite() && h > 0.0) {
-        return Err(MeshError::InvalidGrid { reason: format!("spacing must be positive and finite, got {h}") });
-    }
+    check_grid_geometry(Vector3::zeros(), h, [nx - 1, ny - 1, nz - 1])?;
     let nv = nx
         .checked_mul(ny)
         .and_then(|n| n.checked_mul(nz))
@@ -101,6 +154,24 @@ pub fn box_mesh(dims: [usize; 3], h: f64, split: BoxSplit) -> Result<TetMesh, Me
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spacings_whose_volumes_leave_f64_are_refused() {
+        for (h, needle) in [
+            (1e300, "the spacing is too large"),
+            (1e-110, "the spacing is too small"),
+            (1e-320, "the spacing is too small"),
+            (1e308, "overflows to inf"),
+            (0.0, "positive and finite"),
+        ] {
+            match box_mesh([3, 2, 2], h, BoxSplit::Conforming) {
+                Err(MeshError::InvalidGrid { reason }) => assert!(reason.contains(needle), "{h}: {reason}"),
+                other => panic!("{h}: {other:?}"),
+            }
+        }
+        let mesh = box_mesh([3, 2, 2], 1e-90, BoxSplit::Conforming).unwrap();
+        assert!((mesh.total_volume() / 2e-270 - 1.0).abs() < 1e-12);
+    }
 
     #[test]
     fn legacy5_is_the_course_split_reoriented() {

@@ -16,7 +16,7 @@ mod voxel;
 mod voxelize;
 
 pub use boundary::FaceUsage;
-pub use boxmesh::{box_mesh, BoxSplit};
+pub use boxmesh::{box_mesh, check_grid_geometry, BoxSplit, MIN_RELATIVE_SPACING};
 pub use components::Components;
 pub use nalgebra::Vector3;
 pub use quadratic::{NotATetFace, QuadraticNodes, TET_EDGES};
@@ -24,6 +24,6 @@ pub use quality::QualityStats;
 pub use refine::{Refinement, UnknownEdge};
 pub use select::{Region, Side};
 pub use surface::{enclosed_volume, winding_number, SurfaceDefect, TriangleSurface, VertexWelder};
-pub use tetmesh::{MeshError, MeshReport, TetMesh, DEGENERATE_VOLUME_TOLERANCE};
+pub use tetmesh::{MeshError, MeshReport, TetMesh, DEGENERATE_VOLUME_TOLERANCE, MAX_TET_VOLUME, MIN_TET_VOLUME};
 pub use voxel::{voxel_mesh, VoxelGrid};
 pub use voxelize::{voxelize, VoxelResolution, Voxelization, MAX_VOXELS};

@@ -157,7 +157,8 @@ mod tests {
     fn regular_tet_is_ideal_at_every_scale() {
         assert!(((1.0f64 / 3.0).acos().to_degrees() - REGULAR_DEG).abs() < 1e-12);
         assert!(((1.0f64 / 3f64.sqrt()).acos().to_degrees() - CORNER_DEG).abs() < 1e-12);
-        for scale in [1e-150, 1e-3, 1.0, 7.5, 1e150] {
+        // ±90 decades: volumes near the ends of the range TetMesh accepts.
+        for scale in [1e-90, 1e-3, 1.0, 7.5, 1e90] {
             let mesh = regular(scale);
             for a in mesh.dihedral_angles(0) {
                 assert!((a.to_degrees() - REGULAR_DEG).abs() < 1e-12, "scale {scale}: {}", a.to_degrees());

@@ -9,6 +9,17 @@ use nalgebra::Vector3;
 /// (about `1e-16 ℓ³`).
 pub const DEGENERATE_VOLUME_TOLERANCE: f64 = 1e-12;
 
+/// The smallest tet volume tetfem computes with. Smaller volumes (edges below about
+/// `1e-100` in the mesh's unit) leave too little of the `f64` range for the squares and
+/// products of the assembly: they underflow into subnormal numbers or zero. Real parts, a
+/// nanometre cube (`1e-27 m³`) among them, are far above this in any unit.
+pub const MIN_TET_VOLUME: f64 = 1e-300;
+
+/// The largest tet volume tetfem computes with. Larger volumes (edges above about `1e96`)
+/// leave too little of the `f64` range for sums of volumes and for energies (volume times
+/// stiffness), which would overflow to infinity.
+pub const MAX_TET_VOLUME: f64 = 1e290;
+
 /// Why a set of vertices and tets is not a usable tet mesh.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -63,6 +74,21 @@ pub enum MeshError {
         threshold: f64,
         /// How many tets of the mesh are degenerate.
         count: usize,
+    },
+    /// A tet's volume lies outside [`MIN_TET_VOLUME`]..=[`MAX_TET_VOLUME`] (or is not a
+    /// number): the coordinates are too small or too large for the arithmetic.
+    #[error(
+        "tet {tet} has volume {volume:e}, outside the volumes tetfem computes with ({min:e} to {max:e}): the \
+         coordinates are too {which} (is the unit right?)",
+        min = MIN_TET_VOLUME,
+        max = MAX_TET_VOLUME,
+        which = if *.volume > MAX_TET_VOLUME || .volume.is_nan() { "large" } else { "small" }
+    )]
+    VolumeOutOfRange {
+        /// Index of the first such tet (0-based).
+        tet: usize,
+        /// Its volume, as computed (possibly infinite, zero or NaN).
+        volume: f64,
     },
     /// Grid parameters of a generated mesh are unusable.
     #[error("invalid grid: {reason}")]
@@ -181,8 +207,9 @@ impl TetMesh {
     ///
     /// # Errors
     /// [`MeshError`] for an empty mesh, a non-finite coordinate, an out-of-range or
-    /// repeated vertex index, or a degenerate tet (see [`DEGENERATE_VOLUME_TOLERANCE`]);
-    /// the error names the first offending vertex or tet.
+    /// repeated vertex index, a degenerate tet (see [`DEGENERATE_VOLUME_TOLERANCE`]), or a
+    /// tet whose volume is outside [`MIN_TET_VOLUME`]..=[`MAX_TET_VOLUME`]; the error names
+    /// the first offending vertex or tet.
     pub fn new(vertices: Vec<Vector3<f64>>, mut tets: Vec<[usize; 4]>) -> Result<(Self, MeshReport), MeshError> {
         if vertices.is_empty() || tets.is_empty() {
             return Err(MeshError::Empty { vertices: vertices.len(), tets: tets.len() });
@@ -208,6 +235,7 @@ impl TetMesh {
         let threshold = DEGENERATE_VOLUME_TOLERANCE * edge.powi(3) / 6.0;
         let mut report = MeshReport::default();
         let mut first_degenerate = None;
+        let mut out_of_range = None;
         let mut degenerate = 0;
         for (t, tet) in tets.iter_mut().enumerate() {
             // Edges scaled by 1/ℓ keep the determinant O(1) at any coordinate scale, so
@@ -218,16 +246,32 @@ impl TetMesh {
             let own = [b - a, c - a, d - a, c - b, d - b, d - c].iter().fold(0.0f64, |m, e| m.max(e.norm()));
             let scale = if own > 0.0 { edge.min(own) } else { edge };
             let relative = six_volume(&Vector3::zeros(), &((b - a) / scale), &((c - a) / scale), &((d - a) / scale));
-            if relative.abs() <= DEGENERATE_VOLUME_TOLERANCE || !relative.is_finite() {
+            if !relative.is_finite() || !scale.is_finite() {
+                // Coordinate differences overflowed: the mesh is too large, not flat.
+                out_of_range.get_or_insert((t, mesh.signed_volume_of(tet)));
+                continue;
+            }
+            if relative.abs() <= DEGENERATE_VOLUME_TOLERANCE {
                 degenerate += 1;
                 first_degenerate.get_or_insert((t, mesh.signed_volume_of(tet)));
-            } else if relative < 0.0 {
+                continue;
+            }
+            if relative < 0.0 {
                 tet.swap(2, 3);
                 report.reoriented += 1;
+            }
+            if out_of_range.is_none() {
+                let volume = mesh.signed_volume_of(tet);
+                if !(MIN_TET_VOLUME..=MAX_TET_VOLUME).contains(&volume) {
+                    out_of_range = Some((t, volume));
+                }
             }
         }
         if let Some((tet, volume)) = first_degenerate {
             return Err(MeshError::DegenerateTet { tet, volume, threshold, count: degenerate });
+        }
+        if let Some((tet, volume)) = out_of_range {
+            return Err(MeshError::VolumeOutOfRange { tet, volume });
         }
         let mut used = vec![false; n];
         for tet in &tets {
@@ -323,6 +367,28 @@ mod tests {
     }
 
     #[test]
+    fn volumes_out_of_range_are_refused_not_computed() {
+        let scaled = |s: f64| unit_tet().iter().map(|p| p * s).collect::<Vec<_>>();
+        // Tiny and huge but in range: a nanometre tet, a 1e90 one.
+        for s in [1e-9, 1e90] {
+            let (mesh, _) = TetMesh::new(scaled(s), vec![[0, 1, 2, 3]]).unwrap();
+            assert!((mesh.total_volume() / (s * s * s) - 1.0 / 6.0).abs() < 1e-15, "{s}");
+        }
+        // Volumes that overflow or underflow f64: the shape is fine, the numbers are not.
+        for (s, volume_is) in [(1e100, "large"), (1e308, "large"), (1e-100, "small"), (1e-320, "small")] {
+            let err = TetMesh::new(scaled(s), vec![[0, 1, 2, 3]]).unwrap_err();
+            assert!(matches!(err, MeshError::VolumeOutOfRange { tet: 0, .. }), "{s}: {err:?}");
+            assert!(err.to_string().contains(&format!("the coordinates are too {volume_is}")), "{s}: {err}");
+        }
+        // Coordinates whose differences overflow give no "degenerate" NaN volume.
+        let v = vec![Vector3::new(-1e308, 0.0, 0.0), Vector3::new(1e308, 0.0, 0.0), Vector3::y(), Vector3::z()];
+        let err = TetMesh::new(v, vec![[0, 1, 2, 3]]).unwrap_err();
+        assert!(matches!(err, MeshError::VolumeOutOfRange { tet: 0, .. }), "{err:?}");
+        assert!(err.to_string().starts_with("tet 0 has volume"), "{err}");
+        assert!(err.to_string().contains("too large"), "{err}");
+    }
+
+    #[test]
     fn reorients_and_counts_negative_tets() {
         let (mesh, report) = TetMesh::new(unit_tet(), vec![[0, 2, 1, 3]]).unwrap();
         assert_eq!(report.reoriented, 1);
@@ -374,16 +440,16 @@ mod tests {
 
     #[test]
     fn slivers_are_kept_at_every_scale() {
-        for scale in [1e-150, 1e-6, 1.0, 1e6, 1e150] {
+        // At ±90 decades the sliver's volume is near the ends of the range tetfem computes
+        // with (MIN_TET_VOLUME, MAX_TET_VOLUME); beyond, it is refused as out of range.
+        for scale in [1e-90, 1e-6, 1.0, 1e6, 1e90] {
             let mut v = unit_tet();
             v[3] = Vector3::new(0.3, 0.3, 1e-6);
             let v: Vec<_> = v.into_iter().map(|p| p * scale).collect();
             let (mesh, report) = TetMesh::new(v, vec![[0, 1, 2, 3]]).unwrap();
             assert_eq!(report.reoriented, 0, "scale {scale}");
-            // Volumes themselves under- or overflow at ±150 decades; validation must not.
-            if (1e-6..=1e6).contains(&scale) {
-                assert!(mesh.tet_volume(0) > 0.0);
-            }
+            let volume = mesh.tet_volume(0) / (scale * scale * scale);
+            assert!((volume - 1e-6 / 6.0).abs() < 1e-18, "scale {scale}: {volume}");
         }
     }
 }

@@ -1,4 +1,4 @@
-use crate::boxmesh::{corner_of, cube_template};
+use crate::boxmesh::{check_grid_geometry, corner_of, cube_template};
 use crate::{MeshError, TetMesh};
 use nalgebra::Vector3;
 
@@ -62,7 +62,9 @@ impl VoxelGrid {
 ///
 /// # Errors
 /// [`MeshError::InvalidGrid`] if the occupancy length does not match the dimensions or the
-/// voxel size is not positive and finite, [`MeshError::Empty`] if no voxel is occupied.
+/// grid fails [`check_grid_geometry`](crate::check_grid_geometry) (a voxel size that is not
+/// positive and finite, coordinates that overflow, tet volumes out of range),
+/// [`MeshError::Empty`] if no voxel is occupied.
 pub fn voxel_mesh(grid: &VoxelGrid) -> Result<TetMesh, MeshError> {
     let [nx, ny, nz] = grid.dims;
     if grid.occupied.len() != nx * ny * nz {
@@ -70,16 +72,7 @@ pub fn voxel_mesh(grid: &VoxelGrid) -> Result<TetMesh, MeshError> {
             reason: format!("occupancy has {} entries for {nx} × {ny} × {nz} voxels", grid.occupied.len()),
         });
     }
-    let size_ok = grid.voxel_size.is_finite() && grid.voxel_size > 0.0;
-    if !size_ok || grid.origin.iter().any(|c| !c.is_finite()) {
-        return Err(MeshError::InvalidGrid {
-            reason: format!(
-                "voxel size must be positive and finite and the origin finite, got size {} at {:?}",
-                grid.voxel_size,
-                grid.origin.as_slice()
-            ),
-        });
-    }
+    check_grid_geometry(grid.origin, grid.voxel_size, grid.dims)?;
     let (lx, ly, lz) = (nx + 1, ny + 1, nz + 1);
     let lattice = |[i, j, k]: [usize; 3]| (i * ly + j) * lz + k;
     let templates = [cube_template(false), cube_template(true)];
@@ -153,6 +146,34 @@ mod tests {
         assert!(report.unreferenced.is_empty());
         assert_eq!(report.reoriented, 0);
         assert!((mesh.total_volume() - 6e-3).abs() < 1e-15);
+    }
+
+    #[test]
+    fn grids_whose_coordinates_or_volumes_leave_f64_are_refused() {
+        let grid = |origin: Vector3<f64>, size: f64| {
+            let mut g = VoxelGrid::new(origin, size, [2, 2, 2]);
+            g.occupied.fill(true);
+            g
+        };
+        let reason = |g: &VoxelGrid| match voxel_mesh(g) {
+            Err(MeshError::InvalidGrid { reason }) => reason,
+            other => panic!("{other:?}"),
+        };
+        // Corners at 2e308 overflow; a voxel of 1e-320 (subnormal) has no volume to speak of.
+        assert!(reason(&grid(Vector3::zeros(), 1e308)).contains("overflows to inf"));
+        assert!(reason(&grid(Vector3::zeros(), 1e-320)).contains("the spacing is too small"));
+        assert!(reason(&grid(Vector3::zeros(), 1e100)).contains("the spacing is too large"));
+        // A voxel far smaller than its distance from the origin: the corners round together.
+        assert!(reason(&grid(Vector3::repeat(1e6), 1e-10)).contains("would round together"));
+        assert!(reason(&grid(Vector3::new(f64::NAN, 0.0, 0.0), 1.0)).contains("origin must be finite"));
+        // Small and large but sound grids mesh, with finite positive volumes.
+        for (origin, size) in [(Vector3::zeros(), 1e-90), (Vector3::repeat(-1e90), 1e90), (Vector3::repeat(1e3), 1e-5)]
+        {
+            let mesh = voxel_mesh(&grid(origin, size)).unwrap();
+            let volume = mesh.total_volume();
+            // Vertices at 1e3 rounded to 1e-13 place 1e-5 voxels to about 1e-8 of their size.
+            assert!((volume / (8.0 * size * size * size) - 1.0).abs() < 1e-7, "{size}: {volume}");
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@ mod rays;
 #[cfg(test)]
 mod tests;
 
-use crate::{MeshError, VoxelGrid};
+use crate::{check_grid_geometry, MeshError, VoxelGrid};
 use closed::ClosedSurface;
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -59,6 +59,8 @@ pub struct Voxelization {
 /// - [`MeshError::InvalidResolution`] for a voxel size that is not positive and finite or a
 ///   voxel count of 0;
 /// - [`MeshError::TooManyVoxels`] if the grid would exceed [`MAX_VOXELS`];
+/// - [`MeshError::InvalidGrid`] if the grid fails [`check_grid_geometry`] (coordinates so
+///   large or small that the voxels' volumes overflow or underflow);
 /// - [`MeshError::NoEnclosedVolume`] if the capped surface encloses no volume (an open sheet).
 ///
 /// # Method
@@ -124,6 +126,9 @@ pub fn voxelize(
     let dims = grid_dims(&extent, h)?;
     let half_span = Vector3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) * (h / 2.0);
     let origin = (lo + hi) / 2.0 - half_span;
+    // The grid's tets must be ones tetfem computes with: a surface scaled by 1e300 gives
+    // voxels whose volume overflows.
+    check_grid_geometry(origin, h, dims)?;
 
     let closed = ClosedSurface::new(vertices, triangles, &origin, h)?;
     let reference = half_span / h;

@@ -255,6 +255,14 @@ fn degenerate_input_gives_typed_errors() {
     }
     let err = voxelize(&v, &t, VoxelResolution::Size(f64::MIN_POSITIVE)).err();
     assert!(matches!(err, Some(MeshError::TooManyVoxels { requested, .. }) if requested.is_infinite()), "{err:?}");
+    // A closed cube scaled by 1e300 (or 1e-300): each voxel's volume overflows (underflows).
+    for (scale, which) in [(1e300, "too large"), (1e-300, "too small")] {
+        let scaled: Vec<Vector3<f64>> = v.iter().map(|p| p * scale).collect();
+        match voxelize(&scaled, &t, VoxelResolution::AlongLongest(10)) {
+            Err(MeshError::InvalidGrid { reason }) => assert!(reason.contains(which), "{scale}: {reason}"),
+            other => panic!("{scale}: {:?}", other.map(|x| x.voxel_volume)),
+        }
+    }
     // One tilted triangle: capping it closes nothing.
     let sheet = [Vector3::zeros(), Vector3::new(1.0, 0.0, 0.5), Vector3::new(0.0, 1.0, 0.7)];
     let err = voxelize(&sheet, &[[0, 1, 2]], res).unwrap_err();
