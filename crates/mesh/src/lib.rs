@@ -4,6 +4,7 @@
 mod boundary;
 mod boxmesh;
 mod components;
+pub mod memory;
 mod quadratic;
 mod quality;
 mod refine;

@@ -118,11 +118,7 @@ pub fn voxelize(
     if extent.iter().any(|e| *e <= 0.0 || !e.is_finite()) {
         return Err(MeshError::DegenerateBoundingBox { min: lo.into(), max: hi.into() });
     }
-    let h = match resolution {
-        VoxelResolution::Size(size) if size > 0.0 && size.is_finite() => size,
-        VoxelResolution::AlongLongest(n) if n > 0 => extent.max() / n as f64,
-        _ => return Err(MeshError::InvalidResolution { resolution }),
-    };
+    let h = voxel_size(&extent, resolution)?;
     let dims = grid_dims(&extent, h)?;
     let half_span = Vector3::new(dims[0] as f64, dims[1] as f64, dims[2] as f64) * (h / 2.0);
     let origin = (lo + hi) / 2.0 - half_span;
@@ -158,8 +154,17 @@ pub fn voxelize(
     })
 }
 
+/// The voxel size a resolution gives for a bounding box of `extent`.
+pub(crate) fn voxel_size(extent: &Vector3<f64>, resolution: VoxelResolution) -> Result<f64, MeshError> {
+    match resolution {
+        VoxelResolution::Size(size) if size > 0.0 && size.is_finite() => Ok(size),
+        VoxelResolution::AlongLongest(n) if n > 0 => Ok(extent.max() / n as f64),
+        _ => Err(MeshError::InvalidResolution { resolution }),
+    }
+}
+
 /// Validates indices and coordinates and returns the bounding box of the used vertices.
-fn bounding_box(
+pub(crate) fn bounding_box(
     vertices: &[Vector3<f64>],
     triangles: &[[usize; 3]],
 ) -> Result<(Vector3<f64>, Vector3<f64>), MeshError> {
@@ -184,7 +189,7 @@ fn bounding_box(
 }
 
 /// Voxels per axis: enough to cover `extent`, plus one padding voxel on each side.
-fn grid_dims(extent: &Vector3<f64>, h: f64) -> Result<[usize; 3], MeshError> {
+pub(crate) fn grid_dims(extent: &Vector3<f64>, h: f64) -> Result<[usize; 3], MeshError> {
     // The factor absorbs the roundoff of `extent / (extent / n)`, which must give n voxels,
     // not n + 1; the padding covers the at most 1e-12 voxels this can leave uncovered.
     let cells = extent.map(|e| ((e / h) * (1.0 - 1e-12)).ceil().max(1.0) + 2.0);

@@ -4,6 +4,7 @@
 mod cholesky;
 mod iterative;
 mod linear;
+pub mod memory;
 mod newton;
 mod problem;
 mod rigid;
@@ -52,6 +53,17 @@ pub enum SolveError {
     OutOfMemory {
         /// Which stage.
         what: String,
+    },
+    /// An allocation would need more memory than is available, so it was not attempted
+    /// (see [`memory::MemoryGuard`]).
+    #[error("{what} needs about {} of memory, more than the {} available", memory::human_bytes(*.needed), memory::human_bytes(*.available))]
+    MemoryExceeded {
+        /// What would have been allocated, in words.
+        what: String,
+        /// Bytes it needs.
+        needed: u64,
+        /// Bytes available when it was asked.
+        available: u64,
     },
     /// Every DOF is fixed: there is nothing to solve for.
     #[error("every degree of freedom is fixed: nothing to solve")]

@@ -1,0 +1,112 @@
+//! What meshes cost in memory, known before they are built, so that a program can refuse a
+//! size that would not fit instead of failing in the middle of an allocation.
+//!
+//! Sizes are in bytes, saturating at `u64::MAX` (a count that overflows is too big
+//! anyway). They count what the functions named allocate at their peak, from the layouts
+//! of this crate's types: 24 bytes per vertex (three `f64`), 32 per tet (four `usize`).
+
+use crate::voxelize::grid_dims;
+use crate::{MeshError, VoxelResolution};
+use nalgebra::Vector3;
+
+/// Bytes of one vertex of a [`TetMesh`](crate::TetMesh).
+pub const VERTEX_BYTES: u64 = 24;
+/// Bytes of one tet of a [`TetMesh`](crate::TetMesh).
+pub const TET_BYTES: u64 = 32;
+
+/// Bytes a [`TetMesh`](crate::TetMesh) of `vertices` vertices and `tets` tets holds.
+pub fn tet_mesh_bytes(vertices: u64, tets: u64) -> u64 {
+    vertices.saturating_mul(VERTEX_BYTES).saturating_add(tets.saturating_mul(TET_BYTES))
+}
+
+/// Vertices and tets of [`box_mesh`](crate::box_mesh)`(dims, …)`: `nx·ny·nz` vertices, five
+/// tets per cube.
+pub fn box_mesh_counts(dims: [usize; 3]) -> (u64, u64) {
+    let [nx, ny, nz] = dims.map(|n| n as u64);
+    let vertices = nx.saturating_mul(ny).saturating_mul(nz);
+    let cubes = nx.saturating_sub(1).saturating_mul(ny.saturating_sub(1)).saturating_mul(nz.saturating_sub(1));
+    (vertices, cubes.saturating_mul(5))
+}
+
+/// Peak bytes of [`box_mesh`](crate::box_mesh)`(dims, …)`: the mesh it returns, allocated
+/// once.
+pub fn box_mesh_bytes(dims: [usize; 3]) -> u64 {
+    let (vertices, tets) = box_mesh_counts(dims);
+    tet_mesh_bytes(vertices, tets)
+}
+
+/// Peak bytes of [`voxel_mesh`](crate::voxel_mesh) on a grid of `dims` voxels of which
+/// `occupied` are occupied: the tets (five per voxel), an index of every lattice vertex
+/// (8 bytes each) and the vertices kept (at most all of the lattice, at most 8 per voxel).
+pub fn voxel_mesh_bytes(dims: [usize; 3], occupied: u64) -> u64 {
+    let [nx, ny, nz] = dims.map(|n| n as u64 + 1);
+    let lattice = nx.saturating_mul(ny).saturating_mul(nz);
+    let vertices = lattice.min(occupied.saturating_mul(8));
+    tet_mesh_bytes(vertices, occupied.saturating_mul(5)).saturating_add(lattice.saturating_mul(8))
+}
+
+/// Bytes of the occupancy grid [`voxelize`](crate::voxelize) fills: one per voxel.
+pub fn voxel_grid_bytes(dims: [usize; 3]) -> u64 {
+    dims.iter().fold(1u64, |n, &d| n.saturating_mul(d as u64))
+}
+
+/// The dimensions and voxel size of the grid that [`voxelize`](crate::voxelize) would fill
+/// for this surface and resolution, found without allocating it (padding included).
+///
+/// # Errors
+/// As [`voxelize`](crate::voxelize) for an empty surface, an index out of range, a
+/// non-finite coordinate, a flat bounding box, an unusable resolution or too many voxels.
+pub fn voxel_grid_size(
+    vertices: &[Vector3<f64>],
+    triangles: &[[usize; 3]],
+    resolution: VoxelResolution,
+) -> Result<([usize; 3], f64), MeshError> {
+    let (lo, hi) = crate::voxelize::bounding_box(vertices, triangles)?;
+    let extent = hi - lo;
+    if extent.iter().any(|e| *e <= 0.0 || !e.is_finite()) {
+        return Err(MeshError::DegenerateBoundingBox { min: lo.into(), max: hi.into() });
+    }
+    let h = crate::voxelize::voxel_size(&extent, resolution)?;
+    Ok((grid_dims(&extent, h)?, h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{box_mesh, voxel_mesh, voxelize, BoxSplit, VoxelGrid};
+
+    #[test]
+    fn box_estimate_is_the_mesh_it_builds() {
+        let mesh = box_mesh([5, 4, 3], 1.0, BoxSplit::Conforming).unwrap();
+        assert_eq!(box_mesh_counts([5, 4, 3]), (mesh.num_vertices() as u64, mesh.num_tets() as u64));
+        assert_eq!(box_mesh_bytes([5, 4, 3]), 60 * 24 + 120 * 32);
+        // The box: a billion vertices, five billion tets, 184 GB before anything else.
+        assert_eq!(box_mesh_bytes([1000; 3]), 1_000_000_000 * 24 + 5 * 999u64.pow(3) * 32);
+        assert_eq!(box_mesh_bytes([usize::MAX; 3]), u64::MAX);
+    }
+
+    #[test]
+    fn voxel_estimates_bound_what_is_built() {
+        let mut grid = VoxelGrid::new(Vector3::zeros(), 1.0, [4, 3, 2]);
+        for k in [0, 5, 6, 7, 20] {
+            grid.occupied[k] = true;
+        }
+        let mesh = voxel_mesh(&grid).unwrap();
+        let built = tet_mesh_bytes(mesh.num_vertices() as u64, mesh.num_tets() as u64);
+        let estimate = voxel_mesh_bytes(grid.dims, 5);
+        // The estimate counts the lattice index (5·4·3 entries) and at most 8 vertices a voxel.
+        assert!(estimate >= built && estimate <= built + 60 * 8 + 40 * 24, "{estimate} vs {built}");
+        assert_eq!(voxel_grid_bytes([1002; 3]), 1002u64.pow(3));
+    }
+
+    #[test]
+    fn grid_size_is_the_one_voxelize_fills() {
+        let (v, t) = crate::test_shapes::cube();
+        for resolution in [VoxelResolution::AlongLongest(7), VoxelResolution::Size(0.3)] {
+            let (dims, h) = voxel_grid_size(&v, &t, resolution).unwrap();
+            let vox = voxelize(&v, &t, resolution).unwrap();
+            assert_eq!((dims, h), (vox.grid.dims, vox.grid.voxel_size), "{resolution:?}");
+        }
+        assert!(matches!(voxel_grid_size(&v, &[], VoxelResolution::Size(0.1)), Err(MeshError::EmptySurface { .. })));
+    }
+}
