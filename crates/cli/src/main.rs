@@ -2,6 +2,7 @@
 //! prints; the physics lives in the libraries.
 
 mod beam;
+mod memory;
 mod meshfile;
 mod model;
 mod plot;
@@ -20,6 +21,11 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Skip the memory checks: build meshes and factorizations whatever their estimated
+    /// size against the memory available (one that does not fit then fails or is killed
+    /// part-way). `TETFEM_MEMORY_LIMIT` (e.g. `8GB`) caps what counts as available instead.
+    #[arg(long, global = true)]
+    ignore_memory_limit: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -48,6 +54,7 @@ pub const EXIT_UNCONVERGED: u8 = 2;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    memory::set_ignore_limit(cli.ignore_memory_limit);
     let result = match cli.command {
         Command::Run(args) => run::run(&args),
         Command::Check(args) => run::check(&args),

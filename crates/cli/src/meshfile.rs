@@ -102,9 +102,29 @@ pub fn mesh_stl(path: &Path, how: &SurfaceMeshing) -> Result<(MeshData, MeshingR
                 SurfaceMeshing::Voxels(n) => VoxelResolution::AlongLongest(*n),
                 SurfaceMeshing::Tetgen(_) => unreachable!(),
             };
+            // Before the grid is filled: its size, and the mesh's from the enclosed volume.
+            // (A grid voxelize would refuse is left to give voxelize's own error.)
+            if let Ok((dims, h)) = tetfem_mesh::memory::voxel_grid_size(&stl.vertices, &stl.triangles, resolution) {
+                let voxels = tetfem_mesh::memory::voxel_grid_bytes(dims);
+                let occupied = (surface_volume.abs() / (h * h * h)).min(voxels as f64) as u64;
+                let [nx, ny, nz] = dims;
+                crate::memory::ensure_fits(
+                    format_args!(
+                        "meshing {} by {nx}×{ny}×{nz} voxels of {h:.4e} (about {occupied} of them inside)",
+                        path.display()
+                    ),
+                    voxels.saturating_add(tetfem_mesh::memory::voxel_mesh_bytes(dims, occupied)),
+                )?;
+            }
             let vox = tetfem_mesh::voxelize(&stl.vertices, &stl.triangles, resolution)
                 .with_context(|| format!("voxelizing {}", path.display()))?;
             let [nx, ny, nz] = vox.grid.dims;
+            // The occupied count is exact now, where the enclosed volume of a surface with
+            // holes or flipped triangles may have misled the estimate.
+            crate::memory::ensure_fits(
+                format_args!("meshing the {} occupied voxels of {}", vox.grid.count_occupied(), path.display()),
+                tetfem_mesh::memory::voxel_mesh_bytes(vox.grid.dims, vox.grid.count_occupied() as u64),
+            )?;
             let method = format!("voxels of {:.4e} ({nx}×{ny}×{nz} grid)", vox.grid.voxel_size);
             (voxel_mesh(&vox.grid).with_context(|| format!("meshing the voxels of {}", path.display()))?, method)
         }
@@ -131,6 +151,15 @@ pub fn mesh_stl(path: &Path, how: &SurfaceMeshing) -> Result<(MeshData, MeshingR
         ten_node_tets: None,
     };
     Ok((data, report))
+}
+
+/// Refuses computing the boundary faces of `mesh` if they would not fit (see
+/// [`FACE_BYTES_PER_TET`](crate::model::FACE_BYTES_PER_TET)).
+fn ensure_faces_fit(mesh: &TetMesh, what: &Path) -> Result<()> {
+    crate::memory::ensure_fits(
+        format_args!("finding the boundary faces of the {} tets of {}", mesh.num_tets(), what.display()),
+        (mesh.num_tets() as u64).saturating_mul(crate::model::FACE_BYTES_PER_TET),
+    )
 }
 
 #[cfg(feature = "tetgen")]
@@ -172,6 +201,10 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
         }
         Format::Voxel => {
             let grid = tetfem_io::read_voxel_file(path)?;
+            crate::memory::ensure_fits(
+                format_args!("meshing the {} occupied voxels of {}", grid.count_occupied(), path.display()),
+                tetfem_mesh::memory::voxel_mesh_bytes(grid.dims, grid.count_occupied() as u64),
+            )?;
             let mesh = voxel_mesh(&grid).with_context(|| format!("meshing the voxels of {}", path.display()))?;
             MeshData {
                 mesh,
@@ -254,6 +287,7 @@ pub fn write_mesh(path: &Path, data: &MeshData) -> Result<()> {
             tetfem_io::write_atomic(path, |w| tetfem_io::write_vtu_with(w, &v, tetfem_io::VtuEncoding::Binary))?
         }
         Format::Stl => {
+            ensure_faces_fit(mesh, path)?;
             let faces = mesh.boundary_faces();
             tetfem_io::write_atomic(path, |w| tetfem_io::write_stl_binary(w, positions, &faces))?
         }
@@ -368,6 +402,7 @@ struct Info {
 pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
     let data = read_mesh(&args.mesh, format_of(&args.mesh)?)?;
     let mesh = &data.mesh;
+    ensure_faces_fit(mesh, &args.mesh)?;
     let (lo, hi) = mesh.bounding_box();
     let usage = mesh.face_usage();
     let mut regions = BTreeMap::new();

@@ -11,9 +11,10 @@ use nalgebra::Vector3;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use tetfem_assembly::{Assembler, DofMap, FollowerPressure, PressureFaces};
+use tetfem_assembly::{Assembler, DofMap, ElementOrder, FollowerPressure, PressureFaces};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, MeshReport, QuadraticNodes, Region, Side, TetMesh};
+use tetfem_solve::memory::SystemEstimate;
 
 /// The mesh and what its file said about it.
 pub struct MeshData {
@@ -51,6 +52,11 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
             SplitSpec::Conforming => BoxSplit::Conforming,
             SplitSpec::Legacy5 => BoxSplit::Legacy5,
         };
+        let (vertices, tets) = tetfem_mesh::memory::box_mesh_counts(grid.vertices);
+        crate::memory::ensure_fits(
+            format_args!("the [mesh] box of {:?} vertices ({vertices} vertices, {tets} tets)", grid.vertices),
+            tetfem_mesh::memory::box_mesh_bytes(grid.vertices),
+        )?;
         let mesh = box_mesh(grid.vertices, grid.spacing, split).context("[mesh] box")?;
         MeshData {
             mesh,
@@ -109,6 +115,10 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
     }
     Ok(data)
 }
+
+/// Bytes per tet of the boundary faces, which runs, `check`, `info` and STL output compute
+/// from a mesh: four faces a tet, each with its sorted key (48 bytes), sorted in place.
+pub const FACE_BYTES_PER_TET: u64 = 192;
 
 /// A selection resolved on demand as nodes, faces or elements.
 pub struct Selections<'a> {
@@ -351,6 +361,19 @@ pub struct Setup {
 pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup> {
     let sel = Selections::new(scene, data, base);
     let mesh = &data.mesh;
+    let order = if scene.mesh.order == 2 { ElementOrder::Tet10 } else { ElementOrder::Tet4 };
+    let system = SystemEstimate::new(mesh.num_vertices() as u64, mesh.num_tets() as u64, order);
+    crate::memory::ensure_fits(
+        format_args!(
+            "the analysis of {} vertices and {} tets ({} unknowns, about {} stiffness nonzeros; the factor comes on \
+             top)",
+            mesh.num_vertices(),
+            mesh.num_tets(),
+            system.dofs,
+            system.matrix_nonzeros
+        ),
+        system.bytes.max((mesh.num_tets() as u64).saturating_mul(FACE_BYTES_PER_TET)),
+    )?;
     let mut warnings = Vec::new();
     // Materials: every element exactly one.
     let mut materials = Vec::new();

@@ -11,9 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 use tetfem_assembly::{Assembler, ElementStress};
-use tetfem_solve::{
-    solve_linear, solve_newton_with, unrestrained_parts, FollowerLoad, StaticOptions, StaticSolution, Status,
-};
+use tetfem_solve::{linear_solve, newton, unrestrained_parts, StaticOptions, StaticProblem, StaticSolution, Status};
 
 /// Arguments of `tetfem run`.
 #[derive(Debug, Args)]
@@ -286,21 +284,27 @@ pub fn solve(
     if let Some(n) = &note {
         progress.println(format!("note: {n}"));
     }
+    // The solver refuses, after its symbolic analysis, a factor that would not fit.
+    let mut solver = crate::memory::guarded(options.solver.build());
     let solution = match analysis {
         AnalysisModel::Linear => {
             let _t = progress.stage("linear solve");
             // Pressure in a linear analysis acts on the reference faces.
             let mut f = f_dead.clone();
             setup.pressures.add_force(asm.rest_positions(), 1.0, &mut f);
-            solve_linear(asm, &setup.dofs, &f, &options)
+            StaticProblem::new(asm, &setup.dofs, &f)
+                .and_then(|mut problem| linear_solve(&mut problem, solver.as_mut(), options.rtol))
         }
         AnalysisModel::Nonlinear => {
             let _t = progress.stage("Newton iterations");
-            let follower: Option<&dyn FollowerLoad> =
-                if setup.pressures.is_empty() { None } else { Some(&setup.pressures) };
-            solve_newton_with(asm, &setup.dofs, f_dead, follower, &options)
+            StaticProblem::new(asm, &setup.dofs, f_dead).and_then(|problem| {
+                let mut problem =
+                    if setup.pressures.is_empty() { problem } else { problem.with_follower(&setup.pressures) };
+                newton(&mut problem, solver.as_mut(), &options.newton())
+            })
         }
     }
+    .map_err(crate::memory::explain)
     .with_context(|| format!("{analysis:?} analysis"))?;
     if analysis == AnalysisModel::Nonlinear {
         progress.println(newton_table(&solution.iterations));
@@ -583,6 +587,16 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                 chol.factor_len() as f64 * 8.0 / 1e9,
                 start.elapsed().as_secs_f64()
             );
+            let needed = tetfem_solve::memory::factor_bytes(chol.factor_len());
+            if let Some(a) = crate::memory::available()?.filter(|a| needed > a.bytes) {
+                println!(
+                    "warning: the factor needs more than the {} of memory available ({}): `tetfem run` would refuse \
+                     it (pass {} to try anyway)",
+                    tetfem_solve::memory::human_bytes(a.bytes),
+                    a.source,
+                    crate::memory::IGNORE_FLAG
+                );
+            }
         }
         crate::scene::SolverKind::ConjugateGradient => {
             let nnz = reduced.as_csmat().nnz();

@@ -369,6 +369,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 }
                 let status = Command::new(&exe)
                     .args(["run", "--quiet"])
+                    .args(crate::memory::child_args())
                     .arg(&scene_path)
                     .status()
                     .with_context(|| format!("running {}", scene_path.display()))?;

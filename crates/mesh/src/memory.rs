@@ -36,12 +36,16 @@ pub fn box_mesh_bytes(dims: [usize; 3]) -> u64 {
 }
 
 /// Peak bytes of [`voxel_mesh`](crate::voxel_mesh) on a grid of `dims` voxels of which
-/// `occupied` are occupied: the tets (five per voxel), an index of every lattice vertex
-/// (8 bytes each) and the vertices kept (at most all of the lattice, at most 8 per voxel).
+/// `occupied` are occupied: the tets (five per voxel, exact), an index of every lattice
+/// vertex (8 bytes each, exact) and the vertices kept, estimated as those of a cube of as
+/// many voxels (`n + 6 n^⅔` for `n` voxels, at most the whole lattice): solids with more
+/// surface have a few more, and tets dominate anyway (160 bytes a voxel against 24 a
+/// vertex).
 pub fn voxel_mesh_bytes(dims: [usize; 3], occupied: u64) -> u64 {
     let [nx, ny, nz] = dims.map(|n| n as u64 + 1);
     let lattice = nx.saturating_mul(ny).saturating_mul(nz);
-    let vertices = lattice.min(occupied.saturating_mul(8));
+    let surface = 6.0 * (occupied as f64).powf(2.0 / 3.0);
+    let vertices = lattice.min(occupied.saturating_add(surface as u64));
     tet_mesh_bytes(vertices, occupied.saturating_mul(5)).saturating_add(lattice.saturating_mul(8))
 }
 
@@ -87,15 +91,26 @@ mod tests {
 
     #[test]
     fn voxel_estimates_bound_what_is_built() {
+        // A 2 × 2 × 1 block of voxels in a 4 × 3 × 2 grid.
         let mut grid = VoxelGrid::new(Vector3::zeros(), 1.0, [4, 3, 2]);
-        for k in [0, 5, 6, 7, 20] {
-            grid.occupied[k] = true;
+        for (i, j) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            grid.set(i, j, 0, true);
         }
         let mesh = voxel_mesh(&grid).unwrap();
         let built = tet_mesh_bytes(mesh.num_vertices() as u64, mesh.num_tets() as u64);
-        let estimate = voxel_mesh_bytes(grid.dims, 5);
-        // The estimate counts the lattice index (5·4·3 entries) and at most 8 vertices a voxel.
-        assert!(estimate >= built && estimate <= built + 60 * 8 + 40 * 24, "{estimate} vs {built}");
+        // The estimate adds the lattice index (5·4·3 entries) to the mesh; its vertices are
+        // those of a cube of 4 voxels: 4 + 6·4^⅔ = 19 (the block has 18).
+        assert_eq!(mesh.num_vertices(), 18);
+        assert_eq!(voxel_mesh_bytes(grid.dims, 4), tet_mesh_bytes(19, 20) + 60 * 8);
+        assert!(voxel_mesh_bytes(grid.dims, 4) >= built);
+        // A full cube of voxels: the estimate's vertices are the cube's, and no more than the lattice.
+        let mut full = VoxelGrid::new(Vector3::zeros(), 1.0, [10, 10, 10]);
+        full.occupied.fill(true);
+        let mesh = voxel_mesh(&full).unwrap();
+        let built = tet_mesh_bytes(mesh.num_vertices() as u64, mesh.num_tets() as u64);
+        assert_eq!(mesh.num_vertices(), 1331);
+        assert_eq!(voxel_mesh_bytes(full.dims, 1000), tet_mesh_bytes(1331, 5000) + 1331 * 8);
+        assert!(voxel_mesh_bytes(full.dims, 1000) >= built);
         assert_eq!(voxel_grid_bytes([1002; 3]), 1002u64.pow(3));
     }
 
