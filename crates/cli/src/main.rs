@@ -23,7 +23,7 @@ struct Cli {
     command: Command,
     /// Skip the memory checks: build meshes and factorizations whatever their estimated
     /// size against the memory available (one that does not fit then fails or is killed
-    /// part-way). `TETFEM_MEMORY_LIMIT` (e.g. `8GB`) caps what counts as available instead.
+    /// part-way). `TETFEM_MEMORY_LIMIT` (e.g. `8GB`) caps all the memory tetfem may use.
     #[arg(long, global = true)]
     ignore_memory_limit: bool,
 }

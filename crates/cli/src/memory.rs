@@ -9,7 +9,8 @@
 //!   usage, page cache that can be dropped not counted (cgroup v2 `memory.max`, v1
 //!   `memory.limit_in_bytes`);
 //! - the address-space limit (`ulimit -v`) less what the process has mapped;
-//! - `TETFEM_MEMORY_LIMIT`, where set (bytes, or with a unit: `500MB`, `8GB`, `8GiB`).
+//! - `TETFEM_MEMORY_LIMIT`, where set (bytes, or with a unit: `500MB`, `8GB`, `8GiB`), less
+//!   what the process holds already: a cap on all the memory tetfem uses.
 //!
 //! Where none of them can be read nothing is refused. `--ignore-memory-limit` (on every
 //! command) skips the checks.
@@ -69,7 +70,12 @@ pub fn available() -> Result<Option<Available>> {
         let Some(bytes) = parse_size(&text) else {
             bail!("{LIMIT_VARIABLE} = {text:?}: expected a number of bytes, such as 500MB, 8GB or 8GiB");
         };
-        candidates.push(Available { bytes, source: format!("{LIMIT_VARIABLE} = {text}") });
+        // A cap on the whole process: what it holds already is spent.
+        let resident = read("/proc/self/status").and_then(|t| field(&t, "VmRSS:")).unwrap_or(0).saturating_mul(1024);
+        candidates.push(Available {
+            bytes: bytes.saturating_sub(resident),
+            source: format!("{LIMIT_VARIABLE} = {text}, less the {} in use", human_bytes(resident)),
+        });
     }
     Ok(candidates.into_iter().min_by_key(|a| a.bytes))
 }
@@ -103,19 +109,16 @@ pub fn guarded(solver: Box<dyn SymmetricSolver>) -> Box<dyn SymmetricSolver> {
         return solver;
     }
     // A TETFEM_MEMORY_LIMIT that does not parse was refused by the checks before this.
-    Box::new(MemoryGuard::new(solver, Box::new(|| available().ok().flatten().map(|a| a.bytes))))
+    Box::new(MemoryGuard::new(solver, Box::new(|| available().ok().flatten().map(|a| (a.bytes, a.source)))))
 }
 
 /// A solver's error, with what to do about it where it is a refusal for memory.
 pub fn explain(err: SolveError) -> anyhow::Error {
     match &err {
-        SolveError::MemoryExceeded { .. } => {
-            let source = available().ok().flatten().map_or_else(String::new, |a| format!(" ({})", a.source));
-            anyhow::anyhow!(
-                "{err}{source}: make the mesh coarser, use the conjugate-gradient solver (`solver = \
-                 \"conjugate_gradient\"` in [analysis]), or pass {IGNORE_FLAG} to try anyway"
-            )
-        }
+        SolveError::MemoryExceeded { .. } => anyhow::anyhow!(
+            "{err}: make the mesh coarser, use the conjugate-gradient solver (`solver = \"conjugate_gradient\"` \
+             in [analysis]), or pass {IGNORE_FLAG} to try anyway"
+        ),
         _ => err.into(),
     }
 }

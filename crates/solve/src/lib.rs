@@ -56,7 +56,7 @@ pub enum SolveError {
     },
     /// An allocation would need more memory than is available, so it was not attempted
     /// (see [`memory::MemoryGuard`]).
-    #[error("{what} needs about {} of memory, more than the {} available", memory::human_bytes(*.needed), memory::human_bytes(*.available))]
+    #[error("{what} needs about {} of memory, more than the {} available ({available_from})", memory::human_bytes(*.needed), memory::human_bytes(*.available))]
     MemoryExceeded {
         /// What would have been allocated, in words.
         what: String,
@@ -64,6 +64,8 @@ pub enum SolveError {
         needed: u64,
         /// Bytes available when it was asked.
         available: u64,
+        /// What said how much was available.
+        available_from: String,
     },
     /// Every DOF is fixed: there is nothing to solve for.
     #[error("every degree of freedom is fixed: nothing to solve")]

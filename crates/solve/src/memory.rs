@@ -77,9 +77,9 @@ pub fn factor_bytes(factor_values: usize) -> u64 {
     (factor_values as u64).saturating_mul(8)
 }
 
-/// How many bytes may still be allocated, asked at the moment it matters; `None` where it
-/// is not known (nothing is then refused).
-pub type AvailableMemory = Box<dyn Fn() -> Option<u64> + Send>;
+/// How many bytes may still be allocated, and what says so (for messages), asked at the
+/// moment it matters; `None` where it is not known (nothing is then refused).
+pub type AvailableMemory = Box<dyn Fn() -> Option<(u64, String)> + Send>;
 
 /// A [`SymmetricSolver`] that, after its symbolic analysis, refuses to go on with a
 /// factorization (or preconditioner) whose stored values need more memory than is
@@ -113,7 +113,7 @@ impl SymmetricSolver for MemoryGuard {
         let info = self.inner.info();
         let needed = factor_bytes(info.stored_values);
         match (self.available)() {
-            Some(available) if needed > available => Err(SolveError::MemoryExceeded {
+            Some((available, source)) if needed > available => Err(SolveError::MemoryExceeded {
                 what: format!(
                     "the {} solver's factor ({} stored values for {} unknowns)",
                     info.name,
@@ -122,6 +122,7 @@ impl SymmetricSolver for MemoryGuard {
                 ),
                 needed,
                 available,
+                available_from: source,
             }),
             _ => Ok(()),
         }
@@ -204,18 +205,21 @@ mod tests {
         let needed = factor_bytes(direct.info().stored_values);
         assert!(needed > 8 * k.nnz() as u64 / 2, "the factor is at least the lower triangle");
 
-        let mut tight =
-            MemoryGuard::new(Box::new(DirectSolver::new(Ordering::Amd)), Box::new(move || Some(needed - 1)));
-        match tight.analyze(&k) {
-            Err(SolveError::MemoryExceeded { needed: n, available, what }) => {
-                assert_eq!((n, available), (needed, needed - 1));
+        let tight = move || Some((needed - 1, "a test".to_string()));
+        let mut tight = MemoryGuard::new(Box::new(DirectSolver::new(Ordering::Amd)), Box::new(tight));
+        let err = tight.analyze(&k).unwrap_err();
+        match &err {
+            SolveError::MemoryExceeded { needed: n, available, what, available_from } => {
+                assert_eq!((*n, *available, available_from.as_str()), (needed, needed - 1, "a test"));
                 assert!(what.contains("direct solver's factor"), "{what}");
             }
             other => panic!("{other:?}"),
         }
+        assert!(err.to_string().ends_with(" available (a test)"), "{err}");
         // Enough memory, or none known: the guarded solver solves as the plain one does.
         for available in [Some(needed), None] {
-            let mut guarded = MemoryGuard::new(Box::new(DirectSolver::new(Ordering::Amd)), Box::new(move || available));
+            let available = move || available.map(|b| (b, "a test".to_string()));
+            let mut guarded = MemoryGuard::new(Box::new(DirectSolver::new(Ordering::Amd)), Box::new(available));
             guarded.analyze(&k).unwrap();
             guarded.factor(&k, 0.0).unwrap();
             let mut rhs = vec![1.0; k.rows()];
