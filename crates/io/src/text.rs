@@ -12,7 +12,8 @@ pub(crate) fn check_writable(
     used: Option<&mut dyn Iterator<Item = usize>>,
     limit: f64,
 ) -> std::io::Result<()> {
-    let bad = |i: usize| positions.get(i).and_then(|p| p.iter().find(|c| c.is_nan() || c.abs() > limit).map(|&c| (i, c)));
+    let bad =
+        |i: usize| positions.get(i).and_then(|p| p.iter().find(|c| c.is_nan() || c.abs() > limit).map(|&c| (i, c)));
     let mut found = None;
     match used {
         Some(used) => {
