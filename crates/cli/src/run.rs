@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 use tetfem_assembly::{Assembler, ElementStress};
-use tetfem_solve::{linear_solve, newton, unrestrained_parts, StaticOptions, StaticProblem, StaticSolution, Status};
+use tetfem_solve::{
+    solve_linear_using, solve_newton_using, unrestrained_parts, FollowerLoad, StaticOptions, StaticSolution, Status,
+};
 
 /// Arguments of `tetfem run`.
 #[derive(Debug, Args)]
@@ -292,16 +294,13 @@ pub fn solve(
             // Pressure in a linear analysis acts on the reference faces.
             let mut f = f_dead.clone();
             setup.pressures.add_force(asm.rest_positions(), 1.0, &mut f);
-            StaticProblem::new(asm, &setup.dofs, &f)
-                .and_then(|mut problem| linear_solve(&mut problem, solver.as_mut(), options.rtol))
+            solve_linear_using(asm, &setup.dofs, &f, &options, solver.as_mut())
         }
         AnalysisModel::Nonlinear => {
             let _t = progress.stage("Newton iterations");
-            StaticProblem::new(asm, &setup.dofs, f_dead).and_then(|problem| {
-                let mut problem =
-                    if setup.pressures.is_empty() { problem } else { problem.with_follower(&setup.pressures) };
-                newton(&mut problem, solver.as_mut(), &options.newton())
-            })
+            let follower: Option<&dyn FollowerLoad> =
+                if setup.pressures.is_empty() { None } else { Some(&setup.pressures) };
+            solve_newton_using(asm, &setup.dofs, f_dead, follower, &options, solver.as_mut())
         }
     }
     .map_err(crate::memory::explain)

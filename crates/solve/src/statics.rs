@@ -79,9 +79,23 @@ pub fn solve_linear(
     f_ext: &[f64],
     options: &StaticOptions,
 ) -> Result<StaticSolution, SolveError> {
+    solve_linear_using(asm, dofs, f_ext, options, options.solver.build().as_mut())
+}
+
+/// [`solve_linear`] with a solver of the caller's (a [`MemoryGuard`](crate::memory::MemoryGuard)
+/// around the one `options` names, say) instead of `options.solver`.
+///
+/// # Errors
+/// As [`solve_linear`], and the solver's own.
+pub fn solve_linear_using(
+    asm: &Assembler,
+    dofs: &DofMap,
+    f_ext: &[f64],
+    options: &StaticOptions,
+    solver: &mut dyn SymmetricSolver,
+) -> Result<StaticSolution, SolveError> {
     let mut problem = StaticProblem::new(asm, dofs, f_ext)?;
-    let mut solver = options.solver.build();
-    linear_solve(&mut problem, solver.as_mut(), options.rtol)
+    linear_solve(&mut problem, solver, options.rtol)
 }
 
 /// One linear solve of `problem` about its rest state: u_f = K_ff⁻¹ r(X + u_prescribed),
@@ -174,10 +188,26 @@ pub fn solve_newton_with(
     follower: Option<&dyn FollowerLoad>,
     options: &StaticOptions,
 ) -> Result<StaticSolution, SolveError> {
+    solve_newton_using(asm, dofs, f_ext, follower, options, options.solver.build().as_mut())
+}
+
+/// [`solve_newton_with`] with a solver of the caller's (a
+/// [`MemoryGuard`](crate::memory::MemoryGuard) around the one `options` names, say) instead
+/// of `options.solver`.
+///
+/// # Errors
+/// As [`solve_newton`], and the solver's own.
+pub fn solve_newton_using(
+    asm: &Assembler,
+    dofs: &DofMap,
+    f_ext: &[f64],
+    follower: Option<&dyn FollowerLoad>,
+    options: &StaticOptions,
+    solver: &mut dyn SymmetricSolver,
+) -> Result<StaticSolution, SolveError> {
     let mut problem = StaticProblem::new(asm, dofs, f_ext)?;
     if let Some(load) = follower {
         problem = problem.with_follower(load);
     }
-    let mut solver = options.solver.build();
-    newton(&mut problem, solver.as_mut(), &options.newton())
+    newton(&mut problem, solver, &options.newton())
 }
