@@ -184,8 +184,9 @@ fn address_space_available() -> Option<Available> {
 /// `B`) and binary ones (`KiB`, `MiB`, `GiB`, `TiB`).
 fn parse_size(text: &str) -> Option<u64> {
     let text = text.trim();
-    let split = text.find(|c: char| c.is_ascii_alphabetic()).unwrap_or(text.len());
-    let (number, unit) = text.split_at(split);
+    // The unit is the trailing letters (an exponent's `e` is followed by digits).
+    let number = text.trim_end_matches(|c: char| c.is_ascii_alphabetic());
+    let unit = &text[number.len()..];
     let number: f64 = number.trim().parse().ok()?;
     let scale = match unit.trim().to_ascii_lowercase().as_str() {
         "" | "b" => 1.0,

@@ -143,10 +143,12 @@ pub fn tetrahedralize(
     for p in &mut out_points {
         *p *= inverse;
     }
-    // TetMesh::new's own errors would puzzle whoever gave a surface: say that TetGen's mesh is at fault.
-    TetMesh::new(out_points, tets)
-        .map(|(mesh, _)| mesh)
-        .map_err(|e| MeshError::TetgenFailed { message: format!("its mesh is unusable ({e})") })
+    // TetMesh::new's own errors would puzzle whoever gave a surface: say that TetGen's mesh is at
+    // fault, unless the surface's own scale is (its tets' volumes leave the range of f64 tetfem uses).
+    TetMesh::new(out_points, tets).map(|(mesh, _)| mesh).map_err(|e| match e {
+        MeshError::VolumeOutOfRange { .. } => e,
+        _ => MeshError::TetgenFailed { message: format!("its mesh is unusable ({e})") },
+    })
 }
 
 pub(crate) fn bad_surface(reason: String) -> MeshError {

@@ -144,7 +144,9 @@ fn quality_bound_shapes_the_tets() {
 
 #[test]
 fn scale_and_position_do_not_matter() {
-    for (origin, size) in [([0.0; 3], 1e-100), ([0.0; 3], 1e100), ([1e6, -2e6, 3e6], 1.0), ([-7.5, 0.25, 3.0], 3.0)] {
+    // Within the volumes tetfem computes with (MIN_TET_VOLUME to MAX_TET_VOLUME): at
+    // 1e±80 a tet of a hundredth of the cube is 1e±240.
+    for (origin, size) in [([0.0; 3], 1e-80), ([0.0; 3], 1e80), ([1e6, -2e6, 3e6], 1.0), ([-7.5, 0.25, 3.0], 3.0)] {
         let (v, t) = cube(origin, size);
         let volume = size * size * size;
         let switches = TetgenOptions { quality: Some(1.414), max_volume: Some(0.01 * volume) };
@@ -156,6 +158,19 @@ fn scale_and_position_do_not_matter() {
         for p in &v {
             assert!(mesh.vertices().contains(p), "{size}: {p:?} lost");
         }
+    }
+}
+
+#[test]
+fn volumes_beyond_what_tetfem_computes_with_are_refused() {
+    // TetGen meshes a cube of 1e100 as well as any, but its tets' volumes (up to 1e298)
+    // would overflow the energies that use them, and 1e-100's (1e-303) underflow.
+    for size in [1e-100, 1e100] {
+        let (v, t) = cube([0.0; 3], size);
+        let volume = size * size * size;
+        let switches = TetgenOptions { quality: Some(1.414), max_volume: Some(0.01 * volume) };
+        let err = tetrahedralize(&v, &t, &switches).unwrap_err();
+        assert!(matches!(err, MeshError::VolumeOutOfRange { .. }), "{size}: {err:?}");
     }
 }
 
