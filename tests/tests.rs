@@ -1,10 +1,12 @@
 //! End-to-end tests of the `tetfem` binary, linked into one test binary of tetfem-cli: the
 //! reference beam of `tetfem beam` (`end_to_end`), scenes (`scenes`), meshing and mesh
-//! formats (`meshing`), what tetfem guarantees about its outputs (`outputs`), and the
-//! refusal of bad scene values and flags (`validation`).
+//! formats (`meshing`), what tetfem guarantees about its outputs (`outputs`), the refusal
+//! of bad scene values and flags (`validation`), and inputs that must be refused or read in
+//! full (`inputs`).
 
 mod common;
 mod end_to_end;
+mod inputs;
 mod meshing;
 #[cfg(unix)]
 mod outputs;

@@ -3,6 +3,7 @@
 
 mod beam;
 mod console;
+mod memory;
 mod meshfile;
 mod model;
 mod plot;
@@ -24,6 +25,11 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Skip the memory checks: build meshes and factorizations whatever their estimated
+    /// size against the memory available (one that does not fit then fails or is killed
+    /// part-way). `TETFEM_MEMORY_LIMIT` (e.g. `8GB`) caps all the memory tetfem may use.
+    #[arg(long, global = true)]
+    ignore_memory_limit: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -64,6 +70,7 @@ fn main() -> ExitCode {
             return if e.use_stderr() { ExitCode::from(EXIT_ERROR) } else { ExitCode::SUCCESS };
         }
     };
+    memory::set_ignore_limit(cli.ignore_memory_limit);
     let result = match cli.command {
         Command::Run(args) => run::run(&args),
         Command::Check(args) => run::check(&args),

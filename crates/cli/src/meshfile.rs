@@ -60,6 +60,8 @@ fn tagged(tm: tetfem_io::TaggedMesh, source: String) -> MeshData {
         regions,
         source,
         meshing: None,
+        notes: tm.skipped,
+        ten_node_tets: tm.ten_node_tets,
     }
 }
 
@@ -101,9 +103,29 @@ pub fn mesh_stl(path: &Path, how: &SurfaceMeshing) -> Result<(MeshData, MeshingR
                 SurfaceMeshing::Voxels(n) => VoxelResolution::AlongLongest(*n),
                 SurfaceMeshing::Tetgen(_) => unreachable!(),
             };
+            // Before the grid is filled: its size, and the mesh's from the enclosed volume.
+            // (A grid voxelize would refuse is left to give voxelize's own error.)
+            if let Ok((dims, h)) = tetfem_mesh::memory::voxel_grid_size(&stl.vertices, &stl.triangles, resolution) {
+                let voxels = tetfem_mesh::memory::voxel_grid_bytes(dims);
+                let occupied = (surface_volume.abs() / (h * h * h)).min(voxels as f64) as u64;
+                let [nx, ny, nz] = dims;
+                crate::memory::ensure_fits(
+                    format_args!(
+                        "meshing {} by {nx}×{ny}×{nz} voxels of {h:.4e} (about {occupied} of them inside)",
+                        path.display()
+                    ),
+                    voxels.saturating_add(tetfem_mesh::memory::voxel_mesh_bytes(dims, occupied)),
+                )?;
+            }
             let vox = tetfem_mesh::voxelize(&stl.vertices, &stl.triangles, resolution)
                 .with_context(|| format!("voxelizing {}", path.display()))?;
             let [nx, ny, nz] = vox.grid.dims;
+            // The occupied count is exact now, where the enclosed volume of a surface with
+            // holes or flipped triangles may have misled the estimate.
+            crate::memory::ensure_fits(
+                format_args!("meshing the {} occupied voxels of {}", vox.grid.count_occupied(), path.display()),
+                tetfem_mesh::memory::voxel_mesh_bytes(vox.grid.dims, vox.grid.count_occupied() as u64),
+            )?;
             let method = format!("voxels of {:.4e} ({nx}×{ny}×{nz} grid)", vox.grid.voxel_size);
             (voxel_mesh(&vox.grid).with_context(|| format!("meshing the voxels of {}", path.display()))?, method)
         }
@@ -126,8 +148,19 @@ pub fn mesh_stl(path: &Path, how: &SurfaceMeshing) -> Result<(MeshData, MeshingR
         regions: None,
         source: format!("{} meshed by {method}", path.display()),
         meshing: None,
+        notes: Vec::new(),
+        ten_node_tets: None,
     };
     Ok((data, report))
+}
+
+/// Refuses computing the boundary faces of `mesh` if they would not fit (see
+/// [`FACE_BYTES_PER_TET`](crate::model::FACE_BYTES_PER_TET)).
+fn ensure_faces_fit(mesh: &TetMesh, what: &Path) -> Result<()> {
+    crate::memory::ensure_fits(
+        format_args!("finding the boundary faces of the {} tets of {}", mesh.num_tets(), what.display()),
+        (mesh.num_tets() as u64).saturating_mul(crate::model::FACE_BYTES_PER_TET),
+    )
 }
 
 #[cfg(feature = "tetgen")]
@@ -163,10 +196,16 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 regions,
                 source,
                 meshing: None,
+                notes: Vec::new(),
+                ten_node_tets: None,
             }
         }
         Format::Voxel => {
             let grid = tetfem_io::read_voxel_file(path)?;
+            crate::memory::ensure_fits(
+                format_args!("meshing the {} occupied voxels of {}", grid.count_occupied(), path.display()),
+                tetfem_mesh::memory::voxel_mesh_bytes(grid.dims, grid.count_occupied() as u64),
+            )?;
             let mesh = voxel_mesh(&grid).with_context(|| format!("meshing the voxels of {}", path.display()))?;
             MeshData {
                 mesh,
@@ -176,6 +215,8 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 regions: None,
                 source,
                 meshing: None,
+                notes: Vec::new(),
+                ten_node_tets: None,
             }
         }
         Format::Medit => tagged(tetfem_io::read_medit(path)?, source),
@@ -201,7 +242,22 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
             let tets: Vec<[usize; 4]> = tets.iter().map(|t| t.map(|k| new_index[k])).collect();
             let (mesh, report) =
                 TetMesh::new(vertices, tets).with_context(|| format!("the tets of {}", path.display()))?;
-            MeshData { mesh, report, node_markers: None, face_markers: None, regions: None, source, meshing: None }
+            let notes = if v.tets10.is_empty() {
+                Vec::new()
+            } else {
+                vec![format!("read {} 10-node tets (VTK cell type 24) as 4-node tets on their corners", v.tets10.len())]
+            };
+            MeshData {
+                mesh,
+                report,
+                node_markers: None,
+                face_markers: None,
+                regions: None,
+                source,
+                meshing: None,
+                notes,
+                ten_node_tets: None,
+            }
         }
         Format::Stl => bail!("{}: an STL file is a surface; say how to mesh it (voxels or TetGen)", path.display()),
     })
@@ -235,6 +291,7 @@ pub fn write_mesh(path: &Path, data: &MeshData) -> Result<()> {
             tetfem_io::write_atomic(path, |w| tetfem_io::write_vtu_with(w, &v, tetfem_io::VtuEncoding::Binary))?
         }
         Format::Stl => {
+            ensure_faces_fit(mesh, path)?;
             let faces = mesh.boundary_faces();
             tetfem_io::write_atomic(path, |w| tetfem_io::write_stl_binary(w, positions, &faces))?
         }
@@ -301,6 +358,11 @@ pub fn mesh_command(args: &MeshArgs) -> Result<ExitCode> {
         }
         (format, None) => read_mesh(&args.input, format)?,
     };
+    if !args.quiet {
+        for n in &data.notes {
+            eprintln!("note: {n}");
+        }
+    }
     write_mesh(&args.output, &data)?;
     if !args.quiet {
         errln!(
@@ -336,6 +398,7 @@ struct Info {
     components: usize,
     regions: BTreeMap<String, usize>,
     boundary_markers: BTreeMap<String, usize>,
+    notes: Vec<String>,
     problems: Vec<String>,
 }
 
@@ -343,6 +406,7 @@ struct Info {
 pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
     let data = read_mesh(&args.mesh, format_of(&args.mesh)?)?;
     let mesh = &data.mesh;
+    ensure_faces_fit(mesh, &args.mesh)?;
     let (lo, hi) = mesh.bounding_box();
     let usage = mesh.face_usage();
     let mut regions = BTreeMap::new();
@@ -382,6 +446,7 @@ pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
         components,
         regions,
         boundary_markers: markers,
+        notes: data.notes.clone(),
         problems,
     };
     if args.json {
@@ -413,6 +478,9 @@ pub fn info_command(args: &InfoArgs) -> Result<ExitCode> {
         }
         if !info.boundary_markers.is_empty() {
             outln!("boundary markers (id: faces): {:?}", info.boundary_markers);
+        }
+        for n in &info.notes {
+            println!("note: {n}");
         }
         if info.problems.is_empty() {
             outln!("no problems found");
@@ -448,5 +516,7 @@ pub fn refine(data: &MeshData) -> Result<MeshData> {
         regions,
         source: format!("{} refined", data.source),
         meshing: None,
+        notes: data.notes.clone(),
+        ten_node_tets: None,
     })
 }

@@ -11,9 +11,10 @@ use nalgebra::Vector3;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use tetfem_assembly::{Assembler, DofMap, FollowerPressure, PressureFaces};
+use tetfem_assembly::{Assembler, DofMap, ElementOrder, FollowerPressure, PressureFaces};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, MeshReport, QuadraticNodes, Region, Side, TetMesh};
+use tetfem_solve::memory::SystemEstimate;
 
 /// The mesh and what its file said about it.
 pub struct MeshData {
@@ -31,6 +32,11 @@ pub struct MeshData {
     pub source: String,
     /// What meshing a surface measured, when the mesh came from an STL.
     pub meshing: Option<MeshingReport>,
+    /// What the reader left out or read another way (Gmsh lines skipped, 10-node tets read
+    /// by their corners), for the person running it.
+    pub notes: Vec<String>,
+    /// The file's 10-node tets, which `mesh` holds by their corners (Gmsh files).
+    pub ten_node_tets: Option<tetfem_io::TenNodeTets>,
 }
 
 /// Builds the mesh of a scene; file paths are relative to `base`.
@@ -44,6 +50,11 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
             SplitSpec::Conforming => BoxSplit::Conforming,
             SplitSpec::Legacy5 => BoxSplit::Legacy5,
         };
+        let (vertices, tets) = tetfem_mesh::memory::box_mesh_counts(grid.vertices);
+        crate::memory::ensure_fits(
+            format_args!("the [mesh] box of {:?} vertices ({vertices} vertices, {tets} tets)", grid.vertices),
+            tetfem_mesh::memory::box_mesh_bytes(grid.vertices),
+        )?;
         let mesh = box_mesh(grid.vertices, grid.spacing, split).context("[mesh] box")?;
         MeshData {
             mesh,
@@ -53,6 +64,8 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
             regions: None,
             source: format!("box {:?} vertices, spacing {}", grid.vertices, grid.spacing),
             meshing: None,
+            notes: Vec::new(),
+            ten_node_tets: None,
         }
     } else if let Some(stl) = &spec.stl {
         let how = match (spec.voxel_size, spec.voxels, &spec.tetgen) {
@@ -101,8 +114,26 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
         );
     }
     data.meshing = meshing;
+    if let Some(ten) = data.ten_node_tets {
+        data.notes.push(match spec.order {
+            2 if ten.is_straight_sided() => "the file's 10-node tets are straight-sided: the 10-node tets of [mesh] \
+                 order = 2, with their edge nodes at the edge midpoints, are the file's"
+                .to_string(),
+            2 => "the file's 10-node tets have curved edges, but tetfem's are straight-sided: see the warning"
+                .to_string(),
+            _ => format!(
+                "[mesh] order = 1: the file's {} 10-node tets are used as 4-node tets; set `order = 2` in [mesh] for \
+                 10-node tets",
+                ten.count
+            ),
+        });
+    }
     Ok(data)
 }
+
+/// Bytes per tet of the boundary faces, which runs, `check`, `info` and STL output compute
+/// from a mesh: four faces a tet, each with its sorted key (48 bytes), sorted in place.
+pub const FACE_BYTES_PER_TET: u64 = 192;
 
 /// A selection resolved on demand as nodes, faces or elements.
 pub struct Selections<'a> {
@@ -368,6 +399,19 @@ pub struct Setup {
 pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup> {
     let sel = Selections::new(scene, data, base);
     let mesh = &data.mesh;
+    let order = if scene.mesh.order == 2 { ElementOrder::Tet10 } else { ElementOrder::Tet4 };
+    let system = SystemEstimate::new(mesh.num_vertices() as u64, mesh.num_tets() as u64, order);
+    crate::memory::ensure_fits(
+        format_args!(
+            "the analysis of {} vertices and {} tets ({} unknowns, about {} stiffness nonzeros; the factor comes on \
+             top)",
+            mesh.num_vertices(),
+            mesh.num_tets(),
+            system.dofs,
+            system.matrix_nonzeros
+        ),
+        system.bytes.max((mesh.num_tets() as u64).saturating_mul(FACE_BYTES_PER_TET)),
+    )?;
     let mut warnings = Vec::new();
     // Materials: every element exactly one.
     let mut materials = Vec::new();
@@ -508,6 +552,14 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
                 "{user} acts on {on_fixed} fixed DOFs: that part goes straight into the supports' reactions"
             ));
         }
+    }
+    if let Some(ten) = data.ten_node_tets.filter(|t| scene.mesh.order == 2 && !t.is_straight_sided()) {
+        warnings.push(format!(
+            "the file's 10-node tets have curved edges (an edge node lies {:.3e} of its edge's length off the \
+             midpoint, element {}), but tetfem's 10-node tets put their edge nodes at the midpoints: the geometry \
+             is that of the straight-sided tets on the file's corners",
+            ten.max_offset, ten.worst_element
+        ));
     }
     let (lo, hi) = mesh.bounding_box();
     let size = (hi - lo).norm();

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 use tetfem_assembly::{Assembler, ElementStress};
 use tetfem_solve::{
-    solve_linear, solve_newton_with, unrestrained_parts, FollowerLoad, StaticOptions, StaticSolution, Status,
+    solve_linear_using, solve_newton_using, unrestrained_parts, FollowerLoad, StaticOptions, StaticSolution, Status,
 };
 
 /// Arguments of `tetfem run`.
@@ -145,6 +145,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     for w in &setup.warnings {
         progress.println(format!("warning: {w}"));
     }
+    for n in &data.notes {
+        progress.println(format!("note: {n}"));
+    }
     if data.report.reoriented > 0 {
         progress.println(format!("note: {} negatively oriented tets were re-oriented", data.report.reoriented));
     }
@@ -188,6 +191,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             "unreferenced_vertices": data.report.unreferenced.len(),
             "quality": quality,
             "meshing": data.meshing,
+            "notes": data.notes,
         },
         "dofs": {
             "total": setup.dofs.num_dofs(),
@@ -327,21 +331,24 @@ pub fn solve(
     if let Some(n) = &note {
         progress.println(format!("note: {n}"));
     }
+    // The solver refuses, after its symbolic analysis, a factor that would not fit.
+    let mut solver = crate::memory::guarded(options.solver.build());
     let solution = match analysis {
         AnalysisModel::Linear => {
             let _t = progress.stage("linear solve");
             // Pressure in a linear analysis acts on the reference faces.
             let mut f = f_dead.clone();
             setup.pressures.add_force(asm.rest_positions(), 1.0, &mut f);
-            solve_linear(asm, &setup.dofs, &f, &options)
+            solve_linear_using(asm, &setup.dofs, &f, &options, solver.as_mut())
         }
         AnalysisModel::Nonlinear => {
             let _t = progress.stage("Newton iterations");
             let follower: Option<&dyn FollowerLoad> =
                 if setup.pressures.is_empty() { None } else { Some(&setup.pressures) };
-            solve_newton_with(asm, &setup.dofs, f_dead, follower, &options)
+            solve_newton_using(asm, &setup.dofs, f_dead, follower, &options, solver.as_mut())
         }
     }
+    .map_err(crate::memory::explain)
     .with_context(|| format!("{analysis:?} analysis"))?;
     if analysis == AnalysisModel::Nonlinear {
         progress.println(newton_table(&solution.iterations));
@@ -631,6 +638,16 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                 chol.factor_len() as f64 * 8.0 / 1e9,
                 start.elapsed().as_secs_f64()
             );
+            let needed = tetfem_solve::memory::factor_bytes(chol.factor_len());
+            if let Some(a) = crate::memory::available()?.filter(|a| needed > a.bytes) {
+                println!(
+                    "warning: the factor needs more than the {} of memory available ({}): `tetfem run` would refuse \
+                     it (pass {} to try anyway)",
+                    tetfem_solve::memory::human_bytes(a.bytes),
+                    a.source,
+                    crate::memory::IGNORE_FLAG
+                );
+            }
         }
         crate::scene::SolverKind::ConjugateGradient => {
             let nnz = reduced.as_csmat().nnz();
@@ -645,6 +662,9 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     }
     for w in &setup.warnings {
         outln!("warning: {w}");
+    }
+    for n in &data.notes {
+        println!("note: {n}");
     }
     let o = &scene.output;
     outln!(

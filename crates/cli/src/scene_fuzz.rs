@@ -444,13 +444,13 @@ proptest! {
 fn deeply_nested_and_repeated_scenes_are_refused_within_bounds() {
     let beam_rest = SCENES[0].split_once("\n[selection").map(|(_, rest)| format!("\n[selection{rest}")).unwrap();
     for (text, expected) in [
-        (format!("a = {}", "[".repeat(10_000)), "TOML parse error at line 1, column 85"),
-        (format!("a = {}", "{ b = ".repeat(10_000)), "TOML parse error at line 1, column 485"),
-        ("[a.b]\n".repeat(5_000), "TOML parse error at line 2, column 4"),
-        (format!("[mesh]\nfile = \"a.node\"\n{}", "[mesh]\n".repeat(5_000)), "TOML parse error at line 3, column 2"),
+        (format!("a = {}", "[".repeat(10_000)), "line 1, column 85"),
+        (format!("a = {}", "{ b = ".repeat(10_000)), "line 1, column 485"),
+        ("[a.b]\n".repeat(5_000), "line 2, column 4"),
+        (format!("[mesh]\nfile = \"a.node\"\n{}", "[mesh]\n".repeat(5_000)), "line 3, column 2"),
     ] {
         match parse(&text) {
-            Ok(Err(e)) => assert!(e.to_string().starts_with(&format!("f.toml: {expected}")), "{e}"),
+            Ok(Err(e)) => assert!(e.to_string().starts_with(&format!("f.toml {expected}")), "{e}"),
             other => panic!("{:?}", other.map(|r| r.map(|_| ()))),
         }
     }

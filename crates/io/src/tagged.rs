@@ -30,6 +30,40 @@ pub struct TaggedMesh {
     pub boundary_entities: Option<Vec<i64>>,
     /// Notes about what the reader left out, e.g. `skipped 120 line elements (type 1)`.
     pub skipped: Vec<String>,
+    /// Gmsh only: the file's 10-node tets, which [`mesh`](Self::mesh) holds as 4-node tets
+    /// on their corners; `None` where the file has none.
+    pub ten_node_tets: Option<TenNodeTets>,
+}
+
+/// The 10-node tets (Gmsh type 11) of a file, read as 4-node tets on their corners.
+///
+/// A program that wants 10-node tets puts their edge nodes back: where they lie at the edge
+/// midpoints (`max_offset` within roundoff), nodes at the midpoints of the corner mesh's
+/// edges are the file's; where they do not, the file's elements have curved edges, which
+/// straight-sided 10-node tets only approximate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TenNodeTets {
+    /// How many tets of the mesh were 10-node tets in the file.
+    pub count: usize,
+    /// The largest distance of an edge node from the midpoint of its edge, relative to the
+    /// edge's length: 0 (to roundoff) for straight-sided elements.
+    pub max_offset: f64,
+    /// The element tag, as in the file, of the tet with that largest offset.
+    pub worst_element: u64,
+}
+
+impl TenNodeTets {
+    /// Edge nodes closer to their edge's midpoint than this fraction of the edge's length
+    /// are at the midpoint: Gmsh writes 17 significant digits, so a midpoint it computed is
+    /// off by roundoff alone.
+    pub const MIDPOINT_TOLERANCE: f64 = 1e-9;
+
+    /// Whether every edge node lies at its edge's midpoint (within
+    /// [`MIDPOINT_TOLERANCE`](Self::MIDPOINT_TOLERANCE)), so that the elements are the
+    /// straight-sided 10-node tets of their corners.
+    pub fn is_straight_sided(&self) -> bool {
+        self.max_offset <= Self::MIDPOINT_TOLERANCE
+    }
 }
 
 /// What a reader collected, before unused vertices are dropped and the mesh is validated.
@@ -43,6 +77,7 @@ pub(crate) struct Parts {
     pub boundary: Vec<([usize; 3], i64)>,
     pub boundary_entities: Option<Vec<i64>>,
     pub skipped: Vec<String>,
+    pub ten_node_tets: Option<TenNodeTets>,
 }
 
 impl Parts {
@@ -86,6 +121,7 @@ impl Parts {
             tet_entities: self.tet_entities,
             boundary_entities: self.boundary_entities,
             skipped: self.skipped,
+            ten_node_tets: self.ten_node_tets,
         })
     }
 }
@@ -104,7 +140,8 @@ pub(crate) fn error_tet(error: &MeshError) -> Option<usize> {
     match *error {
         MeshError::IndexOutOfRange { tet, .. }
         | MeshError::RepeatedVertex { tet, .. }
-        | MeshError::DegenerateTet { tet, .. } => Some(tet),
+        | MeshError::DegenerateTet { tet, .. }
+        | MeshError::VolumeOutOfRange { tet, .. } => Some(tet),
         _ => None,
     }
 }

@@ -4,6 +4,7 @@
 mod cholesky;
 mod iterative;
 mod linear;
+pub mod memory;
 mod newton;
 mod problem;
 mod rigid;
@@ -17,7 +18,9 @@ pub use newton::{
 };
 pub use problem::{FollowerLoad, Problem, StaticProblem};
 pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};
-pub use statics::{linear_solve, solve_linear, solve_newton, solve_newton_with, StaticOptions};
+pub use statics::{
+    linear_solve, solve_linear, solve_linear_using, solve_newton, solve_newton_using, solve_newton_with, StaticOptions,
+};
 
 use tetfem_assembly::AssemblyError;
 
@@ -52,6 +55,19 @@ pub enum SolveError {
     OutOfMemory {
         /// Which stage.
         what: String,
+    },
+    /// An allocation would need more memory than is available, so it was not attempted
+    /// (see [`memory::MemoryGuard`]).
+    #[error("{what} needs about {} of memory, more than the {} available ({available_from})", memory::human_bytes(*.needed), memory::human_bytes(*.available))]
+    MemoryExceeded {
+        /// What would have been allocated, in words.
+        what: String,
+        /// Bytes it needs.
+        needed: u64,
+        /// Bytes available when it was asked.
+        available: u64,
+        /// What said how much was available.
+        available_from: String,
     },
     /// Every DOF is fixed: there is nothing to solve for.
     #[error("every degree of freedom is fixed: nothing to solve")]
