@@ -264,8 +264,6 @@ pub fn write_stl_binary<W: Write + ?Sized>(
     let count = u32::try_from(faces.len()).map_err(|_| {
         io::Error::new(io::ErrorKind::InvalidInput, format!("{} faces do not fit a binary STL", faces.len()))
     })?;
-    // Four-byte floats: 1e39 would read back as infinity, which our reader refuses.
-    check_writable(positions, Some(&mut faces.iter().flatten().copied()), f64::from(f32::MAX))?;
     let mut header = [0u8; 80];
     let text = b"binary STL written by tetfem";
     header[..text.len()].copy_from_slice(text);

@@ -364,6 +364,7 @@ fn write_varied(case: &TaggedCase, v4: bool, binary: Option<bool>, rng: &mut Rng
         tet_entities: Some(case.regions.iter().map(|&r| volume_entity(r)).collect()),
         boundary_entities: Some(case.boundary.iter().map(|b| surface_entity(b.1)).collect()),
         skipped: notes,
+        ten_node_tets: None,
     };
     (out.bytes, expected)
 }

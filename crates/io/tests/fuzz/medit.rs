@@ -130,6 +130,7 @@ fn write_varied(case: &TaggedCase, rng: &mut Rng) -> (String, TaggedMesh) {
         tet_entities: None,
         boundary_entities: None,
         skipped: notes,
+        ten_node_tets: None,
     };
     (text, expected)
 }

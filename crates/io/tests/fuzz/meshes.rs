@@ -26,7 +26,7 @@ fn case_params() -> impl Strategy<Value = ([usize; 3], bool, i32, i32, bool, u64
         [2usize..4, 2usize..4, 2usize..4],
         any::<bool>(),
         // Scale exponents: TetMesh accepts tets whose squared edge lengths are normal numbers.
-        prop_oneof![Just(0), -12i32..12, -150i32..150],
+        prop_oneof![Just(0), -12i32..12, -80i32..80],
         // How far the mesh sits from the origin, in multiples of its size (up to 1e12).
         prop_oneof![Just(0), 0i32..12],
         any::<bool>(),
@@ -34,7 +34,7 @@ fn case_params() -> impl Strategy<Value = ([usize; 3], bool, i32, i32, bool, u64
     )
 }
 
-/// Random tagged meshes: boxes of 1 to 8 cubes, scaled by up to 1e±150, moved up to 1e12
+/// Random tagged meshes: boxes of 1 to 8 cubes, scaled by up to 1e±80 (the volumes a TetMesh accepts, 1e-300 to 1e290, allow edges of about 1e-100 to 1e96), moved up to 1e12
 /// of their size away from the origin, optionally jittered (so coordinates use all their
 /// bits), with vertices and tets shuffled, and `extra` unreferenced vertices anywhere in
 /// the `f64` range when `extra` is set.
@@ -151,11 +151,12 @@ pub fn stl_mesh(single: bool) -> impl Strategy<Value = StlMesh> {
 pub fn voxel_grid() -> impl Strategy<Value = VoxelGrid> {
     ([0usize..5, 0usize..5, 0usize..5], any::<u64>()).prop_map(|(dims, seed)| {
         let mut rng = Rng::new(seed);
-        let origin = Vector3::new(rng.any_finite(), rng.any_finite(), rng.any_finite());
-        let voxel_size = loop {
+        // Any grid whose geometry tetfem accepts: corners and volumes in range.
+        let (origin, voxel_size) = loop {
+            let origin = Vector3::new(rng.any_finite(), rng.any_finite(), rng.any_finite());
             let v = rng.any_finite().abs();
-            if v > 0.0 {
-                break v;
+            if v > 0.0 && tetfem_mesh::check_grid_geometry(origin, v, dims).is_ok() {
+                break (origin, v);
             }
         };
         let occupied = (0..dims.iter().product::<usize>()).map(|_| rng.chance(0.5)).collect();

@@ -61,7 +61,7 @@ fn writers_refuse_what_the_readers_would_refuse() {
     let err = write_tetgen_node(&mut out, &p).unwrap_err();
     assert_eq!(
         (err.kind(), err.to_string().as_str()),
-        (InvalidInput, "tetgen: point 2 has a non-finite coordinate (0, NaN, 0)")
+        (InvalidInput, "vertex 2 has the coordinate NaN, which the file could not hold (largest 1.7976931348623157e308); nothing was written")
     );
     let err = write_stl_ascii(&mut out, &p, &[[0, 1, 3], [0, 2, 1]], "s").unwrap_err();
     assert_eq!(

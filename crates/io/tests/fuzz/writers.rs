@@ -131,8 +131,6 @@ proptest! {
     }
 
     #[test]
-    #[ignore = "write_voxel_file writes a NaN origin or a voxel size of 0, -1 or NaN, which parse_voxel_file \
-                refuses; the voxel header's range checks are being changed on another branch (issue 10, item 8)"]
     fn voxel_writer_never_writes_what_the_reader_refuses(seed in any::<u64>()) {
         let mut rng = Rng::new(seed);
         let dims = [rng.below(3), rng.below(3), rng.below(3)];
