@@ -369,21 +369,25 @@ fn sizes_whose_volumes_leave_f64_are_refused_not_computed() {
     assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
     assert!(stderr(&out).contains("the spacing is too large (is the unit right?)"), "{}", stderr(&out));
     assert!(!node.exists());
-    // A box spacing whose tets' volumes under- or overflow.
-    for (spacing, needle) in [("1e300", "the spacing is too large"), ("1e-110", "the spacing is too small")] {
+    // A box spacing whose tets' volumes under- or overflow: refused by the scene's
+    // validation, naming the key, before any mesh is built.
+    for (spacing, needle) in [
+        ("1e300", "[mesh] box.spacing = 1e300: gives cells of 1e300 m"),
+        ("1e-110", "[mesh] box.spacing = 1e-110: gives cells of 1e-110 m"),
+    ] {
         let scene = dir.join("scene.toml");
         std::fs::write(&scene, box_scene([4, 2, 2], spacing)).unwrap();
         let out = tetfem(&["check", scene.to_str().unwrap()]);
         assert_eq!(out.status.code(), Some(1), "{spacing}");
         assert!(stderr(&out).contains(needle), "{spacing}: {}", stderr(&out));
     }
-    // A TetGen mesh with coordinates of 1e200: its tet's volume (1e600) is refused with the
-    // line of the element.
+    // A TetGen mesh with coordinates of 1e200: refused as a whole, at the wrong scale, naming
+    // the vertex that lies farthest out.
     std::fs::write(dir.join("far.node"), "4 3 0 0\n1 0 0 0\n2 1e200 0 0\n3 0 1e200 0\n4 0 0 1e200\n").unwrap();
     std::fs::write(dir.join("far.ele"), "1 4 0\n1 1 2 3 4\n").unwrap();
     let out = tetfem(&["info", dir.join("far.node").to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1), "{}", stdout(&out));
     let err = stderr(&out);
-    assert!(err.contains("far.ele line 2 (element 1): tet 0 has volume inf"), "{err}");
-    assert!(err.contains("the coordinates are too large (is the unit right?)"), "{err}");
+    assert!(err.contains("far.ele: the mesh's mean edge length is inf (vertex 1 lies at 1e200)"), "{err}");
+    assert!(err.contains("allowed: mean edge lengths from 1e-99 to 1e96"), "{err}");
 }

@@ -113,7 +113,7 @@ fn check_and_run_refuse_each_bad_value_alike() {
             vec!["clamp.txt line 2: [selection.left] nodes_file: node 16 is out of range", "16 vertices"],
             vec![("clamp.txt", "# clamp\n0 1 16\n")]),
         ("coordinate-1e308", BASE.replace("box = { vertices = [4, 2, 2], spacing = 0.1 }", "file = \"big.1.node\""),
-            vec!["big.1.ele", "mean edge length is inf", "vertex 1 lies at 1e308", "1e-152 to 1e152"],
+            vec!["big.1.ele", "mean edge length is inf", "vertex 1 lies at 1e308", "1e-99 to 1e96"],
             vec![("big.1.node", node_file), ("big.1.ele", ele_file)]),
         ("file-scaled-out-of-range",
             BASE.replace("box = { vertices = [4, 2, 2], spacing = 0.1 }", "file = \"big.1.node\"\nscale = 1e-120")

@@ -89,16 +89,11 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
         };
         read_mesh(&file, format)?
     };
-    if unit != 1.0 || spec.translate != [0.0; 3] {
-        let t = Vector3::from(spec.translate);
-        let vertices = data.mesh.vertices().iter().map(|p| p * unit + t).collect();
-        let (mesh, _) =
-            TetMesh::new(vertices, data.mesh.tets().to_vec()).context("[mesh] after scale and translate")?;
-        data.mesh = mesh;
-    }
     // Volumes go as edge³: a file's or surface's mesh at a scale where they under- or
-    // overflow is refused here, as a box's spacing is by `validate::problems`.
-    let edge = data.mesh.mean_edge_length();
+    // overflow is refused here, naming `scale`, as a box's spacing is by
+    // `validate::problems`; checked before the rescaled mesh is built, which would refuse
+    // it without naming the key.
+    let edge = data.mesh.mean_edge_length() * unit.abs();
     let (lo, hi) = crate::validate::LENGTH_RANGE_M;
     if !(lo..=hi).contains(&edge) {
         bail!(
@@ -112,6 +107,13 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
             crate::validate::num(hi),
             crate::validate::num(edge.powi(3))
         );
+    }
+    if unit != 1.0 || spec.translate != [0.0; 3] {
+        let t = Vector3::from(spec.translate);
+        let vertices = data.mesh.vertices().iter().map(|p| p * unit + t).collect();
+        let (mesh, _) =
+            TetMesh::new(vertices, data.mesh.tets().to_vec()).context("[mesh] after scale and translate")?;
+        data.mesh = mesh;
     }
     data.meshing = meshing;
     if let Some(ten) = data.ten_node_tets {

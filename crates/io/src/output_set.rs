@@ -63,7 +63,31 @@ pub struct OutputSet {
     // which removes links inside, never following them) while the folder is still held.
     staging: Option<TempDir>,
     target: PathBuf,
+    /// The folders [`begin`](Self::begin) created, deepest first: a run that ends without
+    /// committing removes them again (and the lock file, if it made it), so a refused run
+    /// leaves nothing behind.
+    created: Vec<PathBuf>,
     _lock: FolderLock,
+}
+
+impl Drop for OutputSet {
+    fn drop(&mut self) {
+        let Some(staging) = self.staging.take() else {
+            return;
+        };
+        drop(staging);
+        if self._lock.created {
+            // Unlinked while still held: a process that opens the name afterwards makes a
+            // lock file of its own, which serves as well.
+            let _ = std::fs::remove_file(self.target.join(LOCK_FILE));
+        }
+        for dir in &self.created {
+            // Only empty folders go; one that something else wrote into stays.
+            if std::fs::remove_dir(dir).is_err() {
+                break;
+            }
+        }
+    }
 }
 
 impl OutputSet {
@@ -76,15 +100,30 @@ impl OutputSet {
     /// file is a symbolic link, or if an interrupted swap cannot be finished.
     pub fn begin(target: impl AsRef<Path>) -> Result<OutputSet, IoError> {
         let target = target.as_ref().to_path_buf();
+        let created: Vec<PathBuf> = target
+            .ancestors()
+            .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+            .map(Path::to_path_buf)
+            .collect();
         std::fs::create_dir_all(&target).map_err(|e| IoError::io(&target, e))?;
-        let lock = FolderLock::acquire(&target)?;
+        let lock = match FolderLock::acquire(&target) {
+            Ok(lock) => lock,
+            Err(e) => {
+                for dir in &created {
+                    if std::fs::remove_dir(dir).is_err() {
+                        break;
+                    }
+                }
+                return Err(e);
+            }
+        };
         recover(&target)?;
         let staging = tempfile::Builder::new()
             .prefix(STAGING_PREFIX)
             .rand_bytes(12)
             .tempdir_in(&target)
             .map_err(|e| IoError::io(&target, e))?;
-        Ok(OutputSet { staging: Some(staging), target, _lock: lock })
+        Ok(OutputSet { staging: Some(staging), target, created, _lock: lock })
     }
 
     /// The folder to write the new set into; its entries become the output folder's at
@@ -307,6 +346,8 @@ fn read_plan(path: &Path) -> Option<Plan> {
 #[derive(Debug)]
 struct FolderLock {
     _file: File,
+    /// Whether this process created the lock file (it did not exist before).
+    created: bool,
 }
 
 impl FolderLock {
@@ -315,6 +356,7 @@ impl FolderLock {
         use rustix::fs::{flock, FlockOperation, OFlags};
         use std::os::unix::fs::OpenOptionsExt;
         let path = dir.join(LOCK_FILE);
+        let created = path.symlink_metadata().is_err();
         let mut file = std::fs::OpenOptions::new()
             .read(true)
             .write(true)
@@ -345,16 +387,17 @@ impl FolderLock {
         // The pid is for the message another process gives; the lock itself is the flock.
         file.set_len(0).map_err(|e| IoError::io(&path, e))?;
         writeln!(file, "{}", std::process::id()).map_err(|e| IoError::io(&path, e))?;
-        Ok(FolderLock { _file: file })
+        Ok(FolderLock { _file: file, created })
     }
 
     #[cfg(not(unix))]
     fn acquire(dir: &Path) -> Result<FolderLock, IoError> {
         // No advisory locks here: the file only says who wrote last.
         let path = dir.join(LOCK_FILE);
+        let created = path.symlink_metadata().is_err();
         let mut file = File::create(&path).map_err(|e| IoError::io(&path, e))?;
         writeln!(file, "{}", std::process::id()).map_err(|e| IoError::io(&path, e))?;
-        Ok(FolderLock { _file: file })
+        Ok(FolderLock { _file: file, created })
     }
 }
 

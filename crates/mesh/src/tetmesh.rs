@@ -9,10 +9,11 @@ use nalgebra::Vector3;
 /// (about `1e-16 ℓ³`).
 pub const DEGENERATE_VOLUME_TOLERANCE: f64 = 1e-12;
 
-/// Mean edge lengths outside this range cannot be measured in double precision: an edge's
-/// squared length, on the way to its length, under- or overflows, and with it every area,
-/// volume and quality measure.
-pub const MEASURABLE_EDGE_RANGE: (f64, f64) = (1e-152, 1e152);
+/// Mean edge lengths a mesh may have. Outside, a regular tet's volume (about ℓ³/8.5) leaves
+/// [`MIN_TET_VOLUME`]..=[`MAX_TET_VOLUME`], and a little further an edge's squared length,
+/// and with it every area, volume and quality measure, under- or overflows double
+/// precision. Checked first, so that a mesh at the wrong scale is told so as a whole.
+pub const MEASURABLE_EDGE_RANGE: (f64, f64) = (1e-99, 1e96);
 /// The smallest tet volume tetfem computes with. Smaller volumes (edges below about
 /// `1e-100` in the mesh's unit) leave too little of the `f64` range for the squares and
 /// products of the assembly: they underflow into subnormal numbers or zero. Real parts, a
@@ -83,8 +84,10 @@ pub enum MeshError {
     /// [`MEASURABLE_EDGE_RANGE`]).
     #[error(
         "the mesh's mean edge length is {mean_edge:e} (vertex {vertex} lies at {coordinate:e}): lengths, areas and \
-         volumes at that scale under- or overflow double precision; allowed: mean edge lengths from 1e-152 to \
-         1e152 (rescale the coordinates)"
+         volumes at that scale under- or overflow double precision; allowed: mean edge lengths from {lo:e} to \
+         {hi:e} (rescale the coordinates)",
+        lo = MEASURABLE_EDGE_RANGE.0,
+        hi = MEASURABLE_EDGE_RANGE.1
     )]
     ScaleOutOfRange {
         /// The mean edge length computed (infinite or zero where it over- or underflowed).
@@ -276,6 +279,12 @@ impl TetMesh {
             let [a, b, c, d] = tet.map(|i| mesh.vertices[i]);
             let own = [b - a, c - a, d - a, c - b, d - b, d - c].iter().fold(0.0f64, |m, e| m.max(e.norm()));
             let scale = if own > 0.0 { edge.min(own) } else { edge };
+            if scale == 0.0 {
+                // Four coincident vertices: flat, not out of range.
+                degenerate += 1;
+                first_degenerate.get_or_insert((t, 0.0));
+                continue;
+            }
             let relative = six_volume(&Vector3::zeros(), &((b - a) / scale), &((c - a) / scale), &((d - a) / scale));
             if !relative.is_finite() || !scale.is_finite() {
                 // Coordinate differences overflowed: the mesh is too large, not flat.
@@ -405,17 +414,26 @@ mod tests {
             let (mesh, _) = TetMesh::new(scaled(s), vec![[0, 1, 2, 3]]).unwrap();
             assert!((mesh.total_volume() / (s * s * s) - 1.0 / 6.0).abs() < 1e-15, "{s}");
         }
-        // Volumes that overflow or underflow f64: the shape is fine, the numbers are not.
-        for (s, volume_is) in [(1e100, "large"), (1e308, "large"), (1e-100, "small"), (1e-320, "small")] {
-            let err = TetMesh::new(scaled(s), vec![[0, 1, 2, 3]]).unwrap_err();
-            assert!(matches!(err, MeshError::VolumeOutOfRange { tet: 0, .. }), "{s}: {err:?}");
-            assert!(err.to_string().contains(&format!("the coordinates are too {volume_is}")), "{s}: {err}");
+        // A whole mesh at such scales is refused by its scale (see the next test); one tet
+        // whose volume leaves f64 in a mesh of sane scale is refused by its volume. Its shape
+        // is fine, its numbers are not.
+        let mut v = unit_tet();
+        v.extend(scaled(1e-110));
+        let err = TetMesh::new(v, vec![[0, 1, 2, 3], [4, 5, 6, 7]]).unwrap_err();
+        assert!(matches!(err, MeshError::VolumeOutOfRange { tet: 1, .. }), "{err:?}");
+        assert!(err.to_string().contains("the coordinates are too small"), "{err}");
+        // Twenty unit tets and one of edge 1.5e97: the mean edge is in range, that tet's
+        // volume (5.6e290) is not.
+        let mut v = Vec::new();
+        let mut tets = Vec::new();
+        for i in 0..20 {
+            tets.push([v.len(), v.len() + 1, v.len() + 2, v.len() + 3]);
+            v.extend(unit_tet().iter().map(|p| p + Vector3::new(2.0 * i as f64, 0.0, 0.0)));
         }
-        // Coordinates whose differences overflow give no "degenerate" NaN volume.
-        let v = vec![Vector3::new(-1e308, 0.0, 0.0), Vector3::new(1e308, 0.0, 0.0), Vector3::y(), Vector3::z()];
-        let err = TetMesh::new(v, vec![[0, 1, 2, 3]]).unwrap_err();
-        assert!(matches!(err, MeshError::VolumeOutOfRange { tet: 0, .. }), "{err:?}");
-        assert!(err.to_string().starts_with("tet 0 has volume"), "{err}");
+        tets.push([v.len(), v.len() + 1, v.len() + 2, v.len() + 3]);
+        v.extend(scaled(1.5e97).iter().map(|p| p + Vector3::new(-1e98, 0.0, 0.0)));
+        let err = TetMesh::new(v, tets).unwrap_err();
+        assert!(matches!(err, MeshError::VolumeOutOfRange { tet: 20, .. }), "{err:?}");
         assert!(err.to_string().contains("too large"), "{err}");
     }
 
