@@ -209,10 +209,9 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
         material: vec![MaterialSpec {
             name: Some("beam".into()),
             model: material,
-            youngs: args.youngs,
-            poisson: args.poisson,
-            density: None,
-            elements: None,
+            youngs: Some(args.youngs),
+            poisson: Some(args.poisson),
+            ..MaterialSpec::default()
         }],
         fix: vec![FixSpec {
             selection: FIXED.into(),

@@ -12,7 +12,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tetfem_assembly::{Assembler, DofMap, FollowerPressure, PressureFaces};
-use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
+use tetfem_material::{Lame, Material};
 use tetfem_mesh::{box_mesh, BoxSplit, MeshReport, QuadraticNodes, Region, Side, TetMesh};
 
 /// The mesh and what its file said about it.
@@ -340,8 +340,10 @@ pub struct MaterialInfo {
     pub name: String,
     /// Its declared model.
     pub model: MaterialModel,
-    /// Lamé constants.
+    /// Lamé constants of its linearization at rest (μ₀, and λ = κ − 2μ₀/3).
     pub lame: Lame,
+    /// The constitutive model its keys describe.
+    pub material: Arc<dyn Material>,
     /// Density, if given.
     pub density: Option<f64>,
 }
@@ -374,12 +376,11 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     let mut material_of = vec![usize::MAX; mesh.num_tets()];
     for (i, m) in scene.material.iter().enumerate() {
         let name = m.name.clone().unwrap_or_else(|| format!("material {}", i + 1));
-        let lame =
-            Lame::from_youngs_poisson(m.youngs, m.poisson).with_context(|| format!("[[material]] \"{name}\""))?;
-        if m.youngs < 1e3 {
+        let built = m.build().with_context(|| format!("[[material]] \"{name}\""))?;
+        if let Some(youngs) = m.youngs.filter(|&e| e < 1e3) {
             warnings.push(format!(
                 "material \"{name}\": E = {} Pa is below 1 kPa, softer than any gel; is the unit right (E is in pascals)?",
-                crate::validate::num(m.youngs)
+                crate::validate::num(youngs)
             ));
         }
         let tets = match &m.elements {
@@ -398,7 +399,13 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
             }
             material_of[t] = i;
         }
-        materials.push(MaterialInfo { name, model: m.model, lame, density: m.density });
+        materials.push(MaterialInfo {
+            name,
+            model: m.model,
+            lame: built.lame,
+            material: built.material,
+            density: m.density,
+        });
     }
     let gaps: Vec<usize> = (0..mesh.num_tets()).filter(|&t| material_of[t] == usize::MAX).collect();
     if !gaps.is_empty() {
@@ -621,10 +628,7 @@ pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) ->
         .materials
         .iter()
         .map(|m| -> Arc<dyn Material> {
-            let model: Arc<dyn Material> = match m.model {
-                MaterialModel::Linear => Arc::new(LinearElastic::new(m.lame)),
-                MaterialModel::Neohookean => Arc::new(NeoHookean::new(m.lame)),
-            };
+            let model = Arc::clone(&m.material);
             match analysis {
                 AnalysisModel::Linear => Arc::new(model.linearized()),
                 AnalysisModel::Nonlinear => model,

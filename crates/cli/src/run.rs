@@ -314,11 +314,14 @@ pub fn solve(
     let setup = &model.setup;
     let Elements { asm, f_dead, .. } = elements;
     let options: StaticOptions = scene.analysis.static_options();
-    let has_nonlinear = setup.materials.iter().any(|m| m.model == crate::scene::MaterialModel::Neohookean);
+    let nonlinear: Vec<&str> =
+        setup.materials.iter().filter(|m| !m.material.is_linear()).map(|m| m.model.key()).collect();
+    let has_nonlinear = !nonlinear.is_empty();
     let note = match analysis {
-        AnalysisModel::Linear if has_nonlinear => Some(
-            "linear analysis of a Neo-Hookean material: its linearization at rest (small-strain model)".to_string(),
-        ),
+        AnalysisModel::Linear if has_nonlinear => Some(format!(
+            "linear analysis of a {} material: its linearization at rest (small-strain model with μ₀ and κ)",
+            nonlinear.join(", ")
+        )),
         AnalysisModel::Nonlinear if !has_nonlinear => {
             Some("nonlinear analysis of linear materials: Newton converges in one step".to_string())
         }
@@ -584,13 +587,26 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     );
     for (i, m) in setup.materials.iter().enumerate() {
         let n = setup.material_of.iter().filter(|&&k| k == i).count();
-        outln!(
-            "material \"{}\": {:?}, μ = {:.4e} Pa, λ = {:.4e} Pa, {n} elements",
-            m.name,
-            m.model,
-            m.lame.mu,
-            m.lame.lambda
-        );
+        let kappa = m.lame.lambda + 2.0 * m.lame.mu / 3.0;
+        if m.model.is_rubber() {
+            outln!(
+                "material \"{}\": {}, μ₀ = {:.4e} Pa, κ = {:.4e} Pa (κ/μ₀ = {:.4}), {n} elements",
+                m.name,
+                m.model.key(),
+                m.lame.mu,
+                kappa,
+                kappa / m.lame.mu
+            );
+        } else {
+            outln!(
+                "material \"{}\": {:?}, μ = {:.4e} Pa, λ = {:.4e} Pa, κ = {:.4e} Pa, {n} elements",
+                m.name,
+                m.model,
+                m.lame.mu,
+                m.lame.lambda,
+                kappa
+            );
+        }
     }
     for (name, dofs) in &setup.fixes {
         outln!("fix on \"{name}\": {} DOFs", dofs.len());

@@ -239,18 +239,35 @@ pub struct SphereSpec {
     pub radius: f64,
 }
 
-/// `[[material]]`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+/// `[[material]]`: a model and its constants. `linear` and `neohookean` take `youngs` and
+/// `poisson`; the rubber models take their own constants and exactly one of `bulk` or
+/// `poisson` (see docs/scenes.md).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
     /// A name for reports (default `material N`).
     pub name: Option<String>,
-    /// `linear` or `neohookean`.
+    /// `linear`, `neohookean`, `mooney_rivlin`, `yeoh` or `ogden`.
     pub model: MaterialModel,
-    /// Young's modulus in pascals.
-    pub youngs: f64,
-    /// Poisson's ratio, −1 < ν < 0.5.
-    pub poisson: f64,
+    /// Young's modulus in pascals (`linear`, `neohookean`).
+    pub youngs: Option<f64>,
+    /// Poisson's ratio, −1 < ν < 0.5 (`linear`, `neohookean`; for the rubber models, the
+    /// small-strain ν that sets κ from μ₀, instead of `bulk`).
+    pub poisson: Option<f64>,
+    /// Bulk modulus κ in pascals (rubber models, instead of `poisson`).
+    pub bulk: Option<f64>,
+    /// C₁₀ in pascals (`mooney_rivlin`, `yeoh`).
+    pub c10: Option<f64>,
+    /// C₀₁ in pascals (`mooney_rivlin`).
+    pub c01: Option<f64>,
+    /// C₂₀ in pascals (`yeoh`, default 0).
+    pub c20: Option<f64>,
+    /// C₃₀ in pascals (`yeoh`, default 0).
+    pub c30: Option<f64>,
+    /// The moduli μₚ in pascals (`ogden`, 1 to 6, paired with `alpha`).
+    pub mu: Option<Vec<f64>>,
+    /// The exponents αₚ, non-zero (`ogden`).
+    pub alpha: Option<Vec<f64>>,
     /// Density in kg/m³; needed only where gravity acts.
     pub density: Option<f64>,
     /// The element selection it applies to (default: every element).
@@ -258,13 +275,103 @@ pub struct MaterialSpec {
 }
 
 /// Constitutive models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum MaterialModel {
     /// Small-strain linear elasticity.
+    #[default]
     Linear,
     /// Compressible Neo-Hookean.
     Neohookean,
+    /// Mooney–Rivlin rubber: `c10`, `c01`.
+    MooneyRivlin,
+    /// Yeoh rubber: `c10`, `c20`, `c30`.
+    Yeoh,
+    /// Ogden rubber: `mu`, `alpha`.
+    Ogden,
+}
+
+impl MaterialModel {
+    /// The name a scene spells it with.
+    pub fn key(self) -> &'static str {
+        match self {
+            MaterialModel::Linear => "linear",
+            MaterialModel::Neohookean => "neohookean",
+            MaterialModel::MooneyRivlin => "mooney_rivlin",
+            MaterialModel::Yeoh => "yeoh",
+            MaterialModel::Ogden => "ogden",
+        }
+    }
+
+    /// Whether this is one of the rubber models that take `bulk` or `poisson`.
+    pub fn is_rubber(self) -> bool {
+        matches!(self, MaterialModel::MooneyRivlin | MaterialModel::Yeoh | MaterialModel::Ogden)
+    }
+}
+
+/// A material as built from its keys: the model, and what `check` reports of it.
+#[derive(Clone)]
+pub struct BuiltMaterial {
+    /// The constitutive model.
+    pub material: std::sync::Arc<dyn tetfem_material::Material>,
+    /// Lamé constants of its linearization at rest (μ = μ₀, λ = κ − 2μ₀/3).
+    pub lame: tetfem_material::Lame,
+}
+
+impl MaterialSpec {
+    /// Builds the model these keys describe. Keys the model does not take are ignored here;
+    /// [`validate::problems`] refuses them.
+    ///
+    /// # Errors
+    /// The material crate's reason for constants it refuses, and
+    /// [`MaterialError::InvalidParameters`](tetfem_material::MaterialError::InvalidParameters)
+    /// naming a required key that is missing.
+    pub fn build(&self) -> std::result::Result<BuiltMaterial, tetfem_material::MaterialError> {
+        use std::sync::Arc;
+        use tetfem_material::{
+            Compressibility, Lame, LinearElastic, Material, MaterialError, MooneyRivlin, NeoHookean, Ogden, Yeoh,
+        };
+        let model = self.model.key();
+        let need = |v: Option<f64>, key: &str| {
+            v.ok_or_else(|| MaterialError::InvalidParameters { reason: format!("{model} needs `{key}`") })
+        };
+        let compressibility = || match (self.bulk, self.poisson) {
+            (Some(k), None) => Ok(Compressibility::Bulk(k)),
+            (None, Some(nu)) => Ok(Compressibility::Poisson(nu)),
+            _ => Err(MaterialError::InvalidParameters {
+                reason: format!("{model} needs exactly one of `bulk` (Pa) or `poisson`"),
+            }),
+        };
+        let material: Arc<dyn Material> = match self.model {
+            MaterialModel::Linear | MaterialModel::Neohookean => {
+                let lame = Lame::from_youngs_poisson(need(self.youngs, "youngs")?, need(self.poisson, "poisson")?)?;
+                if self.model == MaterialModel::Linear {
+                    Arc::new(LinearElastic::new(lame))
+                } else {
+                    Arc::new(NeoHookean::new(lame))
+                }
+            }
+            MaterialModel::MooneyRivlin => {
+                Arc::new(MooneyRivlin::new(need(self.c10, "c10")?, need(self.c01, "c01")?, compressibility()?)?)
+            }
+            MaterialModel::Yeoh => Arc::new(Yeoh::new(
+                need(self.c10, "c10")?,
+                self.c20.unwrap_or(0.0),
+                self.c30.unwrap_or(0.0),
+                compressibility()?,
+            )?),
+            MaterialModel::Ogden => {
+                let empty = Vec::new();
+                Arc::new(Ogden::new(
+                    self.mu.as_ref().unwrap_or(&empty),
+                    self.alpha.as_ref().unwrap_or(&empty),
+                    compressibility()?,
+                )?)
+            }
+        };
+        let lame = material.linearized().lame();
+        Ok(BuiltMaterial { material, lame })
+    }
 }
 
 /// `[[fix]]`: hold components of the selected nodes.

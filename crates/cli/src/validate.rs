@@ -5,7 +5,7 @@
 //! A refused value is an [`Invalid`]: the key with its table path, the value given and what
 //! is allowed. [`located`] adds the scene file and, from the TOML document's spans, the line.
 
-use crate::scene::{AnalysisModel, LoadSpec, Scene, SelectionSpec};
+use crate::scene::{AnalysisModel, LoadSpec, MaterialModel, MaterialSpec, Scene, SelectionSpec};
 use std::fmt;
 use std::path::Path;
 
@@ -134,7 +134,7 @@ pub fn problems(scene: &Scene) -> Vec<Invalid> {
     };
     for (i, m) in scene.material.iter().enumerate() {
         let p = [Step::Key("material".into()), Step::Index(i)];
-        material(&p, m.youngs, m.poisson, m.density, &mut out);
+        material_spec(&p, m, &mut out);
         if let Some(s) = &m.elements {
             defined(&at(&p, "elements"), s, &mut out);
         }
@@ -319,6 +319,196 @@ fn selection(p: &[Step], s: &SelectionSpec, out: &mut Vec<Invalid>) {
     }
 }
 
+/// The keys each model takes, beside `name`, `model`, `density` and `elements`.
+fn model_keys(model: MaterialModel) -> &'static [&'static str] {
+    match model {
+        MaterialModel::Linear | MaterialModel::Neohookean => &["youngs", "poisson"],
+        MaterialModel::MooneyRivlin => &["c10", "c01", "bulk", "poisson"],
+        MaterialModel::Yeoh => &["c10", "c20", "c30", "bulk", "poisson"],
+        MaterialModel::Ogden => &["mu", "alpha", "bulk", "poisson"],
+    }
+}
+
+/// The checks of one `[[material]]`: its keys against its model, then its constants, the
+/// rubber models' through their constructors so that the reason is the material crate's.
+fn material_spec(p: &[Step], m: &MaterialSpec, out: &mut Vec<Invalid>) {
+    let model = m.model.key();
+    let allowed = model_keys(m.model);
+    let list = |v: &[f64]| format!("[{}]", v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "));
+    let given: [(&str, Option<String>); 10] = [
+        ("youngs", m.youngs.map(num)),
+        ("poisson", m.poisson.map(num)),
+        ("bulk", m.bulk.map(num)),
+        ("c10", m.c10.map(num)),
+        ("c01", m.c01.map(num)),
+        ("c20", m.c20.map(num)),
+        ("c30", m.c30.map(num)),
+        ("mu", m.mu.as_deref().map(list)),
+        ("alpha", m.alpha.as_deref().map(list)),
+        ("density", m.density.map(num)),
+    ];
+    let before = out.len();
+    for (key, value) in &given {
+        if let Some(value) = value {
+            if *key != "density" && !allowed.contains(key) {
+                out.push(Invalid::new(
+                    &at(p, key),
+                    value.clone(),
+                    format!("is not a constant of model = \"{model}\", which takes {}", allowed.join(", ")),
+                ));
+            }
+        }
+    }
+    let model_value = quoted(model);
+    let required: &[&str] = match m.model {
+        MaterialModel::Linear | MaterialModel::Neohookean => &["youngs", "poisson"],
+        MaterialModel::MooneyRivlin => &["c10", "c01"],
+        MaterialModel::Yeoh => &["c10"],
+        MaterialModel::Ogden => &["mu", "alpha"],
+    };
+    for key in required {
+        if given.iter().any(|(k, v)| k == key && v.is_none()) {
+            out.push(Invalid::new(
+                &at(p, "model"),
+                model_value.clone(),
+                format!("needs `{key}` ({})", describe_key(key)),
+            ));
+        }
+    }
+    if m.model.is_rubber() {
+        match (m.bulk, m.poisson) {
+            (Some(k), Some(nu)) => out.push(Invalid::new(
+                &at(p, "bulk"),
+                num(k),
+                format!(
+                    "give exactly one of `bulk` (κ, Pa) or `poisson` (ν, setting κ from μ₀), not both \
+                     (poisson = {} is given too)",
+                    num(nu)
+                ),
+            )),
+            (None, None) => out.push(Invalid::new(
+                &at(p, "model"),
+                model_value.clone(),
+                "needs exactly one of `bulk` (the bulk modulus κ, Pa) or `poisson` (ν, giving κ = 2μ₀(1 + ν) / \
+                 (3(1 − 2ν)); 0.4995 gives κ ≈ 1000 μ₀)",
+            )),
+            _ => {}
+        }
+    }
+    if out.len() > before {
+        return;
+    }
+    match m.model {
+        MaterialModel::Linear | MaterialModel::Neohookean => {
+            let (Some(youngs), Some(poisson)) = (m.youngs, m.poisson) else { return };
+            material(p, youngs, poisson, m.density, out);
+        }
+        _ => {
+            rubber(p, m, out);
+            check_density(p, m.density, out);
+        }
+    }
+}
+
+/// What a material key holds, for the message that it is missing.
+fn describe_key(key: &str) -> &'static str {
+    match key {
+        "youngs" => "Young's modulus, Pa",
+        "poisson" => "Poisson's ratio",
+        "c10" => "C₁₀, Pa",
+        "c01" => "C₀₁, Pa",
+        "mu" => "the moduli μₚ in Pa, a list paired with `alpha`",
+        "alpha" => "the exponents αₚ, a list paired with `mu`",
+        _ => "a constant",
+    }
+}
+
+/// A rubber model's constants: the material crate's refusal, put on the key it names, and
+/// μ₀ and κ within [`MODULUS_RANGE_PA`].
+fn rubber(p: &[Step], m: &MaterialSpec, out: &mut Vec<Invalid>) {
+    use tetfem_material::MaterialError;
+    let given = |key: &str| -> Option<f64> {
+        match key {
+            "c10" => m.c10,
+            "c01" => m.c01,
+            "c20" => m.c20,
+            "c30" => m.c30,
+            "bulk" => m.bulk,
+            "poisson" => m.poisson,
+            _ => None,
+        }
+    };
+    match m.build() {
+        Ok(built) => {
+            let (lo, hi) = MODULUS_RANGE_PA;
+            let mu0 = built.lame.mu;
+            let kappa = built.lame.lambda + 2.0 * mu0 / 3.0;
+            let first = if m.model == MaterialModel::Ogden { "mu" } else { "c10" };
+            for (what, value, key) in [
+                ("initial shear modulus μ₀", mu0, first),
+                ("bulk modulus κ", kappa, if m.bulk.is_some() { "bulk" } else { "poisson" }),
+            ] {
+                if !(lo..=hi).contains(&value) {
+                    let shown =
+                        given(key).map_or_else(|| m.mu.as_deref().map(|v| format!("{v:?}")).unwrap_or_default(), num);
+                    out.push(Invalid::new(
+                        &at(p, key),
+                        shown,
+                        format!(
+                            "gives {what} = {} Pa: it must lie between {} and {} Pa, where the squared stresses \
+                             and energies the solver compares neither under- nor overflow double precision",
+                            num(value),
+                            num(lo),
+                            num(hi)
+                        ),
+                    ));
+                }
+            }
+        }
+        Err(MaterialError::InvalidConstant { name, value, allowed, .. }) => {
+            // The crate names a constant (`c10`, `mu[2]`) or a derived modulus
+            // (`initial shear modulus 2 (c10 + c01)`), which is put on the first constant.
+            let indexed = name
+                .strip_suffix(']')
+                .and_then(|n| n.split_once('['))
+                .and_then(|(k, i)| Some((k.to_string(), i.parse::<usize>().ok()?)));
+            let (path, shown, allowed) = if let Some((key, i)) = indexed {
+                let mut q = at(p, &key);
+                q.push(Step::Index(i));
+                (q, num(value), allowed)
+            } else if given(&name).is_some() {
+                (at(p, &name), num(value), allowed)
+            } else {
+                let key = if m.model == MaterialModel::Ogden { "mu" } else { "c10" };
+                let shown = match m.model {
+                    MaterialModel::Ogden => {
+                        m.mu.as_deref()
+                            .map(|v| format!("[{}]", v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ")))
+                            .unwrap_or_default()
+                    }
+                    _ => given(key).map(num).unwrap_or_default(),
+                };
+                (at(p, key), shown, format!("gives {name} = {} Pa, which {allowed}", num(value)))
+            };
+            out.push(Invalid::new(&path, shown, allowed));
+        }
+        Err(MaterialError::OgdenTerms { mu, alpha }) => out.push(Invalid::new(
+            &at(p, "alpha"),
+            format!("{alpha} entries"),
+            format!("mu has {mu}: the moduli `mu` and exponents `alpha` must pair up into 1 to 6 terms"),
+        )),
+        Err(e) => out.push(Invalid::new(&at(p, "model"), quoted(m.model.key()), e.to_string())),
+    }
+}
+
+fn check_density(p: &[Step], density: Option<f64>, out: &mut Vec<Invalid>) {
+    if let Some(rho) = density {
+        if !(rho.is_finite() && rho > 0.0) {
+            out.push(Invalid::new(&at(p, "density"), num(rho), "must be a positive, finite density in kg/m³"));
+        }
+    }
+}
+
 /// The checks of one material's constants: `p` is its path (`material` › index).
 fn material(p: &[Step], youngs: f64, poisson: f64, density: Option<f64>, out: &mut Vec<Invalid>) {
     let (lo, hi) = MODULUS_RANGE_PA;
@@ -368,11 +558,7 @@ fn material(p: &[Step], youngs: f64, poisson: f64, density: Option<f64>, out: &m
             ));
         }
     }
-    if let Some(rho) = density {
-        if !(rho.is_finite() && rho > 0.0) {
-            out.push(Invalid::new(&at(p, "density"), num(rho), "must be a positive, finite density in kg/m³"));
-        }
-    }
+    check_density(p, density, out);
 }
 
 fn load(p: &[Step], l: &LoadSpec, out: &mut Vec<Invalid>) {
