@@ -42,7 +42,7 @@ fn cell_array<'a>(m: &'a tetfem_io::VtuMesh, name: &str) -> &'a [f64] {
 
 #[test]
 fn every_shipped_scene_balances_its_reactions() {
-    for scene in ["beam.toml", "beam_tip_force.toml", "block_gravity.toml", "bracket.toml"] {
+    for scene in ["beam.toml", "beam_tip_force.toml", "block_gravity.toml", "bracket.toml", "silicone_finger.toml"] {
         let (_, s) = run_scene(scene);
         for a in s["analyses"].as_array().unwrap() {
             assert_eq!(a["status"]["status"], "converged", "{scene}");
@@ -450,7 +450,7 @@ fn quadratic_elements_hang_the_bar_exactly() {
 /// pressure on curved 6-node faces, Newton) and the others, with reactions that balance.
 #[test]
 fn every_shipped_scene_runs_with_quadratic_elements() {
-    for scene in ["beam.toml", "beam_tip_force.toml", "block_gravity.toml", "bracket.toml"] {
+    for scene in ["beam.toml", "beam_tip_force.toml", "block_gravity.toml", "bracket.toml", "silicone_finger.toml"] {
         let (_, s) = run_quadratic(scene, "all");
         assert_eq!(s["dofs"]["element_order"], 2, "{scene}");
         for a in s["analyses"].as_array().unwrap() {

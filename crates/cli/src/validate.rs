@@ -100,6 +100,10 @@ fn vec3(v: &[f64; 3]) -> String {
     format!("[{}, {}, {}]", num(v[0]), num(v[1]), num(v[2]))
 }
 
+fn list(v: &[f64]) -> String {
+    format!("[{}]", v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))
+}
+
 fn quoted(s: &str) -> String {
     format!("{s:?}")
 }
@@ -334,7 +338,6 @@ fn model_keys(model: MaterialModel) -> &'static [&'static str] {
 fn material_spec(p: &[Step], m: &MaterialSpec, out: &mut Vec<Invalid>) {
     let model = m.model.key();
     let allowed = model_keys(m.model);
-    let list = |v: &[f64]| format!("[{}]", v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "));
     let given: [(&str, Option<String>); 10] = [
         ("youngs", m.youngs.map(num)),
         ("poisson", m.poisson.map(num)),
@@ -494,8 +497,12 @@ fn rubber(p: &[Step], m: &MaterialSpec, out: &mut Vec<Invalid>) {
         }
         Err(MaterialError::OgdenTerms { mu, alpha }) => out.push(Invalid::new(
             &at(p, "alpha"),
-            format!("{alpha} entries"),
-            format!("mu has {mu}: the moduli `mu` and exponents `alpha` must pair up into 1 to 6 terms"),
+            list(m.alpha.as_deref().unwrap_or_default()),
+            format!(
+                "holds {alpha} exponents and mu {mu} moduli: `mu` and `alpha` must pair up into 1 to 6 terms \
+                 (the material crate: {})",
+                MaterialError::OgdenTerms { mu, alpha }
+            ),
         )),
         Err(e) => out.push(Invalid::new(&at(p, "model"), quoted(m.model.key()), e.to_string())),
     }
