@@ -503,3 +503,92 @@ fn study_compares_element_orders() {
     let (_, json) = study_good(&dir, &["--levels", "2", "--orders", "2,2"], "st3");
     assert_eq!(json["rows"].as_array().unwrap().len(), 2);
 }
+
+/// A Mooney–Rivlin cube stretched 30 % along x by a prescribed displacement, free to contract
+/// laterally (symmetry planes hold y_min and z_min): the deformation is homogeneous, so the
+/// pipeline's reaction and lateral contraction must equal the material's own uniaxial
+/// response F = diag(λ, t, t), t solved here from P₂₂ = 0 by bisection.
+#[test]
+fn mooney_rivlin_cube_in_uniaxial_tension_matches_the_homogeneous_response() {
+    use nalgebra::Matrix3;
+    use tetfem_material::{Compressibility, Material, MooneyRivlin};
+    let (c10, c01, kappa, stretch, side) = (2e5, 5e4, 5e6, 1.3, 0.1);
+    let text = format!(
+        r#"
+[mesh]
+box = {{ vertices = [3, 3, 3], spacing = 0.05 }}
+[selection.x0]
+side = "x_min"
+[selection.x1]
+side = "x_max"
+[selection.y0]
+side = "y_min"
+[selection.z0]
+side = "z_min"
+[[material]]
+model = "mooney_rivlin"
+c10 = {c10:e}
+c01 = {c01:e}
+bulk = {kappa:e}
+[[fix]]
+selection = "x0"
+components = ["x"]
+[[fix]]
+selection = "x1"
+components = ["x"]
+displacement = [{}, 0, 0]
+[[fix]]
+selection = "y0"
+components = ["y"]
+[[fix]]
+selection = "z0"
+components = ["z"]
+[analysis]
+model = "nonlinear"
+load_steps = 3
+rtol = 1e-12
+[output]
+directory = "out"
+surface_stl = false
+picture = false
+"#,
+        (stretch - 1.0) * side
+    );
+    let (dir, out) = run_text_in("mooney_rivlin_uniaxial", &text);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap()).unwrap();
+
+    let material = MooneyRivlin::new(c10, c01, Compressibility::Bulk(kappa)).unwrap();
+    let p = |t: f64| material.first_piola(&Matrix3::from_diagonal(&[stretch, t, t].into())).unwrap();
+    let (mut lo, mut hi) = (0.5, 1.0);
+    assert!(p(lo)[(1, 1)] < 0.0 && p(hi)[(1, 1)] > 0.0, "the bracket holds the traction-free t");
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if p(mid)[(1, 1)] < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let t = 0.5 * (lo + hi);
+    let force = p(t)[(0, 0)] * side * side;
+    assert!(t < 0.9, "a 30 % stretch contracts the cube visibly: t = {t}");
+
+    let a = analysis(&s, "nonlinear");
+    assert_eq!(a["status"]["status"], "converged");
+    let x1 = a["reactions"].as_array().unwrap().iter().find(|r| r["fix"] == "x1").unwrap();
+    let reaction = f(&x1["force_n"][0]);
+    assert!((reaction - force).abs() < 1e-6 * force, "reaction {reaction} N, homogeneous {force} N");
+    let m = vtu(&dir.join("out"));
+    let u = point_array(&m, "displacement");
+    let mut far = 0;
+    for (i, x) in m.points.iter().enumerate() {
+        for c in 1..3 {
+            let expected = (t - 1.0) * x[c];
+            assert!((u[3 * i + c] - expected).abs() < 1e-6 * side, "node {i} u{c} = {}, homogeneous {expected}", u[3 * i + c]);
+            far += usize::from(x[c] > 0.99 * side);
+        }
+    }
+    assert_eq!(far, 2 * 9, "nodes on y_max and z_max");
+}
