@@ -640,3 +640,56 @@ pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) ->
         Some(q) => Assembler::quadratic(&data.mesh, q, models, setup.material_of.clone())?,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+    use tetfem_material::{Compressibility, MooneyRivlin, Ogden, Yeoh};
+
+    /// Builds the setup of a one-material box scene whose `[[material]]` body is `keys`.
+    fn built(keys: &str) -> Arc<dyn Material> {
+        let text = format!(
+            "[mesh]\nbox = {{ vertices = [2, 2, 2], spacing = 0.1 }}\n[selection.left]\nside = \"x_min\"\n\
+             [[material]]\n{keys}\n[[fix]]\nselection = \"left\"\n"
+        );
+        let scene = Scene::parse(&text, "test.toml").unwrap();
+        let data = build_mesh(&scene, Path::new(".")).unwrap();
+        let setup = build_setup(&scene, &data, Path::new(".")).unwrap();
+        Arc::clone(&setup.materials[0].material)
+    }
+
+    #[test]
+    fn each_rubber_scene_builds_the_model_its_keys_name() {
+        let f = Matrix3::new(1.3, 0.1, 0.0, -0.05, 0.9, 0.02, 0.0, 0.1, 0.85);
+        let cases: [(&str, Box<dyn Material>); 4] = [
+            (
+                "model = \"mooney_rivlin\"\nc10 = 1.2e5\nc01 = 3e4\npoisson = 0.49",
+                Box::new(MooneyRivlin::new(1.2e5, 3e4, Compressibility::Poisson(0.49)).unwrap()),
+            ),
+            (
+                "model = \"yeoh\"\nc10 = 5.1e3\nc20 = 150\nc30 = 2\nbulk = 1.02e7",
+                Box::new(Yeoh::new(5.1e3, 150.0, 2.0, Compressibility::Bulk(1.02e7)).unwrap()),
+            ),
+            (
+                "model = \"yeoh\"\nc10 = 5.1e3\nbulk = 1.02e7",
+                Box::new(Yeoh::new(5.1e3, 0.0, 0.0, Compressibility::Bulk(1.02e7)).unwrap()),
+            ),
+            (
+                "model = \"ogden\"\nmu = [4e5, 3e3, -1e4]\nalpha = [1.3, 5, -2]\npoisson = 0.45",
+                Box::new(Ogden::new(&[4e5, 3e3, -1e4], &[1.3, 5.0, -2.0], Compressibility::Poisson(0.45)).unwrap()),
+            ),
+        ];
+        for (keys, direct) in cases {
+            let m = built(keys);
+            let (a, b) = (m.energy_density(&f), direct.energy_density(&f));
+            assert!(b.abs() > 1.0, "{keys}: the strain is large enough to tell models apart");
+            assert_eq!(a, b, "{keys}");
+            assert_eq!(m.linearized().lame(), direct.linearized().lame(), "{keys}");
+        }
+        // The defaults differ from a given C₂₀: the Yeoh keys are not ignored.
+        let with = built("model = \"yeoh\"\nc10 = 5.1e3\nc20 = 150\nbulk = 1.02e7");
+        let without = built("model = \"yeoh\"\nc10 = 5.1e3\nbulk = 1.02e7");
+        assert!((with.energy_density(&f) - without.energy_density(&f)).abs() > 1.0);
+    }
+}
