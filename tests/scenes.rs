@@ -586,7 +586,11 @@ picture = false
     for (i, x) in m.points.iter().enumerate() {
         for c in 1..3 {
             let expected = (t - 1.0) * x[c];
-            assert!((u[3 * i + c] - expected).abs() < 1e-6 * side, "node {i} u{c} = {}, homogeneous {expected}", u[3 * i + c]);
+            assert!(
+                (u[3 * i + c] - expected).abs() < 1e-6 * side,
+                "node {i} u{c} = {}, homogeneous {expected}",
+                u[3 * i + c]
+            );
             far += usize::from(x[c] > 0.99 * side);
         }
     }

@@ -431,7 +431,7 @@ pub struct AnalysisSpec {
     #[serde(rename = "type", default)]
     pub kind: AnalysisKind,
     /// `linear`, `nonlinear`, or a list of both to run each (results in subdirectories).
-    /// Linear analysis of a Neo-Hookean material uses its linearization at rest.
+    /// Linear analysis of a Neo-Hookean or rubber material uses its linearization at rest.
     #[serde(default = "default_models")]
     pub model: OneOrMany<AnalysisModel>,
     /// Load increments for nonlinear analyses.
