@@ -12,7 +12,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tetfem_assembly::{Assembler, DofMap, ElementOrder, FollowerPressure, PressureFaces};
-use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
+use tetfem_material::{Lame, Material};
 use tetfem_mesh::{box_mesh, BoxSplit, MeshReport, QuadraticNodes, Region, Side, TetMesh};
 use tetfem_solve::memory::SystemEstimate;
 
@@ -373,8 +373,10 @@ pub struct MaterialInfo {
     pub name: String,
     /// Its declared model.
     pub model: MaterialModel,
-    /// Lamé constants.
+    /// Lamé constants of its linearization at rest (μ₀, and λ = κ − 2μ₀/3).
     pub lame: Lame,
+    /// The constitutive model its keys describe.
+    pub material: Arc<dyn Material>,
     /// Density, if given.
     pub density: Option<f64>,
 }
@@ -420,12 +422,11 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     let mut material_of = vec![usize::MAX; mesh.num_tets()];
     for (i, m) in scene.material.iter().enumerate() {
         let name = m.name.clone().unwrap_or_else(|| format!("material {}", i + 1));
-        let lame =
-            Lame::from_youngs_poisson(m.youngs, m.poisson).with_context(|| format!("[[material]] \"{name}\""))?;
-        if m.youngs < 1e3 {
+        let built = m.build().with_context(|| format!("[[material]] \"{name}\""))?;
+        if let Some(youngs) = m.youngs.filter(|&e| e < 1e3) {
             warnings.push(format!(
                 "material \"{name}\": E = {} Pa is below 1 kPa, softer than any gel; is the unit right (E is in pascals)?",
-                crate::validate::num(m.youngs)
+                crate::validate::num(youngs)
             ));
         }
         let tets = match &m.elements {
@@ -444,7 +445,13 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
             }
             material_of[t] = i;
         }
-        materials.push(MaterialInfo { name, model: m.model, lame, density: m.density });
+        materials.push(MaterialInfo {
+            name,
+            model: m.model,
+            lame: built.lame,
+            material: built.material,
+            density: m.density,
+        });
     }
     let gaps: Vec<usize> = (0..mesh.num_tets()).filter(|&t| material_of[t] == usize::MAX).collect();
     if !gaps.is_empty() {
@@ -675,10 +682,7 @@ pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) ->
         .materials
         .iter()
         .map(|m| -> Arc<dyn Material> {
-            let model: Arc<dyn Material> = match m.model {
-                MaterialModel::Linear => Arc::new(LinearElastic::new(m.lame)),
-                MaterialModel::Neohookean => Arc::new(NeoHookean::new(m.lame)),
-            };
+            let model = Arc::clone(&m.material);
             match analysis {
                 AnalysisModel::Linear => Arc::new(model.linearized()),
                 AnalysisModel::Nonlinear => model,
@@ -689,4 +693,57 @@ pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) ->
         None => Assembler::with_materials(&data.mesh, models, setup.material_of.clone())?,
         Some(q) => Assembler::quadratic(&data.mesh, q, models, setup.material_of.clone())?,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+    use tetfem_material::{Compressibility, MooneyRivlin, Ogden, Yeoh};
+
+    /// Builds the setup of a one-material box scene whose `[[material]]` body is `keys`.
+    fn built(keys: &str) -> Arc<dyn Material> {
+        let text = format!(
+            "[mesh]\nbox = {{ vertices = [2, 2, 2], spacing = 0.1 }}\n[selection.left]\nside = \"x_min\"\n\
+             [[material]]\n{keys}\n[[fix]]\nselection = \"left\"\n"
+        );
+        let scene = Scene::parse(&text, "test.toml").unwrap();
+        let data = build_mesh(&scene, Path::new(".")).unwrap();
+        let setup = build_setup(&scene, &data, Path::new(".")).unwrap();
+        Arc::clone(&setup.materials[0].material)
+    }
+
+    #[test]
+    fn each_rubber_scene_builds_the_model_its_keys_name() {
+        let f = Matrix3::new(1.3, 0.1, 0.0, -0.05, 0.9, 0.02, 0.0, 0.1, 0.85);
+        let cases: [(&str, Box<dyn Material>); 4] = [
+            (
+                "model = \"mooney_rivlin\"\nc10 = 1.2e5\nc01 = 3e4\npoisson = 0.49",
+                Box::new(MooneyRivlin::new(1.2e5, 3e4, Compressibility::Poisson(0.49)).unwrap()),
+            ),
+            (
+                "model = \"yeoh\"\nc10 = 5.1e3\nc20 = 150\nc30 = 2\nbulk = 1.02e7",
+                Box::new(Yeoh::new(5.1e3, 150.0, 2.0, Compressibility::Bulk(1.02e7)).unwrap()),
+            ),
+            (
+                "model = \"yeoh\"\nc10 = 5.1e3\nbulk = 1.02e7",
+                Box::new(Yeoh::new(5.1e3, 0.0, 0.0, Compressibility::Bulk(1.02e7)).unwrap()),
+            ),
+            (
+                "model = \"ogden\"\nmu = [4e5, 3e3, -1e4]\nalpha = [1.3, 5, -2]\npoisson = 0.45",
+                Box::new(Ogden::new(&[4e5, 3e3, -1e4], &[1.3, 5.0, -2.0], Compressibility::Poisson(0.45)).unwrap()),
+            ),
+        ];
+        for (keys, direct) in cases {
+            let m = built(keys);
+            let (a, b) = (m.energy_density(&f), direct.energy_density(&f));
+            assert!(b.abs() > 1.0, "{keys}: the strain is large enough to tell models apart");
+            assert_eq!(a, b, "{keys}");
+            assert_eq!(m.linearized().lame(), direct.linearized().lame(), "{keys}");
+        }
+        // The defaults differ from a given C₂₀: the Yeoh keys are not ignored.
+        let with = built("model = \"yeoh\"\nc10 = 5.1e3\nc20 = 150\nbulk = 1.02e7");
+        let without = built("model = \"yeoh\"\nc10 = 5.1e3\nbulk = 1.02e7");
+        assert!((with.energy_density(&f) - without.energy_density(&f)).abs() > 1.0);
+    }
 }
