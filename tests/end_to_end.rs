@@ -259,3 +259,37 @@ tetgen = true
     assert_eq!(b["iterations"], r["newton_iterations"]);
     assert_eq!(b["free_dofs"], r["free_dofs"]);
 }
+
+/// Issue 10 item 7 through the binary: the 10×4×4 Neo-Hookean beam with node forces from
+/// 1e-9 N to 100 N, one load step each. Every run exits 0, converged, in at most 15 Newton
+/// iterations; −0.1 N and −1e-6 N used to exit 2.
+#[test]
+fn neohookean_beam_converges_for_node_forces_over_eleven_orders_of_magnitude() {
+    for k in -9..=2 {
+        let force = format!("--node-force=-1e{k}");
+        let (dir, output) =
+            run_beam(&format!("sweep{k}"), &["--vertices", "10", "4", "4", "--model", "neohookean", &force]);
+        assert_eq!(output.status.code(), Some(0), "{force}: {}", String::from_utf8_lossy(&output.stderr));
+        let s = summary(&dir, "summary.json");
+        assert_eq!(s["status"]["status"], "converged", "{force}");
+        let iterations = s["iterations"].as_u64().unwrap();
+        assert!(iterations <= 15, "{force}: {iterations} Newton iterations");
+    }
+}
+
+/// Issue 10 item 2 through the binary: a finite but overflowing force is computed and
+/// reported as not converged (exit 2, files marked), never as a solution; a non-finite one
+/// is refused before any work (exit 1).
+#[test]
+fn overflowing_and_non_finite_forces_are_never_a_solution() {
+    let (dir, output) =
+        run_beam("force-1e160", &["--vertices", "5", "3", "3", "--model", "neohookean", "--node-force=1e160"]);
+    assert_eq!(output.status.code(), Some(2), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(!dir.join("summary.json").exists());
+    let s = summary(&dir, "summary.unconverged.json");
+    assert_eq!(s["status"]["status"], "not_converged");
+    let (dir, output) = run_beam("force-inf", &["--vertices", "5", "3", "3", "--node-force=inf"]);
+    assert_eq!(output.status.code(), Some(1), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--node-force inf"));
+    assert!(!dir.exists(), "a refused run leaves nothing behind");
+}
