@@ -182,7 +182,7 @@ fn check_corners<'a>(
             if let Some(c) = bad {
                 let what =
                     if c.is_finite() { "beyond the range of a binary STL's 32-bit floats" } else { "not finite" };
-                let msg = format!("stl: vertex {i} has the coordinate {c}, {what}");
+                let msg = format!("stl: vertex {i} has the coordinate {c:e}, {what}");
                 return Err(io::Error::new(io::ErrorKind::InvalidInput, msg));
             }
         }

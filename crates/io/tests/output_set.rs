@@ -96,9 +96,13 @@ fn a_second_set_in_a_held_folder_is_refused_with_the_holders_pid() {
     assert!(text.contains(&format!("another tetfem (process {pid})")), "{text}");
     assert!(text.starts_with(&format!("{}: ", dir.display())), "{text}");
     drop(set);
-    // Released with its holder.
-    OutputSet::begin(&dir).unwrap();
-    std::fs::remove_dir_all(&dir).unwrap();
+    // Released with its holder, and a set dropped before its commit removes the folder and
+    // lock file it made.
+    assert!(!dir.exists());
+    let again = OutputSet::begin(&dir).unwrap();
+    assert!(dir.join(tetfem_io::LOCK_FILE).exists());
+    drop(again);
+    assert!(!dir.exists());
 }
 
 #[cfg(unix)]

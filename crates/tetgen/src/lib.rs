@@ -146,7 +146,7 @@ pub fn tetrahedralize(
     // TetMesh::new's own errors would puzzle whoever gave a surface: say that TetGen's mesh is at
     // fault, unless the surface's own scale is (its tets' volumes leave the range of f64 tetfem uses).
     TetMesh::new(out_points, tets).map(|(mesh, _)| mesh).map_err(|e| match e {
-        MeshError::VolumeOutOfRange { .. } => e,
+        MeshError::VolumeOutOfRange { .. } | MeshError::ScaleOutOfRange { .. } => e,
         _ => MeshError::TetgenFailed { message: format!("its mesh is unusable ({e})") },
     })
 }

@@ -170,7 +170,10 @@ fn volumes_beyond_what_tetfem_computes_with_are_refused() {
         let volume = size * size * size;
         let switches = TetgenOptions { quality: Some(1.414), max_volume: Some(0.01 * volume) };
         let err = tetrahedralize(&v, &t, &switches).unwrap_err();
-        assert!(matches!(err, MeshError::VolumeOutOfRange { .. }), "{size}: {err:?}");
+        assert!(
+            matches!(err, MeshError::VolumeOutOfRange { .. } | MeshError::ScaleOutOfRange { .. }),
+            "{size}: {err:?}"
+        );
     }
 }
 

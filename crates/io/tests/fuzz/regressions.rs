@@ -79,7 +79,7 @@ fn writers_refuse_what_the_readers_would_refuse() {
     let err = write_stl_binary(&mut out, &p, &[[0, 2, 1]]).unwrap_err();
     assert_eq!(
         (err.kind(), err.to_string().as_str()),
-        (InvalidInput, "stl: vertex 2 has the coordinate 1000000000000000000000000000000000000000, beyond the range of a binary STL's 32-bit floats")
+        (InvalidInput, "stl: vertex 2 has the coordinate 1e39, beyond the range of a binary STL's 32-bit floats")
     );
     assert!(out.is_empty());
     // The largest f32 itself is written and read back.
