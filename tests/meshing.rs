@@ -32,8 +32,10 @@ fn info(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-fn max_displacement(scene: &str) -> (f64, serde_json::Value) {
-    let dir = tmp(scene);
+/// Runs `scene` into an output folder of its own for `test`: tests run in parallel, and
+/// two of them run the same scene.
+fn max_displacement(test: &str, scene: &str) -> (f64, serde_json::Value) {
+    let dir = tmp(&format!("{test}-{scene}"));
     let path = repo().join("data/scenes").join(scene);
     ok(tetfem(&["run", "--quiet", path.to_str().unwrap(), "--out", dir.to_str().unwrap()]));
     let s: serde_json::Value =
@@ -44,8 +46,8 @@ fn max_displacement(scene: &str) -> (f64, serde_json::Value) {
 
 #[test]
 fn stl_by_voxels_matches_the_box_mesh() {
-    let (boxed, _) = max_displacement("stl_bar_box.toml");
-    let (voxels, s) = max_displacement("stl_bar_voxels.toml");
+    let (boxed, _) = max_displacement("voxels", "stl_bar_box.toml");
+    let (voxels, s) = max_displacement("voxels", "stl_bar_voxels.toml");
     // The voxel grid is padded by one voxel, which mirrors the cube split against the box
     // mesh's: the same bar with mirrored tets, so the tips agree well within 1e-3 though not
     // to roundoff.
@@ -57,8 +59,8 @@ fn stl_by_voxels_matches_the_box_mesh() {
 #[cfg(feature = "tetgen")]
 #[test]
 fn stl_by_tetgen_matches_the_box_mesh_within_discretization_error() {
-    let (boxed, _) = max_displacement("stl_bar_box.toml");
-    let (tetgen, s) = max_displacement("stl_bar_tetgen.toml");
+    let (boxed, _) = max_displacement("tetgen", "stl_bar_box.toml");
+    let (tetgen, s) = max_displacement("tetgen", "stl_bar_tetgen.toml");
     let diff = (tetgen - boxed).abs() / boxed;
     eprintln!("TetGen bar: {tetgen} m against the box mesh's {boxed} m ({:.2} %)", 100.0 * diff);
     // Both are P1 meshes of about 4 elements through the depth, which lock in bending
