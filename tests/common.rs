@@ -21,3 +21,22 @@ pub fn out_dir(group: &str, name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }
+
+/// A scene that checks and runs: a 4×2×2-vertex linear box clamped at x = 0, loaded at
+/// x = max; tests edit it into bad ones.
+pub const SMALL_SCENE: &str = r#"[mesh]
+box = { vertices = [4, 2, 2], spacing = 0.1 }
+[selection.left]
+side = "x_min"
+[selection.right]
+side = "x_max"
+[[material]]
+model = "linear"
+youngs = 1e6
+poisson = 0.3
+[[fix]]
+selection = "left"
+[[load]]
+selection = "right"
+node_force = [0, 0, -1]
+"#;

@@ -198,23 +198,7 @@ fn run_text_in(name: &str, text: &str) -> (PathBuf, Output) {
     (dir, out)
 }
 
-const GOOD: &str = r#"
-[mesh]
-box = { vertices = [4, 2, 2], spacing = 0.1 }
-[selection.left]
-side = "x_min"
-[selection.right]
-side = "x_max"
-[[material]]
-model = "linear"
-youngs = 1e6
-poisson = 0.3
-[[fix]]
-selection = "left"
-[[load]]
-selection = "right"
-node_force = [0, 0, -1]
-"#;
+const GOOD: &str = crate::common::SMALL_SCENE;
 
 fn assert_error(name: &str, text: &str, needles: &[&str]) {
     let out = run_text(name, text);

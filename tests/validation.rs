@@ -7,22 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 /// A scene that checks and runs (16 vertices, linear).
-const BASE: &str = r#"[mesh]
-box = { vertices = [4, 2, 2], spacing = 0.1 }
-[selection.left]
-side = "x_min"
-[selection.right]
-side = "x_max"
-[[material]]
-model = "linear"
-youngs = 1e6
-poisson = 0.3
-[[fix]]
-selection = "left"
-[[load]]
-selection = "right"
-node_force = [0, 0, -1]
-"#;
+const BASE: &str = crate::common::SMALL_SCENE;
 
 /// A bad scene: its name, its text, what its message must hold, and the files it needs.
 type BadScene<'a> = (&'a str, String, Vec<&'a str>, Vec<(&'a str, &'a str)>);
