@@ -89,6 +89,15 @@ impl Material for MooneyRivlin {
     fn linearized(&self) -> LinearElastic {
         rubber::linearized(self.initial_shear_modulus(), self.volumetric.kappa)
     }
+
+    /// The isochoric part (this model with κ = 0) and U(J) = κ/2 ((J² − 1)/2 − ln J).
+    fn volumetric_split(&self) -> Option<crate::VolumetricSplit> {
+        let shear = Self { volumetric: Volumetric { kappa: 0.0 }, ..*self };
+        Some(crate::VolumetricSplit {
+            shear: std::sync::Arc::new(shear),
+            volumetric: crate::VolumetricEnergy::Rubber { kappa: self.volumetric.kappa },
+        })
+    }
 }
 
 /// Yeoh rubber, a cubic in the first isochoric invariant plus the volumetric part:
@@ -178,6 +187,15 @@ impl Material for Yeoh {
     /// Shear modulus μ₀ = 2 C₁₀ and λ = κ − 2μ₀/3.
     fn linearized(&self) -> LinearElastic {
         rubber::linearized(self.initial_shear_modulus(), self.volumetric.kappa)
+    }
+
+    /// The isochoric part (this model with κ = 0) and U(J) = κ/2 ((J² − 1)/2 − ln J).
+    fn volumetric_split(&self) -> Option<crate::VolumetricSplit> {
+        let shear = Self { volumetric: Volumetric { kappa: 0.0 }, ..*self };
+        Some(crate::VolumetricSplit {
+            shear: std::sync::Arc::new(shear),
+            volumetric: crate::VolumetricEnergy::Rubber { kappa: self.volumetric.kappa },
+        })
     }
 }
 

@@ -6,12 +6,14 @@ mod linear;
 mod neohookean;
 mod ogden;
 mod rubber;
+mod volumetric;
 
 pub use invariant::{MooneyRivlin, Yeoh};
 pub use linear::LinearElastic;
 pub use neohookean::NeoHookean;
 pub use ogden::Ogden;
 pub use rubber::Compressibility;
+pub use volumetric::{VolumetricEnergy, VolumetricSplit};
 
 use nalgebra::{Matrix3, SMatrix};
 
@@ -161,6 +163,13 @@ pub trait Material: Send + Sync {
     /// uses: the [`LinearElastic`] whose ∂P/∂F is this model's at F = I (the model itself
     /// for a linear one), so both give the same stress to first order in F − I.
     fn linearized(&self) -> LinearElastic;
+
+    /// The model as Ψ(F) = Ψₛ(F) + U(δ(F)), its bulk part U separated, for the mixed
+    /// (locking-free) formulations; `None` for a model that has no such split, which those
+    /// formulations then refuse.
+    fn volumetric_split(&self) -> Option<VolumetricSplit> {
+        None
+    }
 }
 
 /// The isotropic small-strain tensor μ(δik δjl + δil δjk) + λ δij δkl in vec form.
@@ -184,3 +193,5 @@ pub(crate) fn isotropic_tangent(lame: Lame) -> Matrix9 {
 mod tests;
 #[cfg(test)]
 mod tests_rubber;
+#[cfg(test)]
+mod tests_volumetric;

@@ -46,4 +46,12 @@ impl Material for LinearElastic {
     fn linearized(&self) -> LinearElastic {
         *self
     }
+
+    /// Ψₛ = μ ε:ε (this model with λ = 0) and U = λ/2 (tr ε)².
+    fn volumetric_split(&self) -> Option<crate::VolumetricSplit> {
+        Some(crate::VolumetricSplit {
+            shear: std::sync::Arc::new(LinearElastic::new(Lame { mu: self.lame.mu, lambda: 0.0 })),
+            volumetric: crate::VolumetricEnergy::Quadratic { lambda: self.lame.lambda },
+        })
+    }
 }

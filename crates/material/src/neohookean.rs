@@ -134,4 +134,13 @@ impl Material for NeoHookean {
     fn linearized(&self) -> LinearElastic {
         LinearElastic::new(self.lame)
     }
+
+    /// Ψₛ = μ/2 (tr FᵀF − 3) − μ ln J (this model with λ = 0) and U = λ/2 (ln J)²: the
+    /// split that moves all of λ, the modulus that locks, into U.
+    fn volumetric_split(&self) -> Option<crate::VolumetricSplit> {
+        Some(crate::VolumetricSplit {
+            shear: std::sync::Arc::new(NeoHookean::new(Lame { mu: self.lame.mu, lambda: 0.0 })),
+            volumetric: crate::VolumetricEnergy::LogSquared { lambda: self.lame.lambda },
+        })
+    }
 }

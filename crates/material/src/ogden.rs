@@ -256,4 +256,13 @@ impl Material for Ogden {
     fn linearized(&self) -> LinearElastic {
         rubber::linearized(self.initial_shear_modulus(), self.volumetric.kappa)
     }
+
+    /// The isochoric part (this model with κ = 0) and U(J) = κ/2 ((J² − 1)/2 − ln J).
+    fn volumetric_split(&self) -> Option<crate::VolumetricSplit> {
+        let shear = Self { volumetric: Volumetric { kappa: 0.0 }, ..*self };
+        Some(crate::VolumetricSplit {
+            shear: std::sync::Arc::new(shear),
+            volumetric: crate::VolumetricEnergy::Rubber { kappa: self.volumetric.kappa },
+        })
+    }
 }
