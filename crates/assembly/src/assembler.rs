@@ -1,4 +1,5 @@
 use crate::element::{deformation_gradient, element_force, element_stiffness, TetRest};
+use crate::mixed::{self, Formulation, NodalState, NodalVolumes};
 use crate::pattern::BlockPattern;
 use crate::quadratic;
 use crate::AssemblyError;
@@ -7,7 +8,7 @@ use rayon::prelude::*;
 use sprs::CsMat;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
-use tetfem_material::{Material, MaterialError};
+use tetfem_material::{Material, MaterialError, VolumetricSplit};
 use tetfem_mesh::{QuadraticNodes, TetMesh};
 
 /// Elements per task in the deterministic energy sum: chunk boundaries must not depend on
@@ -111,6 +112,14 @@ pub struct Assembler {
     topology: Topology,
     pattern_id: u64,
     rest_positions: Vec<f64>,
+    mixed: Option<MixedData>,
+}
+
+/// What the mixed formulation adds: each material's split and, for 4-node tets, the
+/// vertex volumes.
+struct MixedData {
+    splits: Vec<VolumetricSplit>,
+    nodal: Option<NodalVolumes>,
 }
 
 impl std::fmt::Debug for Assembler {
@@ -120,6 +129,7 @@ impl std::fmt::Debug for Assembler {
             .field("nodes", &self.num_nodes())
             .field("order", &self.order())
             .field("materials", &self.materials.len())
+            .field("formulation", &self.formulation())
             .finish()
     }
 }
@@ -150,6 +160,7 @@ impl Assembler {
             topology: Topology::Linear(pattern),
             pattern_id: NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed),
             rest_positions: mesh.vertices().iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
+            mixed: None,
         })
     }
 
@@ -184,6 +195,7 @@ impl Assembler {
             topology: Topology::Quadratic { elements, pattern },
             pattern_id: NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed),
             rest_positions: nodes.positions(mesh).iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
+            mixed: None,
         })
     }
 
@@ -210,6 +222,67 @@ impl Assembler {
             .map(|t| TetRest::new(t.map(|i| v[i])).expect("a validated TetMesh has no degenerate tets"))
             .collect();
         Ok((rest, material_of.into_iter().map(|m| m as u32).collect()))
+    }
+
+    /// The same elements with `formulation`: [`Formulation::Mixed`] replaces each
+    /// material's pointwise bulk energy by its patch-averaged form (see
+    /// [`Formulation`]); for 4-node tets it widens the stiffness pattern to the mesh's
+    /// two-ring. Matrices from [`new_stiffness`](Self::new_stiffness) made before do not
+    /// fit the result.
+    ///
+    /// # Errors
+    /// [`AssemblyError::MaterialAssignment`] if a material has no
+    /// [`volumetric_split`](Material::volumetric_split).
+    pub fn with_formulation(mut self, formulation: Formulation) -> Result<Self, AssemblyError> {
+        if formulation == self.formulation() {
+            return Ok(self);
+        }
+        if formulation == Formulation::Displacement {
+            self.mixed = None;
+            if let Topology::Linear(_) = self.topology {
+                self.topology = Topology::Linear(BlockPattern::new(self.rest_positions.len() / 3, &self.tets));
+            }
+        } else {
+            let splits = self
+                .materials
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    m.volumetric_split().ok_or_else(|| AssemblyError::MaterialAssignment {
+                        reason: format!("material {i} has no bulk/shear split, which the mixed formulation needs"),
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let nodal = match &self.topology {
+                Topology::Linear(pattern) => {
+                    let volumes = NodalVolumes::new(
+                        &self.tets,
+                        &self.rest,
+                        &self.material_of,
+                        &pattern.inc_ptr,
+                        &pattern.incidence,
+                    );
+                    let extended = BlockPattern::with_extra_neighbours(pattern.num_nodes(), &self.tets, |v, out| {
+                        volumes.neighbours(v, out)
+                    });
+                    self.topology = Topology::Linear(extended);
+                    Some(volumes)
+                }
+                Topology::Quadratic { .. } => None,
+            };
+            self.mixed = Some(MixedData { splits, nodal });
+        }
+        self.pattern_id = NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed);
+        Ok(self)
+    }
+
+    /// How the elements treat volume change.
+    pub fn formulation(&self) -> Formulation {
+        if self.mixed.is_some() {
+            Formulation::Mixed
+        } else {
+            Formulation::Displacement
+        }
     }
 
     /// The elements' order.
@@ -367,6 +440,9 @@ impl Assembler {
 
     fn energy_sum(&self, x: &[f64], with_roundoff: bool) -> (f64, f64) {
         assert_eq!(x.len(), self.num_dofs());
+        if let Some(mixed) = &self.mixed {
+            return self.mixed_energy_sum(mixed, x, with_roundoff);
+        }
         let density = |m: &dyn Material, f: &Matrix3<f64>| {
             let psi = m.energy_density(f);
             (psi, if with_roundoff { m.energy_density_roundoff(f, psi) } else { 0.0 })
@@ -409,6 +485,9 @@ impl Assembler {
     pub fn force(&self, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
         assert_eq!(out.len(), self.num_dofs(), "force vector length");
         assert_eq!(x.len(), self.num_dofs(), "position vector length");
+        if let Some(mixed) = &self.mixed {
+            return self.mixed_force(mixed, x, out);
+        }
         match &self.topology {
             Topology::Linear(pattern) => pattern.assemble_vector(&self.tets, out, |e, fe| {
                 let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
@@ -461,6 +540,9 @@ impl Assembler {
         assert_eq!(k.pattern_id, self.pattern_id, "stiffness matrix from another assembler");
         assert_eq!(x.len(), self.num_dofs(), "position vector length");
         let values = k.matrix.data_mut();
+        if let Some(mixed) = &self.mixed {
+            return self.mixed_stiffness(mixed, x, values);
+        }
         match &self.topology {
             Topology::Linear(pattern) => pattern.assemble_matrix(&self.tets, values, |e, ke| {
                 let f = deformation_gradient(&self.rest[e], self.element_positions(x, e));
@@ -487,5 +569,179 @@ impl Assembler {
     ) -> Vec<T> {
         assert_eq!(x.len(), self.num_dofs());
         (0..self.tets.len()).into_par_iter().map(|e| f(e, &self.deformation_gradient(x, e), self.material(e))).collect()
+    }
+}
+
+/// Σ f(i) over i < n (values and rounding bounds), in chunks whose boundaries do not depend
+/// on the thread count, so the bits do not either.
+fn fixed_order_sum(n: usize, f: impl Fn(usize) -> (f64, f64) + Sync) -> (f64, f64) {
+    let chunks: Vec<(f64, f64)> = (0..n)
+        .into_par_iter()
+        .step_by(ENERGY_CHUNK)
+        .map(|start| (start..(start + ENERGY_CHUNK).min(n)).map(&f).fold((0.0, 0.0), |s, t| (s.0 + t.0, s.1 + t.1)))
+        .collect();
+    chunks.iter().fold((0.0, 0.0), |s, t| (s.0 + t.0, s.1 + t.1))
+}
+
+/// The mixed formulation's kernels (see [`Formulation`]).
+impl Assembler {
+    fn split<'a>(&self, mixed: &'a MixedData, e: usize) -> &'a VolumetricSplit {
+        &mixed.splits[self.material_of[e] as usize]
+    }
+
+    fn nodal_state(&self, mixed: &MixedData, volumes: &NodalVolumes, x: &[f64]) -> NodalState {
+        NodalState::new(volumes, &self.rest, &mixed.splits, &self.material_of, |e| self.element_positions(x, e))
+    }
+
+    /// The volume nodes' pressures, or the error naming a tet of the first volume node
+    /// whose averaged volume is inadmissible.
+    fn nodal_pressures(
+        &self,
+        mixed: &MixedData,
+        volumes: &NodalVolumes,
+        state: &NodalState,
+    ) -> Result<Vec<f64>, AssemblyError> {
+        state.pressures(volumes, &mixed.splits).map_err(|(a, err)| element_error((volumes.first_element(a), err)))
+    }
+
+    fn mixed_energy_sum(&self, mixed: &MixedData, x: &[f64], with_roundoff: bool) -> (f64, f64) {
+        match (&self.topology, &mixed.nodal) {
+            (Topology::Linear(_), Some(volumes)) => {
+                let state = self.nodal_state(mixed, volumes, x);
+                let shear = fixed_order_sum(self.tets.len(), |e| {
+                    let (m, f, v) = (self.split(mixed, e).shear.as_ref(), &state.f[e], self.rest[e].volume);
+                    let psi = m.energy_density(f);
+                    (v * psi, if with_roundoff { v * m.energy_density_roundoff(f, psi) } else { 0.0 })
+                });
+                let bulk = fixed_order_sum(volumes.len(), |a| {
+                    let u = &mixed.splits[volumes.material(a)].volumetric;
+                    let (share, delta) = (volumes.rest_share(a), state.delta[a]);
+                    let energy = u.energy(delta);
+                    (share * energy, if with_roundoff { share * u.energy_roundoff(delta, energy) } else { 0.0 })
+                });
+                (shear.0 + bulk.0, shear.1 + bulk.1)
+            }
+            (Topology::Quadratic { elements, .. }, _) => fixed_order_sum(self.tets.len(), |e| {
+                let xe = Self::quadratic_positions(elements, x, e);
+                mixed::mean_dilatation_energy(&self.rest[e], self.split(mixed, e), &xe, with_roundoff)
+            }),
+            (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
+        }
+    }
+
+    fn mixed_force(&self, mixed: &MixedData, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
+        match (&self.topology, &mixed.nodal) {
+            (Topology::Linear(pattern), Some(volumes)) => {
+                let state = self.nodal_state(mixed, volumes, x);
+                let p = self.nodal_pressures(mixed, volumes, &state).inspect_err(|_| out.fill(0.0))?;
+                pattern.assemble_vector(&self.tets, out, |e, fe| {
+                    let pe = mixed::corner_mean(&p, volumes.of_element(e));
+                    mixed::nodal_element_force(&self.rest[e], self.split(mixed, e), &state.f[e], pe, fe)
+                })
+            }
+            (Topology::Quadratic { elements, pattern }, _) => pattern.assemble_vector(elements, out, |e, fe| {
+                let xe = Self::quadratic_positions(elements, x, e);
+                mixed::mean_dilatation_force(&self.rest[e], self.split(mixed, e), &xe, fe)
+            }),
+            (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
+        }
+        .map_err(element_error)
+    }
+
+    fn mixed_stiffness(&self, mixed: &MixedData, x: &[f64], values: &mut [f64]) -> Result<(), AssemblyError> {
+        match (&self.topology, &mixed.nodal) {
+            (Topology::Linear(pattern), Some(volumes)) => {
+                let state = self.nodal_state(mixed, volumes, x);
+                let fail = |values: &mut [f64], err| {
+                    values.par_chunks_mut(1 << 16).for_each(|c| c.fill(0.0));
+                    Err(err)
+                };
+                let p = match self.nodal_pressures(mixed, volumes, &state) {
+                    Ok(p) => p,
+                    Err(err) => return fail(values, err),
+                };
+                let coefficient: Result<Vec<f64>, AssemblyError> = (0..volumes.len())
+                    .into_par_iter()
+                    .map(|a| {
+                        let u = &mixed.splits[volumes.material(a)].volumetric;
+                        u.stiffness(state.delta[a])
+                            .map(|k| k / (16.0 * volumes.rest_share(a)))
+                            .map_err(|err| element_error((volumes.first_element(a), err)))
+                    })
+                    .collect();
+                let coefficient = match coefficient {
+                    Ok(c) => c,
+                    Err(err) => return fail(values, err),
+                };
+                pattern
+                    .assemble_matrix(&self.tets, values, |e, ke| {
+                        let pe = mixed::corner_mean(&p, volumes.of_element(e));
+                        mixed::nodal_element_stiffness(&self.rest[e], self.split(mixed, e), &state.f[e], pe, ke)
+                    })
+                    .map_err(element_error)?;
+                let gradients = volumes.gradients(|e| {
+                    mixed::volume_gradient(&self.rest[e], &self.split(mixed, e).volumetric, &state.f[e])
+                });
+                volumes.add_rank_one(pattern, &coefficient, &gradients, values);
+                Ok(())
+            }
+            (Topology::Quadratic { elements, pattern }, _) => pattern
+                .assemble_matrix(elements, values, |e, ke| {
+                    let xe = Self::quadratic_positions(elements, x, e);
+                    mixed::mean_dilatation_stiffness(&self.rest[e], self.split(mixed, e), &xe, ke)
+                })
+                .map_err(element_error),
+            (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
+        }
+    }
+
+    /// Per element, the pressure p = U'(δ̄) that the bulk part of the mixed formulation
+    /// carries (in Pa; the mean Cauchy stress of that part, positive in tension) and the
+    /// bulk energy density the element holds (J/m³ of rest volume); `None` for the
+    /// displacement formulation. For 4-node tets both are the means over the tet's
+    /// corners' vertex volumes, so the densities times the rest volumes sum to the bulk
+    /// energy.
+    ///
+    /// # Errors
+    /// [`AssemblyError::Inverted`] where an averaged volume is inadmissible.
+    ///
+    /// # Panics
+    /// If `x` has the wrong length.
+    #[track_caller]
+    pub fn pressures(&self, x: &[f64]) -> Result<Option<Vec<(f64, f64)>>, AssemblyError> {
+        assert_eq!(x.len(), self.num_dofs(), "position vector length");
+        let Some(mixed) = &self.mixed else { return Ok(None) };
+        let per_element = match (&self.topology, &mixed.nodal) {
+            (Topology::Linear(_), Some(volumes)) => {
+                let state = self.nodal_state(mixed, volumes, x);
+                let p = self.nodal_pressures(mixed, volumes, &state)?;
+                let u: Vec<f64> = (0..volumes.len())
+                    .into_par_iter()
+                    .map(|a| mixed.splits[volumes.material(a)].volumetric.energy(state.delta[a]))
+                    .collect();
+                (0..self.tets.len())
+                    .into_par_iter()
+                    .map(|e| {
+                        let corners = volumes.of_element(e);
+                        (mixed::corner_mean(&p, corners), mixed::corner_mean(&u, corners))
+                    })
+                    .collect()
+            }
+            (Topology::Quadratic { elements, .. }, _) => (0..self.tets.len())
+                .into_par_iter()
+                .map(|e| {
+                    let u = &self.split(mixed, e).volumetric;
+                    let delta = mixed::mean_volume_change(&self.rest[e], u, &Self::quadratic_positions(elements, x, e));
+                    u.pressure(delta).map(|p| (p, u.energy(delta))).map_err(|err| element_error((e, err)))
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+            (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
+        };
+        Ok(Some(per_element))
+    }
+
+    /// The shear/bulk split of element `e`'s material under the mixed formulation.
+    pub(crate) fn mixed_split(&self, e: usize) -> Option<&VolumetricSplit> {
+        self.mixed.as_ref().map(|m| self.split(m, e))
     }
 }

@@ -62,6 +62,13 @@ pub(crate) fn element_stiffness(
     out: &mut [f64],
 ) -> Result<(), MaterialError> {
     let c = material.first_piola_derivative(f)?;
+    stiffness_from_tangent(rest, &c, out);
+    Ok(())
+}
+
+/// K_e = V Dᵀ C D for a tangent `c` (9×9, vec(F) convention), 12×12 row-major.
+#[inline]
+pub(crate) fn stiffness_from_tangent(rest: &TetRest, c: &tetfem_material::Matrix9, out: &mut [f64]) {
     let g = rest.grads();
     // cd[r][3b + k] = Σ_l C[r, vec(k, l)] g_b,l
     let mut cd = [[0.0f64; 12]; 9];
@@ -81,5 +88,4 @@ pub(crate) fn element_stiffness(
             }
         }
     }
-    Ok(())
 }

@@ -5,6 +5,7 @@ mod assembler;
 mod dofs;
 mod element;
 mod loads;
+mod mixed;
 mod pattern;
 mod postprocess;
 mod pressure;
@@ -16,6 +17,7 @@ pub use loads::{
     body_force_load, pressure_load, pressure_load_jacobian, pressure_potential, quadratic_pressure_load,
     quadratic_pressure_load_jacobian, quadratic_surface_traction_load, reactions, surface_area, surface_traction_load,
 };
+pub use mixed::Formulation;
 pub use postprocess::{element_stresses, ElementStress};
 pub use pressure::{FollowerPressure, PressureFaces};
 
@@ -81,5 +83,7 @@ pub enum AssemblyError {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_mixed;
 #[cfg(test)]
 mod tests_quadratic;

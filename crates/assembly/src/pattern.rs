@@ -32,6 +32,17 @@ pub(crate) struct BlockPattern<const N: usize> {
 
 impl<const N: usize> BlockPattern<N> {
     pub fn new(num_nodes: usize, elements: &[[usize; N]]) -> Self {
+        Self::with_extra_neighbours(num_nodes, elements, |_, _| {})
+    }
+
+    /// As [`new`](Self::new), with more couplings than the elements make: `extra(v, out)`
+    /// pushes further neighbours of node `v` (the relation must be symmetric), as a
+    /// formulation whose energy couples nodes across patches of elements needs.
+    pub fn with_extra_neighbours(
+        num_nodes: usize,
+        elements: &[[usize; N]],
+        extra: impl Fn(usize, &mut Vec<u32>) + Sync,
+    ) -> Self {
         let mut inc_ptr = vec![0usize; num_nodes + 1];
         for el in elements {
             for &v in el {
@@ -56,6 +67,7 @@ impl<const N: usize> BlockPattern<N> {
                 for &(e, _) in &incidence[inc_ptr[v]..inc_ptr[v + 1]] {
                     nbrs.extend(elements[e as usize].iter().map(|&w| w as u32));
                 }
+                extra(v, &mut nbrs);
                 nbrs.sort_unstable();
                 nbrs.dedup();
                 nbrs

@@ -2,7 +2,7 @@
 
 use crate::{Assembler, AssemblyError};
 use nalgebra::{Matrix3, SymmetricEigen};
-use tetfem_material::{Material, MaterialError};
+use tetfem_material::{Material, MaterialError, VolumetricSplit};
 
 /// Iteration cap of the 3×3 symmetric eigensolver; it converges in a few sweeps, and the
 /// cap turns a pathological input into an error instead of an endless loop.
@@ -44,8 +44,18 @@ pub struct ElementStress {
 /// If `positions` does not have [`Assembler::num_dofs`] entries.
 #[track_caller]
 pub fn element_stresses(asm: &Assembler, positions: &[f64]) -> Result<Vec<ElementStress>, AssemblyError> {
+    // Under the mixed formulation the bulk part of the stress is the averaged pressure's,
+    // p ∂δ/∂F, not the pointwise one the material would give.
+    let mixed = asm.pressures(positions)?;
     asm.map_elements(positions, |element, f, material| {
-        element_stress(f, material).map_err(|err| match err {
+        let stress = match (&mixed, asm.mixed_split(element)) {
+            (Some(pressures), Some(split)) => {
+                let (pressure, bulk_energy) = pressures[element];
+                mixed_stress(f, split, pressure, bulk_energy)
+            }
+            _ => element_stress(f, material),
+        };
+        stress.map_err(|err| match err {
             StressError::Material(MaterialError::Inverted { j }) => AssemblyError::Inverted { element, j },
             StressError::Material(source) => AssemblyError::Material { element, source },
             StressError::NonFinite => AssemblyError::NonFiniteStress { element },
@@ -68,17 +78,46 @@ impl From<MaterialError> for StressError {
 }
 
 fn element_stress(f: &Matrix3<f64>, material: &dyn Material) -> Result<ElementStress, StressError> {
+    admissible(f, material)?;
+    let p = material.first_piola(f)?;
+    stress_measures(f, p, material.is_linear(), material.energy_density(f))
+}
+
+/// The mixed formulation's stress: the shear part's at F plus the averaged pressure's.
+fn mixed_stress(
+    f: &Matrix3<f64>,
+    split: &VolumetricSplit,
+    pressure: f64,
+    bulk_energy: f64,
+) -> Result<ElementStress, StressError> {
+    let shear = split.shear.as_ref();
+    admissible(f, shear)?;
+    let p = shear.first_piola(f)? + split.volumetric.volume_change_gradient(f) * pressure;
+    stress_measures(f, p, shear.is_linear(), shear.energy_density(f) + bulk_energy)
+}
+
+/// The small-strain model is defined for any F (its stress does not need J), so a huge
+/// linear load that folds an element still gets its stresses reported.
+fn admissible(f: &Matrix3<f64>, material: &dyn Material) -> Result<(), StressError> {
     let j = f.determinant();
-    // The small-strain model is defined for any F (its stress does not need J), so a
-    // huge linear load that folds an element still gets its stresses reported.
     if j.is_nan() || (j <= 0.0 && !material.is_linear()) {
         return Err(MaterialError::Inverted { j }.into());
     }
-    let p = material.first_piola(f)?;
+    Ok(())
+}
+
+fn stress_measures(
+    f: &Matrix3<f64>,
+    p: Matrix3<f64>,
+    linear: bool,
+    energy_density: f64,
+) -> Result<ElementStress, StressError> {
+    let j = f.determinant();
+    let material_is_linear = linear;
     // Small-strain theory does not tell the reference from the current configuration: its
     // P is the stress itself, and mixing in F would report O(ε) stresses that the model
     // does not have.
-    let sigma = if material.is_linear() { p } else { p * f.transpose() / j };
+    let sigma = if material_is_linear { p } else { p * f.transpose() / j };
     let cauchy = (sigma + sigma.transpose()) * 0.5;
     if !cauchy.iter().all(|s| s.is_finite()) {
         return Err(StressError::NonFinite);
@@ -88,7 +127,7 @@ fn element_stress(f: &Matrix3<f64>, material: &dyn Material) -> Result<ElementSt
     let eigen = SymmetricEigen::try_new(cauchy, f64::EPSILON, EIGEN_MAX_ITERATIONS).ok_or(StressError::NonFinite)?;
     let mut principal = [eigen.eigenvalues[0], eigen.eigenvalues[1], eigen.eigenvalues[2]];
     principal.sort_by(|a, b| b.total_cmp(a));
-    Ok(ElementStress { j, cauchy, von_mises, principal, energy_density: material.energy_density(f) })
+    Ok(ElementStress { j, cauchy, von_mises, principal, energy_density })
 }
 
 #[cfg(test)]

@@ -42,7 +42,7 @@ pub(crate) fn grads(rest: &TetRest, l: &[f64; 4]) -> [Vector3<f64>; NODES] {
 
 /// F = Σ_a x_a ⊗ ∇N_a.
 #[inline]
-fn deformation_gradient_at(g: &[Vector3<f64>; NODES], x: &[Vector3<f64>; NODES]) -> Matrix3<f64> {
+pub(crate) fn deformation_gradient_at(g: &[Vector3<f64>; NODES], x: &[Vector3<f64>; NODES]) -> Matrix3<f64> {
     let mut f = Matrix3::zeros();
     for a in 0..NODES {
         f += x[a] * g[a].transpose();
@@ -104,31 +104,36 @@ pub(crate) fn element_stiffness(
     x: &[Vector3<f64>; NODES],
     out: &mut [f64],
 ) -> Result<(), MaterialError> {
-    const M: usize = 3 * NODES;
     out.fill(0.0);
     let w = rest.volume / 4.0;
     for l in &POINTS {
         let g = grads(rest, l);
         let c = material.first_piola_derivative(&deformation_gradient_at(&g, x))?;
-        // cd[r][3b + k] = Σ_l C[r, vec(k, l)] g_b,l
-        let mut cd = [[0.0f64; M]; 9];
-        for (r, row) in cd.iter_mut().enumerate() {
-            for b in 0..NODES {
-                for k in 0..3 {
-                    row[3 * b + k] = (0..3).map(|m| c[(r, vec_index(k, m))] * g[b][m]).fold(0.0, |s, t| s + t);
-                }
-            }
-        }
-        for a in 0..NODES {
-            for i in 0..3 {
-                let dst = &mut out[(3 * a + i) * M..(3 * a + i + 1) * M];
-                for (col, d) in dst.iter_mut().enumerate() {
-                    *d += w * (0..3).map(|j| cd[vec_index(i, j)][col] * g[a][j]).fold(0.0, |s, t| s + t);
-                }
+        add_point_stiffness(&g, &c, w, out);
+    }
+    Ok(())
+}
+
+/// Adds w Dᵀ C D at one quadrature point with shape gradients `g` to the 30×30 `out`.
+pub(crate) fn add_point_stiffness(g: &[Vector3<f64>; NODES], c: &tetfem_material::Matrix9, w: f64, out: &mut [f64]) {
+    const M: usize = 3 * NODES;
+    // cd[r][3b + k] = Σ_l C[r, vec(k, l)] g_b,l
+    let mut cd = [[0.0f64; M]; 9];
+    for (r, row) in cd.iter_mut().enumerate() {
+        for b in 0..NODES {
+            for k in 0..3 {
+                row[3 * b + k] = (0..3).map(|m| c[(r, vec_index(k, m))] * g[b][m]).fold(0.0, |s, t| s + t);
             }
         }
     }
-    Ok(())
+    for a in 0..NODES {
+        for i in 0..3 {
+            let dst = &mut out[(3 * a + i) * M..(3 * a + i + 1) * M];
+            for (col, d) in dst.iter_mut().enumerate() {
+                *d += w * (0..3).map(|j| cd[vec_index(i, j)][col] * g[a][j]).fold(0.0, |s, t| s + t);
+            }
+        }
+    }
 }
 
 /// Consistent nodal weights of a constant body force over the element, as fractions of

@@ -1,0 +1,441 @@
+//! Mixed (locking-free) formulations: the bulk part U of each model's energy
+//! ([`VolumetricSplit`]) evaluated with a volume change averaged over a patch instead of
+//! pointwise.
+//!
+//! Both are written as a displacement-only energy, the pressure and the averaged volume
+//! having been condensed out exactly, so the force is −∂E/∂x and the tangent its Hessian:
+//! symmetric, positive definite wherever the material is stable, and checked against
+//! differences like the displacement kernels.
+//!
+//! - 10-node tets (P2–P0, the mean-dilatation element): E_e = Σ_q w_q Ψₛ(F_q) + V_e U(δ̄_e)
+//!   with δ̄_e = (1/V_e) Σ_q w_q δ(F_q), the element's mean volume change. Equivalent to a
+//!   pressure and a volume ratio constant per element, which is inf-sup stable with
+//!   quadratic displacements.
+//! - 4-node tets (the averaged nodal volume tet of Bonet and Burton): each vertex a owns a
+//!   quarter of the rest volume of its tets, S_a/4 with S_a = Σ_{e∋a} V_e, and its
+//!   volume change δ̄_a = Σ_{e∋a} V_e δ(F_e) / S_a; E = Σ_e V_e Ψₛ(F_e) + Σ_a (S_a/4) U(δ̄_a).
+//!   One volume constraint per vertex instead of one per tet (about five per vertex) is
+//!   what removes the locking. A vertex where tets of several materials meet carries one
+//!   volume per material, so each material's constraint averages only over itself. The
+//!   tangent's term U''(δ̄_a)/(4 S_a) ĝ_a ĝ_aᵀ, with ĝ_a = ∂(S_a δ̄_a)/∂x, couples every
+//!   pair of vertices of a's patch: the stiffness pattern is the two-ring of the mesh.
+
+use crate::element::{deformation_gradient, stiffness_from_tangent, TetRest};
+use crate::pattern::BlockPattern;
+use crate::quadratic;
+use nalgebra::{Matrix3, SVector, Vector3};
+use rayon::prelude::*;
+use tetfem_material::{MaterialError, VolumetricEnergy, VolumetricSplit};
+
+/// How the elements treat volume change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Formulation {
+    /// Displacement only: every quadrature point carries its own volume change. Locks
+    /// (is far too stiff) as ν → 0.5, badly for 4-node tets, mildly for 10-node tets.
+    #[default]
+    Displacement,
+    /// The bulk part of the energy sees a volume change averaged over a patch (per
+    /// element for 10-node tets, per vertex for 4-node tets): no volumetric locking. Every
+    /// material must have a [`VolumetricSplit`].
+    Mixed,
+}
+
+impl Formulation {
+    /// The scene-file name: `displacement` or `mixed`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Formulation::Displacement => "displacement",
+            Formulation::Mixed => "mixed",
+        }
+    }
+}
+
+/// The vertex volumes of the averaged nodal volume tet: one "volume node" per (vertex,
+/// material) pair, with the tets that share it and the vertices they couple.
+#[derive(Debug, Clone)]
+pub(crate) struct NodalVolumes {
+    /// S_a = Σ_{e∋a} V_e per volume node.
+    rest_sum: Vec<f64>,
+    /// The material of each volume node.
+    material: Vec<u32>,
+    /// CSR offsets of `elems`.
+    elem_ptr: Vec<usize>,
+    /// Tets of each volume node, increasing.
+    elems: Vec<u32>,
+    /// Volume node of each corner of each tet.
+    of_element: Vec<[u32; 4]>,
+    /// CSR offsets of `patch`.
+    patch_ptr: Vec<usize>,
+    /// Vertices of each volume node's tets, sorted.
+    patch: Vec<u32>,
+    /// For entry k of `elems` and local corner b: position of that corner's vertex in the
+    /// volume node's patch (relative to `patch_ptr`), at `4k + b`.
+    slots: Vec<u32>,
+    /// CSR offsets of `touching`.
+    touch_ptr: Vec<usize>,
+    /// For each vertex: the volume nodes whose patch contains it, increasing, with the
+    /// position of the vertex in that patch.
+    touching: Vec<(u32, u32)>,
+}
+
+impl NodalVolumes {
+    /// Volume nodes of `tets` (with rest data `rest`, materials `material_of`), given the
+    /// tets incident to each vertex in increasing order (CSR `inc_ptr`, `incidence`).
+    pub fn new(
+        tets: &[[usize; 4]],
+        rest: &[TetRest],
+        material_of: &[u32],
+        inc_ptr: &[usize],
+        incidence: &[(u32, u8)],
+    ) -> Self {
+        let num_vertices = inc_ptr.len() - 1;
+        let mut rest_sum = Vec::new();
+        let mut material = Vec::new();
+        let mut elem_ptr = vec![0];
+        let mut elems = Vec::new();
+        let mut of_element = vec![[u32::MAX; 4]; tets.len()];
+        let mut mats: Vec<u32> = Vec::new();
+        for v in 0..num_vertices {
+            let inc = &incidence[inc_ptr[v]..inc_ptr[v + 1]];
+            mats.clear();
+            mats.extend(inc.iter().map(|&(e, _)| material_of[e as usize]));
+            mats.sort_unstable();
+            mats.dedup();
+            for &m in &mats {
+                let id = material.len() as u32;
+                let mut sum = 0.0;
+                for &(e, local) in inc.iter().filter(|(e, _)| material_of[*e as usize] == m) {
+                    elems.push(e);
+                    sum += rest[e as usize].volume;
+                    of_element[e as usize][local as usize] = id;
+                }
+                elem_ptr.push(elems.len());
+                rest_sum.push(sum);
+                material.push(m);
+            }
+        }
+        let num_vn = material.len();
+        let patches: Vec<Vec<u32>> = (0..num_vn)
+            .into_par_iter()
+            .map(|a| {
+                let mut p: Vec<u32> = elems[elem_ptr[a]..elem_ptr[a + 1]]
+                    .iter()
+                    .flat_map(|&e| tets[e as usize].map(|w| w as u32))
+                    .collect();
+                p.sort_unstable();
+                p.dedup();
+                p
+            })
+            .collect();
+        let mut patch_ptr = Vec::with_capacity(num_vn + 1);
+        patch_ptr.push(0);
+        for p in &patches {
+            patch_ptr.push(patch_ptr.last().unwrap() + p.len());
+        }
+        let patch: Vec<u32> = patches.into_iter().flatten().collect();
+        let slots: Vec<u32> = (0..num_vn)
+            .into_par_iter()
+            .flat_map_iter(|a| {
+                let p = &patch[patch_ptr[a]..patch_ptr[a + 1]];
+                elems[elem_ptr[a]..elem_ptr[a + 1]].iter().flat_map(move |&e| {
+                    tets[e as usize].map(|w| p.binary_search(&(w as u32)).expect("corner in its patch") as u32)
+                })
+            })
+            .collect();
+        let mut touch_ptr = vec![0usize; num_vertices + 1];
+        for &w in &patch {
+            touch_ptr[w as usize + 1] += 1;
+        }
+        for v in 0..num_vertices {
+            touch_ptr[v + 1] += touch_ptr[v];
+        }
+        let mut fill = touch_ptr.clone();
+        let mut touching = vec![(0u32, 0u32); patch.len()];
+        for a in 0..num_vn {
+            for (s, &w) in patch[patch_ptr[a]..patch_ptr[a + 1]].iter().enumerate() {
+                touching[fill[w as usize]] = (a as u32, s as u32);
+                fill[w as usize] += 1;
+            }
+        }
+        NodalVolumes { rest_sum, material, elem_ptr, elems, of_element, patch_ptr, patch, slots, touch_ptr, touching }
+    }
+
+    /// Number of volume nodes.
+    pub fn len(&self) -> usize {
+        self.material.len()
+    }
+
+    /// The vertices that share a volume node with vertex `v` (the pattern's extra
+    /// couplings), pushed onto `out`.
+    pub fn neighbours(&self, v: usize, out: &mut Vec<u32>) {
+        for &(a, _) in &self.touching[self.touch_ptr[v]..self.touch_ptr[v + 1]] {
+            let a = a as usize;
+            out.extend_from_slice(&self.patch[self.patch_ptr[a]..self.patch_ptr[a + 1]]);
+        }
+    }
+
+    /// The material of volume node `a`.
+    pub fn material(&self, a: usize) -> usize {
+        self.material[a] as usize
+    }
+
+    /// S_a/4, volume node `a`'s share of the rest volume.
+    pub fn rest_share(&self, a: usize) -> f64 {
+        0.25 * self.rest_sum[a]
+    }
+
+    /// The volume nodes of the corners of tet `e`.
+    pub fn of_element(&self, e: usize) -> [u32; 4] {
+        self.of_element[e]
+    }
+
+    /// δ̄_a = Σ V_e δ_e / S_a for every volume node, from the per-tet V_e δ_e, each summed in
+    /// increasing tet order.
+    pub fn averages(&self, weighted: &[f64]) -> Vec<f64> {
+        (0..self.len())
+            .into_par_iter()
+            .map(|a| {
+                self.elems[self.elem_ptr[a]..self.elem_ptr[a + 1]].iter().fold(0.0, |s, &e| s + weighted[e as usize])
+                    / self.rest_sum[a]
+            })
+            .collect()
+    }
+
+    /// A tet of volume node `a`, to name in an error.
+    pub fn first_element(&self, a: usize) -> usize {
+        self.elems[self.elem_ptr[a]] as usize
+    }
+
+    /// ĝ_a = Σ_{e∋a} V_e ∂δ_e/∂x over the patch vertices of every volume node, from each
+    /// tet's V_e ∂δ/∂F · ∇N_b (`grad_of(e)` gives the four 3-vectors).
+    pub fn gradients(&self, grad_of: impl Fn(usize) -> [Vector3<f64>; 4] + Sync) -> Vec<Vector3<f64>> {
+        let mut out = vec![Vector3::zeros(); self.patch.len()];
+        let mut chunks: Vec<&mut [Vector3<f64>]> = Vec::with_capacity(self.len());
+        let mut rest: &mut [Vector3<f64>] = &mut out;
+        for a in 0..self.len() {
+            let (head, tail) = rest.split_at_mut(self.patch_ptr[a + 1] - self.patch_ptr[a]);
+            chunks.push(head);
+            rest = tail;
+        }
+        chunks.into_par_iter().enumerate().for_each(|(a, dst)| {
+            for k in self.elem_ptr[a]..self.elem_ptr[a + 1] {
+                let g = grad_of(self.elems[k] as usize);
+                for b in 0..4 {
+                    dst[self.slots[4 * k + b] as usize] += g[b];
+                }
+            }
+        });
+        out
+    }
+
+    /// Adds Σ_a c_a ĝ_a ĝ_aᵀ to the CSR `values` of `pattern` (which must hold the volume
+    /// nodes' couplings), row vertex by row vertex in parallel; each row sums its volume
+    /// nodes in increasing order.
+    pub fn add_rank_one(
+        &self,
+        pattern: &BlockPattern<4>,
+        coefficient: &[f64],
+        gradients: &[Vector3<f64>],
+        values: &mut [f64],
+    ) {
+        let n = pattern.num_nodes();
+        let mut rows: Vec<&mut [f64]> = Vec::with_capacity(n);
+        let mut rest: &mut [f64] = values;
+        for v in 0..n {
+            let (head, tail) = rest.split_at_mut(9 * (pattern.node_ptr[v + 1] - pattern.node_ptr[v]));
+            rows.push(head);
+            rest = tail;
+        }
+        rows.into_par_iter().enumerate().for_each(|(v, dst)| {
+            let adj = &pattern.node_adj[pattern.node_ptr[v]..pattern.node_ptr[v + 1]];
+            let width = 3 * adj.len();
+            for &(a, s) in &self.touching[self.touch_ptr[v]..self.touch_ptr[v + 1]] {
+                let a = a as usize;
+                let c = coefficient[a];
+                let base = self.patch_ptr[a];
+                let gv = gradients[base + s as usize] * c;
+                for (t, &w) in self.patch[base..self.patch_ptr[a + 1]].iter().enumerate() {
+                    let col = 3 * adj.binary_search(&w).expect("volume-node coupling in the pattern");
+                    let gw = &gradients[base + t];
+                    for i in 0..3 {
+                        for k in 0..3 {
+                            dst[i * width + col + k] += gv[i] * gw[k];
+                        }
+                    }
+                }
+            }
+        });
+    }
+}
+
+/// Per-tet V_e δ(F_e), V_e Ψₛ(F_e) and the volume nodes' δ̄, p = U'(δ̄) at one state of
+/// the averaged nodal volume tet.
+pub(crate) struct NodalState {
+    /// F per tet.
+    pub f: Vec<Matrix3<f64>>,
+    /// δ̄ per volume node.
+    pub delta: Vec<f64>,
+}
+
+impl NodalState {
+    /// F of every tet and δ̄ of every volume node at `x`.
+    pub fn new(
+        volumes: &NodalVolumes,
+        rest: &[TetRest],
+        splits: &[VolumetricSplit],
+        material_of: &[u32],
+        positions: impl Fn(usize) -> [Vector3<f64>; 4] + Sync,
+    ) -> Self {
+        let f: Vec<Matrix3<f64>> =
+            (0..rest.len()).into_par_iter().map(|e| deformation_gradient(&rest[e], positions(e))).collect();
+        let weighted: Vec<f64> = (0..rest.len())
+            .into_par_iter()
+            .map(|e| rest[e].volume * splits[material_of[e] as usize].volumetric.volume_change(&f[e]))
+            .collect();
+        NodalState { f, delta: volumes.averages(&weighted) }
+    }
+
+    /// U'(δ̄_a) per volume node, or the first volume node (lowest index) where U is
+    /// undefined, with the error.
+    pub fn pressures(
+        &self,
+        volumes: &NodalVolumes,
+        splits: &[VolumetricSplit],
+    ) -> Result<Vec<f64>, (usize, MaterialError)> {
+        (0..volumes.len())
+            .into_par_iter()
+            .map(|a| splits[volumes.material(a)].volumetric.pressure(self.delta[a]).map_err(|e| (a, e)))
+            .collect()
+    }
+}
+
+/// The mean of the four corner pressures of a tet: its share of the volume nodes' U'.
+#[inline]
+pub(crate) fn corner_mean(values: &[f64], corners: [u32; 4]) -> f64 {
+    0.25 * corners.iter().fold(0.0, |s, &a| s + values[a as usize])
+}
+
+/// Force of a P1 tet under the averaged nodal volume energy: −V (Pₛ(F) + p̄ ∂δ/∂F) ∇N_b.
+pub(crate) fn nodal_element_force(
+    rest: &TetRest,
+    split: &VolumetricSplit,
+    f: &Matrix3<f64>,
+    pressure: f64,
+    out: &mut [f64],
+) -> Result<(), MaterialError> {
+    let p = split.shear.first_piola(f)? + split.volumetric.volume_change_gradient(f) * pressure;
+    for (a, g) in rest.grads().iter().enumerate() {
+        let fa = -rest.volume * (p * g);
+        out[3 * a..3 * a + 3].copy_from_slice(fa.as_slice());
+    }
+    Ok(())
+}
+
+/// The tet's local part of the averaged nodal volume tangent, V Dᵀ (Cₛ + p̄ ∂²δ/∂F²) D.
+pub(crate) fn nodal_element_stiffness(
+    rest: &TetRest,
+    split: &VolumetricSplit,
+    f: &Matrix3<f64>,
+    pressure: f64,
+    out: &mut [f64],
+) -> Result<(), MaterialError> {
+    let c = split.shear.first_piola_derivative(f)? + split.volumetric.volume_change_hessian(f) * pressure;
+    stiffness_from_tangent(rest, &c, out);
+    Ok(())
+}
+
+/// V_e ∂δ/∂F(F_e) ∇N_b for the four corners: a tet's share of its volume nodes' ĝ.
+pub(crate) fn volume_gradient(rest: &TetRest, u: &VolumetricEnergy, f: &Matrix3<f64>) -> [Vector3<f64>; 4] {
+    let gd = u.volume_change_gradient(f) * rest.volume;
+    rest.grads().map(|g| gd * g)
+}
+
+// ---------------------------------------------------------------------------------------
+// 10-node tets: P2–P0, the mean-dilatation element
+// ---------------------------------------------------------------------------------------
+
+/// δ̄_e = ¼ Σ_q δ(F_q) (the 4-point rule weighs each point V/4).
+pub(crate) fn mean_volume_change(rest: &TetRest, u: &VolumetricEnergy, x: &[Vector3<f64>; quadratic::NODES]) -> f64 {
+    0.25 * quadratic::POINTS
+        .iter()
+        .map(|l| u.volume_change(&quadratic::deformation_gradient_at(&quadratic::grads(rest, l), x)))
+        .fold(0.0, |s, t| s + t)
+}
+
+/// Σ_q (V/4) Ψₛ(F_q) + V U(δ̄), and its rounding bound (as the displacement kernel's).
+pub(crate) fn mean_dilatation_energy(
+    rest: &TetRest,
+    split: &VolumetricSplit,
+    x: &[Vector3<f64>; quadratic::NODES],
+    with_roundoff: bool,
+) -> (f64, f64) {
+    let (shear, shear_err) = quadratic::element_energy(rest, split.shear.as_ref(), x, |m, f| {
+        let psi = m.energy_density(f);
+        (psi, if with_roundoff { m.energy_density_roundoff(f, psi) } else { 0.0 })
+    });
+    let delta = mean_volume_change(rest, &split.volumetric, x);
+    let u = split.volumetric.energy(delta);
+    let err = if with_roundoff { rest.volume * split.volumetric.energy_roundoff(delta, u) } else { 0.0 };
+    (shear + rest.volume * u, shear_err + err)
+}
+
+/// Force −Σ_q (V/4) (Pₛ(F_q) + U'(δ̄) ∂δ/∂F(F_q)) ∇N_a, 30 values.
+pub(crate) fn mean_dilatation_force(
+    rest: &TetRest,
+    split: &VolumetricSplit,
+    x: &[Vector3<f64>; quadratic::NODES],
+    out: &mut [f64],
+) -> Result<(), MaterialError> {
+    let pressure = split.volumetric.pressure(mean_volume_change(rest, &split.volumetric, x))?;
+    out.fill(0.0);
+    let w = rest.volume / 4.0;
+    for l in &quadratic::POINTS {
+        let g = quadratic::grads(rest, l);
+        let f = quadratic::deformation_gradient_at(&g, x);
+        let p = split.shear.first_piola(&f)? + split.volumetric.volume_change_gradient(&f) * pressure;
+        for a in 0..quadratic::NODES {
+            let fa = -w * (p * g[a]);
+            for c in 0..3 {
+                out[3 * a + c] += fa[c];
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Tangent Σ_q (V/4) Dᵀ (Cₛ + U' ∂²δ/∂F²) D + (U''/V) ĝ ĝᵀ with ĝ = Σ_q (V/4) Dᵀ ∂δ/∂F,
+/// 30×30 row-major.
+pub(crate) fn mean_dilatation_stiffness(
+    rest: &TetRest,
+    split: &VolumetricSplit,
+    x: &[Vector3<f64>; quadratic::NODES],
+    out: &mut [f64],
+) -> Result<(), MaterialError> {
+    const M: usize = 3 * quadratic::NODES;
+    let u = &split.volumetric;
+    let delta = mean_volume_change(rest, u, x);
+    let (pressure, stiffness) = (u.pressure(delta)?, u.stiffness(delta)?);
+    out.fill(0.0);
+    let w = rest.volume / 4.0;
+    let mut ghat = SVector::<f64, M>::zeros();
+    for l in &quadratic::POINTS {
+        let g = quadratic::grads(rest, l);
+        let f = quadratic::deformation_gradient_at(&g, x);
+        let c = split.shear.first_piola_derivative(&f)? + u.volume_change_hessian(&f) * pressure;
+        quadratic::add_point_stiffness(&g, &c, w, out);
+        let gd = u.volume_change_gradient(&f);
+        for a in 0..quadratic::NODES {
+            let v = gd * g[a] * w;
+            for k in 0..3 {
+                ghat[3 * a + k] += v[k];
+            }
+        }
+    }
+    let s = stiffness / rest.volume;
+    for r in 0..M {
+        for c in 0..M {
+            out[r * M + c] += s * ghat[r] * ghat[c];
+        }
+    }
+    Ok(())
+}
