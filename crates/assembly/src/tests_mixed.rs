@@ -3,7 +3,7 @@
 //! formulation where the averaged volume change equals the pointwise one.
 
 use super::*;
-use crate::tests::{assembly_bits, dense, deformed, irregular_mesh};
+use crate::tests::{assembly_bits, deformed, dense, irregular_mesh};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use std::sync::Arc;
 use tetfem_material::{
@@ -20,6 +20,9 @@ fn mixed_materials() -> Vec<(&'static str, Arc<dyn Material>)> {
     ]
 }
 
+/// A name, materials, and the material of each tet.
+type MaterialSet = (String, Vec<Arc<dyn Material>>, Vec<usize>);
+
 /// Every assembler pair the tests check, displacement and mixed: both orders, each
 /// material alone, and two materials meeting inside the mesh (vertices on the interface
 /// carry one volume each).
@@ -27,10 +30,8 @@ fn pairs(mesh: &TetMesh) -> Vec<(String, Assembler, Assembler)> {
     let nodes = QuadraticNodes::new(mesh);
     let centroid_x = |e: usize| mesh.tets()[e].iter().map(|&v| mesh.vertices()[v].x).sum::<f64>() / 4.0;
     let two: Vec<usize> = (0..mesh.num_tets()).map(|e| usize::from(centroid_x(e) > 0.15)).collect();
-    let mut sets: Vec<(String, Vec<Arc<dyn Material>>, Vec<usize>)> = mixed_materials()
-        .into_iter()
-        .map(|(name, m)| (name.to_string(), vec![m], vec![0; mesh.num_tets()]))
-        .collect();
+    let mut sets: Vec<MaterialSet> =
+        mixed_materials().into_iter().map(|(name, m)| (name.to_string(), vec![m], vec![0; mesh.num_tets()])).collect();
     sets.push(("two materials".into(), mixed_materials().into_iter().skip(1).map(|(_, m)| m).collect(), two));
     let mut out = Vec::new();
     for (name, materials, of) in sets {
@@ -184,7 +185,7 @@ fn mixed_is_softer_than_locked_displacement_elements() {
     let (e_plain, e_mixed) = (plain.energy(&x), mixed.energy(&x));
     // The field's exact energy is μ∫2y² = 1.8e-4; its interpolant's is higher for both, as
     // its pointwise volume change is O(h) times λ = 1666 μ. Measured: 4.4e-3 mixed,
-    // 2.8e-2 displacement (6.4×); a third of that ratio is the margin.
+    // 2.8e-2 displacement (6.4×); the bound asks for 2×.
     assert!(e_mixed < 0.5 * e_plain, "mixed energy {e_mixed} vs displacement {e_plain}");
     assert!(mixed.new_stiffness().as_csmat().nnz() > plain.new_stiffness().as_csmat().nnz());
     // And switching back restores the displacement formulation exactly.

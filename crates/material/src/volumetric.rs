@@ -92,7 +92,7 @@ impl VolumetricEnergy {
     pub fn energy(&self, delta: f64) -> f64 {
         match *self {
             VolumetricEnergy::Rubber { kappa } => {
-                if !(delta > -1.0) {
+                if delta.is_nan() || delta <= -1.0 {
                     return f64::INFINITY;
                 }
                 // (J² − 1)/2 − ln J = x/2 − ln(1 + x)/2 with x = J² − 1 = δ(2 + δ).
@@ -100,7 +100,7 @@ impl VolumetricEnergy {
                 0.25 * kappa * crate::rubber::x_minus_ln_1p(x, 2.0 * delta.ln_1p())
             }
             VolumetricEnergy::LogSquared { lambda } => {
-                if !(delta > -1.0) {
+                if delta.is_nan() || delta <= -1.0 {
                     return f64::INFINITY;
                 }
                 let l = delta.ln_1p();
@@ -141,7 +141,7 @@ impl VolumetricEnergy {
     /// 1 + δ, or the error for an inadmissible finite-strain state.
     fn admissible(&self, delta: f64) -> Result<f64, MaterialError> {
         let j = 1.0 + delta;
-        if self.is_finite_strain() && !(delta > -1.0 && j.is_finite()) {
+        if self.is_finite_strain() && (delta.is_nan() || delta <= -1.0 || !j.is_finite()) {
             return Err(MaterialError::Inverted { j });
         }
         Ok(j)
