@@ -1,5 +1,5 @@
 //! Assembly benchmarks on the course beam: per element and whole mesh, 4-node (P1) and
-//! 10-node (P2) tets.
+//! 10-node (P2) tets, displacement and (Neo-Hookean) mixed formulation.
 //!
 //! `cargo bench -p tetfem-assembly`; the whole-pipeline table at the three beam sizes
 //! comes from `bench/beam.sh`.
@@ -7,7 +7,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
 use std::sync::Arc;
-use tetfem_assembly::Assembler;
+use tetfem_assembly::{Assembler, Formulation};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, QuadraticNodes};
 
@@ -19,14 +19,19 @@ fn bench(c: &mut Criterion) {
     for dims in [[20, 8, 8], [40, 16, 16]] {
         let mesh = box_mesh(dims, 0.025, BoxSplit::Conforming).unwrap();
         let quadratic = QuadraticNodes::new(&mesh);
-        let cases = models.iter().flat_map(|(name, m)| [(*name, m, 1), (*name, m, 2)]);
-        for (name, material, order) in cases {
+        let cases = models.iter().flat_map(|(name, m)| {
+            let plain = [(*name, m, 1, Formulation::Displacement), (*name, m, 2, Formulation::Displacement)];
+            let mixed = [(*name, m, 1, Formulation::Mixed), (*name, m, 2, Formulation::Mixed)];
+            plain.into_iter().chain(mixed.into_iter().filter(|c| c.0 == "neohookean"))
+        });
+        for (name, material, order, formulation) in cases {
             let asm = if order == 1 {
                 Assembler::new(&mesh, material.clone())
             } else {
                 Assembler::quadratic(&mesh, &quadratic, vec![material.clone()], vec![0; mesh.num_tets()]).unwrap()
             };
-            let name = format!("{name}/P{order}");
+            let asm = asm.with_formulation(formulation).unwrap();
+            let name = format!("{name}/P{order}/{}", formulation.name());
             // A deformed state, so Neo-Hookean does real work.
             let x: Vec<f64> =
                 asm.rest_positions().iter().enumerate().map(|(d, x)| x * (1.0 + 0.01 * (d % 3) as f64)).collect();

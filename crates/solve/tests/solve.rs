@@ -628,3 +628,75 @@ fn newton_converges_for_tip_loads_over_twelve_orders_of_magnitude() {
         assert!(deflection > 0.0, "{force:e} N: the tip did not move down");
     }
 }
+
+/// The mixed formulation through Newton at ν = 0.4999, both orders: tip loads from 1 µN
+/// to 100 N converge (the averaged bulk energy keeps its digits near rest as the
+/// displacement one does), and for small loads the Neo-Hookean compliance equals the
+/// mixed linear-elastic one (the split's tangent at rest is linear elasticity's).
+///
+/// Below 1 µN the load is lost in roundoff at this ν, for any formulation: F carries
+/// rounding ε|F|, which λ = 5000 μ turns into stress noise of λε ≈ 4e-7 Pa, the mean
+/// bending stress of a 1 nN load here.
+#[test]
+fn mixed_newton_converges_for_tip_loads_over_eight_orders_of_magnitude() {
+    let h = 0.025;
+    let mesh = box_mesh([5, 3, 3], h, BoxSplit::Conforming).unwrap();
+    let lame = Lame::from_youngs_poisson(1e6, 0.4999).unwrap();
+    let nodes = tetfem_mesh::QuadraticNodes::new(&mesh);
+    for order in [1, 2] {
+        let build = |m: Arc<dyn tetfem_material::Material>| {
+            let asm = if order == 1 {
+                Assembler::new(&mesh, m)
+            } else {
+                Assembler::quadratic(&mesh, &nodes, vec![m], vec![0; mesh.num_tets()]).unwrap()
+            };
+            asm.with_formulation(tetfem_assembly::Formulation::Mixed).unwrap()
+        };
+        let asm = build(Arc::new(NeoHookean::new(lame)));
+        let linear = build(Arc::new(tetfem_material::LinearElastic::new(lame)));
+        let x0 = asm.rest_positions().to_vec();
+        let length = 4.0 * h;
+        let fixed = (0..asm.num_dofs()).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0));
+        let dofs = DofMap::new(asm.num_dofs(), fixed).unwrap();
+        let tip: Vec<usize> = (0..asm.num_nodes()).filter(|&v| x0[3 * v] == length).collect();
+        let load = |force: f64| {
+            let mut f = vec![0.0; asm.num_dofs()];
+            for &v in &tip {
+                f[3 * v + 2] = -force / tip.len() as f64;
+            }
+            f
+        };
+        let deflection = |x: &[f64]| -tip.iter().map(|&v| x[3 * v + 2] - x0[3 * v + 2]).sum::<f64>() / tip.len() as f64;
+        let lin = solve_linear(&linear, &dofs, &load(1.0), &StaticOptions::default()).unwrap();
+        let c_linear = deflection(&lin.positions);
+        for k in -6..=2 {
+            let force = 10f64.powi(k);
+            let options = StaticOptions { load_steps: if force > 1.0 { 10 } else { 1 }, ..StaticOptions::default() };
+            let sol = solve_newton(&asm, &dofs, &load(force), &options).unwrap();
+            assert!(sol.status.is_converged(), "order {order}, {force:e} N: {:?}", sol.status);
+            let c = deflection(&sol.positions) / force;
+            eprintln!(
+                "order {order}, {force:e} N: {} iterations, deflection {:.3e} m",
+                sol.newton_iterations,
+                c * force
+            );
+            // From rest, a large load's first Newton step changes volume at second order,
+            // which λ = 5000 μ punishes: the line search shortens it and the residual
+            // jumps before quadratic convergence sets in (one step at 10 N takes 10
+            // iterations with 4-node tets, 18 with 10-node ones, and 100 N does not
+            // converge in 50). Load steps are what such loads need.
+            assert!(
+                force > 1.0 || sol.newton_iterations <= 8,
+                "order {order}, {force:e} N: {} iterations",
+                sol.newton_iterations
+            );
+            assert!(c > 0.0, "order {order}, {force:e} N: the tip did not move down");
+            if (1e-4..=1e-2).contains(&force) {
+                // Second-order effects are O(strain) relative, about 1e-5 at 1e-2 N; the
+                // roundoff noise λε/σ is about 1e-5 at 1e-4 N. 1e-4 covers both.
+                let err = (c - c_linear).abs() / c_linear;
+                assert!(err <= 1e-4, "order {order}, {force:e} N: {c:e} vs linear {c_linear:e} ({err:.1e})");
+            }
+        }
+    }
+}
