@@ -14,7 +14,8 @@ pub use cholesky::{Cholesky, Ordering, AUTO_NESTED_DISSECTION_MIN};
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
 pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, SymmetricSolver};
 pub use newton::{
-    newton, Failure, IterationLog, LinearSolveStats, NewtonOptions, Note, StaticSolution, Status, Timings,
+    newton, Failure, IterationLog, LinearSolveStats, NewtonOptions, Note, Predictor, StaticSolution, Status,
+    StepRecord, Timings,
 };
 pub use problem::{FollowerLoad, Problem, StaticProblem};
 pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};

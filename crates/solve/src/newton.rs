@@ -18,9 +18,13 @@ pub struct NewtonOptions {
     pub rtol: f64,
     /// Newton iterations allowed per load step.
     pub max_iterations: usize,
-    /// The load (forces and prescribed displacements) is applied in this many equal
-    /// increments, each solved to equilibrium.
+    /// The load (forces and prescribed displacements) starts in this many equal
+    /// increments, each solved to equilibrium; failed steps are cut back, easy ones grow.
     pub load_steps: usize,
+    /// The smallest increment a cutback may reach, as a fraction of the full load.
+    pub min_load_increment: f64,
+    /// How the free DOFs start a step that moves prescribed displacements.
+    pub predictor: Predictor,
     /// Armijo constant of the sufficient-decrease test.
     pub armijo: f64,
     /// Step halvings allowed in one line search.
@@ -29,8 +33,49 @@ pub struct NewtonOptions {
 
 impl Default for NewtonOptions {
     fn default() -> Self {
-        NewtonOptions { rtol: 1e-9, max_iterations: 50, load_steps: 1, armijo: 1e-4, max_halvings: 40 }
+        NewtonOptions {
+            rtol: 1e-9,
+            max_iterations: 50,
+            load_steps: 1,
+            min_load_increment: 1e-4,
+            predictor: Predictor::Tangent,
+            armijo: 1e-4,
+            max_halvings: 40,
+        }
     }
+}
+
+/// Where the free DOFs start a load step that moves prescribed displacements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum Predictor {
+    /// Where they were: only the prescribed DOFs move, and the elements next to them take
+    /// the whole increment (a compression can fold them before Newton starts).
+    None,
+    /// The linear response of the current tangent to the prescribed motion:
+    /// K_ff Δu_f = −K_fp Δu_p, one extra solve with the factorization at hand.
+    #[default]
+    Tangent,
+    /// The previous step's increment, scaled to this one's (the tangent's response on the
+    /// first step).
+    Extrapolation,
+}
+
+/// One attempted load step.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct StepRecord {
+    /// The load factor it started from (that of the last converged state).
+    pub load_factor_start: f64,
+    /// The load factor it aimed at.
+    pub load_factor: f64,
+    /// Newton iterations it took.
+    pub iterations: usize,
+    /// Whether a predictor moved the free DOFs before Newton started.
+    pub predicted: bool,
+    /// Why it failed (and was cut back, or ended the run); `None` if it converged.
+    pub failure: Option<Failure>,
 }
 
 /// How a solve ended.
@@ -121,6 +166,19 @@ pub enum Failure {
         /// Its report of the solve.
         report: SolveReport,
     },
+    /// The full load was not reached: a step failed at the smallest increment allowed
+    /// (or for a reason a smaller one cannot cure). The positions are the last converged
+    /// state.
+    LoadNotReached {
+        /// The load factor of the last converged state (0: the rest state).
+        load_factor: f64,
+        /// The load factor the last attempt aimed at.
+        attempted: f64,
+        /// Its increment.
+        increment: f64,
+        /// Why it failed.
+        cause: Box<Failure>,
+    },
     /// The linear solver failed.
     LinearSolverError {
         /// Load step, from 1.
@@ -171,6 +229,22 @@ impl fmt::Display for Failure {
                 }
                 write!(f, "; allow more iterations (cg_max_iterations) or use the direct solver")
             }
+            Failure::LoadNotReached { load_factor, attempted, increment, cause } => {
+                write!(
+                    f,
+                    "reached {:.4} % of the load: the step to {:.4} % failed ({cause})",
+                    100.0 * load_factor,
+                    100.0 * attempted
+                )?;
+                if retryable(cause) {
+                    write!(
+                        f,
+                        "; it was cut back to an increment of {increment:.1e} of the load, the smallest allowed \
+                         (min_load_increment): allow smaller increments, or reduce the load or the prescribed motion"
+                    )?;
+                }
+                Ok(())
+            }
             Failure::LinearSolverError { load_step, error } => write!(f, "load step {load_step}: {error}"),
             Failure::InaccurateLinearSolve { residual, tolerance } => {
                 write!(f, "residual {residual:e} after the linear solve exceeds {tolerance:e}: K is ill-conditioned")
@@ -217,6 +291,12 @@ pub enum Note {
     Shortened,
     /// No acceptable step was found.
     LineSearchFailed,
+    /// The step's starting state folds this element (the increment of prescribed motion
+    /// is too large for it).
+    InadmissibleStart {
+        /// The element.
+        element: usize,
+    },
 }
 
 impl fmt::Display for Note {
@@ -235,6 +315,7 @@ impl fmt::Display for Note {
             }
             Note::Shortened => f.write_str("step shortened for sufficient decrease"),
             Note::LineSearchFailed => f.write_str("line search failed"),
+            Note::InadmissibleStart { element } => write!(f, "the starting state inverts element {element}"),
         }
     }
 }
@@ -243,8 +324,11 @@ impl fmt::Display for Note {
 #[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct IterationLog {
-    /// Load step, from 1.
+    /// Load step, from 1 (the step after this many converged ones, less one).
     pub load_step: usize,
+    /// The load factor the step aims at (a cut-back attempt repeats `load_step` with a
+    /// smaller one).
+    pub load_factor: f64,
     /// Iteration within the load step, from 0 (the start of the step).
     pub iteration: usize,
     /// ‖r‖ on the free DOFs, in newtons.
@@ -327,6 +411,11 @@ pub struct StaticSolution {
     pub solver: SolverInfo,
     /// The linear solves, from the solver's reports.
     pub linear: LinearSolveStats,
+    /// The load factor the positions are in equilibrium with: 1 when converged, less
+    /// when the full load was not reached (0: the rest state).
+    pub load_factor: f64,
+    /// Every load step attempted, in order (empty for a linear solve).
+    pub steps: Vec<StepRecord>,
 }
 
 impl StaticSolution {
@@ -509,6 +598,7 @@ impl<'p, 's> Driver<'p, 's> {
         f64::EPSILON * k * diag * (self.problem.dofs().num_free() as f64).sqrt()
     }
 
+    #[allow(clippy::too_many_arguments)]
     pub fn finish(
         self,
         positions: Vec<f64>,
@@ -516,6 +606,8 @@ impl<'p, 's> Driver<'p, 's> {
         iterations: Vec<IterationLog>,
         residual: f64,
         newton: usize,
+        load_factor: f64,
+        steps: Vec<StepRecord>,
     ) -> StaticSolution {
         StaticSolution {
             positions,
@@ -526,14 +618,46 @@ impl<'p, 's> Driver<'p, 's> {
             newton_iterations: newton,
             solver: self.solver.info(),
             linear: self.linear,
+            load_factor,
+            steps,
         }
+    }
+
+    /// The free DOFs' linear response to moving the fixed ones by `delta` (full length,
+    /// zero on free DOFs), with the tangent last factored: Δu_f = −K_ff⁻¹ K_fp Δu_p.
+    pub fn tangent_response(&mut self, delta: &[f64]) -> Result<Vec<f64>, SolveError> {
+        let Some(k) = self.k_full.as_ref() else {
+            return Err(SolveError::InvalidMatrix { reason: "no tangent kept for a prediction".into() });
+        };
+        let k = k.as_csmat();
+        let dofs = self.problem.dofs();
+        let mut rhs: Vec<f64> = dofs
+            .free_dofs()
+            .iter()
+            .map(|&d| {
+                let row = k.outer_view(d).expect("row of the full tangent");
+                -row.iter().filter(|&(c, _)| dofs.is_fixed(c)).map(|(c, v)| v * delta[c]).sum::<f64>()
+            })
+            .collect();
+        self.solve(&mut rhs)?;
+        Ok(rhs)
     }
 }
 
 /// Nonlinear equilibrium of `problem` by Newton's method with its tangent and a
 /// backtracking (Armijo) line search on its potential Π, each linear system solved by
-/// `solver`.
+/// `solver`, under adaptive load control.
 ///
+/// - Load control: the load (forces and prescribed displacements) starts in
+///   `load_steps` equal increments. A step that fails (iteration limit, line-search
+///   failure, a tangent that stays indefinite, an inadmissible state, non-finite
+///   numbers) is retried from the last converged state with half the increment, down to
+///   `min_load_increment`; a step that converges in a few iterations lets the next one
+///   grow. [`StaticSolution::steps`] records every attempt.
+/// - Predictor: a step that moves prescribed displacements also moves the free DOFs, by
+///   the tangent's linear response to that motion ([`Predictor::Tangent`]) or by the
+///   previous step's increment ([`Predictor::Extrapolation`]), so that a compression
+///   does not fold the first layer of elements before Newton starts.
 /// - A trial step into an inadmissible state (min J ≤ 0, or infinite energy) is halved.
 /// - Near the solution the energy change drops below the roundoff of Π itself (or the
 ///   decrease the Newton step predicts, −r·d, does); there a step is accepted if it lowers
@@ -548,12 +672,15 @@ impl<'p, 's> Driver<'p, 's> {
 ///   test on the potential plus the frozen forces' work, or that lowers the true residual
 ///   norm by the Armijo ratio.
 ///
-/// A run that stops early returns `Ok` with [`Status::NotConverged`] and its last iterate.
+/// A run that cannot reach the full load returns `Ok` with [`Status::NotConverged`]
+/// ([`Failure::LoadNotReached`]), the last converged state as its positions and the load
+/// factor that state is in equilibrium with as [`StaticSolution::load_factor`] (0: the
+/// rest state).
 ///
 /// # Errors
-/// [`SolveError::NotPositiveDefinite`] if the tangent is singular at the rest state (the
-/// body can move rigidly), [`SolveError::InitialState`] if the starting state of a load
-/// step is inadmissible, [`SolveError::NothingFree`] if every DOF is fixed.
+/// [`SolveError::NotPositiveDefinite`] if the unloaded tangent is singular at the rest
+/// state (the body can move rigidly), [`SolveError::NothingFree`] if every DOF is fixed,
+/// and assembly errors other than inverted elements.
 pub fn newton(
     problem: &mut dyn Problem,
     solver: &mut dyn SymmetricSolver,
@@ -562,202 +689,375 @@ pub fn newton(
     let steps = options.load_steps.max(1);
     let mut p = Driver::new(problem, solver)?;
     let rest = p.problem.rest_positions().to_vec();
-    // The rest-state tangent of a held body is positive definite; a failure here is a
-    // modelling error, not something a shift should paper over.
-    p.factor(&rest, 1.0 / steps as f64, 0.0)?;
-    let f_norm = p.problem.load_norm();
-    let floor = p.residual_floor();
-    let mut x = rest.clone();
-    // The rest-state factorization above is the first tangent unless displacements are
-    // prescribed, which move the first iterate away from the rest state.
-    let mut tangent_current = p.problem.dofs().prescribed().iter().all(|&u| u == 0.0);
-    let mut log = Vec::new();
-    let mut newton = 0;
-    let mut residual = 0.0;
-    let mut frozen_force = vec![0.0; rest.len()];
-    for step in 1..=steps {
-        let t = step as f64 / steps as f64;
-        {
-            let dofs = p.problem.dofs();
-            for (d, xd) in x.iter_mut().enumerate() {
-                if dofs.is_fixed(d) {
-                    *xd = rest[d] + t * dofs.prescribed()[d];
-                }
-            }
+    let first = 1.0 / steps as f64;
+    // The rest-state tangent of a held body is positive definite. A load stiffness can
+    // make the loaded one indefinite (a follower pressure larger than the body carries);
+    // that is a loss of stability for the shift to handle, so only a tangent that is
+    // singular unloaded too means rigid motion.
+    let mut tangent_current = match p.factor(&rest, first, 0.0) {
+        Ok(()) => true,
+        Err(SolveError::NotPositiveDefinite { .. }) => {
+            p.factor(&rest, 0.0, 0.0)?;
+            false
         }
-        let mut r = match p.residual(&x, t) {
-            Ok(r) => r,
-            Err(e) => return Err(SolveError::InitialState { load_step: step, source: e }),
-        };
-        let reference = (t * f_norm).max(norm(&r));
-        let tol = (options.rtol * reference).max(floor);
-        let (mut pi, mut pi_roundoff) = p.potential(&x, t);
-        let mut iteration = 0;
-        // The line search already measured min J of the step it accepted.
-        let mut min_j_known: Option<f64> = None;
-        loop {
-            residual = norm(&r);
-            let min_j = min_j_known.take().unwrap_or_else(|| p.problem.min_jacobian(&x).0);
-            let mut entry = IterationLog {
-                load_step: step,
-                iteration,
-                residual,
-                relative_residual: if reference > 0.0 { residual / reference } else { 0.0 },
-                energy: pi,
-                min_j,
-                step: 0.0,
-                shift: 0.0,
-                notes: Vec::new(),
-            };
-            if !residual.is_finite() || !reference.is_finite() {
-                log.push(entry);
-                let failure = Failure::NonFinite { load_step: step, iteration };
-                return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
-            }
-            if residual <= tol {
-                entry.notes.push(Note::Converged);
-                log.push(entry);
-                break;
-            }
-            if iteration >= options.max_iterations {
-                entry.notes.push(Note::IterationLimit);
-                log.push(entry);
-                let failure = Failure::IterationLimit {
-                    load_step: step,
-                    load_steps: steps,
-                    iterations: options.max_iterations,
-                    residual,
-                    tolerance: tol,
-                };
-                return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
-            }
-            // Tangent, shifted if it is not positive definite. An iterative solver finds
-            // indefiniteness while solving, so the solve is part of the retry; a direct
-            // solver finds it while factoring.
-            let mut shift = 0.0;
-            let mut d = r.clone();
-            let mut factored = if std::mem::take(&mut tangent_current) { Ok(()) } else { p.factor(&x, t, 0.0) };
-            factored = factored.and_then(|()| p.solve(&mut d));
-            let mut tries = 0;
-            while let Err(SolveError::NotPositiveDefinite { .. }) = factored {
-                shift = if shift == 0.0 { 1e-8 * p.mean_diagonal() } else { shift * 10.0 };
-                tries += 1;
-                if tries > 30 {
-                    break;
+        Err(e) => return Err(e),
+    };
+    let moves_prescribed = p.problem.dofs().prescribed().iter().any(|&u| u != 0.0);
+    let mut run = Run {
+        f_norm: p.problem.load_norm(),
+        floor: p.residual_floor(),
+        log: Vec::new(),
+        newton: 0,
+        residual: 0.0,
+        frozen_force: vec![0.0; rest.len()],
+    };
+    let min_increment = options.min_load_increment.clamp(f64::MIN_POSITIVE, 1.0).min(first);
+    let mut records = Vec::new();
+    let (mut t_done, mut x_done) = (0.0, rest.clone());
+    let mut previous: Option<(f64, Vec<f64>)> = None;
+    let mut increment = first;
+    let mut converged_steps = 0;
+    while t_done < 1.0 {
+        // The last step lands exactly on 1, and a remainder below the smallest increment
+        // is merged into the step before it.
+        let t = if 1.0 - (t_done + increment) < 0.5 * min_increment { 1.0 } else { t_done + increment };
+        let step = converged_steps + 1;
+        let mut x = x_done.clone();
+        let predicted =
+            predict(&mut p, options.predictor, &rest, &mut x, t_done, t, previous.as_ref(), moves_prescribed);
+        if moves_prescribed {
+            tangent_current = false;
+        }
+        let before = run.newton;
+        let outcome = equilibrate(&mut p, &mut run, &mut x, t, step, steps, options, &mut tangent_current)?;
+        let iterations = run.newton - before;
+        match outcome {
+            None => {
+                records.push(StepRecord {
+                    load_factor_start: t_done,
+                    load_factor: t,
+                    iterations,
+                    predicted,
+                    failure: None,
+                });
+                previous = Some((t - t_done, x.iter().zip(&x_done).map(|(a, b)| a - b).collect()));
+                converged_steps += 1;
+                let taken = t - t_done;
+                t_done = t;
+                x_done = x;
+                // Easy steps let the load grow faster, up to the whole remaining load.
+                if iterations <= EASY_STEP_ITERATIONS {
+                    increment = (taken * 2.0).min(1.0);
+                } else {
+                    increment = taken;
                 }
-                d.copy_from_slice(&r);
-                factored = p.factor(&x, t, shift).and_then(|()| p.solve(&mut d));
             }
-            if let Err(e) = factored {
-                entry.notes.push(Note::TangentNotFactored { error: e.to_string() });
-                log.push(entry);
-                let failure = match e {
-                    SolveError::NotPositiveDefinite { .. } => {
-                        Failure::IndefiniteTangent { load_step: step, iteration, shift }
-                    }
-                    SolveError::Assembly(AssemblyError::Inverted { element, j }) => {
-                        Failure::InadmissibleState { load_step: step, element, j }
-                    }
-                    other => Failure::LinearSolverError { load_step: step, error: other.to_string() },
-                };
-                return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
-            }
-            entry.shift = shift;
-            // ∇Π = −r, so the directional derivative along d is −r·d (< 0 for a PD tangent).
-            let slope = -dot(&r, &d);
-            let mut alpha = 1.0;
-            let mut notes = Vec::new();
-            if shift > 0.0 {
-                notes.push(Note::TangentShifted { shift });
-            }
-            // Non-conservative forces have no potential; within one line search they are
-            // frozen at the current iterate, which keeps the merit's slope at α = 0 equal
-            // to −r·d.
-            frozen_force.fill(0.0);
-            let nonconservative = p.problem.add_nonconservative(&x, t, &mut frozen_force);
-            let energy_blind = -slope <= pi_roundoff;
-            let mut accepted = None;
-            let mut inverted = 0;
-            let mut x_trial = x.clone();
-            for _ in 0..=options.max_halvings {
-                x_trial.copy_from_slice(&x);
-                p.problem.dofs().add_free(&mut x_trial, &d, alpha);
-                let (mut pi_trial, roundoff) = p.potential(&x_trial, t);
-                if nonconservative {
-                    pi_trial -= frozen_force.iter().zip(&x_trial).zip(&x).map(|((f, a), b)| f * (a - b)).sum::<f64>();
-                }
-                let min_j_trial =
-                    if pi_trial.is_finite() { p.problem.min_jacobian(&x_trial).0 } else { f64::NEG_INFINITY };
-                if min_j_trial <= 0.0 {
-                    inverted += 1;
-                    alpha *= 0.5;
+            Some(failure) => {
+                let cutback = retryable(&failure) && 0.5 * (t - t_done) >= min_increment * (1.0 - 1e-12);
+                records.push(StepRecord {
+                    load_factor_start: t_done,
+                    load_factor: t,
+                    iterations,
+                    predicted,
+                    failure: Some(failure.clone()),
+                });
+                if cutback {
+                    increment = 0.5 * (t - t_done);
+                    // The tangent last factored belongs to the failed attempt.
+                    tangent_current = false;
                     continue;
                 }
-                if pi_trial <= pi + options.armijo * alpha * slope {
-                    accepted = Some((pi_trial, roundoff, None, min_j_trial));
-                    break;
-                }
-                // The frozen non-conservative force is only a model of the true one, so a
-                // step that lowers the true residual enough is good too.
-                if nonconservative {
-                    if let Ok(r_trial) = p.residual(&x_trial, t) {
-                        if norm(&r_trial) <= (1.0 - options.armijo * alpha) * residual {
-                            notes.push(Note::AcceptedOnResidualDecreaseFollower);
-                            accepted = Some((pi_trial, roundoff, Some(r_trial), min_j_trial));
-                            break;
-                        }
-                    }
-                }
-                // Where the decrease Newton predicts is itself below the potential's
-                // roundoff, energy comparisons are noise (the terms of Ψ cancel to a few
-                // digits at small strain), so the residual decides.
-                if (pi_trial - pi).abs() <= pi_roundoff.max(roundoff) || energy_blind {
-                    if let Ok(r_trial) = p.residual(&x_trial, t) {
-                        if norm(&r_trial) < residual {
-                            notes.push(Note::AcceptedOnResidualDecreaseRoundoff);
-                            accepted = Some((pi_trial, roundoff, Some(r_trial), min_j_trial));
-                            break;
-                        }
-                    }
-                }
-                alpha *= 0.5;
+                let failure = Failure::LoadNotReached {
+                    load_factor: t_done,
+                    attempted: t,
+                    increment: t - t_done,
+                    cause: Box::new(failure),
+                };
+                let residual = run.residual;
+                return Ok(p.finish(
+                    x_done,
+                    Status::NotConverged(failure),
+                    run.log,
+                    residual,
+                    run.newton,
+                    t_done,
+                    records,
+                ));
             }
-            if inverted > 0 {
-                notes.push(Note::InvertedTrials { count: inverted });
-            }
-            let Some((pi_new, roundoff_new, r_new, min_j_new)) = accepted else {
-                notes.push(Note::LineSearchFailed);
-                entry.notes = notes;
-                log.push(entry);
-                let failure = Failure::LineSearchFailed { load_step: step, load_steps: steps, iteration, residual };
-                return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
-            };
-            if alpha < 1.0 && notes.is_empty() {
-                notes.push(Note::Shortened);
-            }
-            entry.step = alpha;
-            entry.notes = notes;
-            log.push(entry);
-            std::mem::swap(&mut x, &mut x_trial);
-            min_j_known = Some(min_j_new);
-            // With a non-conservative force, the merit of the next line search starts
-            // afresh.
-            pi = if nonconservative { p.potential(&x, t).0 } else { pi_new };
-            pi_roundoff = roundoff_new;
-            r = match r_new {
-                Some(r) => r,
-                None => match p.residual(&x, t) {
-                    Ok(r) => r,
-                    Err(AssemblyError::Inverted { element, j }) => {
-                        let failure = Failure::InadmissibleState { load_step: step, element, j };
-                        return Ok(p.finish(x, Status::NotConverged(failure), log, residual, newton));
-                    }
-                    Err(e) => return Err(SolveError::InitialState { load_step: step, source: e }),
-                },
-            };
-            iteration += 1;
-            newton += 1;
         }
     }
-    Ok(p.finish(x, Status::Converged, log, residual, newton))
+    let residual = run.residual;
+    Ok(p.finish(x_done, Status::Converged, run.log, residual, run.newton, 1.0, records))
+}
+
+/// A step that converges in this many Newton iterations or fewer doubles the next
+/// increment.
+const EASY_STEP_ITERATIONS: usize = 4;
+
+/// Whether a smaller load increment can cure a failed step. A linear solver that stops
+/// short or fails is not cured by a smaller load, only by other solver settings.
+fn retryable(failure: &Failure) -> bool {
+    matches!(
+        failure,
+        Failure::IterationLimit { .. }
+            | Failure::LineSearchFailed { .. }
+            | Failure::IndefiniteTangent { .. }
+            | Failure::InadmissibleState { .. }
+            | Failure::NonFinite { .. }
+    )
+}
+
+/// What one Newton run keeps across load steps.
+struct Run {
+    f_norm: f64,
+    floor: f64,
+    log: Vec<IterationLog>,
+    newton: usize,
+    residual: f64,
+    frozen_force: Vec<f64>,
+}
+
+/// Moves `x` (the last converged state, at load factor `t_done`) to the starting point
+/// of the step to `t`: prescribed DOFs to their values at `t`, free DOFs by `predictor`.
+/// Returns whether the free DOFs moved.
+#[allow(clippy::too_many_arguments)]
+fn predict(
+    p: &mut Driver<'_, '_>,
+    predictor: Predictor,
+    rest: &[f64],
+    x: &mut [f64],
+    t_done: f64,
+    t: f64,
+    previous: Option<&(f64, Vec<f64>)>,
+    moves_prescribed: bool,
+) -> bool {
+    let dofs = p.problem.dofs();
+    let mut delta_fixed = vec![0.0; x.len()];
+    for (d, xd) in x.iter_mut().enumerate() {
+        if dofs.is_fixed(d) {
+            let target = rest[d] + t * dofs.prescribed()[d];
+            delta_fixed[d] = target - *xd;
+            *xd = target;
+        }
+    }
+    if !moves_prescribed {
+        return false;
+    }
+    let correction: Option<Vec<f64>> = match (predictor, previous) {
+        (Predictor::None, _) => None,
+        (Predictor::Extrapolation, Some((dt, dx))) => {
+            let scale = (t - t_done) / dt;
+            Some(dofs.free_dofs().iter().map(|&d| scale * dx[d]).collect())
+        }
+        // With no previous step, extrapolation has nothing to go on: the tangent's
+        // response is the only prediction.
+        (Predictor::Extrapolation, None) | (Predictor::Tangent, _) => p.tangent_response(&delta_fixed).ok(),
+    };
+    let Some(d) = correction else { return false };
+    // The prediction is a guess: where it folds an element, less of it is taken, and
+    // none where even a small part does.
+    let start = x.to_vec();
+    let mut alpha = 1.0;
+    for _ in 0..8 {
+        x.copy_from_slice(&start);
+        p.problem.dofs().add_free(x, &d, alpha);
+        if p.problem.min_jacobian(x).0 > 0.0 {
+            return true;
+        }
+        alpha *= 0.5;
+    }
+    x.copy_from_slice(&start);
+    false
+}
+
+/// Newton iterations at load factor `t` from `x` to equilibrium. `None` when converged
+/// (`x` is then the solution), else why not (`x` is the last iterate).
+#[allow(clippy::too_many_arguments)]
+fn equilibrate(
+    p: &mut Driver<'_, '_>,
+    run: &mut Run,
+    x: &mut Vec<f64>,
+    t: f64,
+    step: usize,
+    steps: usize,
+    options: &NewtonOptions,
+    tangent_current: &mut bool,
+) -> Result<Option<Failure>, SolveError> {
+    let entry_at = |iteration, residual, reference: f64, energy, min_j| IterationLog {
+        load_step: step,
+        load_factor: t,
+        iteration,
+        residual,
+        relative_residual: if reference > 0.0 { residual / reference } else { 0.0 },
+        energy,
+        min_j,
+        step: 0.0,
+        shift: 0.0,
+        notes: Vec::new(),
+    };
+    let mut r = match p.residual(x, t) {
+        Ok(r) => r,
+        Err(AssemblyError::Inverted { element, j }) => {
+            let mut entry = entry_at(0, f64::NAN, 0.0, f64::INFINITY, j);
+            entry.notes.push(Note::InadmissibleStart { element });
+            run.log.push(entry);
+            return Ok(Some(Failure::InadmissibleState { load_step: step, element, j }));
+        }
+        Err(e) => return Err(SolveError::InitialState { load_step: step, source: e }),
+    };
+    let reference = (t * run.f_norm).max(norm(&r));
+    let tol = (options.rtol * reference).max(run.floor);
+    let (mut pi, mut pi_roundoff) = p.potential(x, t);
+    let mut iteration = 0;
+    // The line search already measured min J of the step it accepted.
+    let mut min_j_known: Option<f64> = None;
+    loop {
+        let residual = norm(&r);
+        run.residual = residual;
+        let min_j = min_j_known.take().unwrap_or_else(|| p.problem.min_jacobian(x).0);
+        let mut entry = entry_at(iteration, residual, reference, pi, min_j);
+        if !residual.is_finite() || !reference.is_finite() {
+            run.log.push(entry);
+            return Ok(Some(Failure::NonFinite { load_step: step, iteration }));
+        }
+        if residual <= tol {
+            entry.notes.push(Note::Converged);
+            run.log.push(entry);
+            return Ok(None);
+        }
+        if iteration >= options.max_iterations {
+            entry.notes.push(Note::IterationLimit);
+            run.log.push(entry);
+            return Ok(Some(Failure::IterationLimit {
+                load_step: step,
+                load_steps: steps,
+                iterations: options.max_iterations,
+                residual,
+                tolerance: tol,
+            }));
+        }
+        // Tangent, shifted if it is not positive definite. An iterative solver finds
+        // indefiniteness while solving, so the solve is part of the retry; a direct
+        // solver finds it while factoring.
+        let mut shift = 0.0;
+        let mut d = r.clone();
+        let mut factored = if std::mem::take(tangent_current) { Ok(()) } else { p.factor(x, t, 0.0) };
+        factored = factored.and_then(|()| p.solve(&mut d));
+        let mut tries = 0;
+        while let Err(SolveError::NotPositiveDefinite { .. }) = factored {
+            shift = if shift == 0.0 { 1e-8 * p.mean_diagonal() } else { shift * 10.0 };
+            tries += 1;
+            if tries > 30 {
+                break;
+            }
+            d.copy_from_slice(&r);
+            factored = p.factor(x, t, shift).and_then(|()| p.solve(&mut d));
+        }
+        if let Err(e) = factored {
+            entry.notes.push(Note::TangentNotFactored { error: e.to_string() });
+            run.log.push(entry);
+            return Ok(Some(match e {
+                SolveError::NotPositiveDefinite { .. } => {
+                    Failure::IndefiniteTangent { load_step: step, iteration, shift }
+                }
+                SolveError::Assembly(AssemblyError::Inverted { element, j }) => {
+                    Failure::InadmissibleState { load_step: step, element, j }
+                }
+                other => Failure::LinearSolverError { load_step: step, error: other.to_string() },
+            }));
+        }
+        entry.shift = shift;
+        // ∇Π = −r, so the directional derivative along d is −r·d (< 0 for a PD tangent).
+        let slope = -dot(&r, &d);
+        let mut alpha = 1.0;
+        let mut notes = Vec::new();
+        if shift > 0.0 {
+            notes.push(Note::TangentShifted { shift });
+        }
+        // Non-conservative forces have no potential; within one line search they are
+        // frozen at the current iterate, which keeps the merit's slope at α = 0 equal
+        // to −r·d.
+        run.frozen_force.fill(0.0);
+        let nonconservative = p.problem.add_nonconservative(x, t, &mut run.frozen_force);
+        let energy_blind = -slope <= pi_roundoff;
+        let mut accepted = None;
+        let mut inverted = 0;
+        let mut x_trial = x.clone();
+        for _ in 0..=options.max_halvings {
+            x_trial.copy_from_slice(x);
+            p.problem.dofs().add_free(&mut x_trial, &d, alpha);
+            let (mut pi_trial, roundoff) = p.potential(&x_trial, t);
+            if nonconservative {
+                pi_trial -=
+                    run.frozen_force.iter().zip(&x_trial).zip(x.iter()).map(|((f, a), b)| f * (a - b)).sum::<f64>();
+            }
+            let min_j_trial = if pi_trial.is_finite() { p.problem.min_jacobian(&x_trial).0 } else { f64::NEG_INFINITY };
+            if min_j_trial <= 0.0 {
+                inverted += 1;
+                alpha *= 0.5;
+                continue;
+            }
+            if pi_trial <= pi + options.armijo * alpha * slope {
+                accepted = Some((pi_trial, roundoff, None, min_j_trial));
+                break;
+            }
+            // The frozen non-conservative force is only a model of the true one, so a
+            // step that lowers the true residual enough is good too.
+            if nonconservative {
+                if let Ok(r_trial) = p.residual(&x_trial, t) {
+                    if norm(&r_trial) <= (1.0 - options.armijo * alpha) * residual {
+                        notes.push(Note::AcceptedOnResidualDecreaseFollower);
+                        accepted = Some((pi_trial, roundoff, Some(r_trial), min_j_trial));
+                        break;
+                    }
+                }
+            }
+            // Where the decrease Newton predicts is itself below the potential's
+            // roundoff, energy comparisons are noise (the terms of Ψ cancel to a few
+            // digits at small strain), so the residual decides.
+            if (pi_trial - pi).abs() <= pi_roundoff.max(roundoff) || energy_blind {
+                if let Ok(r_trial) = p.residual(&x_trial, t) {
+                    if norm(&r_trial) < residual {
+                        notes.push(Note::AcceptedOnResidualDecreaseRoundoff);
+                        accepted = Some((pi_trial, roundoff, Some(r_trial), min_j_trial));
+                        break;
+                    }
+                }
+            }
+            alpha *= 0.5;
+        }
+        if inverted > 0 {
+            notes.push(Note::InvertedTrials { count: inverted });
+        }
+        let Some((pi_new, roundoff_new, r_new, min_j_new)) = accepted else {
+            notes.push(Note::LineSearchFailed);
+            entry.notes = notes;
+            run.log.push(entry);
+            return Ok(Some(Failure::LineSearchFailed { load_step: step, load_steps: steps, iteration, residual }));
+        };
+        if alpha < 1.0 && notes.is_empty() {
+            notes.push(Note::Shortened);
+        }
+        entry.step = alpha;
+        entry.notes = notes;
+        run.log.push(entry);
+        std::mem::swap(x, &mut x_trial);
+        min_j_known = Some(min_j_new);
+        // With a non-conservative force, the merit of the next line search starts
+        // afresh.
+        pi = if nonconservative { p.potential(x, t).0 } else { pi_new };
+        pi_roundoff = roundoff_new;
+        r = match r_new {
+            Some(r) => r,
+            None => match p.residual(x, t) {
+                Ok(r) => r,
+                Err(AssemblyError::Inverted { element, j }) => {
+                    return Ok(Some(Failure::InadmissibleState { load_step: step, element, j }));
+                }
+                Err(e) => return Err(SolveError::InitialState { load_step: step, source: e }),
+            },
+        };
+        iteration += 1;
+        run.newton += 1;
+    }
 }

@@ -5,7 +5,9 @@
 use crate::cholesky::Ordering;
 use crate::iterative::CgOptions;
 use crate::linear::{LinearSolver, SymmetricSolver};
-use crate::newton::{newton, norm, Driver, Failure, IterationLog, NewtonOptions, Note, StaticSolution, Status};
+use crate::newton::{
+    newton, norm, Driver, Failure, IterationLog, NewtonOptions, Note, Predictor, StaticSolution, Status,
+};
 use crate::problem::{FollowerLoad, Problem, StaticProblem};
 use crate::SolveError;
 use tetfem_assembly::{Assembler, DofMap};
@@ -18,9 +20,13 @@ pub struct StaticOptions {
     pub rtol: f64,
     /// Newton iterations allowed per load step.
     pub max_iterations: usize,
-    /// The load (forces and prescribed displacements) is applied in this many equal
-    /// increments, each solved to equilibrium.
+    /// The load (forces and prescribed displacements) starts in this many equal
+    /// increments, each solved to equilibrium; failed steps are cut back, easy ones grow.
     pub load_steps: usize,
+    /// The smallest increment a cutback may reach, as a fraction of the full load.
+    pub min_load_increment: f64,
+    /// How the free DOFs start a step that moves prescribed displacements.
+    pub predictor: Predictor,
     /// Armijo constant of the sufficient-decrease test.
     pub armijo: f64,
     /// Step halvings allowed in one line search.
@@ -36,6 +42,8 @@ impl Default for StaticOptions {
             rtol: n.rtol,
             max_iterations: n.max_iterations,
             load_steps: n.load_steps,
+            min_load_increment: n.min_load_increment,
+            predictor: n.predictor,
             armijo: n.armijo,
             max_halvings: n.max_halvings,
             solver: LinearSolver::default(),
@@ -50,6 +58,8 @@ impl StaticOptions {
             rtol: self.rtol,
             max_iterations: self.max_iterations,
             load_steps: self.load_steps,
+            min_load_increment: self.min_load_increment,
+            predictor: self.predictor,
             armijo: self.armijo,
             max_halvings: self.max_halvings,
         }
@@ -126,6 +136,7 @@ pub fn linear_solve(
     let tol = (rtol * reference).max(p.residual_floor());
     let log = |iteration, residual: f64, min_j, step, note: Note| IterationLog {
         load_step: 1,
+        load_factor: 1.0,
         iteration,
         residual,
         relative_residual: if reference > 0.0 { residual / reference } else { 0.0 },
@@ -145,7 +156,8 @@ pub fn linear_solve(
     } else {
         Status::NotConverged(Failure::InaccurateLinearSolve { residual, tolerance: tol })
     };
-    Ok(p.finish(x, status, iterations, residual, 0))
+    let load_factor = if status.is_converged() { 1.0 } else { 0.0 };
+    Ok(p.finish(x, status, iterations, residual, 0, load_factor, Vec::new()))
 }
 
 /// Nonlinear statics by Newton's method with the true tangent and a backtracking

@@ -5,7 +5,7 @@ use tetfem_assembly::{Assembler, DofMap};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, TetMesh};
 use tetfem_solve::{
-    solve_linear, solve_newton, CgOptions, Cholesky, Failure, Note, Ordering, Preconditioner, SolveError,
+    solve_linear, solve_newton, CgOptions, Cholesky, Failure, Note, Ordering, Preconditioner, Predictor, SolveError,
     StaticOptions, Status,
 };
 
@@ -93,23 +93,37 @@ fn neohookean_uniaxial_stretch_matches_analytical() {
     assert!(sol.status.is_converged(), "{:?}", sol.status);
     let err = max_error_against(&mesh, &sol.positions, [l1, l2, l2]);
     assert!(err < 1e-9, "max error {err:e} (lateral stretch {l2})");
+    // Easy steps grow the increment, so fewer than 3 steps may be taken; the converged
+    // load factor is 1 whatever the steps.
+    assert_eq!(sol.load_factor, 1.0);
+    assert!(sol.steps.iter().all(|s| s.failure.is_none()) && sol.steps.last().unwrap().load_factor == 1.0);
     // Quadratic convergence: the last step cuts the residual by far more than a linear rate.
-    let last: Vec<f64> = sol.iterations.iter().filter(|i| i.load_step == 3).map(|i| i.relative_residual).collect();
+    let final_step = sol.iterations.last().unwrap().load_step;
+    let last: Vec<f64> =
+        sol.iterations.iter().filter(|i| i.load_step == final_step).map(|i| i.relative_residual).collect();
     let n = last.len();
     assert!(n >= 3 && last[n - 1] < 1e-9 && last[n - 1] < last[n - 2] * last[n - 2] * 1e3, "{last:?}");
 }
 
+/// Newton on a linear material is one linear solve: without a predictor it takes one
+/// iteration; the tangent predictor is that solve, so Newton starts converged.
 #[test]
 fn newton_on_linear_material_takes_one_step() {
     let mesh = box_mesh([5, 3, 3], 0.1, BoxSplit::Conforming).unwrap();
     let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame())));
     let dofs = stretched_bar(&mesh, 1.01);
     let f = vec![0.0; asm.num_dofs()];
-    let newton = solve_newton(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
     let linear = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
-    assert_eq!(newton.newton_iterations, 1);
-    let diff = newton.positions.iter().zip(&linear.positions).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    assert!(diff < 1e-14, "{diff:e}");
+    for (predictor, iterations) in [(Predictor::None, 1), (Predictor::Tangent, 0), (Predictor::Extrapolation, 0)] {
+        let options = StaticOptions { predictor, ..StaticOptions::default() };
+        let newton = solve_newton(&asm, &dofs, &f, &options).unwrap();
+        assert!(newton.status.is_converged());
+        assert_eq!(newton.newton_iterations, iterations, "{predictor:?}");
+        assert_eq!(newton.steps.len(), 1);
+        assert_eq!(newton.steps[0].predicted, predictor != Predictor::None);
+        let diff = newton.positions.iter().zip(&linear.positions).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(diff < 1e-14, "{predictor:?}: {diff:e}");
+    }
 }
 
 #[test]
@@ -126,22 +140,90 @@ fn unheld_body_is_reported_not_factored() {
     assert_eq!(solve_linear(&asm, &all, &f, &StaticOptions::default()).unwrap_err(), SolveError::NothingFree);
 }
 
+/// A run that reaches no load at all keeps the rest state, says so, and reports every
+/// cut-back attempt down to the smallest increment.
 #[test]
-fn non_convergence_is_reported_with_the_last_iterate() {
+fn non_convergence_is_reported_with_the_last_converged_state() {
     let mesh = box_mesh([5, 2, 2], 0.1, BoxSplit::Conforming).unwrap();
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame()));
     let asm = Assembler::new(&mesh, material);
     let dofs = stretched_bar(&mesh, 2.0);
     let f = vec![0.0; asm.num_dofs()];
-    let options = StaticOptions { max_iterations: 1, ..Default::default() };
+    // No iterations allowed: no step can converge, whatever its size.
+    let options = StaticOptions { max_iterations: 0, min_load_increment: 0.1, ..Default::default() };
     let sol = solve_newton(&asm, &dofs, &f, &options).unwrap();
-    assert!(matches!(
-        sol.status,
-        Status::NotConverged(Failure::IterationLimit { load_step: 1, load_steps: 1, iterations: 1, .. })
-    ));
-    assert_eq!(sol.newton_iterations, 1);
-    assert!(sol.residual > 0.0);
+    let Status::NotConverged(Failure::LoadNotReached { load_factor, attempted, increment, cause }) = &sol.status else {
+        panic!("{:?}", sol.status)
+    };
+    assert_eq!((*load_factor, *attempted, *increment), (0.0, 0.125, 0.125));
+    assert!(matches!(**cause, Failure::IterationLimit { iterations: 0, .. }), "{cause:?}");
+    // 1, 1/2, 1/4, 1/8: the next halving would go below 0.1.
+    let tried: Vec<f64> = sol.steps.iter().map(|s| s.load_factor).collect();
+    assert_eq!(tried, [1.0, 0.5, 0.25, 0.125]);
+    assert!(sol.steps.iter().all(|s| s.failure.is_some()));
+    assert_eq!(sol.load_factor, 0.0);
+    assert_eq!(sol.positions, asm.rest_positions());
+    assert!(sol.status.failure().unwrap().to_string().contains("reached 0.0000 % of the load"));
     assert_eq!(sol.iterations.last().unwrap().notes, [Note::IterationLimit]);
+}
+
+/// A step that fails is cut back and retried from the last converged state; the run then
+/// reaches the full load, and the result equals a run in small fixed steps.
+#[test]
+fn failed_steps_are_cut_back_and_the_run_reaches_the_full_load() {
+    let mesh = box_mesh([5, 2, 2], 0.1, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(NeoHookean::new(lame())));
+    let dofs = stretched_bar(&mesh, 2.0);
+    let f = vec![0.0; asm.num_dofs()];
+    // Three iterations cannot take a stretch to 2 in one step, but can take small ones.
+    let options = StaticOptions { max_iterations: 3, ..Default::default() };
+    let sol = solve_newton(&asm, &dofs, &f, &options).unwrap();
+    assert!(sol.status.is_converged(), "{:?}", sol.status);
+    assert_eq!(sol.load_factor, 1.0);
+    assert!(sol.steps.iter().any(|s| s.failure.is_some()), "no cutback happened: {:?}", sol.steps);
+    // Each attempt starts where the last converged one ended.
+    let mut done = 0.0;
+    for s in &sol.steps {
+        assert_eq!(s.load_factor_start, done, "{:?}", sol.steps);
+        if s.failure.is_none() {
+            done = s.load_factor;
+        }
+    }
+    assert_eq!(done, 1.0);
+    let l2 = neohookean_lateral_stretch(2.0, lame());
+    let err = max_error_against(&mesh, &sol.positions, [2.0, l2, l2]);
+    assert!(err < 1e-9, "max error {err:e}");
+}
+
+/// Compressing a Neo-Hookean cube by 50 % in one requested step: without a predictor the
+/// first layer of elements folds before Newton starts; with either predictor (and
+/// cutbacks where needed) the run reaches the homogeneous solution.
+#[test]
+fn large_prescribed_compression_converges_with_a_predictor() {
+    let mesh = box_mesh([5, 5, 5], 0.025, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(NeoHookean::new(lame())));
+    let dofs = stretched_bar(&mesh, 0.5);
+    let f = vec![0.0; asm.num_dofs()];
+    let l2 = neohookean_lateral_stretch(0.5, lame());
+    for predictor in [Predictor::None, Predictor::Tangent, Predictor::Extrapolation] {
+        let options = StaticOptions { predictor, ..Default::default() };
+        let sol = solve_newton(&asm, &dofs, &f, &options).unwrap();
+        assert!(sol.status.is_converged(), "{predictor:?}: {:?}", sol.status);
+        let err = max_error_against(&mesh, &sol.positions, [0.5, l2, l2]);
+        assert!(err < 1e-9, "{predictor:?}: max error {err:e}");
+        let cutbacks = sol.steps.iter().filter(|s| s.failure.is_some()).count();
+        eprintln!(
+            "{predictor:?}: {} steps, {cutbacks} cut back, {} Newton iterations",
+            sol.steps.len(),
+            sol.newton_iterations
+        );
+        if predictor == Predictor::None {
+            // The first attempt folds the layer next to the moved face.
+            assert!(matches!(sol.steps[0].failure, Some(Failure::InadmissibleState { .. })), "{:?}", sol.steps[0]);
+        } else {
+            assert!(sol.steps[0].predicted);
+        }
+    }
 }
 
 /// Dense check of a factorization on a grid stiffness matrix with both orderings.
