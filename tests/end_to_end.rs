@@ -165,10 +165,14 @@ fn unconverged_run_says_so_and_keeps_its_iterate() {
     assert!(err.contains("did not converge"), "{err}");
     let s = summary(&dir, "summary.unconverged.json");
     assert_eq!(s["status"]["status"], "not_converged");
+    // One iteration is too few for any increment down to the smallest: no load reached.
     let reason = &s["status"]["reason"];
-    assert_eq!(reason["kind"], "iteration_limit", "{reason}");
-    assert_eq!(reason["iterations"], 1, "{reason}");
-    assert!(reason["residual"].as_f64().unwrap() > reason["tolerance"].as_f64().unwrap(), "{reason}");
+    assert_eq!(reason["kind"], "load_not_reached", "{reason}");
+    assert_eq!(reason["load_factor"], 0.0, "{reason}");
+    let cause = &reason["cause"];
+    assert_eq!(cause["kind"], "iteration_limit", "{reason}");
+    assert_eq!(cause["iterations"], 1, "{reason}");
+    assert!(cause["residual"].as_f64().unwrap() > cause["tolerance"].as_f64().unwrap(), "{reason}");
     let log = s["newton_log"].as_array().unwrap();
     assert_eq!(log.last().unwrap()["notes"][0]["event"], "iteration_limit");
     assert_eq!(log.last().unwrap()["note"], "iteration limit");

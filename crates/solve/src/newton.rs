@@ -18,8 +18,9 @@ pub struct NewtonOptions {
     pub rtol: f64,
     /// Newton iterations allowed per load step.
     pub max_iterations: usize,
-    /// The load (forces and prescribed displacements) starts in this many equal
-    /// increments, each solved to equilibrium; failed steps are cut back, easy ones grow.
+    /// The load (forces and prescribed displacements) is applied in this many equal
+    /// increments, each solved to equilibrium; a step that fails is cut back, and the
+    /// steps after it grow back to this size when they come easily.
     pub load_steps: usize,
     /// The smallest increment a cutback may reach, as a fraction of the full load.
     pub min_load_increment: f64,
@@ -653,7 +654,7 @@ impl<'p, 's> Driver<'p, 's> {
 ///   failure, a tangent that stays indefinite, an inadmissible state, non-finite
 ///   numbers) is retried from the last converged state with half the increment, down to
 ///   `min_load_increment`; a step that converges in a few iterations lets the next one
-///   grow. [`StaticSolution::steps`] records every attempt.
+///   grow again, up to the increment asked for. [`StaticSolution::steps`] records every attempt.
 /// - Predictor: a step that moves prescribed displacements also moves the free DOFs, by
 ///   the tangent's linear response to that motion ([`Predictor::Tangent`]) or by the
 ///   previous step's increment ([`Predictor::Extrapolation`]), so that a compression
@@ -720,7 +721,19 @@ pub fn newton(
     while t_done < 1.0 {
         // The last step lands exactly on 1, and a remainder below the smallest increment
         // is merged into the step before it.
-        let t = if 1.0 - (t_done + increment) < 0.5 * min_increment { 1.0 } else { t_done + increment };
+        let t = if 1.0 - (t_done + increment) < 0.5 * min_increment {
+            1.0
+        } else {
+            // Sums of increments drift by roundoff; the requested steps' factors k/steps
+            // are kept exact.
+            let t = t_done + increment;
+            let k = (t * steps as f64).round();
+            if (t * steps as f64 - k).abs() < 1e-9 {
+                k / steps as f64
+            } else {
+                t
+            }
+        };
         let step = converged_steps + 1;
         let mut x = x_done.clone();
         let predicted =
@@ -745,11 +758,13 @@ pub fn newton(
                 let taken = t - t_done;
                 t_done = t;
                 x_done = x;
-                // Easy steps let the load grow faster, up to the whole remaining load.
+                // After a cutback, easy steps grow the increment back, up to the one asked
+                // for: a run that needs no cutback takes exactly the steps requested (a
+                // user who asks for 40 steps gets 40 states on the path).
                 if iterations <= EASY_STEP_ITERATIONS {
-                    increment = (taken * 2.0).min(1.0);
+                    increment = (taken * 2.0).min(first);
                 } else {
-                    increment = taken;
+                    increment = taken.min(first);
                 }
             }
             Some(failure) => {

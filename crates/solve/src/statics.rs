@@ -20,8 +20,9 @@ pub struct StaticOptions {
     pub rtol: f64,
     /// Newton iterations allowed per load step.
     pub max_iterations: usize,
-    /// The load (forces and prescribed displacements) starts in this many equal
-    /// increments, each solved to equilibrium; failed steps are cut back, easy ones grow.
+    /// The load (forces and prescribed displacements) is applied in this many equal
+    /// increments, each solved to equilibrium; a step that fails is cut back, and the
+    /// steps after it grow back to this size when they come easily.
     pub load_steps: usize,
     /// The smallest increment a cutback may reach, as a fraction of the full load.
     pub min_load_increment: f64,

@@ -93,10 +93,11 @@ fn neohookean_uniaxial_stretch_matches_analytical() {
     assert!(sol.status.is_converged(), "{:?}", sol.status);
     let err = max_error_against(&mesh, &sol.positions, [l1, l2, l2]);
     assert!(err < 1e-9, "max error {err:e} (lateral stretch {l2})");
-    // Easy steps grow the increment, so fewer than 3 steps may be taken; the converged
-    // load factor is 1 whatever the steps.
+    // Three steps, as asked: nothing needed a cutback.
     assert_eq!(sol.load_factor, 1.0);
-    assert!(sol.steps.iter().all(|s| s.failure.is_none()) && sol.steps.last().unwrap().load_factor == 1.0);
+    let factors: Vec<f64> = sol.steps.iter().map(|s| s.load_factor).collect();
+    assert_eq!(factors, [1.0 / 3.0, 2.0 / 3.0, 1.0]);
+    assert!(sol.steps.iter().all(|s| s.failure.is_none()));
     // Quadratic convergence: the last step cuts the residual by far more than a linear rate.
     let final_step = sol.iterations.last().unwrap().load_step;
     let last: Vec<f64> =
