@@ -213,7 +213,8 @@ impl fmt::Display for Failure {
             Failure::IndefiniteTangent { load_step, iteration, shift } => write!(
                 f,
                 "load step {load_step}, iteration {iteration}: the tangent is not positive definite even shifted by \
-                 {shift:.2e}"
+                 {shift:.2e}: the held body has lost stability there (it buckles or snaps through, or a follower \
+                 load exceeds what it can carry)"
             ),
             Failure::InadmissibleState { load_step, element, j } => {
                 write!(f, "load step {load_step}: element {element} is inverted (det F = {j:e})")
