@@ -458,6 +458,10 @@ pub struct AnalysisSpec {
     /// Conjugate gradients: `incomplete_cholesky` or `jacobi`.
     #[serde(default)]
     pub preconditioner: tetfem_solve::Preconditioner,
+    /// How the elements treat volume change: `displacement` or `mixed` (locking-free near
+    /// incompressibility).
+    #[serde(default)]
+    pub formulation: FormulationKind,
 }
 
 fn default_cg_rtol() -> f64 {
@@ -499,6 +503,28 @@ pub enum SolverKind {
     ConjugateGradient,
 }
 
+/// The `formulation` key of a scene's `[analysis]` table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FormulationKind {
+    /// Displacement only: each element's own volume change (locks as ν → 0.5).
+    #[default]
+    Displacement,
+    /// The bulk energy sees a volume change averaged per vertex (4-node tets) or per
+    /// element (10-node tets).
+    Mixed,
+}
+
+impl FormulationKind {
+    /// The assembler's formulation.
+    pub fn to_assembly(self) -> tetfem_assembly::Formulation {
+        match self {
+            FormulationKind::Displacement => tetfem_assembly::Formulation::Displacement,
+            FormulationKind::Mixed => tetfem_assembly::Formulation::Mixed,
+        }
+    }
+}
+
 impl Default for AnalysisSpec {
     fn default() -> Self {
         AnalysisSpec {
@@ -512,6 +538,7 @@ impl Default for AnalysisSpec {
             cg_rtol: default_cg_rtol(),
             cg_max_iterations: default_cg_max_iterations(),
             preconditioner: tetfem_solve::Preconditioner::IncompleteCholesky,
+            formulation: FormulationKind::Displacement,
         }
     }
 }
