@@ -19,7 +19,8 @@ use anyhow::{bail, Result};
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use tetfem_solve::memory::{human_bytes, MemoryGuard};
+use tetfem_mesh::memory::VertexCouplings;
+use tetfem_solve::memory::{human_bytes, MemoryGuard, SystemEstimate};
 use tetfem_solve::{SolveError, SymmetricSolver};
 
 /// The flag that skips the checks, as the user types it.
@@ -123,6 +124,40 @@ pub fn explain(err: SolveError) -> anyhow::Error {
     }
 }
 
+/// Bytes each stiffness nonzero costs, as [`SystemEstimate`] counts them: the full matrix
+/// (index and value, 16), the reduced one (index, value and source, 24) and the ordering's
+/// graph (4).
+const BYTES_PER_NONZERO: u64 = 44;
+
+/// The stiffness nonzeros and the bytes of an analysis with mixed 4-node tets (the
+/// averaged nodal volume tet), from `system`, the displacement estimate of the same mesh
+/// of `vertices` and `tets`, and the mesh's vertex couplings.
+///
+/// [`SystemEstimate`] assumes the one-ring pattern, which the mixed 4-node tets widen to
+/// the two-ring: measured, 2.8 to 5.5 times the nonzeros (small TetGen meshes to a 31³
+/// box; the TetGen `spot` mesh 4.3), so no fixed factor is safe and the two-ring is
+/// counted exactly ([`tetfem_mesh::memory::vertex_couplings`], well under a second for a
+/// million vertices). Beside the matrices on that pattern this counts what the formulation
+/// keeps or builds once: the extended pattern's neighbour lists before they are
+/// deduplicated (4 bytes a pair with repeats, the list's capacity up to twice that) and
+/// its adjacency, element positions and incidence (the displacement pattern is still held
+/// while it is built); the vertex volumes (their patches and where each vertex sits in
+/// them, 16 bytes a one-ring pair; tets and slots, 96 bytes a tet; 68 bytes a vertex); and
+/// the state of each evaluation (F per tet, gradients per one-ring pair). A vertex where
+/// materials meet has one volume per material, each with the material's part of the
+/// patch, so the two-ring of the whole mesh bounds the pattern.
+pub fn nodal_volume_estimate(system: &SystemEstimate, vertices: u64, tets: u64, c: &VertexCouplings) -> (u64, u64) {
+    let nonzeros = c.two_ring_pairs.saturating_mul(9);
+    let matrices = nonzeros.saturating_sub(system.matrix_nonzeros).saturating_mul(BYTES_PER_NONZERO);
+    let lists = vertices.saturating_add(tets.saturating_mul(16)).saturating_add(c.patch_products).saturating_mul(8);
+    let pattern = c.two_ring_pairs.saturating_mul(4).saturating_add(tets.saturating_mul(104));
+    let volumes = c.one_ring_pairs.saturating_mul(16).saturating_add(tets.saturating_mul(96));
+    let state = c.one_ring_pairs.saturating_mul(24).saturating_add(tets.saturating_mul(80));
+    let per_vertex = vertices.saturating_mul(68 + 8 + 16);
+    let extra = [matrices, lists, pattern, volumes, state, per_vertex].iter().fold(0u64, |s, &b| s.saturating_add(b));
+    (nonzeros, system.bytes.saturating_add(extra))
+}
+
 fn read(path: impl AsRef<Path>) -> Option<String> {
     std::fs::read_to_string(path).ok()
 }
@@ -218,6 +253,42 @@ mod tests {
         assert_eq!(parse_size("1.5e3kB"), Some(1_500_000));
         for bad in ["", "GB", "8 apples", "-1GB", "nan", "inf"] {
             assert_eq!(parse_size(bad), None, "{bad}");
+        }
+    }
+
+    /// The cost per nonzero is the one the solve crate's estimate charges: one more vertex
+    /// adds a node (96 bytes), three unknowns (125 each) and, by Euler's formula, one edge,
+    /// that is 3 node pairs of 9 nonzeros each.
+    #[test]
+    fn nonzeros_cost_what_the_system_estimate_charges() {
+        use tetfem_assembly::ElementOrder::Tet4;
+        let (a, b) = (SystemEstimate::new(1000, 4500, Tet4), SystemEstimate::new(1001, 4500, Tet4));
+        assert_eq!(b.matrix_nonzeros - a.matrix_nonzeros, 27);
+        assert_eq!(b.bytes - a.bytes, 96 + 3 * 125 + 27 * BYTES_PER_NONZERO);
+    }
+
+    /// The mixed estimate's nonzeros are those of the assembler's mixed pattern, on a box
+    /// and on a TetGen mesh, and cost several times the displacement estimate.
+    #[test]
+    fn the_mixed_estimate_counts_the_assemblers_pattern() {
+        use std::sync::Arc;
+        use tetfem_assembly::{Assembler, ElementOrder, Formulation};
+        let bracket = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/meshes/bracket.1.node");
+        let meshes = [
+            tetfem_mesh::box_mesh([11, 11, 11], 0.1, tetfem_mesh::BoxSplit::Conforming).unwrap(),
+            crate::meshfile::read_mesh(&bracket, crate::meshfile::Format::Tetgen).unwrap().mesh,
+        ];
+        for mesh in &meshes {
+            let (v, t) = (mesh.num_vertices() as u64, mesh.num_tets() as u64);
+            let system = SystemEstimate::new(v, t, ElementOrder::Tet4);
+            let c = tetfem_mesh::memory::vertex_couplings(mesh);
+            let (nonzeros, bytes) = nodal_volume_estimate(&system, v, t, &c);
+            let rubber = tetfem_material::NeoHookean::new(tetfem_material::Lame::from_youngs_poisson(1e6, 0.49).unwrap());
+            let asm = Assembler::new(mesh, Arc::new(rubber)).with_formulation(Formulation::Mixed).unwrap();
+            let assembled = asm.new_stiffness().as_csmat().nnz() as u64;
+            assert_eq!(nonzeros, assembled, "{v} vertices");
+            assert!(nonzeros > 3 * system.matrix_nonzeros, "{nonzeros} vs {}", system.matrix_nonzeros);
+            assert!(bytes > 3 * system.bytes, "{bytes} vs {}", system.bytes);
         }
     }
 

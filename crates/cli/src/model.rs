@@ -11,7 +11,7 @@ use nalgebra::Vector3;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use tetfem_assembly::{Assembler, DofMap, ElementOrder, FollowerPressure, PressureFaces};
+use tetfem_assembly::{Assembler, DofMap, ElementOrder, FollowerPressure, Formulation, PressureFaces};
 use tetfem_material::{Lame, Material};
 use tetfem_mesh::{box_mesh, BoxSplit, MeshReport, QuadraticNodes, Region, Side, TetMesh};
 use tetfem_solve::memory::SystemEstimate;
@@ -397,6 +397,8 @@ pub struct Setup {
     pub warnings: Vec<String>,
     /// The edge nodes, for 10-node tets (`[mesh] order = 2`).
     pub quadratic: Option<QuadraticNodes>,
+    /// How the elements treat volume change (`[analysis] formulation`).
+    pub formulation: Formulation,
 }
 
 /// Resolves materials, fixes and loads.
@@ -404,17 +406,29 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     let sel = Selections::new(scene, data, base);
     let mesh = &data.mesh;
     let order = if scene.mesh.order == 2 { ElementOrder::Tet10 } else { ElementOrder::Tet4 };
-    let system = SystemEstimate::new(mesh.num_vertices() as u64, mesh.num_tets() as u64, order);
+    let formulation = scene.analysis.formulation.to_assembly();
+    let (vertices, tets) = (mesh.num_vertices() as u64, mesh.num_tets() as u64);
+    let system = SystemEstimate::new(vertices, tets, order);
+    let (nonzeros, bytes, pattern) = if formulation == Formulation::Mixed && order == ElementOrder::Tet4 {
+        // The averaged nodal volume tet couples each vertex's two-ring: counted, not assumed.
+        let threads = threads_available();
+        crate::memory::ensure_fits(
+            format_args!("counting the two-ring stiffness pattern of {vertices} vertices (mixed 4-node tets)"),
+            tetfem_mesh::memory::vertex_couplings_bytes(vertices, tets, threads),
+        )?;
+        let couplings = tetfem_mesh::memory::vertex_couplings(mesh);
+        let (nonzeros, bytes) = crate::memory::nodal_volume_estimate(&system, vertices, tets, &couplings);
+        (nonzeros, bytes, ", the mixed 4-node tets' two-ring pattern")
+    } else {
+        (system.matrix_nonzeros, system.bytes, "")
+    };
     crate::memory::ensure_fits(
         format_args!(
-            "the analysis of {} vertices and {} tets ({} unknowns, about {} stiffness nonzeros; the factor comes on \
-             top)",
-            mesh.num_vertices(),
-            mesh.num_tets(),
+            "the analysis of {vertices} vertices and {tets} tets ({} unknowns, about {nonzeros} stiffness \
+             nonzeros{pattern}; the factor comes on top)",
             system.dofs,
-            system.matrix_nonzeros
         ),
-        system.bytes.max((mesh.num_tets() as u64).saturating_mul(FACE_BYTES_PER_TET)),
+        bytes.max(tets.saturating_mul(FACE_BYTES_PER_TET)),
     )?;
     let mut warnings = Vec::new();
     // Materials: every element exactly one.
@@ -578,7 +592,18 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     if size < 1e-4 {
         warnings.push(format!("the mesh is {size:.2e} m across: is the unit right?"));
     }
-    Ok(Setup { materials, material_of, dofs, f_ext, pressures, body_forces, fixes, warnings, quadratic })
+    Ok(Setup {
+        materials,
+        material_of,
+        dofs,
+        f_ext,
+        pressures,
+        body_forces,
+        fixes,
+        warnings,
+        quadratic,
+        formulation,
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -675,8 +700,8 @@ impl Setup {
     }
 }
 
-/// The assembler for an analysis: linear analyses use every material's linearization
-/// ([`Material::linearized`]).
+/// The assembler for an analysis, with the scene's formulation: linear analyses use every
+/// material's linearization ([`Material::linearized`]).
 pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) -> Result<Assembler> {
     let models: Vec<Arc<dyn Material>> = setup
         .materials
@@ -689,10 +714,16 @@ pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) ->
             }
         })
         .collect();
-    Ok(match &setup.quadratic {
+    let asm = match &setup.quadratic {
         None => Assembler::with_materials(&data.mesh, models, setup.material_of.clone())?,
         Some(q) => Assembler::quadratic(&data.mesh, q, models, setup.material_of.clone())?,
-    })
+    };
+    Ok(asm.with_formulation(setup.formulation)?)
+}
+
+/// The threads the libraries run on (rayon's default), for what each thread allocates.
+fn threads_available() -> u64 {
+    std::thread::available_parallelism().map_or(1, |n| n.get() as u64)
 }
 
 #[cfg(test)]

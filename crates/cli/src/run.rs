@@ -11,7 +11,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use tetfem_assembly::{Assembler, ElementStress};
+use tetfem_assembly::Assembler;
 use tetfem_solve::{
     solve_linear_using, solve_newton_using, unrestrained_parts, FollowerLoad, StaticOptions, StaticSolution, Status,
 };
@@ -104,6 +104,12 @@ struct Probe {
 struct AnalysisSummary<'a> {
     probe: Option<Probe>,
     analysis: AnalysisModel,
+    /// `displacement` or `mixed`.
+    formulation: &'static str,
+    /// The mixed formulation's least and greatest element pressure (Pa, positive in
+    /// tension); absent for displacement.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pressure_range_pa: Option<[f64; 2]>,
     status: &'a Status,
     note: Option<String>,
     free_dofs: usize,
@@ -384,6 +390,12 @@ fn run_analysis(
     setup.pressures.add_force(pressure_at, 1.0, &mut applied);
     let reactions = tetfem_assembly::reactions(asm, &setup.dofs, x, &applied)?;
     let stresses = tetfem_assembly::element_stresses(asm, x)?;
+    // Only the mixed formulation carries a pressure of its own (displacement elements'
+    // mean stress is in `cauchy_stress`).
+    let pressure: Option<Vec<f64>> = asm
+        .pressures(x)
+        .with_context(|| format!("the pressures of the {analysis:?} analysis' result"))?
+        .map(|p| p.into_iter().map(|(p, _)| p).collect());
     let post_time = t.elapsed().as_secs_f64();
     let t = progress.stage("writing results");
     let u = solution.displacement(asm.rest_positions());
@@ -392,7 +404,11 @@ fn run_analysis(
         name: "picture",
         title: format!("{}{}", data.source, if converged { "" } else { " (NOT CONVERGED)" }),
     };
-    let fields = scene.output.vtu.then_some((stresses.as_slice(), reactions.as_slice()));
+    let fields = scene.output.vtu.then_some(crate::vtk::ResultFields {
+        stresses: &stresses,
+        reactions: &reactions,
+        pressure: pressure.as_deref(),
+    });
     let files = write_results(scene, data, &solution, &u, &magnitude, fields, setup, dir, converged, &picture)?;
     let output_time = t.elapsed().as_secs_f64();
 
@@ -437,9 +453,14 @@ fn run_analysis(
             magnitude_m: Vector3::from(mean).norm(),
         }
     });
+    let pressure_range_pa = pressure.as_ref().map(|p| {
+        p.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &x| [lo.min(x), hi.max(x)])
+    });
     let summary = AnalysisSummary {
         probe,
         analysis,
+        formulation: asm.formulation().name(),
+        pressure_range_pa,
         status: &solution.status,
         note,
         free_dofs: setup.dofs.num_free(),
@@ -481,9 +502,13 @@ fn run_analysis(
         Some(worst) => format!(", {} CG iterations (worst relative residual {worst:.1e})", solution.linear.iterations),
         None => String::new(),
     };
+    let pressure_text = match pressure_range_pa {
+        Some([lo, hi]) => format!(", pressure {lo:.4e} to {hi:.4e} Pa"),
+        None => String::new(),
+    };
     progress.println(format!(
         "{analysis:?}: max displacement {max_u:.4e} m at node {max_v}, max von Mises {max_vm:.4e} Pa in element {max_e}, \
-         reaction imbalance {:.1e}{cg}",
+         reaction imbalance {:.1e}{pressure_text}{cg}",
         summary.load_imbalance_relative
     ));
     Ok((serde_json::to_value(&summary)?, converged))
@@ -498,7 +523,7 @@ pub struct Picture {
 }
 
 /// Writes the result files the scene's `[output]` asks for into `dir` (names marked
-/// `unconverged` unless `converged`), `result.vtu` only with the element stresses and
+/// `unconverged` unless `converged`), `result.vtu` only with the element fields and
 /// reactions for it; returns their names. `u` is the displacement of every node and
 /// `magnitude` its length per node.
 #[allow(clippy::too_many_arguments)]
@@ -508,7 +533,7 @@ pub fn write_results(
     solution: &StaticSolution,
     u: &[f64],
     magnitude: &[f64],
-    fields: Option<(&[ElementStress], &[f64])>,
+    fields: Option<crate::vtk::ResultFields>,
     setup: &Setup,
     dir: &Path,
     converged: bool,
@@ -525,9 +550,9 @@ pub fn write_results(
         solution.positions.chunks(3).take(mesh.num_vertices()).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
     let magnitude = &magnitude[..mesh.num_vertices()];
     let mut files = Vec::new();
-    if let Some((stresses, reactions)) = fields {
+    if let Some(fields) = fields {
         let f = name("result", "vtu");
-        let vtu = crate::vtk::result_vtu(mesh, setup.quadratic.as_ref(), u, stresses, reactions, &setup.material_of);
+        let vtu = crate::vtk::result_vtu(mesh, setup.quadratic.as_ref(), u, &fields, &setup.material_of);
         // Inline base64: a third of the size of ASCII, bit-exact, read by ParaView and meshio.
         tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_vtu_with(w, &vtu, tetfem_io::VtuEncoding::Binary))?;
         files.push(f);
@@ -591,6 +616,14 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
         setup.dofs.num_dofs(),
         setup.dofs.num_free(),
         if setup.quadratic.is_some() { "10-node tets: a node on every edge" } else { "4-node tets" }
+    );
+    outln!(
+        "formulation: {}",
+        match (setup.formulation, setup.quadratic.is_some()) {
+            (tetfem_assembly::Formulation::Displacement, _) => "displacement",
+            (_, true) => "mixed (P2–P0: one mean volume change and pressure per element)",
+            (_, false) => "mixed (averaged nodal volume tets: one volume per vertex and material, two-ring pattern)",
+        }
     );
     for (i, m) in setup.materials.iter().enumerate() {
         let n = setup.material_of.iter().filter(|&&k| k == i).count();
