@@ -5,8 +5,7 @@
 //! peak memory are its own.
 
 use crate::console::{errln, outln};
-use crate::scene::SolverKind;
-use crate::scene::{AnalysisModel, OneOrMany, Scene};
+use crate::scene::{AnalysisModel, FormulationKind, OneOrMany, Scene, SolverKind};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde::Serialize;
@@ -35,6 +34,10 @@ pub struct StudyArgs {
     /// Element orders to compare: 1 (4-node tets), 2 (10-node tets) (default: the scene's).
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..=2))]
     orders: Vec<u8>,
+    /// Formulations to compare: displacement, mixed (locking-free near incompressibility)
+    /// (default: the scene's).
+    #[arg(long, value_delimiter = ',', value_enum)]
+    formulations: Vec<FormulationArg>,
     /// A node selection whose mean displacement is the quantity of interest (default: the
     /// scene's `[output] probe`, else the largest displacement).
     #[arg(long)]
@@ -58,6 +61,12 @@ enum SolverArg {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FormulationArg {
+    Displacement,
+    Mixed,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum ModelArg {
     Linear,
     Nonlinear,
@@ -73,6 +82,8 @@ struct Row {
     tets: usize,
     free_dofs: usize,
     element_order: u8,
+    /// `displacement` or `mixed`.
+    formulation: &'static str,
     converged: bool,
     newton_iterations: usize,
     cg_iterations: usize,
@@ -329,6 +340,15 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     };
     let solvers = unique(solvers);
     let orders = unique(if args.orders.is_empty() { vec![scene.mesh.order] } else { args.orders.clone() });
+    let formulations: Vec<FormulationKind> = if args.formulations.is_empty() {
+        vec![scene.analysis.formulation]
+    } else {
+        args.formulations
+            .iter()
+            .map(|f| if *f == FormulationArg::Mixed { FormulationKind::Mixed } else { FormulationKind::Displacement })
+            .collect()
+    };
+    let formulations = unique(formulations);
     let mut knobs = Vec::new();
     for &model in &models {
         for &rtol in &rtols {
@@ -337,24 +357,30 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
             }
             for &solver in &solvers {
                 for &order in &orders {
-                    let mut name = match model {
-                        AnalysisModel::Linear => "linear".to_string(),
-                        AnalysisModel::Nonlinear if rtols.len() > 1 => format!("nonlinear rtol={rtol:e}"),
-                        AnalysisModel::Nonlinear => "nonlinear".to_string(),
-                    };
-                    if solvers.len() > 1 {
-                        name.push_str(if solver == SolverKind::Direct { " direct" } else { " cg" });
+                    for &formulation in &formulations {
+                        let mut name = match model {
+                            AnalysisModel::Linear => "linear".to_string(),
+                            AnalysisModel::Nonlinear if rtols.len() > 1 => format!("nonlinear rtol={rtol:e}"),
+                            AnalysisModel::Nonlinear => "nonlinear".to_string(),
+                        };
+                        if solvers.len() > 1 {
+                            name.push_str(if solver == SolverKind::Direct { " direct" } else { " cg" });
+                        }
+                        if orders.len() > 1 {
+                            name.push_str(if order == 1 { " P1" } else { " P2" });
+                        }
+                        if formulations.len() > 1 {
+                            name.push(' ');
+                            name.push_str(formulation.to_assembly().name());
+                        }
+                        knobs.push((name, model, rtol, solver, order, formulation));
                     }
-                    if orders.len() > 1 {
-                        name.push_str(if order == 1 { " P1" } else { " P2" });
-                    }
-                    knobs.push((name, model, rtol, solver, order));
                 }
             }
         }
     }
     {
-        for (knob, model, rtol, solver, order) in knobs {
+        for (knob, model, rtol, solver, order, formulation) in knobs {
             for level in 0..args.levels {
                 let previous = rows.iter().find(|r| r.knob == knob && r.level + 1 == level).map(|r| r.free_dofs);
                 if let (Some(max), Some(prev)) = (args.max_dofs, previous) {
@@ -390,6 +416,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 s.analysis.rtol = rtol;
                 s.analysis.solver = solver;
                 s.mesh.order = order;
+                s.analysis.formulation = formulation;
                 // The scene names where its results end up, so it can be run again from there;
                 // this study's run writes them into the staging folder (`--out`).
                 s.output.directory = out.join(&tag);
@@ -442,6 +469,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                     tets: v["mesh"]["tets"].as_u64().unwrap_or(0) as usize,
                     free_dofs: a["free_dofs"].as_u64().unwrap_or(0) as usize,
                     element_order: order,
+                    formulation: formulation.to_assembly().name(),
                     converged: a["status"]["status"] == "converged",
                     newton_iterations: a["newton_iterations"].as_u64().unwrap_or(0) as usize,
                     cg_iterations: a["cg_iterations"].as_u64().unwrap_or(0) as usize,
@@ -575,14 +603,14 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
     tetfem_io::write_atomic(path, |w| {
         writeln!(
             w,
-            "knob,level,relative_h,vertices,tets,free_dofs,element_order,converged,newton_iterations,cg_iterations,time_total_s,time_assembly_s,\
+            "knob,level,relative_h,vertices,tets,free_dofs,element_order,formulation,converged,newton_iterations,cg_iterations,time_total_s,time_assembly_s,\
              time_factorization_s,time_solve_s,peak_memory_bytes,qoi_name,qoi,max_displacement_m,max_von_mises_pa,\
              reaction_n,error_vs_finest,error_richardson,observed_order,order_used"
         )?;
         for r in rows {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
                 r.knob,
                 r.level,
                 r.relative_h,
@@ -590,6 +618,7 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
                 r.tets,
                 r.free_dofs,
                 r.element_order,
+                r.formulation,
                 r.converged,
                 r.newton_iterations,
                 r.cg_iterations,
@@ -627,11 +656,16 @@ fn table(rows: &[Row], estimates: &[Estimate]) -> String {
     let mut s = String::new();
     let qoi = rows.first().map(|r| r.qoi_name.clone()).unwrap_or_default();
     s.push_str(&format!("quantity of interest: {qoi}\n"));
-    s.push_str("knob                      level  free DOFs   time [s]   memory     QoI            err vs finest  err (Richardson)\n");
+    // Knob names grow with each axis compared ("nonlinear P1 displacement"): the column fits the longest.
+    let width = rows.iter().map(|r| r.knob.chars().count()).max().unwrap_or(0).max(25);
+    s.push_str(&format!(
+        "{:<width$} level  free DOFs   time [s]   memory     QoI            err vs finest  err (Richardson)\n",
+        "knob"
+    ));
     for r in rows {
         let e = |v: Option<f64>| v.map(|x| format!("{:.3e}", x)).unwrap_or_else(|| "-".into());
         s.push_str(&format!(
-            "{:<25} {:>5} {:>10} {:>10.3} {:>9} {:>14.6e} {:>14} {:>14}{}\n",
+            "{:<width$} {:>5} {:>10} {:>10.3} {:>9} {:>14.6e} {:>14} {:>14}{}\n",
             r.knob,
             r.level,
             r.free_dofs,
@@ -690,6 +724,7 @@ mod tests {
                 tets: 0,
                 free_dofs: 0,
                 element_order: 1,
+                formulation: "displacement",
                 converged: true,
                 newton_iterations: 0,
                 cg_iterations: 0,
