@@ -74,6 +74,89 @@ fn uniform_traction_gives_uniaxial_solution() {
     assert!((f(&a["max_von_mises_pa"]) - 1e4).abs() < 1e-6);
     let reaction = f(&a["total_reaction_n"][0]);
     assert!((reaction + 100.0).abs() < 1e-9, "{reaction}");
+    // The displacement formulation models no pressure of its own: none is written.
+    assert_eq!(a["formulation"], "displacement");
+    assert!(a.get("pressure_range_pa").is_none(), "{a}");
+    assert!(m.cell_data.iter().all(|c| c.name != "pressure"), "{:?}", m.cell_data.iter().map(|c| &c.name));
+}
+
+/// A scene from data/scenes edited by `edit` (its mesh paths made absolute), run in a
+/// fresh directory; returns the results' directory and the summary.
+fn run_edited(scene: &str, tag: &str, edit: impl Fn(String) -> String) -> (PathBuf, serde_json::Value) {
+    let text = std::fs::read_to_string(repo().join("data/scenes").join(scene)).unwrap();
+    let meshes = repo().join("data/meshes");
+    let text = edit(text.replace("file = \"../meshes/", &format!("file = \"{}/", meshes.display())));
+    let dir = out_dir(&format!("{tag}-{}", scene.replace('/', "_")));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("scene.toml");
+    std::fs::write(&p, text).unwrap();
+    let out = tetfem(&["run", "--quiet", p.to_str().unwrap(), "--out", "res"], &dir);
+    assert!(out.status.success(), "{scene} ({tag}): {}", String::from_utf8_lossy(&out.stderr));
+    let s = serde_json::from_str(&std::fs::read_to_string(dir.join("res/summary.json")).unwrap()).unwrap();
+    (dir.join("res"), s)
+}
+
+/// The mixed formulation passes the uniaxial patch test with both orders: the displacement
+/// is the exact linear field, and the pressure written to result.vtu is the same in every
+/// element: the mean stress of a linear material's bulk part λ/2 (tr ε)², λ tr ε =
+/// λ σ (1 − 2ν)/E = 2307.7 Pa (the shear part μ ε:ε adds the rest of σ/3).
+#[test]
+fn mixed_bar_in_tension_is_exact_with_one_pressure_everywhere() {
+    for order in [1, 2] {
+        let (dir, s) = run_edited("verify/bar_traction.toml", &format!("mixed-p{order}"), |t| {
+            t.replace("[analysis]\n", "[analysis]\nformulation = \"mixed\"\n").replacen(
+                "[mesh]\n",
+                &format!("[mesh]\norder = {order}\n"),
+                1,
+            )
+        });
+        let a = analysis(&s, "linear");
+        assert_eq!(a["formulation"], "mixed", "order {order}");
+        let m = vtu(&dir);
+        let pressure = cell_array(&m, "pressure");
+        assert_eq!(pressure.len(), 20 * 2 * 2 * 5, "order {order}: one pressure per tet");
+        let (youngs, nu) = (1e6, 0.3);
+        let lambda = youngs * nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
+        let expected = lambda * 1e4 * (1.0 - 2.0 * nu) / youngs;
+        for (e, &p) in pressure.iter().enumerate() {
+            assert!((p - expected).abs() < 1e-6, "order {order}, element {e}: pressure {p} Pa, expected {expected}");
+        }
+        let range = [f(&a["pressure_range_pa"][0]), f(&a["pressure_range_pa"][1])];
+        assert!(range.iter().all(|p| (p - expected).abs() < 1e-6), "order {order}: {range:?}");
+        let u = point_array(&m, "displacement");
+        for (v, p) in m.points.iter().enumerate() {
+            let expected = [1e-2 * p[0], -0.3e-2 * p[1], -0.3e-2 * p[2]];
+            for c in 0..3 {
+                assert!((u[3 * v + c] - expected[c]).abs() < 1e-12, "order {order}, node {v} component {c}");
+            }
+        }
+    }
+}
+
+/// The shipped silicone finger (Yeoh, κ/μ₀ = 1000) runs mixed and converges; its tip
+/// droops 5.131 mm, against 4.439 mm with the displacement formulation, whose 4-node tets
+/// lock (10-node tets, closer to converged: 6.05 mm displacement, 6.25 mm mixed; the
+/// figures of docs/scenes.md). Its pressure is finite and bounded by the weight's stresses.
+#[test]
+fn silicone_finger_runs_mixed_and_droops_further_than_locked_displacement() {
+    let (dir, mixed) = run_edited("silicone_finger.toml", "mixed", |t| t);
+    let (_, plain) = run_edited("silicone_finger.toml", "displacement", |t| {
+        t.replace("formulation = \"mixed\"", "formulation = \"displacement\"")
+    });
+    let (a, b) = (analysis(&mixed, "nonlinear"), analysis(&plain, "nonlinear"));
+    assert_eq!((&a["formulation"], &b["formulation"]), (&"mixed".into(), &"displacement".into()));
+    for x in [a, b] {
+        assert_eq!(x["status"]["status"], "converged", "{}", x["formulation"]);
+    }
+    let (tip_mixed, tip_plain) = (f(&a["probe"]["magnitude_m"]), f(&b["probe"]["magnitude_m"]));
+    assert!((tip_mixed - 5.1307e-3).abs() < 1e-3 * 5.1307e-3, "mixed tip {tip_mixed:e} m");
+    assert!((tip_plain - 4.4386e-3).abs() < 1e-3 * 4.4386e-3, "displacement tip {tip_plain:e} m");
+    let result = vtu(&dir);
+    let pressure = cell_array(&result, "pressure");
+    assert_eq!(pressure.len(), 16 * 6 * 6 * 5);
+    // ρ g L²/(2 · 1.5 cm) ≈ 6 kPa of bending stress at the base; the pressures stay of that order.
+    assert!(pressure.iter().all(|p| p.is_finite() && p.abs() < 3e4), "{:?}", &a["pressure_range_pa"]);
+    assert!(pressure.iter().any(|&p| p > 1e3) && pressure.iter().any(|&p| p < -1e3));
 }
 
 #[test]
@@ -386,6 +469,33 @@ fn study_compares_solvers() {
     }
 }
 
+/// `--formulations displacement,mixed`: a knob per formulation on the same meshes, the
+/// formulation in every row, study.csv and the table; at ν = 0.3 the mixed elements are
+/// the softer, and by less on the finer mesh.
+#[test]
+fn study_compares_formulations() {
+    let dir = out_dir("study-formulations");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (table, json) = study_good(&dir, &["--levels", "2", "--formulations", "displacement,mixed"], "st");
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4, "{json}");
+    let plain: Vec<_> = rows.iter().filter(|r| r["knob"] == "nonlinear displacement").collect();
+    let mixed: Vec<_> = rows.iter().filter(|r| r["knob"] == "nonlinear mixed").collect();
+    assert_eq!((plain.len(), mixed.len()), (2, 2), "{json}");
+    let mut gaps = Vec::new();
+    for (d, m) in plain.iter().zip(&mixed) {
+        assert_eq!((d["formulation"].as_str(), m["formulation"].as_str()), (Some("displacement"), Some("mixed")));
+        assert_eq!(d["free_dofs"], m["free_dofs"]);
+        assert!(m["converged"].as_bool().unwrap() && d["converged"].as_bool().unwrap());
+        gaps.push((f(&m["qoi"]) - f(&d["qoi"])) / f(&d["qoi"]));
+    }
+    assert!(gaps[0] > 0.0 && gaps[1] > 0.0 && gaps[1] < gaps[0], "relative gaps {gaps:?}");
+    assert!(table.contains("nonlinear displacement ") && table.contains("nonlinear mixed "), "{table}");
+    let csv = std::fs::read_to_string(dir.join("st/study.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().contains(",element_order,formulation,converged,"), "{csv}");
+    assert_eq!(csv.lines().filter(|l| l.starts_with("nonlinear mixed,") && l.contains(",mixed,")).count(), 2);
+}
+
 /// `[mesh] order = 2` on a scene from data/scenes, written to a fresh directory with its
 /// mesh path made absolute; returns the directory and the summary.
 fn run_quadratic(scene: &str, tag: &str) -> (PathBuf, serde_json::Value) {
@@ -538,11 +648,6 @@ picture = false
 "#,
         (stretch - 1.0) * side
     );
-    let (dir, out) = run_text_in("mooney_rivlin_uniaxial", &text);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap()).unwrap();
-
     let material = MooneyRivlin::new(c10, c01, Compressibility::Bulk(kappa)).unwrap();
     let p = |t: f64| material.first_piola(&Matrix3::from_diagonal(&[stretch, t, t].into())).unwrap();
     let (mut lo, mut hi) = (0.5, 1.0);
@@ -558,13 +663,49 @@ picture = false
     let t = 0.5 * (lo + hi);
     let force = p(t)[(0, 0)] * side * side;
     assert!(t < 0.9, "a 30 % stretch contracts the cube visibly: t = {t}");
+    // The mean Cauchy stress: σ₁₁ = P₁₁ λ / J, the lateral stresses zero.
+    let mean_stress = p(t)[(0, 0)] * stretch / (stretch * t * t) / 3.0;
 
-    let a = analysis(&s, "nonlinear");
+    for formulation in ["displacement", "mixed"] {
+        let text = text.replace("[analysis]\n", &format!("[analysis]\nformulation = \"{formulation}\"\n"));
+        let (dir, out) = run_text_in(&format!("mooney_rivlin_uniaxial_{formulation}"), &text);
+        assert!(out.status.success(), "{formulation}: {}", String::from_utf8_lossy(&out.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap()).unwrap();
+        homogeneous_response_holds(&s, &dir, formulation, force, t, side, mean_stress);
+    }
+}
+
+/// The checks of the Mooney–Rivlin cube for one formulation; the mixed one's pressure is
+/// the whole mean stress, the isochoric part being deviatoric.
+fn homogeneous_response_holds(
+    s: &serde_json::Value,
+    dir: &Path,
+    formulation: &str,
+    force: f64,
+    t: f64,
+    side: f64,
+    mean_stress: f64,
+) {
+    let a = analysis(s, "nonlinear");
+    assert_eq!(a["formulation"], formulation);
     assert_eq!(a["status"]["status"], "converged");
     let x1 = a["reactions"].as_array().unwrap().iter().find(|r| r["fix"] == "x1").unwrap();
     let reaction = f(&x1["force_n"][0]);
-    assert!((reaction - force).abs() < 1e-6 * force, "reaction {reaction} N, homogeneous {force} N");
+    assert!((reaction - force).abs() < 1e-6 * force, "{formulation}: reaction {reaction} N, homogeneous {force} N");
     let m = vtu(&dir.join("out"));
+    let pressure = m.cell_data.iter().find(|c| c.name == "pressure").map(|c| c.values.as_slice());
+    match formulation {
+        "mixed" => {
+            let pressure = pressure.expect("a mixed run writes pressure");
+            assert_eq!(pressure.len(), 2 * 2 * 2 * 5);
+            assert!(mean_stress > 1e5, "the stretch is large enough to matter: {mean_stress} Pa");
+            for &p in pressure {
+                assert!((p - mean_stress).abs() < 1e-6 * mean_stress, "pressure {p} Pa, mean stress {mean_stress} Pa");
+            }
+        }
+        _ => assert!(pressure.is_none(), "{formulation} writes no pressure"),
+    }
     let u = point_array(&m, "displacement");
     let mut far = 0;
     for (i, x) in m.points.iter().enumerate() {
@@ -572,7 +713,7 @@ picture = false
             let expected = (t - 1.0) * x[c];
             assert!(
                 (u[3 * i + c] - expected).abs() < 1e-6 * side,
-                "node {i} u{c} = {}, homogeneous {expected}",
+                "{formulation}: node {i} u{c} = {}, homogeneous {expected}",
                 u[3 * i + c]
             );
             far += usize::from(x[c] > 0.99 * side);

@@ -283,7 +283,8 @@ mod tests {
             let system = SystemEstimate::new(v, t, ElementOrder::Tet4);
             let c = tetfem_mesh::memory::vertex_couplings(mesh);
             let (nonzeros, bytes) = nodal_volume_estimate(&system, v, t, &c);
-            let rubber = tetfem_material::NeoHookean::new(tetfem_material::Lame::from_youngs_poisson(1e6, 0.49).unwrap());
+            let rubber =
+                tetfem_material::NeoHookean::new(tetfem_material::Lame::from_youngs_poisson(1e6, 0.49).unwrap());
             let asm = Assembler::new(mesh, Arc::new(rubber)).with_formulation(Formulation::Mixed).unwrap();
             let assembled = asm.new_stiffness().as_csmat().nnz() as u64;
             assert_eq!(nonzeros, assembled, "{v} vertices");

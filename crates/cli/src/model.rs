@@ -592,18 +592,7 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     if size < 1e-4 {
         warnings.push(format!("the mesh is {size:.2e} m across: is the unit right?"));
     }
-    Ok(Setup {
-        materials,
-        material_of,
-        dofs,
-        f_ext,
-        pressures,
-        body_forces,
-        fixes,
-        warnings,
-        quadratic,
-        formulation,
-    })
+    Ok(Setup { materials, material_of, dofs, f_ext, pressures, body_forces, fixes, warnings, quadratic, formulation })
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -453,9 +453,9 @@ fn run_analysis(
             magnitude_m: Vector3::from(mean).norm(),
         }
     });
-    let pressure_range_pa = pressure.as_ref().map(|p| {
-        p.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &x| [lo.min(x), hi.max(x)])
-    });
+    let pressure_range_pa = pressure
+        .as_ref()
+        .map(|p| p.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &x| [lo.min(x), hi.max(x)]));
     let summary = AnalysisSummary {
         probe,
         analysis,

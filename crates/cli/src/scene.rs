@@ -460,7 +460,7 @@ pub struct AnalysisSpec {
     pub preconditioner: tetfem_solve::Preconditioner,
     /// How the elements treat volume change: `displacement` or `mixed` (locking-free near
     /// incompressibility).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "one_choice")]
     pub formulation: FormulationKind,
 }
 
@@ -594,6 +594,17 @@ pub trait Choices {
 
 impl Choices for AnalysisModel {
     const CHOICES: &'static str = "\"linear\" or \"nonlinear\"";
+}
+
+impl Choices for FormulationKind {
+    const CHOICES: &'static str = "\"displacement\" or \"mixed\"";
+}
+
+/// A key that takes one of a few strings, refusing anything else with the [`Choices`].
+fn one_choice<'de, D: serde::Deserializer<'de>, T: Deserialize<'de> + Choices>(
+    deserializer: D,
+) -> std::result::Result<T, D::Error> {
+    Choice::<T>::deserialize(deserializer).map(|c| c.0)
 }
 
 /// One of a [`OneOrMany`]'s values, read from a string only, so that anything else gets a

@@ -38,19 +38,19 @@ pub fn result_vtu(
         Some(q) => (q.positions(mesh), Vec::new(), q.elements().to_vec()),
     };
     let mut cell_data = vec![
-            array("J", 1, stresses.iter().map(|s| s.j).collect()),
-            // VTK reads 9-component tensors row by row.
-            array("cauchy_stress", 9, cauchy),
-            array("von_mises", 1, stresses.iter().map(|s| s.von_mises).collect()),
-            array("principal_stress", 3, stresses.iter().flat_map(|s| s.principal).collect()),
-            array("energy_density", 1, stresses.iter().map(|s| s.energy_density).collect()),
-            VtuArray {
-                name: "material_id".into(),
-                components: 1,
-                values: material_of.iter().map(|&m| m as f64).collect(),
-                kind: VtuKind::Int32,
-            },
-        ];
+        array("J", 1, stresses.iter().map(|s| s.j).collect()),
+        // VTK reads 9-component tensors row by row.
+        array("cauchy_stress", 9, cauchy),
+        array("von_mises", 1, stresses.iter().map(|s| s.von_mises).collect()),
+        array("principal_stress", 3, stresses.iter().flat_map(|s| s.principal).collect()),
+        array("energy_density", 1, stresses.iter().map(|s| s.energy_density).collect()),
+        VtuArray {
+            name: "material_id".into(),
+            components: 1,
+            values: material_of.iter().map(|&m| m as f64).collect(),
+            kind: VtuKind::Int32,
+        },
+    ];
     if let Some(p) = pressure {
         cell_data.push(array("pressure", 1, p.to_vec()));
     }

@@ -212,11 +212,8 @@ mod tests {
     #[test]
     fn couplings_are_the_one_and_two_rings() {
         // One tet: every vertex sees every other, in one ring as in two.
-        let (single, _) = TetMesh::new(
-            vec![Vector3::zeros(), Vector3::x(), Vector3::y(), Vector3::z()],
-            vec![[0, 1, 2, 3]],
-        )
-        .unwrap();
+        let (single, _) =
+            TetMesh::new(vec![Vector3::zeros(), Vector3::x(), Vector3::y(), Vector3::z()], vec![[0, 1, 2, 3]]).unwrap();
         assert_eq!(
             vertex_couplings(&single),
             VertexCouplings { one_ring_pairs: 16, two_ring_pairs: 16, patch_products: 64 }
