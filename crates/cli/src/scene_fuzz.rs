@@ -25,11 +25,12 @@ mod rng;
 use rng::Rng;
 
 /// The repository's scenes.
-const SCENES: [&str; 11] = [
+const SCENES: [&str; 12] = [
     include_str!("../../../data/scenes/beam.toml"),
     include_str!("../../../data/scenes/beam_tip_force.toml"),
     include_str!("../../../data/scenes/block_gravity.toml"),
     include_str!("../../../data/scenes/bracket.toml"),
+    include_str!("../../../data/scenes/silicone_finger.toml"),
     include_str!("../../../data/scenes/stl_bar_box.toml"),
     include_str!("../../../data/scenes/stl_bar_tetgen.toml"),
     include_str!("../../../data/scenes/stl_bar_voxels.toml"),
@@ -135,6 +136,7 @@ const VALUES: &[&str] = &[
     "\"nested_dissection\"",
     "\"conjugate_gradient\"",
     "\"jacobi\"",
+    "\"mixed\"",
     "\"../meshes/bar.stl\"",
     "\"pq1.414a0.1\"",
     "\"\\u00e9\\u0000\"",
@@ -199,6 +201,7 @@ const KEYS: &[&str] = &[
     "cg_rtol",
     "cg_max_iterations",
     "preconditioner",
+    "formulation",
     "directory",
     "vtu",
     "ascii_stl",
@@ -398,6 +401,9 @@ fn random_scene(rng: &mut Rng) -> String {
         "\n[analysis]\nmodel = {model}\nload_steps = {}\nrtol = 1e-8\nmax_iterations = 30\n",
         1 + rng.below(4)
     );
+    if rng.chance(0.5) {
+        s += &format!("formulation = {}\n", rng.pick(&["\"displacement\"", "\"mixed\""]));
+    }
     if rng.chance(0.5) {
         s += "solver = \"conjugate_gradient\"\ncg_rtol = 1e-10\ncg_max_iterations = 500\npreconditioner = \"jacobi\"\n";
     }
