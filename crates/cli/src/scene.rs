@@ -458,6 +458,10 @@ pub struct AnalysisSpec {
     /// Conjugate gradients: `incomplete_cholesky` or `jacobi`.
     #[serde(default)]
     pub preconditioner: tetfem_solve::Preconditioner,
+    /// How the elements treat volume change: `displacement` or `mixed` (locking-free near
+    /// incompressibility).
+    #[serde(default, deserialize_with = "one_choice")]
+    pub formulation: FormulationKind,
 }
 
 fn default_cg_rtol() -> f64 {
@@ -499,6 +503,28 @@ pub enum SolverKind {
     ConjugateGradient,
 }
 
+/// The `formulation` key of a scene's `[analysis]` table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FormulationKind {
+    /// Displacement only: each element's own volume change (locks as ν → 0.5).
+    #[default]
+    Displacement,
+    /// The bulk energy sees a volume change averaged per vertex (4-node tets) or per
+    /// element (10-node tets).
+    Mixed,
+}
+
+impl FormulationKind {
+    /// The assembler's formulation.
+    pub fn to_assembly(self) -> tetfem_assembly::Formulation {
+        match self {
+            FormulationKind::Displacement => tetfem_assembly::Formulation::Displacement,
+            FormulationKind::Mixed => tetfem_assembly::Formulation::Mixed,
+        }
+    }
+}
+
 impl Default for AnalysisSpec {
     fn default() -> Self {
         AnalysisSpec {
@@ -512,6 +538,7 @@ impl Default for AnalysisSpec {
             cg_rtol: default_cg_rtol(),
             cg_max_iterations: default_cg_max_iterations(),
             preconditioner: tetfem_solve::Preconditioner::IncompleteCholesky,
+            formulation: FormulationKind::Displacement,
         }
     }
 }
@@ -567,6 +594,17 @@ pub trait Choices {
 
 impl Choices for AnalysisModel {
     const CHOICES: &'static str = "\"linear\" or \"nonlinear\"";
+}
+
+impl Choices for FormulationKind {
+    const CHOICES: &'static str = "\"displacement\" or \"mixed\"";
+}
+
+/// A key that takes one of a few strings, refusing anything else with the [`Choices`].
+fn one_choice<'de, D: serde::Deserializer<'de>, T: Deserialize<'de> + Choices>(
+    deserializer: D,
+) -> std::result::Result<T, D::Error> {
+    Choice::<T>::deserialize(deserializer).map(|c| c.0)
 }
 
 /// One of a [`OneOrMany`]'s values, read from a string only, so that anything else gets a
