@@ -24,6 +24,7 @@ mod cantilever;
 mod legacy_split;
 mod linear_vs_neohookean;
 mod manufactured;
+mod mixed;
 mod patch;
 
 use nalgebra::{Matrix3, Vector3};

@@ -4,16 +4,17 @@
 use super::*;
 use std::f64::consts::PI;
 use std::time::Instant;
+use tetfem_assembly::{Formulation, ReducedMatrix};
 use tetfem_material::{LinearElastic, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit};
 use tetfem_solve::{solve_linear, solve_newton, StaticOptions};
 
 /// amp · Π_i sin(k_i X_i + φ_i).
 #[derive(Debug, Clone, Copy)]
-struct SineTerm {
-    amp: f64,
-    k: [f64; 3],
-    phase: [f64; 3],
+pub(super) struct SineTerm {
+    pub(super) amp: f64,
+    pub(super) k: [f64; 3],
+    pub(super) phase: [f64; 3],
 }
 
 impl SineTerm {
@@ -35,8 +36,8 @@ impl SineTerm {
 }
 
 /// A displacement field whose components are sums of [`SineTerm`]s.
-struct SineField {
-    components: [Vec<SineTerm>; 3],
+pub(super) struct SineField {
+    pub(super) components: [Vec<SineTerm>; 3],
 }
 
 /// `orders` with one more derivative along each axis in `axes`.
@@ -53,31 +54,31 @@ impl SineField {
         self.components[c].iter().map(|t| t.derivative(x, orders_of(axes))).sum()
     }
 
-    fn value(&self, x: &Vector3<f64>) -> Vector3<f64> {
+    pub(super) fn value(&self, x: &Vector3<f64>) -> Vector3<f64> {
         Vector3::from_fn(|c, _| self.component(c, x, &[]))
     }
 
     /// ∇u, entry (c, j) = ∂u_c/∂X_j.
-    fn grad(&self, x: &Vector3<f64>) -> Matrix3<f64> {
+    pub(super) fn grad(&self, x: &Vector3<f64>) -> Matrix3<f64> {
         Matrix3::from_fn(|c, j| self.component(c, x, &[j]))
     }
 
     /// Hessian of component c, entry (j, l) = ∂²u_c/∂X_j∂X_l.
-    fn hessian(&self, c: usize, x: &Vector3<f64>) -> Matrix3<f64> {
+    pub(super) fn hessian(&self, c: usize, x: &Vector3<f64>) -> Matrix3<f64> {
         Matrix3::from_fn(|j, l| self.component(c, x, &[j, l]))
     }
 }
 
-fn sine(amp: f64, k: [f64; 3], phase: [f64; 3]) -> SineTerm {
+pub(super) fn sine(amp: f64, k: [f64; 3], phase: [f64; 3]) -> SineTerm {
     SineTerm { amp, k, phase }
 }
 
 /// cos θ = sin(θ + π/2): the phase that turns a factor into a cosine (or, with k = 0, into 1).
-const COS: f64 = PI / 2.0;
+pub(super) const COS: f64 = PI / 2.0;
 
 /// Linear elasticity's body force for the field, from its second derivatives:
 /// div σ = μ Δu + (λ + μ) ∇(div u), so b = −[(λ + μ) ∇(div u) + μ Δu].
-fn linear_body_force(field: &SineField, lame: Lame, x: &Vector3<f64>) -> Vector3<f64> {
+pub(super) fn linear_body_force(field: &SineField, lame: Lame, x: &Vector3<f64>) -> Vector3<f64> {
     let hess = [0, 1, 2].map(|c| field.hessian(c, x));
     let grad_div = Vector3::from_fn(|i, _| (0..3).map(|c| hess[c][(i, c)]).sum::<f64>());
     let laplacian = Vector3::from_fn(|i, _| hess[i].trace());
@@ -85,7 +86,7 @@ fn linear_body_force(field: &SineField, lame: Lame, x: &Vector3<f64>) -> Vector3
 }
 
 /// Small-strain stress σ = μ(∇u + ∇uᵀ) + λ tr(∇u) I, written here (not taken from the crate).
-fn linear_stress(grad: &Matrix3<f64>, lame: Lame) -> Matrix3<f64> {
+pub(super) fn linear_stress(grad: &Matrix3<f64>, lame: Lame) -> Matrix3<f64> {
     (grad + grad.transpose()) * lame.mu + Matrix3::identity() * (lame.lambda * grad.trace())
 }
 
@@ -99,7 +100,7 @@ fn neohookean_piola(f: &Matrix3<f64>, lame: Lame) -> Matrix3<f64> {
 }
 
 /// −Div S(∇u(X)) by central differences in X with step `delta`, for a stress `stress(∇u)`.
-fn fd_body_force(
+pub(super) fn fd_body_force(
     field: &SineField,
     x: &Vector3<f64>,
     delta: f64,
@@ -120,25 +121,37 @@ fn fd_body_force(
 
 /// One refinement level of a manufactured-solution study.
 #[derive(Debug, Clone)]
-struct Level {
-    n: usize,
-    h: f64,
-    free_dofs: usize,
-    l2: f64,
-    h1: f64,
-    newton: usize,
+pub(super) struct Level {
+    pub(super) n: usize,
+    pub(super) h: f64,
+    pub(super) free_dofs: usize,
+    pub(super) l2: f64,
+    pub(super) h1: f64,
+    /// |u*|_H1, by the same rule, so that `h1 / h1_exact` is the relative H1 error.
+    pub(super) h1_exact: f64,
+    pub(super) newton: usize,
     /// Largest singular value of F* = I + ∇u* and smallest det F* over the quadrature points.
-    max_stretch: f64,
-    min_j: f64,
+    pub(super) max_stretch: f64,
+    pub(super) min_j: f64,
+    /// Stored entries of the free–free stiffness matrix (both triangles).
+    pub(super) nnz: usize,
+    /// Stored values of the Cholesky factor (or preconditioner).
+    pub(super) factor: usize,
+    /// Wall time of building the assembler (with its formulation) and solving, in seconds:
+    /// printed for the cost comparison, never asserted.
+    pub(super) seconds: f64,
 }
 
 /// Solves the manufactured problem on the unit cube with `n` vertices per side for each `n`
 /// in `sides`, with elements of `order`: body force `body(X)` as consistent nodal loads
 /// ∫ b N_a dV (Keast's degree-4 rule), u* prescribed on every boundary node; L2 and
-/// H1-seminorm errors of the finite-element interpolant by the same rule.
-fn manufactured_study(
+/// H1-seminorm errors of the finite-element solution by the same rule. The assembler uses
+/// `formulation`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn manufactured_study(
     sides: &[usize],
     order: ElementOrder,
+    formulation: Formulation,
     material: Arc<dyn Material>,
     field: &SineField,
     body: impl Fn(&Vector3<f64>) -> Vector3<f64>,
@@ -150,10 +163,14 @@ fn manufactured_study(
         let h = 1.0 / (n - 1) as f64;
         let mesh = box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap();
         let quadratic = (order == ElementOrder::Tet10).then(|| QuadraticNodes::new(&mesh));
+        let clock = Instant::now();
         let asm = match &quadratic {
             None => Assembler::new(&mesh, material.clone()),
             Some(q) => Assembler::quadratic(&mesh, q, vec![material.clone()], vec![0; mesh.num_tets()]).unwrap(),
-        };
+        }
+        .with_formulation(formulation)
+        .unwrap();
+        let mut seconds = clock.elapsed().as_secs_f64();
         let rest = asm.rest_positions();
         let geometry: Vec<_> = mesh
             .tets()
@@ -185,12 +202,15 @@ fn manufactured_study(
         let positions: Vec<Vector3<f64>> = (0..asm.num_dofs() / 3).map(|v| vertex(rest, v)).collect();
         let on_boundary = boundary_nodes(&mesh, quadratic.as_ref());
         let dofs = prescribe_nodes(&positions, |v| on_boundary[v], |p| field.value(p));
+        let clock = Instant::now();
         let sol = match newton {
             Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
             None => solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap(),
         };
+        seconds += clock.elapsed().as_secs_f64();
         assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
-        let (mut l2, mut h1) = (0.0, 0.0);
+        let nnz = ReducedMatrix::new(&asm.new_stiffness(), &dofs).as_csmat().nnz();
+        let (mut l2, mut h1, mut h1_exact) = (0.0, 0.0, 0.0);
         for (e, (xs, g)) in geometry.iter().enumerate() {
             let volume = mesh.tet_volume(e);
             let us: Vec<Vector3<f64>> =
@@ -206,6 +226,7 @@ fn manufactured_study(
                 }
                 l2 += w * volume * (u_h - field.value(&x)).norm_squared();
                 h1 += w * volume * (grad_h - field.grad(&x)).norm_squared();
+                h1_exact += w * volume * field.grad(&x).norm_squared();
             }
         }
         levels.push(Level {
@@ -214,16 +235,20 @@ fn manufactured_study(
             free_dofs: dofs.num_free(),
             l2: l2.sqrt(),
             h1: h1.sqrt(),
+            h1_exact: h1_exact.sqrt(),
             newton: sol.newton_iterations,
             max_stretch,
             min_j,
+            nnz,
+            factor: sol.solver.stored_values,
+            seconds,
         });
     }
     levels
 }
 
 /// Prints the convergence table and returns the (L2, H1) rates between the last two levels.
-fn print_rates(title: &str, levels: &[Level]) -> (f64, f64) {
+pub(super) fn print_rates(title: &str, levels: &[Level]) -> (f64, f64) {
     eprintln!("{title}");
     eprintln!(
         "{:>4} {:>8} {:>8} {:>7} {:>12} {:>6} {:>12} {:>6} {:>8}",
@@ -310,8 +335,15 @@ fn manufactured_solution_linear() {
     assert!(worst < 1e-6);
 
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
-    let levels =
-        manufactured_study(&SIDES, ElementOrder::Tet4, material, &field, |x| linear_body_force(&field, lame, x), None);
+    let levels = manufactured_study(
+        &SIDES,
+        ElementOrder::Tet4,
+        Formulation::Displacement,
+        material,
+        &field,
+        |x| linear_body_force(&field, lame, x),
+        None,
+    );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, linear elasticity (E = 1, ν = 0.3):", &levels);
     // Thresholds 0.9× the theoretical rates: rates read off two finite levels are not yet
     // quite the asymptotic ones.
@@ -353,7 +385,15 @@ fn manufactured_solution_neohookean() {
 
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
-    let levels = manufactured_study(&SIDES, ElementOrder::Tet4, material, &field, body, Some(&options));
+    let levels = manufactured_study(
+        &SIDES,
+        ElementOrder::Tet4,
+        Formulation::Displacement,
+        material,
+        &field,
+        body,
+        Some(&options),
+    );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean (E = 1, ν = 0.3), 4 load steps:", &levels);
     let finest = levels.last().unwrap();
     eprintln!(
@@ -380,6 +420,7 @@ fn manufactured_solution_linear_quadratic_elements() {
     let levels = manufactured_study(
         &[3, 5, 9, 17],
         ElementOrder::Tet10,
+        Formulation::Displacement,
         material,
         &field,
         |x| linear_body_force(&field, lame, x),
@@ -405,7 +446,15 @@ fn manufactured_solution_neohookean_quadratic_elements() {
         |x: &Vector3<f64>| fd_body_force(&field, x, 1e-4, |g| neohookean_piola(&(Matrix3::identity() + g), lame));
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
-    let levels = manufactured_study(&[3, 5, 9], ElementOrder::Tet10, material, &field, body, Some(&options));
+    let levels = manufactured_study(
+        &[3, 5, 9],
+        ElementOrder::Tet10,
+        Formulation::Displacement,
+        material,
+        &field,
+        body,
+        Some(&options),
+    );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean, 10-node tets, 4 load steps:", &levels);
     // n = 17 is left out to keep the suite short; n = 9 already reaches the finite-strain
     // stretches of the P1 study, which the first assertion checks.
