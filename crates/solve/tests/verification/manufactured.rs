@@ -129,6 +129,10 @@ pub(super) struct Level {
     pub(super) h1: f64,
     /// |u*|_H1, by the same rule, so that `h1 / h1_exact` is the relative H1 error.
     pub(super) h1_exact: f64,
+    /// The H1-seminorm error over the elements with no vertex on the boundary.
+    pub(super) h1_inner: f64,
+    /// Largest |p| over the elements, for a mixed formulation ([`Assembler::pressures`]).
+    pub(super) max_pressure: Option<f64>,
     pub(super) newton: usize,
     /// Largest singular value of F* = I + ∇u* and smallest det F* over the quadrature points.
     pub(super) max_stretch: f64,
@@ -142,14 +146,20 @@ pub(super) struct Level {
     pub(super) seconds: f64,
 }
 
+/// The unit cube of `n` vertices per side, spacing `h`, split conformingly.
+pub(super) fn unit_cube(n: usize, h: f64) -> TetMesh {
+    box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap()
+}
+
 /// Solves the manufactured problem on the unit cube with `n` vertices per side for each `n`
-/// in `sides`, with elements of `order`: body force `body(X)` as consistent nodal loads
+/// in `sides` (the mesh `mesh_of(n, h)`, h = 1/(n − 1)), with elements of `order`: body force `body(X)` as consistent nodal loads
 /// ∫ b N_a dV (Keast's degree-4 rule), u* prescribed on every boundary node; L2 and
 /// H1-seminorm errors of the finite-element solution by the same rule. The assembler uses
 /// `formulation`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn manufactured_study(
     sides: &[usize],
+    mesh_of: impl Fn(usize, f64) -> TetMesh,
     order: ElementOrder,
     formulation: Formulation,
     material: Arc<dyn Material>,
@@ -161,7 +171,7 @@ pub(super) fn manufactured_study(
     let mut levels = Vec::new();
     for &n in sides {
         let h = 1.0 / (n - 1) as f64;
-        let mesh = box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap();
+        let mesh = mesh_of(n, h);
         let quadratic = (order == ElementOrder::Tet10).then(|| QuadraticNodes::new(&mesh));
         let clock = Instant::now();
         let asm = match &quadratic {
@@ -210,9 +220,11 @@ pub(super) fn manufactured_study(
         seconds += clock.elapsed().as_secs_f64();
         assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
         let nnz = ReducedMatrix::new(&asm.new_stiffness(), &dofs).as_csmat().nnz();
-        let (mut l2, mut h1, mut h1_exact) = (0.0, 0.0, 0.0);
+        let (mut l2, mut h1, mut h1_exact, mut h1_inner) = (0.0, 0.0, 0.0, 0.0);
+        let vertex_on_boundary = boundary_vertices(&mesh);
         for (e, (xs, g)) in geometry.iter().enumerate() {
             let volume = mesh.tet_volume(e);
+            let inner = !mesh.tets()[e].iter().any(|&v| vertex_on_boundary[v]);
             let us: Vec<Vector3<f64>> =
                 asm.element_nodes(e).iter().map(|&v| vertex(&sol.positions, v) - positions[v]).collect();
             for (l, w) in &rule {
@@ -226,6 +238,9 @@ pub(super) fn manufactured_study(
                 }
                 l2 += w * volume * (u_h - field.value(&x)).norm_squared();
                 h1 += w * volume * (grad_h - field.grad(&x)).norm_squared();
+                if inner {
+                    h1_inner += w * volume * (grad_h - field.grad(&x)).norm_squared();
+                }
                 h1_exact += w * volume * field.grad(&x).norm_squared();
             }
         }
@@ -236,6 +251,11 @@ pub(super) fn manufactured_study(
             l2: l2.sqrt(),
             h1: h1.sqrt(),
             h1_exact: h1_exact.sqrt(),
+            h1_inner: h1_inner.sqrt(),
+            max_pressure: asm
+                .pressures(&sol.positions)
+                .unwrap()
+                .map(|p| p.iter().map(|(p, _)| p.abs()).fold(0.0, f64::max)),
             newton: sol.newton_iterations,
             max_stretch,
             min_j,
@@ -337,6 +357,7 @@ fn manufactured_solution_linear() {
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
     let levels = manufactured_study(
         &SIDES,
+        unit_cube,
         ElementOrder::Tet4,
         Formulation::Displacement,
         material,
@@ -387,6 +408,7 @@ fn manufactured_solution_neohookean() {
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
     let levels = manufactured_study(
         &SIDES,
+        unit_cube,
         ElementOrder::Tet4,
         Formulation::Displacement,
         material,
@@ -419,6 +441,7 @@ fn manufactured_solution_linear_quadratic_elements() {
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
     let levels = manufactured_study(
         &[3, 5, 9, 17],
+        unit_cube,
         ElementOrder::Tet10,
         Formulation::Displacement,
         material,
@@ -448,6 +471,7 @@ fn manufactured_solution_neohookean_quadratic_elements() {
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
     let levels = manufactured_study(
         &[3, 5, 9],
+        unit_cube,
         ElementOrder::Tet10,
         Formulation::Displacement,
         material,

@@ -140,6 +140,7 @@ fn divergence_free_studies(order: ElementOrder, sides: &[usize]) -> Vec<Study> {
             let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
             let levels = manufactured_study(
                 sides,
+                super::manufactured::unit_cube,
                 order,
                 formulation,
                 material,

@@ -11,7 +11,7 @@ use tetfem_solve::{solve_linear, StaticOptions};
 
 /// A box mesh of `n³` vertices, spacing `h`, whose interior vertices are moved in a random
 /// direction by up to 0.2·h (fixed seed).
-fn perturbed_box(n: usize, h: f64, seed: u64) -> TetMesh {
+pub(super) fn perturbed_box(n: usize, h: f64, seed: u64) -> TetMesh {
     let base = box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap();
     let mut rng = Lcg(seed);
     let on_boundary = boundary_vertices(&base);
