@@ -18,20 +18,19 @@ pub(super) struct SineTerm {
 }
 
 impl SineTerm {
-    /// The mixed derivative ∂^{o_0+o_1+o_2} / ∂X^{o_0} ∂Y^{o_1} ∂Z^{o_2} (orders ≤ 2), by hand:
+    /// Per axis i, the factor sin(k_i X_i + φ_i) and its first two derivatives, by hand:
     /// d/dξ sin(kξ+φ) = k cos(kξ+φ), d²/dξ² sin(kξ+φ) = −k² sin(kξ+φ).
-    fn derivative(&self, x: &Vector3<f64>, orders: [usize; 3]) -> f64 {
-        let mut value = self.amp;
-        for i in 0..3 {
-            let arg = self.k[i] * x[i] + self.phase[i];
-            value *= match orders[i] {
-                0 => arg.sin(),
-                1 => self.k[i] * arg.cos(),
-                2 => -self.k[i] * self.k[i] * arg.sin(),
-                _ => unreachable!("orders up to 2"),
-            };
-        }
-        value
+    fn factors(&self, x: &Vector3<f64>) -> [[f64; 3]; 3] {
+        std::array::from_fn(|i| {
+            let (s, c) = (self.k[i] * x[i] + self.phase[i]).sin_cos();
+            [s, self.k[i] * c, -self.k[i] * self.k[i] * s]
+        })
+    }
+
+    /// The mixed derivative ∂^{o_0+o_1+o_2} / ∂X^{o_0} ∂Y^{o_1} ∂Z^{o_2} (orders ≤ 2) from the
+    /// term's `factors`.
+    fn derivative(&self, factors: &[[f64; 3]; 3], orders: [usize; 3]) -> f64 {
+        self.amp * factors[0][orders[0]] * factors[1][orders[1]] * factors[2][orders[2]]
     }
 }
 
@@ -50,22 +49,33 @@ fn orders_of(axes: &[usize]) -> [usize; 3] {
 }
 
 impl SineField {
-    fn component(&self, c: usize, x: &Vector3<f64>, axes: &[usize]) -> f64 {
-        self.components[c].iter().map(|t| t.derivative(x, orders_of(axes))).sum()
+    /// Σ over the terms of component c of `each(term, its factors at x)`: one sine and one
+    /// cosine per factor, however many derivatives `each` takes.
+    fn sum<T: std::ops::Add<Output = T>>(
+        &self,
+        c: usize,
+        x: &Vector3<f64>,
+        zero: T,
+        each: impl Fn(&SineTerm, &[[f64; 3]; 3]) -> T,
+    ) -> T {
+        self.components[c].iter().fold(zero, |acc, t| acc + each(t, &t.factors(x)))
     }
 
     pub(super) fn value(&self, x: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::from_fn(|c, _| self.component(c, x, &[]))
+        Vector3::from_fn(|c, _| self.sum(c, x, 0.0, |t, f| t.derivative(f, [0; 3])))
     }
 
     /// ∇u, entry (c, j) = ∂u_c/∂X_j.
     pub(super) fn grad(&self, x: &Vector3<f64>) -> Matrix3<f64> {
-        Matrix3::from_fn(|c, j| self.component(c, x, &[j]))
+        let rows = [0, 1, 2].map(|c| {
+            self.sum(c, x, Vector3::zeros(), |t, f| Vector3::from_fn(|j, _| t.derivative(f, orders_of(&[j]))))
+        });
+        Matrix3::from_rows(&rows.map(|r| r.transpose()))
     }
 
     /// Hessian of component c, entry (j, l) = ∂²u_c/∂X_j∂X_l.
     pub(super) fn hessian(&self, c: usize, x: &Vector3<f64>) -> Matrix3<f64> {
-        Matrix3::from_fn(|j, l| self.component(c, x, &[j, l]))
+        self.sum(c, x, Matrix3::zeros(), |t, f| Matrix3::from_fn(|j, l| t.derivative(f, orders_of(&[j, l]))))
     }
 }
 
@@ -129,8 +139,6 @@ pub(super) struct Level {
     pub(super) h1: f64,
     /// |u*|_H1, by the same rule, so that `h1 / h1_exact` is the relative H1 error.
     pub(super) h1_exact: f64,
-    /// The H1-seminorm error over the elements with no vertex on the boundary.
-    pub(super) h1_inner: f64,
     /// Largest |p| over the elements, for a mixed formulation ([`Assembler::pressures`]).
     pub(super) max_pressure: Option<f64>,
     pub(super) newton: usize,
@@ -141,8 +149,8 @@ pub(super) struct Level {
     pub(super) nnz: usize,
     /// Stored values of the Cholesky factor (or preconditioner).
     pub(super) factor: usize,
-    /// Wall time of building the assembler (with its formulation) and solving, in seconds:
-    /// printed for the cost comparison, never asserted.
+    /// Wall time of building the assembler (with its formulation), scaling the load and
+    /// solving, in seconds: printed for the cost comparison, never asserted.
     pub(super) seconds: f64,
 }
 
@@ -151,11 +159,19 @@ pub(super) fn unit_cube(n: usize, h: f64) -> TetMesh {
     box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap()
 }
 
+/// One solve of a manufactured study on each mesh: the formulation, the material, and the
+/// factor the study's load is scaled by for it.
+pub(super) struct Case {
+    pub(super) formulation: Formulation,
+    pub(super) material: Arc<dyn Material>,
+    pub(super) load_scale: f64,
+}
+
 /// Solves the manufactured problem on the unit cube with `n` vertices per side for each `n`
-/// in `sides` (the mesh `mesh_of(n, h)`, h = 1/(n − 1)), with elements of `order`: body force `body(X)` as consistent nodal loads
-/// ∫ b N_a dV (Keast's degree-4 rule), u* prescribed on every boundary node; L2 and
-/// H1-seminorm errors of the finite-element solution by the same rule. The assembler uses
-/// `formulation`.
+/// in `sides` (the mesh `mesh_of(n, h)`, h = 1/(n − 1)), with elements of `order`: body
+/// force `body(X)` as consistent nodal loads ∫ b N_a dV (Keast's degree-4 rule), u*
+/// prescribed on every boundary node; L2 and H1-seminorm errors of the finite-element
+/// solution by the same rule. The assembler uses `formulation`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn manufactured_study(
     sides: &[usize],
@@ -167,21 +183,41 @@ pub(super) fn manufactured_study(
     body: impl Fn(&Vector3<f64>) -> Vector3<f64>,
     newton: Option<&StaticOptions>,
 ) -> Vec<Level> {
+    let case = Case { formulation, material, load_scale: 1.0 };
+    manufactured_cases(sides, mesh_of, order, field, body, newton, &[case]).pop().unwrap()
+}
+
+/// [`manufactured_study`] for several cases on the same meshes, the load of each being
+/// `load_scale` times the one of `body` (as linear elasticity's for a divergence-free field,
+/// μ times that of −Δu*, whatever λ): the field and the load are evaluated once per mesh.
+/// Returns the levels of each case.
+pub(super) fn manufactured_cases(
+    sides: &[usize],
+    mesh_of: impl Fn(usize, f64) -> TetMesh,
+    order: ElementOrder,
+    field: &SineField,
+    body: impl Fn(&Vector3<f64>) -> Vector3<f64>,
+    newton: Option<&StaticOptions>,
+    cases: &[Case],
+) -> Vec<Vec<Level>> {
     let rule = keast11();
-    let mut levels = Vec::new();
+    let mut levels: Vec<Vec<Level>> = cases.iter().map(|_| Vec::new()).collect();
     for &n in sides {
         let h = 1.0 / (n - 1) as f64;
         let mesh = mesh_of(n, h);
         let quadratic = (order == ElementOrder::Tet10).then(|| QuadraticNodes::new(&mesh));
-        let clock = Instant::now();
-        let asm = match &quadratic {
-            None => Assembler::new(&mesh, material.clone()),
-            Some(q) => Assembler::quadratic(&mesh, q, vec![material.clone()], vec![0; mesh.num_tets()]).unwrap(),
-        }
-        .with_formulation(formulation)
-        .unwrap();
-        let mut seconds = clock.elapsed().as_secs_f64();
-        let rest = asm.rest_positions();
+        let build = |case: &Case| {
+            let asm = match &quadratic {
+                None => Assembler::new(&mesh, case.material.clone()),
+                Some(q) => {
+                    Assembler::quadratic(&mesh, q, vec![case.material.clone()], vec![0; mesh.num_tets()]).unwrap()
+                }
+            };
+            asm.with_formulation(case.formulation).unwrap()
+        };
+        // The node numbering (hence the load and the boundary nodes) is the mesh's and the
+        // order's, the same for every case.
+        let numbering = build(&cases[0]);
         let geometry: Vec<_> = mesh
             .tets()
             .iter()
@@ -190,11 +226,13 @@ pub(super) fn manufactured_study(
                 (xs, barycentric_grads(&xs))
             })
             .collect();
-        let mut f = vec![0.0; asm.num_dofs()];
+        let mut f = vec![0.0; numbering.num_dofs()];
         let (mut max_stretch, mut min_j) = (0.0f64, f64::INFINITY);
+        // u* and ∇u* at every quadrature point, in the order of the loops, for the errors.
+        let mut exact = Vec::with_capacity(geometry.len() * rule.len());
         for (e, (xs, g)) in geometry.iter().enumerate() {
             let volume = mesh.tet_volume(e);
-            let nodes = asm.element_nodes(e);
+            let nodes = numbering.element_nodes(e);
             for (l, w) in &rule {
                 let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
                 let b = body(&x);
@@ -204,65 +242,68 @@ pub(super) fn manufactured_study(
                         f[3 * node + c] += w * volume * shape[a] * b[c];
                     }
                 }
-                let f_star = Matrix3::identity() + field.grad(&x);
+                let (value, grad) = (field.value(&x), field.grad(&x));
+                let f_star = Matrix3::identity() + grad;
                 max_stretch = max_stretch.max(f_star.singular_values().max());
                 min_j = min_j.min(f_star.determinant());
+                exact.push((value, grad));
             }
         }
-        let positions: Vec<Vector3<f64>> = (0..asm.num_dofs() / 3).map(|v| vertex(rest, v)).collect();
+        let positions: Vec<Vector3<f64>> =
+            (0..numbering.num_dofs() / 3).map(|v| vertex(numbering.rest_positions(), v)).collect();
         let on_boundary = boundary_nodes(&mesh, quadratic.as_ref());
         let dofs = prescribe_nodes(&positions, |v| on_boundary[v], |p| field.value(p));
-        let clock = Instant::now();
-        let sol = match newton {
-            Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
-            None => solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap(),
-        };
-        seconds += clock.elapsed().as_secs_f64();
-        assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
-        let nnz = ReducedMatrix::new(&asm.new_stiffness(), &dofs).as_csmat().nnz();
-        let (mut l2, mut h1, mut h1_exact, mut h1_inner) = (0.0, 0.0, 0.0, 0.0);
-        let vertex_on_boundary = boundary_vertices(&mesh);
-        for (e, (xs, g)) in geometry.iter().enumerate() {
-            let volume = mesh.tet_volume(e);
-            let inner = !mesh.tets()[e].iter().any(|&v| vertex_on_boundary[v]);
-            let us: Vec<Vector3<f64>> =
-                asm.element_nodes(e).iter().map(|&v| vertex(&sol.positions, v) - positions[v]).collect();
-            for (l, w) in &rule {
-                let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
-                let (shape, grads) = shape_functions(order, l, g);
-                let mut u_h = Vector3::zeros();
-                let mut grad_h = Matrix3::zeros();
-                for (a, u) in us.iter().enumerate() {
-                    u_h += u * shape[a];
-                    grad_h += u * grads[a].transpose();
+        drop(numbering);
+        for (case, levels) in cases.iter().zip(&mut levels) {
+            let clock = Instant::now();
+            let asm = build(case);
+            let f: Vec<f64> = f.iter().map(|v| v * case.load_scale).collect();
+            let sol = match newton {
+                Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
+                None => solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap(),
+            };
+            let seconds = clock.elapsed().as_secs_f64();
+            assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
+            let nnz = ReducedMatrix::new(&asm.new_stiffness(), &dofs).as_csmat().nnz();
+            let (mut l2, mut h1, mut h1_exact) = (0.0, 0.0, 0.0);
+            let mut exact = exact.iter();
+            for (e, (_, g)) in geometry.iter().enumerate() {
+                let volume = mesh.tet_volume(e);
+                let us: Vec<Vector3<f64>> =
+                    asm.element_nodes(e).iter().map(|&v| vertex(&sol.positions, v) - positions[v]).collect();
+                for (l, w) in &rule {
+                    let (value, grad) = exact.next().expect("one exact value per point");
+                    let (shape, grads) = shape_functions(order, l, g);
+                    let mut u_h = Vector3::zeros();
+                    let mut grad_h = Matrix3::zeros();
+                    for (a, u) in us.iter().enumerate() {
+                        u_h += u * shape[a];
+                        grad_h += u * grads[a].transpose();
+                    }
+                    l2 += w * volume * (u_h - value).norm_squared();
+                    h1 += w * volume * (grad_h - grad).norm_squared();
+                    h1_exact += w * volume * grad.norm_squared();
                 }
-                l2 += w * volume * (u_h - field.value(&x)).norm_squared();
-                h1 += w * volume * (grad_h - field.grad(&x)).norm_squared();
-                if inner {
-                    h1_inner += w * volume * (grad_h - field.grad(&x)).norm_squared();
-                }
-                h1_exact += w * volume * field.grad(&x).norm_squared();
             }
+            levels.push(Level {
+                n,
+                h,
+                free_dofs: dofs.num_free(),
+                l2: l2.sqrt(),
+                h1: h1.sqrt(),
+                h1_exact: h1_exact.sqrt(),
+                max_pressure: asm
+                    .pressures(&sol.positions)
+                    .unwrap()
+                    .map(|p| p.iter().map(|(p, _)| p.abs()).fold(0.0, f64::max)),
+                newton: sol.newton_iterations,
+                max_stretch,
+                min_j,
+                nnz,
+                factor: sol.solver.stored_values,
+                seconds,
+            });
         }
-        levels.push(Level {
-            n,
-            h,
-            free_dofs: dofs.num_free(),
-            l2: l2.sqrt(),
-            h1: h1.sqrt(),
-            h1_exact: h1_exact.sqrt(),
-            h1_inner: h1_inner.sqrt(),
-            max_pressure: asm
-                .pressures(&sol.positions)
-                .unwrap()
-                .map(|p| p.iter().map(|(p, _)| p.abs()).fold(0.0, f64::max)),
-            newton: sol.newton_iterations,
-            max_stretch,
-            min_j,
-            nnz,
-            factor: sol.solver.stored_values,
-            seconds,
-        });
     }
     levels
 }
