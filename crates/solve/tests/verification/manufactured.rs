@@ -139,7 +139,8 @@ pub(super) struct Level {
     pub(super) h1: f64,
     /// |u*|_H1, by the same rule, so that `h1 / h1_exact` is the relative H1 error.
     pub(super) h1_exact: f64,
-    /// Largest |p| over the elements, for a mixed formulation ([`Assembler::pressures`]).
+    /// Largest |p| over the elements with a free node, for a mixed formulation
+    /// ([`Assembler::pressures`]).
     pub(super) max_pressure: Option<f64>,
     pub(super) newton: usize,
     /// Largest singular value of F* = I + ∇u* and smallest det F* over the quadrature points.
@@ -292,10 +293,12 @@ pub(super) fn manufactured_cases(
                 l2: l2.sqrt(),
                 h1: h1.sqrt(),
                 h1_exact: h1_exact.sqrt(),
-                max_pressure: asm
-                    .pressures(&sol.positions)
-                    .unwrap()
-                    .map(|p| p.iter().map(|(p, _)| p.abs()).fold(0.0, f64::max)),
+                max_pressure: asm.pressures(&sol.positions).unwrap().map(|p| {
+                    // An element whose nodes are all prescribed carries a pressure that acts
+                    // on no unknown: it is left out.
+                    let free = |e: usize| asm.element_nodes(e).iter().any(|&v| !dofs.is_fixed(3 * v));
+                    p.iter().enumerate().filter(|&(e, _)| free(e)).map(|(_, (p, _))| p.abs()).fold(0.0, f64::max)
+                }),
                 newton: sol.newton_iterations,
                 max_stretch,
                 min_j,
