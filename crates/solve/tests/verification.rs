@@ -15,6 +15,10 @@
 //! - `patch_test_quadratic`, `manufactured_solution_*_quadratic_elements`,
 //!   `cantilever_quadratic_elements`: the same for 10-node tets (a quadratic field exact,
 //!   rates 3 and 2, no locking in bending).
+//! - `divergence_free_manufactured_solution_*_elements`, `neohookean_block_compressed_30_percent`,
+//!   `rubber_cylinder_twisted_90_degrees`, `cantilever_near_incompressible`: the mixed
+//!   formulations against the displacement one at ν up to 0.4999 (locking, rates, volume
+//!   ratios, Rivlin's torsion, bending), with their cost.
 //!
 //! Every tolerance says why it leaves the room it does. The observed errors and rates are
 //! printed by `cargo test -p tetfem-solve --test tests verification -- --nocapture`; the

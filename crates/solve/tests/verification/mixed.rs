@@ -343,14 +343,14 @@ fn divergence_free_manufactured_solution_linear_elements() {
     assert!(displacement.windows(2).all(|w| w[1] > w[0]), "displacement: {displacement:?}");
     assert!(*displacement.last().unwrap() > 3.0, "displacement 4-node tets do not lock: {displacement:?}");
     // Issue 11's target is 1.5× on every mesh. The averaged nodal volume tet misses it:
-    // 1.37×, 1.59×, 1.46× at n = 5, 9, 17 when this was written (1.41× at n = 25, measured
-    // once, too slow for the suite). We believe the cause is the element, not a bug: it
-    // is a continuous equal-order pressure in disguise, not inf-sup stable, and with u*
-    // held on the whole boundary each boundary vertex adds a volume constraint without
-    // DOFs (its max|p|/σ column shows pressures ten times the stress scale where the exact
-    // one is zero, bounded as ν → 0.5). 1.7× is about 7 % above the worst measured, far
-    // below the displacement formulation's 3–5×, and the excess must not grow with
-    // refinement.
+    // 1.345×, 1.609×, 1.502× at n = 5, 9, 17 when this was written (1.41× at n = 25 with
+    // c = (1, 0, 0.5), measured once, too slow for the suite). We believe the cause is the
+    // element, not a bug: it is an equal-order continuous pressure in disguise, not
+    // inf-sup stable, and with u* held on the whole boundary each boundary vertex adds a
+    // volume constraint on its few free neighbours (the max|p|/σ column shows pressures
+    // about ten times the stress scale where the exact one is zero; they stay bounded as
+    // ν → 0.5). Asserted instead: at most 1.7× (6 % above the worst measured, far below the
+    // displacement formulation's 3–5×), and the excess shrinking from n = 9 to 17.
     assert!(mixed.iter().all(|&r| r <= 1.7), "mixed 4-node tets lock: {mixed:?}");
     assert!(mixed[2] < mixed[1], "the mixed excess grows with refinement: {mixed:?}");
     let (l2_rate, h1_rate) = last_rates(study(&studies, "clamped", 0.4999, Formulation::Mixed));
@@ -513,8 +513,7 @@ enum Ends {
     Bonded,
 }
 
-/// The unit cube of `n` vertices per side, Neo-Hookean `lame`, its top face pushed down by
-/// `shortening` in `steps` load steps, held by `ends`.
+/// A compressed Neo-Hookean unit cube, solved.
 struct Compression {
     mesh: TetMesh,
     asm: Assembler,
@@ -524,7 +523,9 @@ struct Compression {
 }
 
 impl Compression {
-    #[allow(clippy::too_many_arguments)]
+    /// The unit cube of `n` vertices per side with elements of `order` and `formulation`,
+    /// Neo-Hookean `lame`, its top face pushed down by `shortening` in `steps` load steps,
+    /// held by `ends`.
     fn run(
         n: usize,
         order: ElementOrder,
