@@ -3,7 +3,7 @@
 //! formulation where the averaged volume change equals the pointwise one.
 
 use super::*;
-use crate::tests::{assembly_bits, deformed, dense, irregular_mesh};
+use crate::tests::{assembly_bits, dense, deformed, irregular_mesh};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use std::sync::Arc;
 use tetfem_material::{
@@ -27,8 +27,10 @@ fn pairs(mesh: &TetMesh) -> Vec<(String, Assembler, Assembler)> {
     let nodes = QuadraticNodes::new(mesh);
     let centroid_x = |e: usize| mesh.tets()[e].iter().map(|&v| mesh.vertices()[v].x).sum::<f64>() / 4.0;
     let two: Vec<usize> = (0..mesh.num_tets()).map(|e| usize::from(centroid_x(e) > 0.15)).collect();
-    let mut sets: Vec<(String, Vec<Arc<dyn Material>>, Vec<usize>)> =
-        mixed_materials().into_iter().map(|(name, m)| (name.to_string(), vec![m], vec![0; mesh.num_tets()])).collect();
+    let mut sets: Vec<(String, Vec<Arc<dyn Material>>, Vec<usize>)> = mixed_materials()
+        .into_iter()
+        .map(|(name, m)| (name.to_string(), vec![m], vec![0; mesh.num_tets()]))
+        .collect();
     sets.push(("two materials".into(), mixed_materials().into_iter().skip(1).map(|(_, m)| m).collect(), two));
     let mut out = Vec::new();
     for (name, materials, of) in sets {
