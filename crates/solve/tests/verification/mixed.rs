@@ -891,7 +891,7 @@ fn rubber_cylinder_twisted_90_degrees() {
         );
         assert!(sol.status.is_converged(), "{name} {order:?} {formulation:?}: {:?}", sol.status);
         let Some(v) = ratios else {
-            // 4-node tets without the mixed formulation lock: measured 20× too stiff.
+            // 4-node tets without the mixed formulation lock: measured 20–22× too stiff.
             assert!(ratio > 5.0, "displacement 4-node tets do not lock in torsion: {ratio}");
             continue;
         };
