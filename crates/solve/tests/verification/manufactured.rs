@@ -4,39 +4,39 @@
 use super::*;
 use std::f64::consts::PI;
 use std::time::Instant;
+use tetfem_assembly::{Formulation, ReducedMatrix};
 use tetfem_material::{LinearElastic, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit};
 use tetfem_solve::{solve_linear, solve_newton, StaticOptions};
 
 /// amp · Π_i sin(k_i X_i + φ_i).
 #[derive(Debug, Clone, Copy)]
-struct SineTerm {
-    amp: f64,
-    k: [f64; 3],
-    phase: [f64; 3],
+pub(super) struct SineTerm {
+    pub(super) amp: f64,
+    pub(super) k: [f64; 3],
+    pub(super) phase: [f64; 3],
 }
 
 impl SineTerm {
-    /// The mixed derivative ∂^{o_0+o_1+o_2} / ∂X^{o_0} ∂Y^{o_1} ∂Z^{o_2} (orders ≤ 2), by hand:
+    /// Per axis i, the factor sin(k_i X_i + φ_i) and its first two derivatives, by hand:
     /// d/dξ sin(kξ+φ) = k cos(kξ+φ), d²/dξ² sin(kξ+φ) = −k² sin(kξ+φ).
-    fn derivative(&self, x: &Vector3<f64>, orders: [usize; 3]) -> f64 {
-        let mut value = self.amp;
-        for i in 0..3 {
-            let arg = self.k[i] * x[i] + self.phase[i];
-            value *= match orders[i] {
-                0 => arg.sin(),
-                1 => self.k[i] * arg.cos(),
-                2 => -self.k[i] * self.k[i] * arg.sin(),
-                _ => unreachable!("orders up to 2"),
-            };
-        }
-        value
+    fn factors(&self, x: &Vector3<f64>) -> [[f64; 3]; 3] {
+        std::array::from_fn(|i| {
+            let (s, c) = (self.k[i] * x[i] + self.phase[i]).sin_cos();
+            [s, self.k[i] * c, -self.k[i] * self.k[i] * s]
+        })
+    }
+
+    /// The mixed derivative ∂^{o_0+o_1+o_2} / ∂X^{o_0} ∂Y^{o_1} ∂Z^{o_2} (orders ≤ 2) from the
+    /// term's `factors`.
+    fn derivative(&self, factors: &[[f64; 3]; 3], orders: [usize; 3]) -> f64 {
+        self.amp * factors[0][orders[0]] * factors[1][orders[1]] * factors[2][orders[2]]
     }
 }
 
 /// A displacement field whose components are sums of [`SineTerm`]s.
-struct SineField {
-    components: [Vec<SineTerm>; 3],
+pub(super) struct SineField {
+    pub(super) components: [Vec<SineTerm>; 3],
 }
 
 /// `orders` with one more derivative along each axis in `axes`.
@@ -49,35 +49,46 @@ fn orders_of(axes: &[usize]) -> [usize; 3] {
 }
 
 impl SineField {
-    fn component(&self, c: usize, x: &Vector3<f64>, axes: &[usize]) -> f64 {
-        self.components[c].iter().map(|t| t.derivative(x, orders_of(axes))).sum()
+    /// Σ over the terms of component c of `each(term, its factors at x)`: one sine and one
+    /// cosine per factor, however many derivatives `each` takes.
+    fn sum<T: std::ops::Add<Output = T>>(
+        &self,
+        c: usize,
+        x: &Vector3<f64>,
+        zero: T,
+        each: impl Fn(&SineTerm, &[[f64; 3]; 3]) -> T,
+    ) -> T {
+        self.components[c].iter().fold(zero, |acc, t| acc + each(t, &t.factors(x)))
     }
 
-    fn value(&self, x: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::from_fn(|c, _| self.component(c, x, &[]))
+    pub(super) fn value(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::from_fn(|c, _| self.sum(c, x, 0.0, |t, f| t.derivative(f, [0; 3])))
     }
 
     /// ∇u, entry (c, j) = ∂u_c/∂X_j.
-    fn grad(&self, x: &Vector3<f64>) -> Matrix3<f64> {
-        Matrix3::from_fn(|c, j| self.component(c, x, &[j]))
+    pub(super) fn grad(&self, x: &Vector3<f64>) -> Matrix3<f64> {
+        let rows = [0, 1, 2].map(|c| {
+            self.sum(c, x, Vector3::zeros(), |t, f| Vector3::from_fn(|j, _| t.derivative(f, orders_of(&[j]))))
+        });
+        Matrix3::from_rows(&rows.map(|r| r.transpose()))
     }
 
     /// Hessian of component c, entry (j, l) = ∂²u_c/∂X_j∂X_l.
-    fn hessian(&self, c: usize, x: &Vector3<f64>) -> Matrix3<f64> {
-        Matrix3::from_fn(|j, l| self.component(c, x, &[j, l]))
+    pub(super) fn hessian(&self, c: usize, x: &Vector3<f64>) -> Matrix3<f64> {
+        self.sum(c, x, Matrix3::zeros(), |t, f| Matrix3::from_fn(|j, l| t.derivative(f, orders_of(&[j, l]))))
     }
 }
 
-fn sine(amp: f64, k: [f64; 3], phase: [f64; 3]) -> SineTerm {
+pub(super) fn sine(amp: f64, k: [f64; 3], phase: [f64; 3]) -> SineTerm {
     SineTerm { amp, k, phase }
 }
 
 /// cos θ = sin(θ + π/2): the phase that turns a factor into a cosine (or, with k = 0, into 1).
-const COS: f64 = PI / 2.0;
+pub(super) const COS: f64 = PI / 2.0;
 
 /// Linear elasticity's body force for the field, from its second derivatives:
 /// div σ = μ Δu + (λ + μ) ∇(div u), so b = −[(λ + μ) ∇(div u) + μ Δu].
-fn linear_body_force(field: &SineField, lame: Lame, x: &Vector3<f64>) -> Vector3<f64> {
+pub(super) fn linear_body_force(field: &SineField, lame: Lame, x: &Vector3<f64>) -> Vector3<f64> {
     let hess = [0, 1, 2].map(|c| field.hessian(c, x));
     let grad_div = Vector3::from_fn(|i, _| (0..3).map(|c| hess[c][(i, c)]).sum::<f64>());
     let laplacian = Vector3::from_fn(|i, _| hess[i].trace());
@@ -85,7 +96,7 @@ fn linear_body_force(field: &SineField, lame: Lame, x: &Vector3<f64>) -> Vector3
 }
 
 /// Small-strain stress σ = μ(∇u + ∇uᵀ) + λ tr(∇u) I, written here (not taken from the crate).
-fn linear_stress(grad: &Matrix3<f64>, lame: Lame) -> Matrix3<f64> {
+pub(super) fn linear_stress(grad: &Matrix3<f64>, lame: Lame) -> Matrix3<f64> {
     (grad + grad.transpose()) * lame.mu + Matrix3::identity() * (lame.lambda * grad.trace())
 }
 
@@ -99,7 +110,7 @@ fn neohookean_piola(f: &Matrix3<f64>, lame: Lame) -> Matrix3<f64> {
 }
 
 /// −Div S(∇u(X)) by central differences in X with step `delta`, for a stress `stress(∇u)`.
-fn fd_body_force(
+pub(super) fn fd_body_force(
     field: &SineField,
     x: &Vector3<f64>,
     delta: f64,
@@ -120,41 +131,94 @@ fn fd_body_force(
 
 /// One refinement level of a manufactured-solution study.
 #[derive(Debug, Clone)]
-struct Level {
-    n: usize,
-    h: f64,
-    free_dofs: usize,
-    l2: f64,
-    h1: f64,
-    newton: usize,
+pub(super) struct Level {
+    pub(super) n: usize,
+    pub(super) h: f64,
+    pub(super) free_dofs: usize,
+    pub(super) l2: f64,
+    pub(super) h1: f64,
+    /// |u*|_H1, by the same rule, so that `h1 / h1_exact` is the relative H1 error.
+    pub(super) h1_exact: f64,
+    /// Largest |p| over the elements with a free node, for a mixed formulation
+    /// ([`Assembler::pressures`]).
+    pub(super) max_pressure: Option<f64>,
+    pub(super) newton: usize,
     /// Largest singular value of F* = I + ∇u* and smallest det F* over the quadrature points.
-    max_stretch: f64,
-    min_j: f64,
+    pub(super) max_stretch: f64,
+    pub(super) min_j: f64,
+    /// Stored entries of the free–free stiffness matrix (both triangles).
+    pub(super) nnz: usize,
+    /// Stored values of the Cholesky factor (or preconditioner).
+    pub(super) factor: usize,
+    /// Wall time of building the assembler (with its formulation), scaling the load and
+    /// solving, in seconds: printed for the cost comparison, never asserted.
+    pub(super) seconds: f64,
+}
+
+/// The unit cube of `n` vertices per side, spacing `h`, split conformingly.
+pub(super) fn unit_cube(n: usize, h: f64) -> TetMesh {
+    box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap()
+}
+
+/// One solve of a manufactured study on each mesh: the formulation, the material, and the
+/// factor the study's load is scaled by for it.
+pub(super) struct Case {
+    pub(super) formulation: Formulation,
+    pub(super) material: Arc<dyn Material>,
+    pub(super) load_scale: f64,
 }
 
 /// Solves the manufactured problem on the unit cube with `n` vertices per side for each `n`
-/// in `sides`, with elements of `order`: body force `body(X)` as consistent nodal loads
-/// ∫ b N_a dV (Keast's degree-4 rule), u* prescribed on every boundary node; L2 and
-/// H1-seminorm errors of the finite-element interpolant by the same rule.
-fn manufactured_study(
+/// in `sides` (the mesh `mesh_of(n, h)`, h = 1/(n − 1)), with elements of `order`: body
+/// force `body(X)` as consistent nodal loads ∫ b N_a dV (Keast's degree-4 rule), u*
+/// prescribed on every boundary node; L2 and H1-seminorm errors of the finite-element
+/// solution by the same rule. The assembler uses `formulation`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn manufactured_study(
     sides: &[usize],
+    mesh_of: impl Fn(usize, f64) -> TetMesh,
     order: ElementOrder,
+    formulation: Formulation,
     material: Arc<dyn Material>,
     field: &SineField,
     body: impl Fn(&Vector3<f64>) -> Vector3<f64>,
     newton: Option<&StaticOptions>,
 ) -> Vec<Level> {
+    let case = Case { formulation, material, load_scale: 1.0 };
+    manufactured_cases(sides, mesh_of, order, field, body, newton, &[case]).pop().unwrap()
+}
+
+/// [`manufactured_study`] for several cases on the same meshes, the load of each being
+/// `load_scale` times the one of `body` (as linear elasticity's for a divergence-free field,
+/// μ times that of −Δu*, whatever λ): the field and the load are evaluated once per mesh.
+/// Returns the levels of each case.
+pub(super) fn manufactured_cases(
+    sides: &[usize],
+    mesh_of: impl Fn(usize, f64) -> TetMesh,
+    order: ElementOrder,
+    field: &SineField,
+    body: impl Fn(&Vector3<f64>) -> Vector3<f64>,
+    newton: Option<&StaticOptions>,
+    cases: &[Case],
+) -> Vec<Vec<Level>> {
     let rule = keast11();
-    let mut levels = Vec::new();
+    let mut levels: Vec<Vec<Level>> = cases.iter().map(|_| Vec::new()).collect();
     for &n in sides {
         let h = 1.0 / (n - 1) as f64;
-        let mesh = box_mesh([n, n, n], h, BoxSplit::Conforming).unwrap();
+        let mesh = mesh_of(n, h);
         let quadratic = (order == ElementOrder::Tet10).then(|| QuadraticNodes::new(&mesh));
-        let asm = match &quadratic {
-            None => Assembler::new(&mesh, material.clone()),
-            Some(q) => Assembler::quadratic(&mesh, q, vec![material.clone()], vec![0; mesh.num_tets()]).unwrap(),
+        let build = |case: &Case| {
+            let asm = match &quadratic {
+                None => Assembler::new(&mesh, case.material.clone()),
+                Some(q) => {
+                    Assembler::quadratic(&mesh, q, vec![case.material.clone()], vec![0; mesh.num_tets()]).unwrap()
+                }
+            };
+            asm.with_formulation(case.formulation).unwrap()
         };
-        let rest = asm.rest_positions();
+        // The node numbering (hence the load and the boundary nodes) is the mesh's and the
+        // order's, the same for every case.
+        let numbering = build(&cases[0]);
         let geometry: Vec<_> = mesh
             .tets()
             .iter()
@@ -163,11 +227,13 @@ fn manufactured_study(
                 (xs, barycentric_grads(&xs))
             })
             .collect();
-        let mut f = vec![0.0; asm.num_dofs()];
+        let mut f = vec![0.0; numbering.num_dofs()];
         let (mut max_stretch, mut min_j) = (0.0f64, f64::INFINITY);
+        // u* and ∇u* at every quadrature point, in the order of the loops, for the errors.
+        let mut exact = Vec::with_capacity(geometry.len() * rule.len());
         for (e, (xs, g)) in geometry.iter().enumerate() {
             let volume = mesh.tet_volume(e);
-            let nodes = asm.element_nodes(e);
+            let nodes = numbering.element_nodes(e);
             for (l, w) in &rule {
                 let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
                 let b = body(&x);
@@ -177,53 +243,76 @@ fn manufactured_study(
                         f[3 * node + c] += w * volume * shape[a] * b[c];
                     }
                 }
-                let f_star = Matrix3::identity() + field.grad(&x);
+                let (value, grad) = (field.value(&x), field.grad(&x));
+                let f_star = Matrix3::identity() + grad;
                 max_stretch = max_stretch.max(f_star.singular_values().max());
                 min_j = min_j.min(f_star.determinant());
+                exact.push((value, grad));
             }
         }
-        let positions: Vec<Vector3<f64>> = (0..asm.num_dofs() / 3).map(|v| vertex(rest, v)).collect();
+        let positions: Vec<Vector3<f64>> =
+            (0..numbering.num_dofs() / 3).map(|v| vertex(numbering.rest_positions(), v)).collect();
         let on_boundary = boundary_nodes(&mesh, quadratic.as_ref());
         let dofs = prescribe_nodes(&positions, |v| on_boundary[v], |p| field.value(p));
-        let sol = match newton {
-            Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
-            None => solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap(),
-        };
-        assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
-        let (mut l2, mut h1) = (0.0, 0.0);
-        for (e, (xs, g)) in geometry.iter().enumerate() {
-            let volume = mesh.tet_volume(e);
-            let us: Vec<Vector3<f64>> =
-                asm.element_nodes(e).iter().map(|&v| vertex(&sol.positions, v) - positions[v]).collect();
-            for (l, w) in &rule {
-                let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
-                let (shape, grads) = shape_functions(order, l, g);
-                let mut u_h = Vector3::zeros();
-                let mut grad_h = Matrix3::zeros();
-                for (a, u) in us.iter().enumerate() {
-                    u_h += u * shape[a];
-                    grad_h += u * grads[a].transpose();
+        drop(numbering);
+        for (case, levels) in cases.iter().zip(&mut levels) {
+            let clock = Instant::now();
+            let asm = build(case);
+            let f: Vec<f64> = f.iter().map(|v| v * case.load_scale).collect();
+            let sol = match newton {
+                Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
+                None => solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap(),
+            };
+            let seconds = clock.elapsed().as_secs_f64();
+            assert!(sol.status.is_converged(), "n = {n}: {:?}", sol.status);
+            let nnz = ReducedMatrix::new(&asm.new_stiffness(), &dofs).as_csmat().nnz();
+            let (mut l2, mut h1, mut h1_exact) = (0.0, 0.0, 0.0);
+            let mut exact = exact.iter();
+            for (e, (_, g)) in geometry.iter().enumerate() {
+                let volume = mesh.tet_volume(e);
+                let us: Vec<Vector3<f64>> =
+                    asm.element_nodes(e).iter().map(|&v| vertex(&sol.positions, v) - positions[v]).collect();
+                for (l, w) in &rule {
+                    let (value, grad) = exact.next().expect("one exact value per point");
+                    let (shape, grads) = shape_functions(order, l, g);
+                    let mut u_h = Vector3::zeros();
+                    let mut grad_h = Matrix3::zeros();
+                    for (a, u) in us.iter().enumerate() {
+                        u_h += u * shape[a];
+                        grad_h += u * grads[a].transpose();
+                    }
+                    l2 += w * volume * (u_h - value).norm_squared();
+                    h1 += w * volume * (grad_h - grad).norm_squared();
+                    h1_exact += w * volume * grad.norm_squared();
                 }
-                l2 += w * volume * (u_h - field.value(&x)).norm_squared();
-                h1 += w * volume * (grad_h - field.grad(&x)).norm_squared();
             }
+            levels.push(Level {
+                n,
+                h,
+                free_dofs: dofs.num_free(),
+                l2: l2.sqrt(),
+                h1: h1.sqrt(),
+                h1_exact: h1_exact.sqrt(),
+                max_pressure: asm.pressures(&sol.positions).unwrap().map(|p| {
+                    // An element whose nodes are all prescribed carries a pressure that acts
+                    // on no unknown: it is left out.
+                    let free = |e: usize| asm.element_nodes(e).iter().any(|&v| !dofs.is_fixed(3 * v));
+                    p.iter().enumerate().filter(|&(e, _)| free(e)).map(|(_, (p, _))| p.abs()).fold(0.0, f64::max)
+                }),
+                newton: sol.newton_iterations,
+                max_stretch,
+                min_j,
+                nnz,
+                factor: sol.solver.stored_values,
+                seconds,
+            });
         }
-        levels.push(Level {
-            n,
-            h,
-            free_dofs: dofs.num_free(),
-            l2: l2.sqrt(),
-            h1: h1.sqrt(),
-            newton: sol.newton_iterations,
-            max_stretch,
-            min_j,
-        });
     }
     levels
 }
 
 /// Prints the convergence table and returns the (L2, H1) rates between the last two levels.
-fn print_rates(title: &str, levels: &[Level]) -> (f64, f64) {
+pub(super) fn print_rates(title: &str, levels: &[Level]) -> (f64, f64) {
     eprintln!("{title}");
     eprintln!(
         "{:>4} {:>8} {:>8} {:>7} {:>12} {:>6} {:>12} {:>6} {:>8}",
@@ -310,8 +399,16 @@ fn manufactured_solution_linear() {
     assert!(worst < 1e-6);
 
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
-    let levels =
-        manufactured_study(&SIDES, ElementOrder::Tet4, material, &field, |x| linear_body_force(&field, lame, x), None);
+    let levels = manufactured_study(
+        &SIDES,
+        unit_cube,
+        ElementOrder::Tet4,
+        Formulation::Displacement,
+        material,
+        &field,
+        |x| linear_body_force(&field, lame, x),
+        None,
+    );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, linear elasticity (E = 1, ν = 0.3):", &levels);
     // Thresholds 0.9× the theoretical rates: rates read off two finite levels are not yet
     // quite the asymptotic ones.
@@ -353,7 +450,16 @@ fn manufactured_solution_neohookean() {
 
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
-    let levels = manufactured_study(&SIDES, ElementOrder::Tet4, material, &field, body, Some(&options));
+    let levels = manufactured_study(
+        &SIDES,
+        unit_cube,
+        ElementOrder::Tet4,
+        Formulation::Displacement,
+        material,
+        &field,
+        body,
+        Some(&options),
+    );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean (E = 1, ν = 0.3), 4 load steps:", &levels);
     let finest = levels.last().unwrap();
     eprintln!(
@@ -379,7 +485,9 @@ fn manufactured_solution_linear_quadratic_elements() {
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame));
     let levels = manufactured_study(
         &[3, 5, 9, 17],
+        unit_cube,
         ElementOrder::Tet10,
+        Formulation::Displacement,
         material,
         &field,
         |x| linear_body_force(&field, lame, x),
@@ -405,7 +513,16 @@ fn manufactured_solution_neohookean_quadratic_elements() {
         |x: &Vector3<f64>| fd_body_force(&field, x, 1e-4, |g| neohookean_piola(&(Matrix3::identity() + g), lame));
     let material: Arc<dyn Material> = Arc::new(NeoHookean::new(lame));
     let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
-    let levels = manufactured_study(&[3, 5, 9], ElementOrder::Tet10, material, &field, body, Some(&options));
+    let levels = manufactured_study(
+        &[3, 5, 9],
+        unit_cube,
+        ElementOrder::Tet10,
+        Formulation::Displacement,
+        material,
+        &field,
+        body,
+        Some(&options),
+    );
     let (l2_rate, h1_rate) = print_rates("manufactured solution, Neo-Hookean, 10-node tets, 4 load steps:", &levels);
     // n = 17 is left out to keep the suite short; n = 9 already reaches the finite-strain
     // stretches of the P1 study, which the first assertion checks.
