@@ -156,16 +156,19 @@ fn outputs_are_complete_and_consistent() {
     assert!(edges.iter().all(|(&(a, b), &n)| n == 1 && edges.get(&(b, a)) == Some(&1)));
 }
 
+/// With one Newton iteration allowed no increment converges, down to the smallest: the
+/// run exits 2 and keeps the last converged state, the rest state, marked partial.
 #[test]
-fn unconverged_run_says_so_and_keeps_its_iterate() {
+fn run_that_reaches_no_load_says_so_and_keeps_the_rest_state() {
     let (dir, output) =
         run_beam("unconverged", &["--vertices", "6", "3", "3", "--model", "neohookean", "--max-iterations", "1"]);
     assert_eq!(output.status.code(), Some(2));
     let err = String::from_utf8_lossy(&output.stderr);
-    assert!(err.contains("did not converge"), "{err}");
-    let s = summary(&dir, "summary.unconverged.json");
+    assert!(err.contains("did not converge") && err.contains("reached 0.0000 % of the load"), "{err}");
+    assert!(err.contains("files marked 'partial'"), "{err}");
+    let s = summary(&dir, "summary.partial.json");
     assert_eq!(s["status"]["status"], "not_converged");
-    // One iteration is too few for any increment down to the smallest: no load reached.
+    assert_eq!(s["load_factor_reached"], 0.0);
     let reason = &s["status"]["reason"];
     assert_eq!(reason["kind"], "load_not_reached", "{reason}");
     assert_eq!(reason["load_factor"], 0.0, "{reason}");
@@ -176,7 +179,9 @@ fn unconverged_run_says_so_and_keeps_its_iterate() {
     let log = s["newton_log"].as_array().unwrap();
     assert_eq!(log.last().unwrap()["notes"][0]["event"], "iteration_limit");
     assert_eq!(log.last().unwrap()["note"], "iteration limit");
-    for f in ["deformed.unconverged.stl", "surface.unconverged.stl", "deformed.unconverged.node"] {
+    // Rest positions: zero displacement.
+    assert_eq!(s["max_displacement_m"], 0.0);
+    for f in ["deformed.partial.stl", "surface.partial.stl", "deformed.partial.node"] {
         assert!(dir.join(f).exists(), "{f}");
     }
     assert!(!dir.join("summary.json").exists() && !dir.join("deformed.stl").exists());
@@ -290,8 +295,10 @@ fn overflowing_and_non_finite_forces_are_never_a_solution() {
         run_beam("force-1e160", &["--vertices", "5", "3", "3", "--model", "neohookean", "--node-force=1e160"]);
     assert_eq!(output.status.code(), Some(2), "{}", String::from_utf8_lossy(&output.stderr));
     assert!(!dir.join("summary.json").exists());
-    let s = summary(&dir, "summary.unconverged.json");
+    // No increment down to the smallest is finite: nothing of the load is reached.
+    let s = summary(&dir, "summary.partial.json");
     assert_eq!(s["status"]["status"], "not_converged");
+    assert_eq!(s["load_factor_reached"], 0.0);
     let (dir, output) = run_beam("force-inf", &["--vertices", "5", "3", "3", "--node-force=inf"]);
     assert_eq!(output.status.code(), Some(1), "{}", String::from_utf8_lossy(&output.stderr));
     assert!(String::from_utf8_lossy(&output.stderr).contains("--node-force inf"));

@@ -169,8 +169,8 @@ fn closed_stdout_and_stderr_lose_no_results_and_cause_no_panic() {
         &["beam", "--vertices", "6", "3", "3", "--model", "neohookean", "--max-iterations", "1", "--out", "beam"],
     );
     assert_eq!(code, Some(2));
-    assert!(dir.join("beam/summary.unconverged.json").is_file());
-    assert!(dir.join("beam/deformed.unconverged.node").is_file());
+    assert!(dir.join("beam/summary.partial.json").is_file());
+    assert!(dir.join("beam/deformed.partial.node").is_file());
 
     assert_eq!(with_closed_pipes(&dir, &["mesh", bracket.to_str().unwrap(), "-o", "b.vtu"]), Some(0));
     let read = tetfem_io::read_vtu(dir.join("b.vtu")).unwrap();

@@ -335,22 +335,53 @@ fn bad_scenes_get_clear_errors() {
 }
 
 #[test]
-fn unconverged_scene_exits_nonzero_and_marks_its_files() {
+fn unconverged_scene_exits_nonzero_and_marks_its_files_partial() {
     let text = GOOD.replace("model = \"linear\"", "model = \"neohookean\"")
-        + "[analysis]\nmodel = \"nonlinear\"\nmax_iterations = 1\n[output]\ndirectory = \"res\"\ntetgen = true\n";
+        + "[analysis]\nmodel = \"nonlinear\"\nmax_iterations = 1\nmin_load_increment = 0.1\n[output]\ndirectory = \"res\"\ntetgen = true\n";
     let (dir, out) = run_text_in("unconverged", &text);
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("did not converge"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("did not reach the full load"));
     let dir = dir.join("res");
-    for f in
-        ["summary.unconverged.json", "result.unconverged.vtu", "surface.unconverged.stl", "deformed.unconverged.node"]
-    {
+    for f in ["summary.partial.json", "result.partial.vtu", "surface.partial.stl", "deformed.partial.node"] {
         assert!(dir.join(f).exists(), "{f}");
     }
     assert!(!dir.join("summary.json").exists() && !dir.join("result.vtu").exists());
     let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.unconverged.json")).unwrap()).unwrap();
-    assert_eq!(s["analyses"][0]["status"]["status"], "not_converged");
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.partial.json")).unwrap()).unwrap();
+    let a = &s["analyses"][0];
+    assert_eq!(a["status"]["status"], "not_converged");
+    assert_eq!(a["status"]["reason"]["kind"], "load_not_reached");
+    // 1, 1/2, 1/4, 1/8: the next halving would go below 0.1.
+    let tried: Vec<f64> =
+        a["load_steps_attempted"].as_array().unwrap().iter().map(|s| s["load_factor"].as_f64().unwrap()).collect();
+    assert_eq!(tried, [1.0, 0.5, 0.25, 0.125]);
+}
+
+/// A run that converges part of the load writes that state, marked partial, with the
+/// load factor it is in equilibrium with and reactions that balance that share of the load.
+#[test]
+fn partly_loaded_run_keeps_its_last_converged_state() {
+    // Four iterations per step: the first eighth of this load (150 N per tip node, a
+    // large deflection) converges, the second needs more, and a smallest increment of
+    // one eighth allows no cutback. Measured: load factor 0.125 reached.
+    let text = GOOD.replace("model = \"linear\"", "model = \"neohookean\"").replace("[0, 0, -1]", "[0, 0, -150]")
+        + "[analysis]\nmodel = \"nonlinear\"\nload_steps = 8\nmax_iterations = 4\nmin_load_increment = 0.125\n\
+           [output]\ndirectory = \"res\"\n";
+    let (dir, out) = run_text_in("partial", &text);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let dir = dir.join("res");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.partial.json")).unwrap()).unwrap();
+    let a = &s["analyses"][0];
+    let reached = a["load_factor_reached"].as_f64().unwrap();
+    assert_eq!(reached, 0.125, "{err}");
+    assert_eq!(a["status"]["reason"]["load_factor"].as_f64().unwrap(), reached);
+    // The state is an equilibrium of that share of the load.
+    assert!(a["load_imbalance_relative"].as_f64().unwrap() < 1e-6, "{}", a["load_imbalance_relative"]);
+    let applied = a["applied_load_n"].as_array().unwrap();
+    assert!(applied.iter().any(|f| f.as_f64().unwrap() != 0.0));
+    assert!(a["max_displacement_m"].as_f64().unwrap() > 0.0);
 }
 
 #[test]

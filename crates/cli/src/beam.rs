@@ -135,6 +135,8 @@ struct Summary<'a> {
     tetfem_version: &'static str,
     command: &'static str,
     status: &'a Status,
+    /// The load factor the result is in equilibrium with: 1, or less for a partial one.
+    load_factor_reached: f64,
     vertices: usize,
     tets: usize,
     free_dofs: usize,
@@ -338,7 +340,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         crate::run::solve(&scene, &model, &elements, analysis, &progress).context("solving the beam")?;
 
     let t = progress.stage("writing results");
-    let converged = solution.status.is_converged();
+    let outcome = crate::run::Outcome::of(&solution);
     let picture = Picture {
         name: "beam",
         title: format!(
@@ -347,7 +349,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
             args.youngs,
             args.poisson,
             args.node_force,
-            if converged { "" } else { " (NOT CONVERGED)" }
+            outcome.title_suffix(solution.load_factor)
         ),
     };
     let u = solution.displacement(elements.asm.rest_positions());
@@ -362,7 +364,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         None,
         &model.setup,
         set.staging(),
-        converged,
+        outcome,
         &picture,
     )?;
     let output_time = t.elapsed().as_secs_f64();
@@ -384,6 +386,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         lame,
         spacing_m: h,
         grid: [nx, ny, nz],
+        load_factor_reached: solution.load_factor,
         ordering: solution.solver.ordering,
         factor_nonzeros: solution.solver.stored_values,
         solver: &solution.solver.name,
@@ -407,7 +410,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         newton_log: crate::report::log_entries(&solution.iterations),
         files,
     };
-    let summary_path = set.staging().join(if converged { "summary.json" } else { "summary.unconverged.json" });
+    let summary_path = set.staging().join(outcome.file_name("summary", "json"));
     tetfem_io::write_atomic(&summary_path, |w| {
         serde_json::to_writer_pretty(&mut *w, &summary)?;
         w.write_all(b"\n")
@@ -427,7 +430,14 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         Status::Converged => Ok(ExitCode::SUCCESS),
         Status::NotConverged(reason) => {
             errln!("error: the solve did not converge: {reason}");
-            errln!("  the last iterate is in {} (files marked 'unconverged')", args.out.display());
+            match outcome {
+                crate::run::Outcome::Partial => errln!(
+                    "  the last converged state ({:.4} % of the load) is in {} (files marked 'partial')",
+                    100.0 * solution.load_factor,
+                    args.out.display()
+                ),
+                _ => errln!("  the last iterate is in {} (files marked 'unconverged')", args.out.display()),
+            }
             Ok(ExitCode::from(crate::EXIT_UNCONVERGED))
         }
     }

@@ -111,6 +111,11 @@ struct AnalysisSummary<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     pressure_range_pa: Option<[f64; 2]>,
     status: &'a Status,
+    /// The load factor the result is in equilibrium with: 1, or less for a partial
+    /// result.
+    load_factor_reached: f64,
+    /// Every load step Newton attempted, with its outcome (empty for a linear solve).
+    load_steps_attempted: &'a [tetfem_solve::StepRecord],
     note: Option<String>,
     free_dofs: usize,
     newton_iterations: usize,
@@ -171,15 +176,15 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let staging = set.staging();
     let analyses = scene.analysis.model.to_vec();
     let mut summaries = Vec::new();
-    let mut all_converged = true;
+    let mut outcome = Outcome::Converged;
     for &analysis in &analyses {
         let dir = if analyses.len() > 1 {
             staging.join(format!("{analysis:?}").to_lowercase())
         } else {
             staging.to_path_buf()
         };
-        let (summary, converged) = run_analysis(&scene, &model, analysis, &dir, &progress, probe.as_ref())?;
-        all_converged &= converged;
+        let (summary, analysis_outcome) = run_analysis(&scene, &model, analysis, &dir, &progress, probe.as_ref())?;
+        outcome = outcome.max(analysis_outcome);
         summaries.push(summary);
     }
     progress.finish();
@@ -210,18 +215,28 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         "peak_memory_bytes": peak_memory_bytes(),
         "analyses": summaries,
     });
-    let name = if all_converged { "summary.json" } else { "summary.unconverged.json" };
-    tetfem_io::write_atomic(staging.join(name), |w| {
+    tetfem_io::write_atomic(staging.join(outcome.file_name("summary", "json")), |w| {
         serde_json::to_writer_pretty(&mut *w, &summary)?;
         w.write_all(b"\n")
     })?;
     commit_outputs(set)?;
-    if !all_converged {
-        errln!(
-            "error: a solve did not converge; the last iterates are in {} (files marked 'unconverged')",
-            out_root.display()
-        );
-        return Ok(ExitCode::from(crate::EXIT_UNCONVERGED));
+    match outcome {
+        Outcome::Converged => {}
+        Outcome::Partial => {
+            errln!(
+                "error: a solve did not reach the full load; its last converged state is in {} (files marked \
+                 'partial', the load factor reached in summary.partial.json)",
+                out_root.display()
+            );
+            return Ok(ExitCode::from(crate::EXIT_UNCONVERGED));
+        }
+        Outcome::Unconverged => {
+            errln!(
+                "error: a solve did not converge; the last iterates are in {} (files marked 'unconverged')",
+                out_root.display()
+            );
+            return Ok(ExitCode::from(crate::EXIT_UNCONVERGED));
+        }
     }
     if !args.quiet {
         errln!("results in {}", out_root.display());
@@ -260,7 +275,52 @@ pub fn is_result_entry(name: &str) -> bool {
     if name == "linear" || name == "nonlinear" {
         return true;
     }
-    FILES.iter().any(|(base, ext)| name == format!("{base}.{ext}") || name == format!("{base}.unconverged.{ext}"))
+    FILES.iter().any(|(base, ext)| {
+        name == format!("{base}.{ext}")
+            || [Outcome::Partial, Outcome::Unconverged].iter().any(|o| name == o.file_name(base, ext))
+    })
+}
+
+/// How a solve ended, which names its files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Outcome {
+    /// Equilibrium under the full load.
+    Converged,
+    /// The full load was not reached: the files hold the last converged state, at the
+    /// load factor the summary gives (`load_factor_reached`), marked `partial`.
+    Partial,
+    /// The solve stopped without a converged state to show (a linear solve that fell
+    /// short): the files hold its last iterate, marked `unconverged`.
+    Unconverged,
+}
+
+impl Outcome {
+    /// The outcome of `solution`.
+    pub fn of(solution: &StaticSolution) -> Self {
+        match &solution.status {
+            Status::Converged => Outcome::Converged,
+            Status::NotConverged(tetfem_solve::Failure::LoadNotReached { .. }) => Outcome::Partial,
+            Status::NotConverged(_) => Outcome::Unconverged,
+        }
+    }
+
+    /// `base.ext`, with the outcome's marker before the extension unless converged.
+    pub fn file_name(self, base: &str, ext: &str) -> String {
+        match self {
+            Outcome::Converged => format!("{base}.{ext}"),
+            Outcome::Partial => format!("{base}.partial.{ext}"),
+            Outcome::Unconverged => format!("{base}.unconverged.{ext}"),
+        }
+    }
+
+    /// What a picture's title adds.
+    pub fn title_suffix(self, load_factor: f64) -> String {
+        match self {
+            Outcome::Converged => String::new(),
+            Outcome::Partial => format!(" (PARTIAL: {:.4} % of the load)", 100.0 * load_factor),
+            Outcome::Unconverged => " (NOT CONVERGED)".into(),
+        }
+    }
 }
 
 /// A scene's mesh and setup, checked to hold the body against rigid motion, with the
@@ -375,19 +435,26 @@ fn run_analysis(
     dir: &Path,
     progress: &Progress,
     probe: Option<&(String, Vec<usize>)>,
-) -> Result<(serde_json::Value, bool)> {
+) -> Result<(serde_json::Value, Outcome)> {
     let Model { data, setup, .. } = model;
     let built = elements(model, analysis, progress)?;
     let (solution, note) = solve(scene, model, &built, analysis, progress)?;
     let Elements { asm, f_dead, build_time } = &built;
     let build_time = *build_time;
-    let converged = solution.status.is_converged();
+    let outcome = Outcome::of(&solution);
+    if outcome == Outcome::Partial {
+        if let Some(reason) = solution.status.failure() {
+            progress.println(format!("{analysis:?}: {reason}"));
+        }
+    }
     let t = progress.stage("stresses and reactions");
     let x = &solution.positions;
-    // Applied load at the final state (pressure follows the faces in nonlinear runs).
-    let mut applied = f_dead.clone();
+    // Applied load at the final state (pressure follows the faces in nonlinear runs), at
+    // the load factor that state is in equilibrium with.
+    let load_factor = solution.load_factor;
+    let mut applied: Vec<f64> = f_dead.iter().map(|f| f * load_factor).collect();
     let pressure_at = if analysis == AnalysisModel::Nonlinear { x.as_slice() } else { asm.rest_positions() };
-    setup.pressures.add_force(pressure_at, 1.0, &mut applied);
+    setup.pressures.add_force(pressure_at, load_factor, &mut applied);
     let reactions = tetfem_assembly::reactions(asm, &setup.dofs, x, &applied)?;
     let stresses = tetfem_assembly::element_stresses(asm, x)?;
     // Only the mixed formulation carries a pressure of its own (displacement elements'
@@ -400,16 +467,13 @@ fn run_analysis(
     let t = progress.stage("writing results");
     let u = solution.displacement(asm.rest_positions());
     let magnitude = magnitudes(&u);
-    let picture = Picture {
-        name: "picture",
-        title: format!("{}{}", data.source, if converged { "" } else { " (NOT CONVERGED)" }),
-    };
+    let picture = Picture { name: "picture", title: format!("{}{}", data.source, outcome.title_suffix(load_factor)) };
     let fields = scene.output.vtu.then_some(crate::vtk::ResultFields {
         stresses: &stresses,
         reactions: &reactions,
         pressure: pressure.as_deref(),
     });
-    let files = write_results(scene, data, &solution, &u, &magnitude, fields, setup, dir, converged, &picture)?;
+    let files = write_results(scene, data, &solution, &u, &magnitude, fields, setup, dir, outcome, &picture)?;
     let output_time = t.elapsed().as_secs_f64();
 
     let (max_v, max_u) = argmax(&magnitude);
@@ -462,6 +526,8 @@ fn run_analysis(
         formulation: asm.formulation().name(),
         pressure_range_pa,
         status: &solution.status,
+        load_factor_reached: solution.load_factor,
+        load_steps_attempted: &solution.steps,
         note,
         free_dofs: setup.dofs.num_free(),
         newton_iterations: solution.newton_iterations,
@@ -511,7 +577,7 @@ fn run_analysis(
          reaction imbalance {:.1e}{pressure_text}{cg}",
         summary.load_imbalance_relative
     ));
-    Ok((serde_json::to_value(&summary)?, converged))
+    Ok((serde_json::to_value(&summary)?, outcome))
 }
 
 /// The picture of the deformed surface: its file's base name and its title.
@@ -522,8 +588,8 @@ pub struct Picture {
     pub title: String,
 }
 
-/// Writes the result files the scene's `[output]` asks for into `dir` (names marked
-/// `unconverged` unless `converged`), `result.vtu` only with the element fields and
+/// Writes the result files the scene's `[output]` asks for into `dir` (names marked as
+/// `outcome` says), `result.vtu` only with the element fields and
 /// reactions for it; returns their names. `u` is the displacement of every node and
 /// `magnitude` its length per node.
 #[allow(clippy::too_many_arguments)]
@@ -536,12 +602,11 @@ pub fn write_results(
     fields: Option<crate::vtk::ResultFields>,
     setup: &Setup,
     dir: &Path,
-    converged: bool,
+    outcome: Outcome,
     picture: &Picture,
 ) -> Result<Vec<String>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating the output directory {}", dir.display()))?;
-    let name =
-        |base: &str, ext: &str| if converged { format!("{base}.{ext}") } else { format!("{base}.unconverged.{ext}") };
+    let name = |base: &str, ext: &str| outcome.file_name(base, ext);
     let out = &scene.output;
     let mesh = &data.mesh;
     // The surface files and the picture show the vertices (the corners of 10-node tets);

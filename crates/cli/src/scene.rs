@@ -434,9 +434,18 @@ pub struct AnalysisSpec {
     /// Linear analysis of a Neo-Hookean or rubber material uses its linearization at rest.
     #[serde(default = "default_models")]
     pub model: OneOrMany<AnalysisModel>,
-    /// Load increments for nonlinear analyses.
+    /// Load increments for nonlinear analyses; a step that fails is cut back (halved) and
+    /// retried, down to `min_load_increment`.
     #[serde(default = "one_usize")]
     pub load_steps: usize,
+    /// The smallest load increment a cutback may reach, as a fraction of the load.
+    #[serde(default = "default_min_load_increment")]
+    pub min_load_increment: f64,
+    /// Where a load step that moves prescribed displacements starts its free DOFs:
+    /// `tangent` (the linear response), `extrapolation` (the previous step's increment)
+    /// or `none`.
+    #[serde(default, deserialize_with = "one_choice")]
+    pub predictor: PredictorKind,
     /// Relative residual tolerance of Newton's method.
     #[serde(default = "default_rtol")]
     pub rtol: f64,
@@ -486,6 +495,8 @@ impl AnalysisSpec {
             rtol: self.rtol,
             max_iterations: self.max_iterations,
             load_steps: self.load_steps,
+            min_load_increment: self.min_load_increment,
+            predictor: self.predictor.to_solve(),
             solver,
             ..tetfem_solve::StaticOptions::default()
         }
@@ -501,6 +512,30 @@ pub enum SolverKind {
     Direct,
     /// Preconditioned conjugate gradients.
     ConjugateGradient,
+}
+
+/// The `predictor` key of a scene's `[analysis]` table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictorKind {
+    /// The tangent's linear response to the prescribed motion.
+    #[default]
+    Tangent,
+    /// The previous step's increment, scaled.
+    Extrapolation,
+    /// Only the prescribed DOFs move.
+    None,
+}
+
+impl PredictorKind {
+    /// The solver's predictor.
+    pub fn to_solve(self) -> tetfem_solve::Predictor {
+        match self {
+            PredictorKind::Tangent => tetfem_solve::Predictor::Tangent,
+            PredictorKind::Extrapolation => tetfem_solve::Predictor::Extrapolation,
+            PredictorKind::None => tetfem_solve::Predictor::None,
+        }
+    }
 }
 
 /// The `formulation` key of a scene's `[analysis]` table.
@@ -531,6 +566,8 @@ impl Default for AnalysisSpec {
             kind: AnalysisKind::Static,
             model: default_models(),
             load_steps: 1,
+            min_load_increment: default_min_load_increment(),
+            predictor: PredictorKind::Tangent,
             rtol: default_rtol(),
             max_iterations: default_max_iterations(),
             ordering: tetfem_solve::Ordering::Auto,
@@ -554,6 +591,10 @@ fn default_rtol() -> f64 {
 }
 fn default_max_iterations() -> usize {
     50
+}
+
+fn default_min_load_increment() -> f64 {
+    tetfem_solve::NewtonOptions::default().min_load_increment
 }
 
 /// Analysis kinds.
@@ -598,6 +639,10 @@ impl Choices for AnalysisModel {
 
 impl Choices for FormulationKind {
     const CHOICES: &'static str = "\"displacement\" or \"mixed\"";
+}
+
+impl Choices for PredictorKind {
+    const CHOICES: &'static str = "\"tangent\", \"extrapolation\" or \"none\"";
 }
 
 /// A key that takes one of a few strings, refusing anything else with the [`Choices`].

@@ -194,6 +194,8 @@ const KEYS: &[&str] = &[
     "density",
     "elements",
     "load_steps",
+    "min_load_increment",
+    "predictor",
     "rtol",
     "max_iterations",
     "ordering",
@@ -403,6 +405,12 @@ fn random_scene(rng: &mut Rng) -> String {
     );
     if rng.chance(0.5) {
         s += &format!("formulation = {}\n", rng.pick(&["\"displacement\"", "\"mixed\""]));
+    }
+    // Cutbacks down to a coarse smallest increment keep a scene that cannot converge
+    // from retrying for long.
+    s += &format!("min_load_increment = {}\n", rng.pick(&["0.05", "0.25"]));
+    if rng.chance(0.3) {
+        s += &format!("predictor = {}\n", rng.pick(&["\"tangent\"", "\"extrapolation\"", "\"none\""]));
     }
     if rng.chance(0.5) {
         s += "solver = \"conjugate_gradient\"\ncg_rtol = 1e-10\ncg_max_iterations = 500\npreconditioner = \"jacobi\"\n";

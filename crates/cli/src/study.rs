@@ -445,8 +445,10 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                     .arg(&scene_path)
                     .status()
                     .with_context(|| format!("running {}", scene_path.display()))?;
-                let summary_file =
-                    ["summary.json", "summary.unconverged.json"].iter().map(|f| dir.join(f)).find(|p| p.exists());
+                let summary_file = ["summary.json", "summary.partial.json", "summary.unconverged.json"]
+                    .iter()
+                    .map(|f| dir.join(f))
+                    .find(|p| p.exists());
                 let Some(summary_file) = summary_file else {
                     bail!(
                         "study run {tag} ({knob}, level {level}) failed ({status}); its error is printed above; \

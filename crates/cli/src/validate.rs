@@ -611,6 +611,13 @@ fn analysis(scene: &Scene, out: &mut Vec<Invalid>) {
             "must be at least 1 (the load is applied in this many equal increments)",
         ));
     }
+    if !(a.min_load_increment.is_finite() && a.min_load_increment > 0.0 && a.min_load_increment <= 1.0) {
+        out.push(Invalid::new(
+            &p("min_load_increment"),
+            num(a.min_load_increment),
+            "must lie in (0, 1], e.g. 1e-4: the smallest fraction of the load a failed step may be cut back to",
+        ));
+    }
     if !(a.rtol.is_finite() && a.rtol > 0.0 && a.rtol < 1.0) {
         out.push(Invalid::new(
             &p("rtol"),
