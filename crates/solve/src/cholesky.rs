@@ -1,12 +1,16 @@
 //! Sparse Cholesky factorization of symmetric positive definite matrices: faer's
-//! supernodal LLᵀ behind a fill-reducing ordering chosen for 3D meshes.
+//! supernodal LLᵀ behind a fill-reducing ordering chosen for 3D meshes, and its LDLᵀ for
+//! the symmetric indefinite tangents of a structure past a limit point, with their
+//! inertia.
 
 use crate::SolveError;
 use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side, Spec};
@@ -18,6 +22,21 @@ use sprs::CsMat;
 /// grows with the mesh. The README's speed section (`bench/beam.sh`) has the fill, time and
 /// memory of both.
 pub const AUTO_NESTED_DISSECTION_MIN: usize = 5000;
+
+/// How many eigenvalues of a symmetric matrix are negative, zero and positive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct Inertia {
+    /// Negative eigenvalues: directions in which the energy decreases (an unstable
+    /// state has at least one).
+    pub negative: usize,
+    /// Zero eigenvalues (exactly singular pivots).
+    pub zero: usize,
+    /// Positive eigenvalues.
+    pub positive: usize,
+    /// Whether the count covers every eigenvalue (false if a zero pivot stopped it).
+    pub complete: bool,
+}
 
 /// Fill-reducing ordering of the unknowns before factorization.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -60,7 +79,17 @@ pub struct Cholesky {
     lower_col_ptr: Vec<usize>,
     ordering: Ordering,
     values: Vec<f64>,
-    factored: bool,
+    /// Which factorization `values` holds, if the last one succeeded.
+    factored: Option<FactorKind>,
+}
+
+/// The two factorizations a [`Cholesky`] can hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FactorKind {
+    /// L Lᵀ of a positive definite matrix.
+    Llt,
+    /// L D Lᵀ (unit L, diagonal D) of a symmetric, possibly indefinite, one.
+    Ldlt,
 }
 
 impl Cholesky {
@@ -134,7 +163,7 @@ impl Cholesky {
             lower_col_ptr,
             ordering,
             values: Vec::new(),
-            factored: false,
+            factored: None,
         })
     }
 
@@ -151,7 +180,7 @@ impl Cholesky {
     /// Whether the last factorization succeeded (so [`solve_in_place`](Self::solve_in_place)
     /// may be called).
     pub fn is_factored(&self) -> bool {
-        self.factored
+        self.factored.is_some()
     }
 
     /// Number of stored values of the factor L (its memory is 8 bytes each).
@@ -205,14 +234,13 @@ impl Cholesky {
     /// column in the order of `lower_col_ptr` (rows unsorted within a column, which faer's
     /// numeric factorization accepts).
     #[track_caller]
-    fn permuted_lower(&mut self, a: &CsMat<f64>, shift: f64) -> (Vec<usize>, Vec<f64>) {
+    fn permuted_lower(&self, a: &CsMat<f64>, shift: f64) -> (Vec<usize>, Vec<f64>) {
         // Only the counts are checked, column by column: a refactorization costs the
         // numeric work alone, yet a matrix of another pattern cannot slip through.
         assert!(
             a.rows() == self.n && a.cols() == self.n && a.nnz() == self.nnz && a.is_csr(),
             "matrix pattern differs from the analyzed one"
         );
-        self.factored = false;
         let len = self.lower_col_ptr[self.n];
         let mut rows = Vec::with_capacity(len);
         let mut vals = Vec::with_capacity(len);
@@ -233,6 +261,7 @@ impl Cholesky {
     }
 
     fn factor_permuted(&mut self, rows: &[usize], vals: &[f64]) -> Result<(), SolveError> {
+        self.factored = None;
         let mat = SparseColMatRef::new(
             SymbolicSparseColMatRef::new_unsorted_checked(self.n, self.n, &self.lower_col_ptr, None, rows),
             vals,
@@ -260,7 +289,7 @@ impl Cholesky {
         );
         match result {
             Ok(_) => {
-                self.factored = true;
+                self.factored = Some(FactorKind::Llt);
                 Ok(())
             }
             Err(faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index }) => {
@@ -269,26 +298,159 @@ impl Cholesky {
         }
     }
 
+    /// Numeric LDLᵀ factorization of `a + shift·I` (the analyzed pattern), for a symmetric
+    /// matrix that may be indefinite, such as the tangent of a structure past a limit
+    /// point; later solves use it. Returns the inertia of the matrix (Sylvester's law:
+    /// A = L D Lᵀ is a congruence, so the signs of D count A's eigenvalues by sign).
+    ///
+    /// The factorization does not pivot: it exists unless a pivot is exactly zero, and its
+    /// accuracy is that of LLᵀ where the matrix is definite. Near a singular point (few
+    /// small pivots of either sign, the case of continuation methods) that is the accuracy
+    /// the solution needs; a matrix with many negative eigenvalues of mixed scales is no
+    /// use case of this solver.
+    ///
+    /// # Errors
+    /// [`SolveError::SingularPivot`] if a pivot is exactly zero,
+    /// [`SolveError::OutOfMemory`] if the factor does not fit.
+    ///
+    /// # Panics
+    /// If `a` does not have the analyzed pattern.
+    #[track_caller]
+    pub fn factor_indefinite(&mut self, a: &CsMat<f64>, shift: f64) -> Result<Inertia, SolveError> {
+        self.factored = None;
+        let (rows, vals) = self.permuted_lower(a, shift);
+        let mut values = std::mem::take(&mut self.values);
+        let result = self.ldlt_numeric(&rows, &vals, &mut values);
+        self.values = values;
+        let inertia = result?;
+        if !inertia.complete {
+            let unknown = inertia.negative + inertia.positive;
+            return Err(SolveError::SingularPivot { unknown: self.perm.get(unknown).copied().unwrap_or(unknown) });
+        }
+        self.factored = Some(FactorKind::Ldlt);
+        Ok(inertia)
+    }
+
+    /// The inertia of `a` (same pattern as analyzed): how many of its eigenvalues are
+    /// negative, zero and positive, from the signs of D in an LDLᵀ factorization. The
+    /// factor held (for solves) is left as it was; the LDLᵀ factor, as large, is allocated
+    /// for the call and dropped.
+    ///
+    /// Without pivoting, LDLᵀ of an indefinite matrix exists unless a pivot is exactly
+    /// zero (a singular leading block): that is reported as one zero eigenvalue there, and
+    /// the count stops; the numbers are then lower bounds (`complete` is false).
+    ///
+    /// # Errors
+    /// [`SolveError::OutOfMemory`] if the factor does not fit.
+    ///
+    /// # Panics
+    /// If `a` does not have the analyzed pattern.
+    #[track_caller]
+    pub fn inertia(&self, a: &CsMat<f64>) -> Result<Inertia, SolveError> {
+        let (rows, vals) = self.permuted_lower(a, 0.0);
+        let mut values = Vec::new();
+        self.ldlt_numeric(&rows, &vals, &mut values)
+    }
+
+    /// LDLᵀ of the permuted lower triangle `rows`, `vals` into `values` (resized to the
+    /// factor's length), and the inertia read off D.
+    fn ldlt_numeric(&self, rows: &[usize], vals: &[f64], values: &mut Vec<f64>) -> Result<Inertia, SolveError> {
+        let mat = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_unsorted_checked(self.n, self.n, &self.lower_col_ptr, None, rows),
+            vals,
+        );
+        let len = self.symbolic.len_val();
+        if values.len() != len {
+            *values = Vec::new();
+            values
+                .try_reserve_exact(len)
+                .map_err(|_| SolveError::OutOfMemory { what: format!("the LDLᵀ factor ({len} values)") })?;
+            values.resize(len, 0.0);
+        }
+        let par = Par::rayon(0);
+        let req = self.symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Spec::default());
+        let mut mem =
+            MemBuffer::try_new(req).map_err(|_| SolveError::OutOfMemory { what: "LDLᵀ workspace".into() })?;
+        let result = self.symbolic.factorize_numeric_ldlt::<f64>(
+            values,
+            mat,
+            Side::Lower,
+            LdltRegularization::default(),
+            par,
+            MemStack::new(&mut mem),
+            Spec::default(),
+        );
+        let limit = match result {
+            Ok(_) => self.n,
+            Err(faer::linalg::cholesky::ldlt::factor::LdltError::ZeroPivot { index }) => index,
+        };
+        let mut inertia = Inertia { negative: 0, zero: 0, positive: 0, complete: limit == self.n };
+        let mut count = |d: f64| {
+            if d < 0.0 {
+                inertia.negative += 1;
+            } else if d > 0.0 {
+                inertia.positive += 1;
+            } else {
+                inertia.zero += 1;
+            }
+        };
+        // D sits on the factor's diagonal (L's own is the implied 1).
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                let col_ptr = s.col_ptr();
+                for j in 0..limit {
+                    count(values[col_ptr[j]]);
+                }
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let begin = s.supernode_begin();
+                let end = s.supernode_end();
+                let val_ptr = s.col_ptr_for_val();
+                for k in 0..s.n_supernodes() {
+                    let (start, ncols) = (begin[k], end[k] - begin[k]);
+                    let nrows = (val_ptr[k + 1] - val_ptr[k]) / ncols;
+                    for c in 0..ncols {
+                        if start + c < limit {
+                            count(values[val_ptr[k] + c * nrows + c]);
+                        }
+                    }
+                }
+            }
+        }
+        if !inertia.complete {
+            inertia.zero += 1;
+        }
+        Ok(inertia)
+    }
+
     /// Solves `A x = rhs` in place with the last successful factorization.
     ///
     /// # Panics
     /// If nothing has been factored, or `rhs` has the wrong length.
     #[track_caller]
     pub fn solve_in_place(&self, rhs: &mut [f64]) {
-        assert!(self.factored, "solve before a successful factorization");
+        let kind = self.factored.expect("solve before a successful factorization");
         assert_eq!(rhs.len(), self.n);
         let mut permuted: Vec<f64> = self.perm.iter().map(|&i| rhs[i]).collect();
-        let llt = LltRef::new(&self.symbolic, &self.values);
         let par = Par::rayon(0);
         let req = self.symbolic.solve_in_place_scratch::<f64>(1, par);
         let mut mem = MemBuffer::new(req);
         let n = self.n;
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(&mut permuted, n, 1),
-            par,
-            MemStack::new(&mut mem),
-        );
+        let rhs_mat = MatMut::from_column_major_slice_mut(&mut permuted, n, 1);
+        match kind {
+            FactorKind::Llt => LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+                Conj::No,
+                rhs_mat,
+                par,
+                MemStack::new(&mut mem),
+            ),
+            FactorKind::Ldlt => LdltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+                Conj::No,
+                rhs_mat,
+                par,
+                MemStack::new(&mut mem),
+            ),
+        }
         for (&i, &x) in self.perm.iter().zip(&permuted) {
             rhs[i] = x;
         }

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
+mod arclength;
 mod cholesky;
 mod iterative;
 mod linear;
@@ -10,7 +11,8 @@ mod problem;
 mod rigid;
 mod statics;
 
-pub use cholesky::{Cholesky, Ordering, AUTO_NESTED_DISSECTION_MIN};
+pub use arclength::{arc_length, ArcLengthOptions, PathPoint};
+pub use cholesky::{Cholesky, Inertia, Ordering, AUTO_NESTED_DISSECTION_MIN};
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
 pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, SymmetricSolver};
 pub use newton::{
@@ -38,6 +40,22 @@ pub enum SolveError {
     NotPositiveDefinite {
         /// The free unknown (index among the free DOFs) whose pivot failed.
         unknown: usize,
+    },
+    /// A pivot of an LDLᵀ factorization is exactly zero: the matrix is singular there (a
+    /// limit or bifurcation point of a path, or a part held by nothing).
+    #[error(
+        "the stiffness matrix is singular (zero pivot at free unknown {unknown}): the state is a \
+             limit or bifurcation point, or a part is not held"
+    )]
+    SingularPivot {
+        /// The free unknown (index among the free DOFs) whose pivot is zero.
+        unknown: usize,
+    },
+    /// The solver cannot do what was asked of it.
+    #[error("{reason}")]
+    Unsupported {
+        /// What, and what can.
+        reason: String,
     },
     /// The matrix handed to the factorization is malformed.
     #[error("invalid matrix: {reason}")]

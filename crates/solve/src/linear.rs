@@ -6,7 +6,7 @@
 //! (multigrid, a distributed one) is added by implementing the trait; nothing in Newton
 //! changes. [`LinearSolver`] names the built-in ones with their own settings.
 
-use crate::cholesky::{Cholesky, Ordering};
+use crate::cholesky::{Cholesky, Inertia, Ordering};
 use crate::iterative::{CgOptions, Pcg};
 use crate::SolveError;
 use sprs::CsMat;
@@ -62,6 +62,27 @@ pub trait SymmetricSolver: Send {
     fn solve_factored(&mut self, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
         let _ = rhs;
         Err(SolveError::InvalidMatrix { reason: "this solver needs the matrix to solve".into() })
+    }
+
+    /// Prepares to solve with `a + shift·I` for a symmetric `a` that may be indefinite
+    /// (the tangent of a structure past a limit point, as arc-length continuation meets
+    /// it), and returns the inertia of `a + shift·I`.
+    ///
+    /// # Errors
+    /// [`SolveError::Unsupported`] for a solver without an indefinite factorization (the
+    /// default), [`SolveError::SingularPivot`] for an exactly singular matrix.
+    fn factor_indefinite(&mut self, a: &CsMat<f64>, shift: f64) -> Result<Inertia, SolveError> {
+        let _ = (a, shift);
+        Err(SolveError::Unsupported {
+            reason: format!("the {} solver cannot factor an indefinite matrix; the direct one can", self.info().name),
+        })
+    }
+
+    /// The inertia of `a` (how many eigenvalues are negative, zero, positive), leaving
+    /// what is factored as it was; `None` for a solver that cannot count them.
+    fn inertia(&mut self, a: &CsMat<f64>) -> Option<Result<Inertia, SolveError>> {
+        let _ = a;
+        None
     }
 
     /// What the solver is and holds, for reports.
@@ -180,6 +201,17 @@ impl SymmetricSolver for DirectSolver {
             }
             _ => Err(SolveError::InvalidMatrix { reason: "solve before a successful factorization".into() }),
         }
+    }
+
+    fn factor_indefinite(&mut self, a: &CsMat<f64>, shift: f64) -> Result<Inertia, SolveError> {
+        match &mut self.factor {
+            Some(chol) => chol.factor_indefinite(a, shift),
+            None => Err(SolveError::InvalidMatrix { reason: "factor before analyze".into() }),
+        }
+    }
+
+    fn inertia(&mut self, a: &CsMat<f64>) -> Option<Result<Inertia, SolveError>> {
+        self.factor.as_ref().map(|chol| chol.inertia(a))
     }
 
     fn info(&self) -> SolverInfo {

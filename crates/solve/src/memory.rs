@@ -146,6 +146,14 @@ impl SymmetricSolver for MemoryGuard {
         self.inner.solve_factored(rhs)
     }
 
+    fn factor_indefinite(&mut self, a: &CsMat<f64>, shift: f64) -> Result<crate::Inertia, SolveError> {
+        self.inner.factor_indefinite(a, shift)
+    }
+
+    fn inertia(&mut self, a: &CsMat<f64>) -> Option<Result<crate::Inertia, SolveError>> {
+        self.inner.inertia(a)
+    }
+
     fn info(&self) -> SolverInfo {
         self.inner.info()
     }

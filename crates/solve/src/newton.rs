@@ -2,6 +2,7 @@
 //! search on the potential, rejection of inadmissible trial states, a diagonal shift for
 //! indefinite tangents, and load stepping.
 
+use crate::cholesky::Inertia;
 use crate::linear::{SolveReport, SolverInfo, SymmetricSolver};
 use crate::problem::Problem;
 use crate::SolveError;
@@ -30,6 +31,11 @@ pub struct NewtonOptions {
     pub armijo: f64,
     /// Step halvings allowed in one line search.
     pub max_halvings: usize,
+    /// Count the negative eigenvalues of the tangent at each converged state (one LDLᵀ
+    /// factorization per load step, with a direct solver), so that a loss of stability
+    /// along the load path is reported ([`StepRecord::negative_eigenvalues`],
+    /// [`Note::StabilityChanged`]).
+    pub stability: bool,
 }
 
 impl Default for NewtonOptions {
@@ -42,6 +48,7 @@ impl Default for NewtonOptions {
             predictor: Predictor::Tangent,
             armijo: 1e-4,
             max_halvings: 40,
+            stability: false,
         }
     }
 }
@@ -77,6 +84,13 @@ pub struct StepRecord {
     pub predicted: bool,
     /// Why it failed (and was cut back, or ended the run); `None` if it converged.
     pub failure: Option<Failure>,
+    /// Negative eigenvalues of the tangent at the converged state, where they were
+    /// counted ([`NewtonOptions::stability`], and always along an arc-length path): 0 is a
+    /// stable equilibrium, more an unstable one (past a limit or bifurcation point).
+    pub negative_eigenvalues: Option<usize>,
+    /// The arc length of the step, for arc-length continuation (in metres: the norm of the
+    /// free DOFs' increment).
+    pub arc_length: Option<f64>,
 }
 
 /// How a solve ended.
@@ -175,10 +189,23 @@ pub enum Failure {
         load_factor: f64,
         /// The load factor the last attempt aimed at.
         attempted: f64,
-        /// Its increment.
+        /// Its increment (NaN on an arc-length path, whose steps are arcs).
         increment: f64,
         /// Why it failed.
         cause: Box<Failure>,
+    },
+    /// An arc-length path took its allowed number of steps without reaching the full
+    /// load (it may have turned back).
+    PathStepLimit {
+        /// The steps taken.
+        steps: usize,
+    },
+    /// The arc-length constraint had no real root: the step's sphere misses the path.
+    NoArcLengthRoot {
+        /// Step, from 1.
+        load_step: usize,
+        /// Corrector iteration.
+        iteration: usize,
     },
     /// The linear solver failed.
     LinearSolverError {
@@ -200,10 +227,27 @@ pub enum Failure {
 impl fmt::Display for Failure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Failure::IterationLimit { load_step, load_steps, iterations, residual, tolerance } => write!(
+            Failure::IterationLimit { load_step, load_steps, iterations, residual, tolerance } => {
+                write!(f, "load step {load_step}")?;
+                // Arc-length paths have no set number of steps.
+                if *load_steps > 0 {
+                    write!(f, "/{load_steps}")?;
+                }
+                write!(
+                    f,
+                    ": {iterations} Newton iterations without reaching the tolerance (residual {residual:e} N, \
+                     needed {tolerance:e} N)"
+                )
+            }
+            Failure::PathStepLimit { steps } => write!(
                 f,
-                "load step {load_step}/{load_steps}: {iterations} Newton iterations without reaching the tolerance \
-                 (residual {residual:e} N, needed {tolerance:e} N)"
+                "the arc-length path took {steps} steps without reaching the full load (it may turn back before it, \
+                 or need more steps: arc_length_max_steps)"
+            ),
+            Failure::NoArcLengthRoot { load_step, iteration } => write!(
+                f,
+                "step {load_step}, iteration {iteration}: the arc-length constraint has no real root (the step is \
+                 too long for the path's curvature)"
             ),
             Failure::LineSearchFailed { load_step, load_steps, iteration, residual } => write!(
                 f,
@@ -232,13 +276,14 @@ impl fmt::Display for Failure {
                 write!(f, "; allow more iterations (cg_max_iterations) or use the direct solver")
             }
             Failure::LoadNotReached { load_factor, attempted, increment, cause } => {
-                write!(
-                    f,
-                    "reached {:.4} % of the load: the step to {:.4} % failed ({cause})",
-                    100.0 * load_factor,
-                    100.0 * attempted
-                )?;
-                if retryable(cause) {
+                write!(f, "reached {:.4} % of the load: ", 100.0 * load_factor)?;
+                if attempted.is_finite() {
+                    write!(f, "the step to {:.4} % failed ({cause})", 100.0 * attempted)?;
+                } else {
+                    write!(f, "the next step failed ({cause})")?;
+                }
+                // An arc-length path has no load increment (NaN): its arc was cut instead.
+                if retryable(cause) && increment.is_finite() {
                     write!(
                         f,
                         "; it was cut back to an increment of {increment:.1e} of the load, the smallest allowed \
@@ -299,6 +344,17 @@ pub enum Note {
         /// The element.
         element: usize,
     },
+    /// The arc-length constraint has no real root from this iterate.
+    NoArcLengthRoot,
+    /// The number of negative eigenvalues of the tangent changed between this converged
+    /// state and the one before: the path crossed a limit point (snap-through) or a
+    /// bifurcation (buckling) in between.
+    StabilityChanged {
+        /// Negative eigenvalues at the previous converged state.
+        before: usize,
+        /// Negative eigenvalues here.
+        now: usize,
+    },
 }
 
 impl fmt::Display for Note {
@@ -318,6 +374,13 @@ impl fmt::Display for Note {
             Note::Shortened => f.write_str("step shortened for sufficient decrease"),
             Note::LineSearchFailed => f.write_str("line search failed"),
             Note::InadmissibleStart { element } => write!(f, "the starting state inverts element {element}"),
+            Note::NoArcLengthRoot => f.write_str("the arc-length constraint has no real root"),
+            Note::StabilityChanged { before, now } => write!(
+                f,
+                "the tangent's negative eigenvalues went from {before} to {now}: a limit point (snap-through) or \
+                 a bifurcation (buckling) lies in the last step{}",
+                if *now > *before { "; this state is unstable" } else { "" }
+            ),
         }
     }
 }
@@ -444,7 +507,7 @@ pub(crate) fn norm(v: &[f64]) -> f64 {
     scale * v.iter().map(|x| (x / scale) * (x / scale)).sum::<f64>().sqrt()
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
@@ -522,43 +585,72 @@ impl<'p, 's> Driver<'p, 's> {
         p
     }
 
-    /// Assembles (unless only the shift changed) and factors the tangent + shift·I,
-    /// analyzing the pattern the first time.
-    pub fn factor(&mut self, x: &[f64], t: f64, shift: f64) -> Result<(), SolveError> {
-        if shift == 0.0 || self.k_red.is_none() {
-            let start = Instant::now();
-            let Some(k_full) = self.k_full.as_mut() else {
-                return Err(SolveError::InvalidMatrix {
-                    reason: "a solve that assembles once was asked to factor a second time".into(),
-                });
-            };
-            self.problem.tangent(x, t, k_full)?;
-            match &mut self.k_red {
-                Some(k) => k.refill(k_full),
-                None => self.k_red = Some(ReducedMatrix::new(k_full, self.problem.dofs())),
-            }
-            if !self.keep_full {
-                self.k_full = None;
-            }
-            let k = self.k_red.as_ref().expect("assembled above").as_csmat();
-            let s: f64 = k.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).sum();
-            self.mean_diag = s / k.rows() as f64;
-            self.timings.assembly += start.elapsed().as_secs_f64();
+    /// Assembles the tangent at `x` and load factor `t` and reduces it to the free DOFs.
+    fn assemble(&mut self, x: &[f64], t: f64) -> Result<(), SolveError> {
+        let start = Instant::now();
+        let Some(k_full) = self.k_full.as_mut() else {
+            return Err(SolveError::InvalidMatrix {
+                reason: "a solve that assembles once was asked to factor a second time".into(),
+            });
+        };
+        self.problem.tangent(x, t, k_full)?;
+        match &mut self.k_red {
+            Some(k) => k.refill(k_full),
+            None => self.k_red = Some(ReducedMatrix::new(k_full, self.problem.dofs())),
+        }
+        if !self.keep_full {
+            self.k_full = None;
         }
         let k = self.k_red.as_ref().expect("assembled above").as_csmat();
+        let s: f64 = k.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).sum();
+        self.mean_diag = s / k.rows() as f64;
+        self.timings.assembly += start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The solver's symbolic analysis, the first time a tangent is at hand.
+    fn analyze(&mut self) -> Result<(), SolveError> {
         if !self.analyzed {
+            let k = self.k_red.as_ref().expect("assembled before analysis").as_csmat();
             let start = Instant::now();
             self.solver.analyze(k)?;
             self.analyzed = true;
             self.timings.analysis += start.elapsed().as_secs_f64();
         }
+        Ok(())
+    }
+
+    /// Assembles (unless only the shift changed) and factors the tangent + shift·I,
+    /// analyzing the pattern the first time.
+    pub fn factor(&mut self, x: &[f64], t: f64, shift: f64) -> Result<(), SolveError> {
+        if shift == 0.0 || self.k_red.is_none() {
+            self.assemble(x, t)?;
+        }
+        self.analyze()?;
         let start = Instant::now();
         let result = if self.keep_full {
+            let k = self.k_red.as_ref().expect("assembled above").as_csmat();
             self.solver.factor(k, shift)
         } else {
             let k = self.k_red.take().expect("assembled above").into_csmat();
             self.solver.factor_owned(k, shift).map(|kept| self.k_kept = kept)
         };
+        self.timings.factorization += start.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Assembles the tangent at `x`, `t` and factors it whether or not it is definite
+    /// (LDLᵀ), for solves past a limit point; returns its inertia.
+    ///
+    /// # Errors
+    /// [`SolveError::Unsupported`] for a solver without an indefinite factorization,
+    /// [`SolveError::SingularPivot`], and assembly errors.
+    pub fn factor_indefinite(&mut self, x: &[f64], t: f64) -> Result<Inertia, SolveError> {
+        self.assemble(x, t)?;
+        self.analyze()?;
+        let start = Instant::now();
+        let k = self.k_red.as_ref().expect("assembled above").as_csmat();
+        let result = self.solver.factor_indefinite(k, 0.0);
         self.timings.factorization += start.elapsed().as_secs_f64();
         result
     }
@@ -719,6 +811,7 @@ pub fn newton(
     let mut previous: Option<(f64, Vec<f64>)> = None;
     let mut increment = first;
     let mut converged_steps = 0;
+    let mut negative_before = Some(0);
     while t_done < 1.0 {
         // The last step lands exactly on 1, and a remainder below the smallest increment
         // is merged into the step before it.
@@ -747,12 +840,22 @@ pub fn newton(
         let iterations = run.newton - before;
         match outcome {
             None => {
+                let negative_eigenvalues = if options.stability {
+                    let counted = count_negative(&mut p, &mut run, &x, t, &mut negative_before);
+                    // The factor now belongs to the converged state, not the last iterate.
+                    tangent_current = false;
+                    counted
+                } else {
+                    None
+                };
                 records.push(StepRecord {
                     load_factor_start: t_done,
                     load_factor: t,
                     iterations,
                     predicted,
                     failure: None,
+                    negative_eigenvalues,
+                    arc_length: None,
                 });
                 previous = Some((t - t_done, x.iter().zip(&x_done).map(|(a, b)| a - b).collect()));
                 converged_steps += 1;
@@ -776,6 +879,8 @@ pub fn newton(
                     iterations,
                     predicted,
                     failure: Some(failure.clone()),
+                    negative_eigenvalues: None,
+                    arc_length: None,
                 });
                 if cutback {
                     increment = 0.5 * (t - t_done);
@@ -783,27 +888,39 @@ pub fn newton(
                     tangent_current = false;
                     continue;
                 }
-                let failure = Failure::LoadNotReached {
-                    load_factor: t_done,
-                    attempted: t,
-                    increment: t - t_done,
-                    cause: Box::new(failure),
-                };
-                let residual = run.residual;
-                return Ok(p.finish(
-                    x_done,
-                    Status::NotConverged(failure),
-                    run.log,
-                    residual,
-                    run.newton,
-                    t_done,
-                    records,
-                ));
+                return Ok(run.give_up(p, x_done, records, (t_done, t, t - t_done), failure));
             }
         }
     }
     let residual = run.residual;
     Ok(p.finish(x_done, Status::Converged, run.log, residual, run.newton, 1.0, records))
+}
+
+/// The negative eigenvalues of the tangent at the converged state `x`, `t` (`None` where
+/// the solver cannot count them), with a note on the log's last entry where the count
+/// differs from `before`, which it then becomes.
+pub(crate) fn count_negative(
+    p: &mut Driver<'_, '_>,
+    run: &mut Run,
+    x: &[f64],
+    t: f64,
+    before: &mut Option<usize>,
+) -> Option<usize> {
+    let now = match p.factor_indefinite(x, t) {
+        Ok(inertia) => inertia.negative,
+        // A zero pivot: the state is singular, which the next state's count will tell.
+        Err(SolveError::SingularPivot { .. }) => return None,
+        Err(_) => return None,
+    };
+    if let Some(b) = *before {
+        if b != now {
+            if let Some(entry) = run.log.last_mut() {
+                entry.notes.push(Note::StabilityChanged { before: b, now });
+            }
+        }
+    }
+    *before = Some(now);
+    Some(now)
 }
 
 /// A step that converges in this many Newton iterations or fewer doubles the next
@@ -824,13 +941,30 @@ fn retryable(failure: &Failure) -> bool {
 }
 
 /// What one Newton run keeps across load steps.
-struct Run {
-    f_norm: f64,
-    floor: f64,
-    log: Vec<IterationLog>,
-    newton: usize,
-    residual: f64,
-    frozen_force: Vec<f64>,
+pub(crate) struct Run {
+    pub f_norm: f64,
+    pub floor: f64,
+    pub log: Vec<IterationLog>,
+    pub newton: usize,
+    pub residual: f64,
+    pub frozen_force: Vec<f64>,
+}
+
+impl Run {
+    /// The result of a run that stops short of the full load: the last converged state
+    /// `x_done` at its load factor, with [`Failure::LoadNotReached`] made of
+    /// (load factor reached, attempted, increment) and the failure that ended it.
+    pub fn give_up(
+        self,
+        p: Driver<'_, '_>,
+        x_done: Vec<f64>,
+        records: Vec<StepRecord>,
+        (load_factor, attempted, increment): (f64, f64, f64),
+        cause: Failure,
+    ) -> StaticSolution {
+        let failure = Failure::LoadNotReached { load_factor, attempted, increment, cause: Box::new(cause) };
+        p.finish(x_done, Status::NotConverged(failure), self.log, self.residual, self.newton, load_factor, records)
+    }
 }
 
 /// Moves `x` (the last converged state, at load factor `t_done`) to the starting point

@@ -32,6 +32,9 @@ pub struct StaticOptions {
     pub armijo: f64,
     /// Step halvings allowed in one line search.
     pub max_halvings: usize,
+    /// Count the negative eigenvalues of the tangent at each converged state (one LDLᵀ
+    /// factorization per load step, direct solver only).
+    pub stability: bool,
     /// How each linear system (K u = r) is solved, with that solver's settings.
     pub solver: LinearSolver,
 }
@@ -47,6 +50,7 @@ impl Default for StaticOptions {
             predictor: n.predictor,
             armijo: n.armijo,
             max_halvings: n.max_halvings,
+            stability: n.stability,
             solver: LinearSolver::default(),
         }
     }
@@ -63,6 +67,7 @@ impl StaticOptions {
             predictor: self.predictor,
             armijo: self.armijo,
             max_halvings: self.max_halvings,
+            stability: self.stability,
         }
     }
 

@@ -783,3 +783,78 @@ fn mixed_newton_converges_for_tip_loads_over_eight_orders_of_magnitude() {
         }
     }
 }
+
+/// The inertia from LDLᵀ counts the eigenvalues of K − σI below zero exactly as a dense
+/// eigensolver does, for shifts between K's eigenvalues, on a small matrix (which faer
+/// factors simplicially) and a larger one (supernodally); and it leaves the Cholesky
+/// factor in place.
+#[test]
+fn inertia_counts_negative_eigenvalues_like_a_dense_eigensolver() {
+    for dims in [[3, 3, 3], [7, 5, 5]] {
+        let mesh = box_mesh(dims, 0.1, BoxSplit::Conforming).unwrap();
+        let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame())));
+        let mut k = asm.new_stiffness();
+        asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+        let x0 = asm.rest_positions();
+        let held = (0..asm.num_dofs()).filter(|&d| x0[d - d % 3 + 2] == 0.0).map(|d| (d, 0.0));
+        let dofs = DofMap::new(asm.num_dofs(), held).unwrap();
+        let reduced = tetfem_assembly::ReducedMatrix::new(&k, &dofs);
+        let a = reduced.as_csmat().clone();
+        let n = a.rows();
+        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for (v, (r, c)) in a.iter() {
+            dense[(r, c)] = *v;
+        }
+        let mut eig: Vec<f64> = dense.clone().symmetric_eigen().eigenvalues.iter().copied().collect();
+        eig.sort_by(f64::total_cmp);
+        let mut chol = Cholesky::analyze(&a, Ordering::Amd).unwrap();
+        chol.factor(&a).unwrap();
+        let b: Vec<f64> = (0..n).map(|i| (i % 7) as f64).collect();
+        let mut before = b.clone();
+        chol.solve_in_place(&mut before);
+        // Shifts halfway between consecutive distinct eigenvalues (the box's symmetry
+        // makes many double), so no shifted eigenvalue is near zero: K − σI has exactly
+        // `m` negative ones.
+        for start in [0, 1, 5, n / 3, n - 1] {
+            let m = (start.max(1)..n).find(|&i| eig[i] - eig[i - 1] > 1e-6 * eig[i]).unwrap_or(n);
+            let m = if start == 0 { 0 } else { m };
+            let sigma = if m == 0 {
+                0.5 * eig[0]
+            } else if m == n {
+                2.0 * eig[n - 1]
+            } else {
+                0.5 * (eig[m - 1] + eig[m])
+            };
+            let mut shifted = a.clone();
+            for r in 0..n {
+                *shifted.get_mut(r, r).unwrap() -= sigma;
+            }
+            let inertia = chol.inertia(&shifted).unwrap();
+            assert!(inertia.complete, "{dims:?}, m = {m}");
+            assert_eq!((inertia.negative, inertia.zero, inertia.positive), (m, 0, n - m), "{dims:?}, σ = {sigma:e}");
+        }
+        let mut after = b.clone();
+        chol.solve_in_place(&mut after);
+        assert_eq!(before, after, "the inertia disturbed the Cholesky factor");
+        // The indefinite factorization solves K − σI x = b for a σ past a few eigenvalues
+        // (where LLᵀ fails), to the accuracy the dense solve has.
+        let m = (5..n).find(|&i| eig[i] - eig[i - 1] > 1e-6 * eig[i]).unwrap();
+        let sigma = 0.5 * (eig[m - 1] + eig[m]);
+        let mut shifted = a.clone();
+        for r in 0..n {
+            *shifted.get_mut(r, r).unwrap() -= sigma;
+        }
+        assert!(chol.factor_shifted(&a, -sigma).is_err(), "LLᵀ of an indefinite matrix must fail");
+        let inertia = chol.factor_indefinite(&shifted, 0.0).unwrap();
+        assert_eq!(inertia.negative, m);
+        let mut x = b.clone();
+        chol.solve_in_place(&mut x);
+        let mut dense_shifted = dense.clone();
+        for r in 0..n {
+            dense_shifted[(r, r)] -= sigma;
+        }
+        let exact = dense_shifted.lu().solve(&nalgebra::DVector::from_vec(b.clone())).unwrap();
+        let err = (nalgebra::DVector::from_vec(x) - &exact).norm() / exact.norm();
+        assert!(err < 1e-8, "{dims:?}: LDLᵀ solve off by {err:e}");
+    }
+}

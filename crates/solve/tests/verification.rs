@@ -30,6 +30,7 @@ mod linear_vs_neohookean;
 mod manufactured;
 mod mixed;
 mod patch;
+mod snap_through;
 
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
