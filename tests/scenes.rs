@@ -752,3 +752,88 @@ fn homogeneous_response_holds(
     }
     assert_eq!(far, 2 * 9, "nodes on y_max and z_max");
 }
+
+/// The example scene's column, coarser (one 10-node element across, 1 cm × 20 cm): its
+/// Euler load is π²EI/(2L)² = 0.0514 N, half the scene's full load.
+fn coarse_column(extra_analysis: &str, force: &str) -> String {
+    let scene = std::fs::read_to_string(repo().join("data/scenes/buckling_column.toml")).unwrap();
+    let scene = scene
+        .replace("vertices = [3, 3, 41], spacing = 0.005", "vertices = [2, 2, 21], spacing = 0.01")
+        .replace("total_force = [0.001028, 0, -0.1028]", force)
+        .replace("directory = \"out/buckling_column\"", "directory = \"res\"");
+    assert!(scene.contains("spacing = 0.01") && scene.contains("directory = \"res\""), "the example scene changed");
+    let analysis = scene.find("[analysis]").unwrap();
+    let output = scene.find("[output]").unwrap();
+    format!("{}[analysis]\nmodel = \"nonlinear\"\n{extra_analysis}\n{}", &scene[..analysis], &scene[output..])
+}
+
+/// Arc-length continuation of the imperfect column (a sideways 1 % of the load): the path
+/// file has every converged point from rest to the full load, stable throughout, and the
+/// load at which the top has moved sideways by a tenth of the length is just below
+/// Euler's: the imperfection's amplification 1/(1 − P/P_E) of the sideways deflection
+/// 0.01·P L³/(3EI) reaches 0.1 L at P ≈ 0.92 P_E, and the coarse mesh is 0.8 % stiff.
+#[test]
+fn arc_length_follows_the_imperfect_column_past_its_euler_load() {
+    let text = coarse_column(
+        "control = \"arc_length\"\narc_length_initial_increment = 0.1\n",
+        "total_force = [0.001028, 0, -0.1028]",
+    );
+    let (dir, out) = run_text_in("arc_length_column", &text);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let dir = dir.join("res");
+    for f in ["path.csv", "path.svg", "path.png", "result.vtu", "summary.json"] {
+        assert!(dir.join(f).exists(), "{f} missing: {err}");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let a = &s["analyses"][0];
+    assert_eq!(a["load_factor_reached"].as_f64(), Some(1.0));
+    let path = a["arc_length_path"].as_array().unwrap();
+    let csv = std::fs::read_to_string(dir.join("path.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + path.len(), "{csv}");
+    // (load factor, sideways displacement of the top)
+    let points: Vec<(f64, f64)> = path
+        .iter()
+        .map(|p| (p["load_factor"].as_f64().unwrap(), p["probe_displacement_m"][0].as_f64().unwrap()))
+        .collect();
+    assert_eq!(points[0], (0.0, 0.0));
+    assert_eq!(points.last().unwrap().0, 1.0);
+    assert!(path.iter().all(|p| p["negative_eigenvalues"].as_u64() == Some(0)), "an imperfect column stays stable");
+    assert!(a["stability_changes"].as_array().unwrap().is_empty());
+    let tenth = points.iter().find(|p| p.1 > 0.1 * 0.2).expect("the top never moves 2 cm sideways");
+    let ratio = tenth.0 / 0.5;
+    assert!((0.85..1.02).contains(&ratio), "sideways 2 cm at {ratio:.3} of Euler's load: {points:?}");
+    // The equilibrium at full load balances: reactions against the applied load.
+    assert!(a["load_imbalance_relative"].as_f64().unwrap() < 1e-8);
+}
+
+/// Load control of the perfect column to 1.5 times its Euler load with `stability`:
+/// the warning and the summary bracket the buckling load between two converged steps
+/// (the two bending modes of the square section at once), and the straight column past
+/// it, an unstable equilibrium with nothing to nudge it sideways, cannot be carried to the
+/// full load: exit 2 with the partial result.
+#[test]
+fn load_control_with_stability_brackets_the_buckling_load() {
+    let text =
+        coarse_column("load_steps = 6\nstability = true\nmin_load_increment = 0.02\n", "total_force = [0, 0, -0.0771]");
+    let dir = out_dir("stability_column");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("scene.toml"), &text).unwrap();
+    // Not quiet: the warning is part of what is tested.
+    let out = tetfem(&["run", "scene.toml"], &dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let dir = dir.join("res");
+    let file = if out.status.success() { "summary.json" } else { "summary.partial.json" };
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
+    let changes = s["analyses"][0]["stability_changes"].as_array().unwrap().clone();
+    assert_eq!(changes.len(), 1, "{changes:?}");
+    let (from, to) = (changes[0]["from_load_factor"].as_f64().unwrap(), changes[0]["to_load_factor"].as_f64().unwrap());
+    assert_eq!(changes[0]["negative_eigenvalues"], serde_json::json!([0, 2]));
+    // The mesh's buckling load, 0.0517 N (verification::buckling), of the 0.0771 N applied.
+    let critical = 0.05175 / 0.0771;
+    assert!(from < critical && critical < to, "{from} .. {to} does not bracket {critical}");
+    assert!(err.contains("negative eigenvalues went from 0 to 2"), "{err}");
+    assert!(err.contains("control = \"arc_length\""), "{err}");
+    assert_eq!(out.status.code(), Some(2), "{err}");
+}

@@ -336,7 +336,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         progress.println(format!("wrote the reduced K ({0}×{0}) to {1}", dofs.num_free(), path.display()));
     }
 
-    let (solution, _) =
+    let (solution, _, _) =
         crate::run::solve(&scene, &model, &elements, analysis, &progress).context("solving the beam")?;
 
     let t = progress.stage("writing results");

@@ -31,13 +31,22 @@ fn register_font() {
     });
 }
 
-/// Writes the plot of `series` as SVG to `svg` and as PNG to `png` (each atomically).
-pub fn error_vs_time(svg: &Path, png: &Path, series: &[Series]) -> Result<()> {
+/// A chart that can be drawn on any plotters backend; `k` scales fonts, margins and
+/// strokes (1 for the SVG, [`PNG_SCALE`] for the PNG).
+trait Chart {
+    /// Draws the chart on `root`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, k: f64) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Writes `chart` as SVG to `svg` and as PNG to `png` (each atomically).
+fn write_chart(svg: &Path, png: &Path, chart: &impl Chart) -> Result<()> {
     register_font();
     let mut text = String::new();
     {
         let root = SVGBackend::with_string(&mut text, SIZE).into_drawing_area();
-        draw(&root, series, 1.0)?;
+        chart.draw(&root, 1.0)?;
         root.present().map_err(|e| anyhow!("plot: {e}"))?;
     }
     tetfem_io::write_atomic(svg, |w| w.write_all(text.as_bytes()))?;
@@ -46,7 +55,7 @@ pub fn error_vs_time(svg: &Path, png: &Path, series: &[Series]) -> Result<()> {
     let mut rgb = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
-        draw(&root, series, PNG_SCALE)?;
+        chart.draw(&root, PNG_SCALE)?;
         root.present().map_err(|e| anyhow!("plot: {e}"))?;
     }
     tetfem_io::write_atomic(png, |out| {
@@ -58,6 +67,93 @@ pub fn error_vs_time(svg: &Path, png: &Path, series: &[Series]) -> Result<()> {
         writer.finish().map_err(std::io::Error::other)
     })?;
     Ok(())
+}
+
+/// Writes the plot of `series` as SVG to `svg` and as PNG to `png` (each atomically).
+pub fn error_vs_time(svg: &Path, png: &Path, series: &[Series]) -> Result<()> {
+    write_chart(svg, png, &ErrorVsTime(series))
+}
+
+/// One point of a load path: displacement [m], load factor, and whether the state is
+/// unstable (the tangent has a negative eigenvalue there).
+pub type PathSample = (f64, f64, bool);
+
+/// Writes the load–displacement curve of an arc-length path (or of load steps) as SVG
+/// and PNG: the load factor against `x_label`'s displacement, unstable states in red.
+pub fn load_path(svg: &Path, png: &Path, title: &str, x_label: &str, points: &[PathSample]) -> Result<()> {
+    write_chart(svg, png, &LoadPath { title, x_label, points })
+}
+
+struct ErrorVsTime<'a>(&'a [Series]);
+
+impl Chart for ErrorVsTime<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, k: f64) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, self.0, k)
+    }
+}
+
+struct LoadPath<'a> {
+    title: &'a str,
+    x_label: &'a str,
+    points: &'a [PathSample],
+}
+
+impl Chart for LoadPath<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, k: f64) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let px = |v: f64| (v * k).round() as u32;
+        let font = |v: f64| ("sans-serif", v * k);
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plot: {e}");
+        root.fill(&WHITE).map_err(err)?;
+        let pts: Vec<(f64, f64)> =
+            self.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).map(|p| (p.0, p.1)).collect();
+        let span = |f: fn(&(f64, f64)) -> f64| {
+            let (lo, hi) = pts.iter().map(f).fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+            let pad = 0.05 * (hi - lo).max(f64::MIN_POSITIVE);
+            (lo - pad)..(hi + pad)
+        };
+        let mut chart = ChartBuilder::on(root)
+            .caption(self.title, font(20.0))
+            .margin(px(15.0))
+            .x_label_area_size(px(45.0))
+            .y_label_area_size(px(60.0))
+            .build_cartesian_2d(span(|p| p.0), span(|p| p.1))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .label_style(font(12.0))
+            .axis_desc_style(font(14.0))
+            .x_desc(self.x_label)
+            .y_desc("load factor (1 = the full load)")
+            .draw()
+            .map_err(err)?;
+        let blue = RGBColor(31, 119, 180);
+        let red = RGBColor(214, 39, 40);
+        chart.draw_series(LineSeries::new(pts.clone(), blue.stroke_width(px(2.0)))).map_err(err)?;
+        let marker = |p: &PathSample| {
+            let color = if p.2 { red } else { blue };
+            Circle::new((p.0, p.1), px(3.5), color.filled())
+        };
+        chart
+            .draw_series(self.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).map(marker))
+            .map_err(err)?;
+        let legend = [("stable", blue), ("unstable (negative eigenvalue)", red)];
+        for (i, (name, color)) in legend.iter().enumerate() {
+            // Top right, under the title: the path starts at the origin, bottom left or
+            // right, and rises.
+            let y = px(55.0 + 20.0 * i as f64) as i32;
+            let x = px(SIZE.0 as f64 - 260.0) as i32;
+            root.draw(&Circle::new((x, y), px(4.0), color.filled())).map_err(err)?;
+            root.draw(&Text::new(name.to_string(), (x + px(10.0) as i32, y - px(7.0) as i32), font(13.0)))
+                .map_err(err)?;
+        }
+        Ok(())
+    }
 }
 
 /// Draws the chart on any backend; `k` scales fonts, margins and strokes.

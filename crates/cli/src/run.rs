@@ -13,7 +13,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 use tetfem_assembly::Assembler;
 use tetfem_solve::{
-    solve_linear_using, solve_newton_using, unrestrained_parts, FollowerLoad, StaticOptions, StaticSolution, Status,
+    solve_arc_length_using, solve_linear_using, solve_newton_using, unrestrained_parts, FollowerLoad, PathPoint,
+    StaticOptions, StaticSolution, Status,
 };
 
 /// Arguments of `tetfem run`.
@@ -139,7 +140,39 @@ struct AnalysisSummary<'a> {
     cg_iterations: usize,
     cg_max_relative_residual: f64,
     newton_log: Vec<crate::report::LogEntry<'a>>,
+    /// The converged points of an arc-length path (absent under load control).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    arc_length_path: Option<&'a [PathRow]>,
+    /// Where the tangent's count of negative eigenvalues changed between converged
+    /// states: limit points and bifurcations on the way (only where they were counted).
+    stability_changes: Vec<StabilityChange>,
     files: Vec<String>,
+}
+
+/// One converged point of an arc-length path, as `path.csv` and the summary give it.
+#[derive(Debug, Clone, Serialize)]
+pub struct PathRow {
+    /// Step, from 0 (the rest state).
+    pub step: usize,
+    /// The load factor (1: the full load).
+    pub load_factor: f64,
+    /// The `[output] probe` selection's mean displacement, when there is a probe.
+    pub probe_displacement_m: Option<[f64; 3]>,
+    /// The largest displacement over the nodes.
+    pub max_displacement_m: f64,
+    /// Negative eigenvalues of the tangent (0: stable).
+    pub negative_eigenvalues: Option<usize>,
+}
+
+/// A change of the tangent's negative eigenvalue count between two converged states.
+#[derive(Debug, Clone, Serialize)]
+struct StabilityChange {
+    /// The load factor of the state before.
+    from_load_factor: f64,
+    /// The load factor of the state where the new count holds.
+    to_load_factor: f64,
+    /// The counts before and after.
+    negative_eigenvalues: [usize; 2],
 }
 
 /// Runs a scene.
@@ -380,7 +413,7 @@ pub fn solve(
     elements: &Elements,
     analysis: AnalysisModel,
     progress: &Progress,
-) -> Result<(StaticSolution, Option<String>)> {
+) -> Result<(StaticSolution, Option<String>, Vec<PathRow>)> {
     let setup = &model.setup;
     let Elements { asm, f_dead, .. } = elements;
     let options: StaticOptions = scene.analysis.static_options();
@@ -402,6 +435,7 @@ pub fn solve(
     }
     // The solver refuses, after its symbolic analysis, a factor that would not fit.
     let mut solver = crate::memory::guarded(options.solver.build());
+    let mut path = Vec::new();
     let solution = match analysis {
         AnalysisModel::Linear => {
             let _t = progress.stage("linear solve");
@@ -409,6 +443,26 @@ pub fn solve(
             let mut f = f_dead.clone();
             setup.pressures.add_force(asm.rest_positions(), 1.0, &mut f);
             solve_linear_using(asm, &setup.dofs, &f, &options, solver.as_mut())
+        }
+        AnalysisModel::Nonlinear if scene.analysis.control == crate::scene::ControlKind::ArcLength => {
+            let _t = progress.stage("arc-length continuation");
+            let follower: Option<&dyn FollowerLoad> =
+                if setup.pressures.is_empty() { None } else { Some(&setup.pressures) };
+            let rest = asm.rest_positions();
+            let probe = model.probe.as_ref().map(|(_, nodes)| nodes.as_slice());
+            let mut observe = |point: &PathPoint, x: &[f64]| {
+                let row = path_row(point, x, rest, probe);
+                progress.println(format!(
+                    "path point {}: load factor {:.6}, max displacement {:.4e} m, negative eigenvalues {}",
+                    row.step,
+                    row.load_factor,
+                    row.max_displacement_m,
+                    row.negative_eigenvalues.map_or("-".into(), |n| n.to_string())
+                ));
+                path.push(row);
+            };
+            let arc = scene.analysis.arc_length_options();
+            solve_arc_length_using(asm, &setup.dofs, f_dead, follower, &arc, solver.as_mut(), &mut observe)
         }
         AnalysisModel::Nonlinear => {
             let _t = progress.stage("Newton iterations");
@@ -425,7 +479,90 @@ pub fn solve(
     if let Status::NotConverged(reason) = &solution.status {
         progress.println(format!("{analysis:?} analysis did not converge: {reason}"));
     }
-    Ok((solution, note))
+    Ok((solution, note, path))
+}
+
+/// The path row of a converged point at positions `x`.
+fn path_row(point: &PathPoint, x: &[f64], rest: &[f64], probe: Option<&[usize]>) -> PathRow {
+    let u =
+        |v: usize| Vector3::new(x[3 * v] - rest[3 * v], x[3 * v + 1] - rest[3 * v + 1], x[3 * v + 2] - rest[3 * v + 2]);
+    let max_displacement_m = (0..x.len() / 3).map(|v| u(v).norm()).fold(0.0, f64::max);
+    let probe_displacement_m = probe.filter(|nodes| !nodes.is_empty()).map(|nodes| {
+        let mean = nodes.iter().map(|&v| u(v)).sum::<Vector3<f64>>() / nodes.len() as f64;
+        [mean.x, mean.y, mean.z]
+    });
+    PathRow {
+        step: point.step,
+        load_factor: point.load_factor,
+        probe_displacement_m,
+        max_displacement_m,
+        negative_eigenvalues: point.negative_eigenvalues,
+    }
+}
+
+/// Writes an arc-length path as `path.csv` and its curve as `path.svg` and `path.png`
+/// (named as `outcome` says); returns the file names.
+fn write_path(
+    dir: &Path,
+    source: &str,
+    path: &[PathRow],
+    probe: Option<&str>,
+    outcome: Outcome,
+) -> Result<Vec<String>> {
+    let csv = outcome.file_name("path", "csv");
+    tetfem_io::write_atomic(dir.join(&csv), |w| {
+        writeln!(w, "step,load_factor,probe_ux_m,probe_uy_m,probe_uz_m,max_displacement_m,negative_eigenvalues")?;
+        for r in path {
+            let [ux, uy, uz] = r
+                .probe_displacement_m
+                .map_or([String::new(), String::new(), String::new()], |p| p.map(|v| format!("{v:e}")));
+            let neg = r.negative_eigenvalues.map_or(String::new(), |n| n.to_string());
+            writeln!(w, "{},{:e},{ux},{uy},{uz},{:e},{neg}", r.step, r.load_factor, r.max_displacement_m)?;
+        }
+        Ok(())
+    })?;
+    // The probe's component that moves most, signed (a snap-through shows as a fold of
+    // the curve); without a probe, the largest displacement anywhere.
+    let last = path.last().and_then(|r| r.probe_displacement_m);
+    let (label, xs): (String, Vec<f64>) = match (probe, last) {
+        (Some(name), Some(end)) => {
+            let c = (0..3).max_by(|&a, &b| end[a].abs().total_cmp(&end[b].abs())).unwrap_or(2);
+            let axis = ["x", "y", "z"][c];
+            (
+                format!("mean displacement u_{axis} of probe \"{name}\" [m]"),
+                path.iter().map(|r| r.probe_displacement_m.map_or(f64::NAN, |p| p[c])).collect(),
+            )
+        }
+        _ => ("largest displacement |u| [m]".into(), path.iter().map(|r| r.max_displacement_m).collect()),
+    };
+    let samples: Vec<crate::plot::PathSample> =
+        path.iter().zip(&xs).map(|(r, &x)| (x, r.load_factor, r.negative_eigenvalues.is_some_and(|n| n > 0))).collect();
+    let (svg, png) = (outcome.file_name("path", "svg"), outcome.file_name("path", "png"));
+    let title =
+        format!("{source}: load path, arc-length{}", outcome.title_suffix(path.last().map_or(0.0, |r| r.load_factor)));
+    crate::plot::load_path(&dir.join(&svg), &dir.join(&png), &title, &label, &samples)?;
+    Ok(vec![csv, svg, png])
+}
+
+/// Where the negative eigenvalue count changes along the converged steps.
+fn stability_changes(steps: &[tetfem_solve::StepRecord]) -> Vec<StabilityChange> {
+    let mut out = Vec::new();
+    let mut before: Option<(f64, usize)> = Some((0.0, 0));
+    for s in steps.iter().filter(|s| s.failure.is_none()) {
+        if let Some(now) = s.negative_eigenvalues {
+            if let Some((lf, n)) = before {
+                if n != now {
+                    out.push(StabilityChange {
+                        from_load_factor: lf,
+                        to_load_factor: s.load_factor,
+                        negative_eigenvalues: [n, now],
+                    });
+                }
+            }
+            before = Some((s.load_factor, now));
+        }
+    }
+    out
 }
 
 fn run_analysis(
@@ -438,7 +575,7 @@ fn run_analysis(
 ) -> Result<(serde_json::Value, Outcome)> {
     let Model { data, setup, .. } = model;
     let built = elements(model, analysis, progress)?;
-    let (solution, note) = solve(scene, model, &built, analysis, progress)?;
+    let (solution, note, path) = solve(scene, model, &built, analysis, progress)?;
     let Elements { asm, f_dead, build_time } = &built;
     let build_time = *build_time;
     let outcome = Outcome::of(&solution);
@@ -473,7 +610,26 @@ fn run_analysis(
         reactions: &reactions,
         pressure: pressure.as_deref(),
     });
-    let files = write_results(scene, data, &solution, &u, &magnitude, fields, setup, dir, outcome, &picture)?;
+    let mut files = write_results(scene, data, &solution, &u, &magnitude, fields, setup, dir, outcome, &picture)?;
+    if !path.is_empty() {
+        files.extend(write_path(dir, &data.source, &path, probe.map(|(name, _)| name.as_str()), outcome)?);
+    }
+    let changes = stability_changes(&solution.steps);
+    for c in &changes {
+        progress.println(format!(
+            "warning: {analysis:?}: the tangent's negative eigenvalues went from {} to {} between load factors {:.6} \
+             and {:.6}: a limit point (snap-through) or a bifurcation (buckling) lies there{}",
+            c.negative_eigenvalues[0],
+            c.negative_eigenvalues[1],
+            c.from_load_factor,
+            c.to_load_factor,
+            if scene.analysis.control == crate::scene::ControlKind::Load {
+                "; control = \"arc_length\" follows the path through it"
+            } else {
+                ""
+            }
+        ));
+    }
     let output_time = t.elapsed().as_secs_f64();
 
     let (max_v, max_u) = argmax(&magnitude);
@@ -562,6 +718,8 @@ fn run_analysis(
         cg_iterations: solution.linear.iterations,
         cg_max_relative_residual: solution.linear.max_relative_residual.unwrap_or(0.0),
         newton_log: crate::report::log_entries(&solution.iterations),
+        arc_length_path: (!path.is_empty()).then_some(path.as_slice()),
+        stability_changes: changes,
         files,
     };
     let cg = match solution.linear.max_relative_residual {

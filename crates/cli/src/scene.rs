@@ -446,6 +446,24 @@ pub struct AnalysisSpec {
     /// or `none`.
     #[serde(default, deserialize_with = "one_choice")]
     pub predictor: PredictorKind,
+    /// How a nonlinear analysis follows the load: `load` (load control: increments of
+    /// the load, cut back where they fail) or `arc_length` (arc-length continuation: the
+    /// load factor is an unknown, so the path passes limit points, where the load has a
+    /// maximum and a structure snaps through).
+    #[serde(default, deserialize_with = "one_choice")]
+    pub control: ControlKind,
+    /// Arc-length continuation: the load factor increment of the first step (its arc
+    /// length is the tangent's displacement for that much load); default 1/`load_steps`.
+    #[serde(default)]
+    pub arc_length_initial_increment: Option<f64>,
+    /// Arc-length continuation: converged points allowed before the path is given up.
+    #[serde(default = "default_arc_length_max_steps")]
+    pub arc_length_max_steps: usize,
+    /// Count the tangent's negative eigenvalues at each converged load step (one LDLᵀ
+    /// factorization per step, direct solver), so that buckling or a limit point on the
+    /// way is reported; arc-length continuation always counts them.
+    #[serde(default)]
+    pub stability: bool,
     /// Relative residual tolerance of Newton's method.
     #[serde(default = "default_rtol")]
     pub rtol: f64,
@@ -497,10 +515,37 @@ impl AnalysisSpec {
             load_steps: self.load_steps,
             min_load_increment: self.min_load_increment,
             predictor: self.predictor.to_solve(),
+            stability: self.stability,
             solver,
             ..tetfem_solve::StaticOptions::default()
         }
     }
+
+    /// The arc-length continuation settings this table asks for.
+    pub fn arc_length_options(&self) -> tetfem_solve::ArcLengthOptions {
+        tetfem_solve::ArcLengthOptions {
+            rtol: self.rtol,
+            max_iterations: self.max_iterations,
+            initial_increment: self.arc_length_initial_increment.unwrap_or(1.0 / self.load_steps.max(1) as f64),
+            max_steps: self.arc_length_max_steps,
+            ..tetfem_solve::ArcLengthOptions::default()
+        }
+    }
+}
+
+/// The `control` key of a scene's `[analysis]` table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlKind {
+    /// Load control: load increments, cut back where they fail.
+    #[default]
+    Load,
+    /// Arc-length continuation through limit points.
+    ArcLength,
+}
+
+impl Choices for ControlKind {
+    const CHOICES: &'static str = "\"load\" or \"arc_length\"";
 }
 
 /// The `solver` key of a scene's `[analysis]` table.
@@ -568,6 +613,10 @@ impl Default for AnalysisSpec {
             load_steps: 1,
             min_load_increment: default_min_load_increment(),
             predictor: PredictorKind::Tangent,
+            control: ControlKind::Load,
+            arc_length_initial_increment: None,
+            arc_length_max_steps: default_arc_length_max_steps(),
+            stability: false,
             rtol: default_rtol(),
             max_iterations: default_max_iterations(),
             ordering: tetfem_solve::Ordering::Auto,
@@ -591,6 +640,10 @@ fn default_rtol() -> f64 {
 }
 fn default_max_iterations() -> usize {
     50
+}
+
+fn default_arc_length_max_steps() -> usize {
+    tetfem_solve::ArcLengthOptions::default().max_steps
 }
 
 fn default_min_load_increment() -> f64 {

@@ -196,6 +196,10 @@ const KEYS: &[&str] = &[
     "load_steps",
     "min_load_increment",
     "predictor",
+    "control",
+    "arc_length_initial_increment",
+    "arc_length_max_steps",
+    "stability",
     "rtol",
     "max_iterations",
     "ordering",
@@ -414,6 +418,9 @@ fn random_scene(rng: &mut Rng) -> String {
     }
     if rng.chance(0.5) {
         s += "solver = \"conjugate_gradient\"\ncg_rtol = 1e-10\ncg_max_iterations = 500\npreconditioner = \"jacobi\"\n";
+    } else if rng.chance(0.3) {
+        // Counting negative eigenvalues takes the direct solver's LDLᵀ.
+        s += "stability = true\n";
     }
     s += &format!(
         "\n[output]\ndirectory = \"out/fuzz\"\nprobe = \"{}\"\ntetgen = {}\n",

@@ -159,6 +159,15 @@ pub fn problems(scene: &Scene) -> Vec<Invalid> {
                 vec3(&f.displacement),
                 "must be three finite numbers, in metres",
             ));
+        } else if scene.analysis.control == crate::scene::ControlKind::ArcLength
+            && f.displacement.iter().any(|&d| d != 0.0)
+        {
+            out.push(Invalid::new(
+                &at(&p, "displacement"),
+                vec3(&f.displacement),
+                "cannot be prescribed with control = \"arc_length\", which follows force loads: load the part \
+                 by a force, or prescribe the motion under load control (control = \"load\")",
+            ));
         }
     }
     for (i, l) in scene.load.iter().enumerate() {
@@ -616,6 +625,46 @@ fn analysis(scene: &Scene, out: &mut Vec<Invalid>) {
             &p("min_load_increment"),
             num(a.min_load_increment),
             "must lie in (0, 1], e.g. 1e-4: the smallest fraction of the load a failed step may be cut back to",
+        ));
+    }
+    if let Some(inc) = a.arc_length_initial_increment {
+        if !(inc.is_finite() && inc > 0.0 && inc <= 1.0) {
+            out.push(Invalid::new(
+                &p("arc_length_initial_increment"),
+                num(inc),
+                "must lie in (0, 1], e.g. 0.05: the load factor increment of the first arc-length step",
+            ));
+        }
+    }
+    if a.arc_length_max_steps == 0 {
+        out.push(Invalid::new(
+            &p("arc_length_max_steps"),
+            "0",
+            "must be at least 1 (converged points of the arc-length path)",
+        ));
+    }
+    if a.control == crate::scene::ControlKind::ArcLength {
+        if !nonlinear {
+            out.push(Invalid::new(
+                &p("control"),
+                "\"arc_length\"",
+                "needs model = \"nonlinear\": a linear analysis has no path to follow",
+            ));
+        }
+        if a.solver != crate::scene::SolverKind::Direct {
+            out.push(Invalid::new(
+                &p("control"),
+                "\"arc_length\"",
+                "needs solver = \"direct\": past a limit point the tangent is indefinite, which conjugate \
+                 gradients cannot solve (the direct solver factors it by LDLᵀ)",
+            ));
+        }
+    }
+    if a.stability && a.solver != crate::scene::SolverKind::Direct {
+        out.push(Invalid::new(
+            &p("stability"),
+            "true",
+            "needs solver = \"direct\": the negative eigenvalues are counted by an LDLᵀ factorization",
         ));
     }
     if !(a.rtol.is_finite() && a.rtol > 0.0 && a.rtol < 1.0) {

@@ -34,7 +34,9 @@ pub struct ArcLengthOptions {
     pub max_steps: usize,
     /// The smallest arc length a cutback may reach, as a fraction of the first.
     pub min_arc_fraction: f64,
-    /// The largest arc length, as a multiple of the first.
+    /// The largest arc length, as a multiple of the first. The first is the tangent's
+    /// response to `initial_increment` of the load, which for a structure that softens
+    /// (a column near buckling) is small against the displacements to come.
     pub max_arc_multiple: f64,
 }
 
@@ -47,7 +49,7 @@ impl Default for ArcLengthOptions {
             target_iterations: 5,
             max_steps: 500,
             min_arc_fraction: 1e-4,
-            max_arc_multiple: 4.0,
+            max_arc_multiple: 100.0,
         }
     }
 }
@@ -222,11 +224,11 @@ fn norm_free(p: &Driver<'_, '_>, x: &[f64], y: &[f64]) -> f64 {
     norm(&d)
 }
 
-/// q = ∂r/∂λ at `x` on the free DOFs: the residual is affine in the load factor.
+/// q = ∂r/∂λ at `x` on the free DOFs.
 fn load_vector(p: &mut Driver<'_, '_>, x: &[f64]) -> Result<Vec<f64>, AssemblyError> {
-    let r1 = p.residual(x, 1.0)?;
-    let r0 = p.residual(x, 0.0)?;
-    Ok(r1.iter().zip(&r0).map(|(a, b)| a - b).collect())
+    let mut full = vec![0.0; x.len()];
+    p.problem.load_vector(x, &mut full)?;
+    Ok(p.problem.dofs().free_dofs().iter().map(|&d| full[d]).collect())
 }
 
 /// A converged point: positions (all DOFs), load factor, and the free DOFs' increment
@@ -291,7 +293,9 @@ fn corrector(
         };
         let residual = norm(&r);
         run.residual = residual;
-        let energy = p.potential(&x, lam).0;
+        // The potential is for the log only: evaluated where the step ends, not at every
+        // iterate (an energy assembly each).
+        let energy = if residual <= tol { p.potential(&x, lam).0 } else { f64::NAN };
         if !residual.is_finite() || !lam.is_finite() {
             run.log.push(entry(residual, energy, Vec::new()));
             return Ok(Err(Failure::NonFinite { load_step: step, iteration }));
@@ -394,7 +398,9 @@ fn fixed_load_newton(
         run.residual = residual;
         entry.residual = residual;
         entry.relative_residual = if run.f_norm > 0.0 { residual / run.f_norm } else { 0.0 };
-        entry.energy = p.potential(x, lam).0;
+        if residual <= tol {
+            entry.energy = p.potential(x, lam).0;
+        }
         if !residual.is_finite() {
             run.log.push(entry);
             return Ok(Some(Failure::NonFinite { load_step: step, iteration }));

@@ -22,7 +22,8 @@ pub use newton::{
 pub use problem::{FollowerLoad, Problem, StaticProblem};
 pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};
 pub use statics::{
-    linear_solve, solve_linear, solve_linear_using, solve_newton, solve_newton_using, solve_newton_with, StaticOptions,
+    linear_solve, solve_arc_length_using, solve_linear, solve_linear_using, solve_newton, solve_newton_using,
+    solve_newton_with, StaticOptions,
 };
 
 use tetfem_assembly::AssemblyError;

@@ -43,6 +43,23 @@ pub trait Problem {
         false
     }
 
+    /// Writes q = ∂r/∂t at `x` (all DOFs) into `out`: the load vector that arc-length
+    /// continuation scales. The default differences the residual at t = 1 and t = 0,
+    /// exact for a residual affine in t (two residual evaluations); a problem that knows
+    /// its load gives it directly.
+    ///
+    /// # Errors
+    /// The assembly's error for an inadmissible state.
+    fn load_vector(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
+        let mut at_zero = vec![0.0; out.len()];
+        self.residual(x, 0.0, &mut at_zero)?;
+        self.residual(x, 1.0, out)?;
+        for (o, z) in out.iter_mut().zip(&at_zero) {
+            *o -= z;
+        }
+        Ok(())
+    }
+
     /// A tangent matrix with the problem's fixed sparsity pattern (values unspecified).
     fn new_tangent(&self) -> StiffnessMatrix;
 
@@ -212,6 +229,14 @@ impl Problem for StaticProblem<'_> {
         }
         for ((o, f), s) in out.iter_mut().zip(self.f_ext).zip(&self.scratch) {
             *o = t * f + s;
+        }
+        Ok(())
+    }
+
+    fn load_vector(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
+        out.copy_from_slice(self.f_ext);
+        for load in &self.followers {
+            load.add_force(x, 1.0, out);
         }
         Ok(())
     }

@@ -229,3 +229,26 @@ pub fn solve_newton_using(
     }
     newton(&mut problem, solver, &options.newton())
 }
+
+/// Arc-length continuation ([`arc_length`](crate::arc_length)) of static elasticity: the
+/// assembler's elements under the dead load `f_ext` and an optional follower load, both
+/// scaled by the path's load factor, from rest to the full load; `observe` sees every
+/// converged point with its positions.
+///
+/// # Errors
+/// As [`arc_length`](crate::arc_length), and [`StaticProblem::new`]'s.
+pub fn solve_arc_length_using(
+    asm: &Assembler,
+    dofs: &DofMap,
+    f_ext: &[f64],
+    follower: Option<&dyn FollowerLoad>,
+    options: &crate::ArcLengthOptions,
+    solver: &mut dyn SymmetricSolver,
+    observe: &mut dyn FnMut(&crate::PathPoint, &[f64]),
+) -> Result<StaticSolution, SolveError> {
+    let mut problem = StaticProblem::new(asm, dofs, f_ext)?;
+    if let Some(load) = follower {
+        problem = problem.with_follower(load);
+    }
+    crate::arc_length(&mut problem, solver, options, observe)
+}

@@ -24,6 +24,7 @@
 //! printed by `cargo test -p tetfem-solve --test tests verification -- --nocapture`; the
 //! README's verification paragraph lists them.
 
+mod buckling;
 mod cantilever;
 mod legacy_split;
 mod linear_vs_neohookean;
