@@ -6,6 +6,7 @@
 
 mod common;
 mod end_to_end;
+mod extremes;
 mod inputs;
 mod meshing;
 #[cfg(unix)]
