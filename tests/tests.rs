@@ -11,5 +11,6 @@ mod inputs;
 mod meshing;
 #[cfg(unix)]
 mod outputs;
+mod scale_invariance;
 mod scenes;
 mod validation;
