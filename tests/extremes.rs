@@ -314,6 +314,9 @@ fn extreme_case(name: &str, nu: f64, motion: Motion) {
         assert!(!run.partial);
         assert_eq!(a["status"]["status"], "converged", "{name}");
         assert_eq!(reached, 1.0, "{name}");
+        // Moved by fixes alone: no load, and reactions that cancel to roundoff.
+        let imbalance = num(&a["load_imbalance_relative"]);
+        assert!(imbalance < 1e-8, "{name}: the reactions do not balance: {imbalance:e}");
     }
     assert!(error < 1e-8, "{name}: displacements off the exact field by {error:e} of the motion");
 }

@@ -499,7 +499,10 @@ fn run_analysis(
         reaction_list.push(Reaction { fix: name.clone(), force_n: sum3(&reactions, &mut unique) });
     }
     let total_reaction = sum3(&reactions, &mut (0..reactions.len()));
-    let scale = Vector3::from(applied_total).norm().max(Vector3::from(total_reaction).norm());
+    // A body moved by fixes alone has no load, and reactions whose sum is roundoff: that
+    // sum is measured against the reactions themselves, not against itself.
+    let largest_fix = reaction_list.iter().map(|r| Vector3::from(r.force_n).norm()).fold(0.0, f64::max);
+    let scale = Vector3::from(applied_total).norm().max(Vector3::from(total_reaction).norm()).max(largest_fix);
     let imbalance =
         (Vector3::from(applied_total) + Vector3::from(total_reaction)).norm() / scale.max(f64::MIN_POSITIVE);
     let timings = &solution.timings;
