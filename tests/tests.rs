@@ -13,4 +13,5 @@ mod meshing;
 mod outputs;
 mod scale_invariance;
 mod scenes;
+mod slivers;
 mod validation;

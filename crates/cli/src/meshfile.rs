@@ -62,6 +62,7 @@ fn tagged(tm: tetfem_io::TaggedMesh, source: String) -> MeshData {
         meshing: None,
         notes: tm.skipped,
         ten_node_tets: tm.ten_node_tets,
+        first_element_number: None,
     }
 }
 
@@ -150,6 +151,7 @@ pub fn mesh_stl(path: &Path, how: &SurfaceMeshing) -> Result<(MeshData, MeshingR
         meshing: None,
         notes: Vec::new(),
         ten_node_tets: None,
+        first_element_number: None,
     };
     Ok((data, report))
 }
@@ -198,6 +200,7 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 meshing: None,
                 notes: Vec::new(),
                 ten_node_tets: None,
+                first_element_number: Some(tg.first_element),
             }
         }
         Format::Voxel => {
@@ -217,6 +220,7 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 meshing: None,
                 notes: Vec::new(),
                 ten_node_tets: None,
+                first_element_number: None,
             }
         }
         Format::Medit => tagged(tetfem_io::read_medit(path)?, source),
@@ -257,6 +261,7 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 meshing: None,
                 notes,
                 ten_node_tets: None,
+                first_element_number: None,
             }
         }
         Format::Stl => bail!("{}: an STL file is a surface; say how to mesh it (voxels or TetGen)", path.display()),
@@ -518,5 +523,6 @@ pub fn refine(data: &MeshData) -> Result<MeshData> {
         meshing: None,
         notes: data.notes.clone(),
         ten_node_tets: None,
+        first_element_number: None,
     })
 }

@@ -37,6 +37,9 @@ pub struct MeshData {
     pub notes: Vec<String>,
     /// The file's 10-node tets, which `mesh` holds by their corners (Gmsh files).
     pub ten_node_tets: Option<tetfem_io::TenNodeTets>,
+    /// The number a mesh file that numbers its elements gives its first one (TetGen's
+    /// `.ele`: 0 or 1), so that messages can name an element as the file does.
+    pub first_element_number: Option<usize>,
 }
 
 /// Builds the mesh of a scene; file paths are relative to `base`.
@@ -66,6 +69,7 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
             meshing: None,
             notes: Vec::new(),
             ten_node_tets: None,
+            first_element_number: None,
         }
     } else if let Some(stl) = &spec.stl {
         let how = match (spec.voxel_size, spec.voxels, &spec.tetgen) {
@@ -584,6 +588,9 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
             ten.max_offset, ten.worst_element
         ));
     }
+    if let Some(w) = sliver_warning(data) {
+        warnings.push(w);
+    }
     let (lo, hi) = mesh.bounding_box();
     let size = (hi - lo).norm();
     if size > 100.0 {
@@ -593,6 +600,49 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
         warnings.push(format!("the mesh is {size:.2e} m across: is the unit right?"));
     }
     Ok(Setup { materials, material_of, dofs, f_ext, pressures, body_forces, fixes, warnings, quadratic, formulation })
+}
+
+/// A tet with a dihedral angle below this many degrees is nearly flat (a sliver, cap or
+/// needle). TetGen's quality meshes (`-q1.414`) keep every angle far above it; such a tet
+/// comes from a mesh made without quality switches or edited by hand.
+pub const SLIVER_DIHEDRAL_DEG: f64 = 1.0;
+
+/// The warning for the mesh's nearly flat tets, if it has any: how many, the worst (its
+/// index, and its number in a file that numbers elements) with its angle and volume, and
+/// the remedy. They are accepted (TetMesh refuses only tets flat to roundoff), but their
+/// stiffness grows as 1/angle, which costs the solve digits and makes their stresses
+/// unreliable.
+fn sliver_warning(data: &MeshData) -> Option<String> {
+    let mesh = &data.mesh;
+    let mut count = 0usize;
+    let mut worst = (0, f64::INFINITY);
+    for t in 0..mesh.num_tets() {
+        let angle = mesh.dihedral_angles(t).iter().copied().fold(f64::INFINITY, f64::min).to_degrees();
+        if angle < SLIVER_DIHEDRAL_DEG {
+            count += 1;
+            if angle < worst.1 {
+                worst = (t, angle);
+            }
+        }
+    }
+    if count == 0 {
+        return None;
+    }
+    let (t, angle) = worst;
+    let file_number = match data.first_element_number {
+        Some(first) => format!(", number {} in the mesh file", first + t),
+        None => String::new(),
+    };
+    let angle = if angle >= 1e-3 { format!("{angle:.4}°") } else { format!("{angle:.3e}°") };
+    Some(format!(
+        "{count} {} nearly flat, with a dihedral angle below {SLIVER_DIHEDRAL_DEG}° (slivers, caps or needles); the \
+         worst is element {t}{file_number}: {angle}, volume {:.3e} m³. Their stiffness grows without bound as they \
+         flatten: the system is ill-conditioned, the solve loses digits and their stresses are unreliable. Remesh with \
+         TetGen's quality switches (`tetgen -pq1.414` on the surface, or `tetgen = \"pq1.414\"` in [mesh] for an \
+         STL)",
+        if count == 1 { "element is" } else { "elements are" },
+        mesh.tet_volume(t)
+    ))
 }
 
 #[allow(clippy::too_many_arguments)]

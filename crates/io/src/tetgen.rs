@@ -16,6 +16,9 @@ pub struct TetGenMesh {
     pub report: MeshReport,
     /// The numbering base of the files (0 or 1), taken from the first point's index.
     pub first_index: usize,
+    /// The number of the `.ele` file's first element (0 or 1): tet `t` is its element
+    /// `first_element + t`, the number to name it by to whoever wrote the file.
+    pub first_element: usize,
     /// Per point, its attributes (as many as the `.node` header announces, often none).
     pub node_attributes: Vec<Vec<f64>>,
     /// Per point, its boundary marker, if the `.node` header announces markers.
@@ -149,6 +152,7 @@ pub fn parse_tetgen(node_text: &str, node_path: &Path, ele_text: &str, ele_path:
         mesh,
         report,
         first_index: nodes.first_index,
+        first_element: ele.first_number,
         node_attributes: nodes.attributes,
         node_markers: nodes.markers,
         tet_attributes: ele.attributes,

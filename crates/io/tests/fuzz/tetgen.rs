@@ -108,6 +108,7 @@ fn write_varied(case: &TaggedCase, rng: &mut Rng) -> Written {
         mesh,
         report,
         first_index: first,
+        first_element: first,
         node_attributes,
         node_markers: markers.then_some(node_markers),
         tet_attributes,
