@@ -423,7 +423,11 @@ pub fn solve(
         progress.println(newton_table(&solution.iterations));
     }
     if let Status::NotConverged(reason) = &solution.status {
-        progress.println(format!("{analysis:?} analysis did not converge: {reason}"));
+        let what = match Outcome::of(&solution) {
+            Outcome::Partial => "did not reach the full load",
+            _ => "did not converge",
+        };
+        progress.println(format!("{analysis:?} analysis {what}: {reason}"));
     }
     Ok((solution, note))
 }
@@ -442,11 +446,6 @@ fn run_analysis(
     let Elements { asm, f_dead, build_time } = &built;
     let build_time = *build_time;
     let outcome = Outcome::of(&solution);
-    if outcome == Outcome::Partial {
-        if let Some(reason) = solution.status.failure() {
-            progress.println(format!("{analysis:?}: {reason}"));
-        }
-    }
     let t = progress.stage("stresses and reactions");
     let x = &solution.positions;
     // Applied load at the final state (pressure follows the faces in nonlinear runs), at
