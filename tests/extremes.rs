@@ -1,8 +1,7 @@
 //! Issue 12's extremes, end to end: a Neo-Hookean cube compressed by 50 %, stretched to
 //! three times its length and sheared by γ = 1 in one requested load step, for Poisson's
-//! ratios from −0.9 to 0.4999, against the exact homogeneous solutions; and the same
-//! scenes in other units and at moduli from 1e-2 to 1e12 Pa, which must give the same
-//! Newton iterations and the same (scaled) results.
+//! ratios from −0.9 to 0.4999, against the exact homogeneous solutions (helpers shared
+//! with `scale_invariance` and `slivers`).
 //!
 //! `cargo test -p tetfem-cli --test tests extremes -- --nocapture --test-threads 1` prints
 //! each case's row of the table (iterations, load steps, cutbacks, time).
@@ -262,10 +261,12 @@ fn extreme_case(name: &str, nu: f64, motion: Motion) {
     let steps = a["load_steps_attempted"].as_array().expect("load_steps_attempted");
     let cutbacks = steps.iter().filter(|s| !s["failure"].is_null()).count();
     let reached = num(&a["load_factor_reached"]);
-    // Only a path with a fold can end: with λ ≥ 0 (ν ≥ 0) the branch of the lateral
-    // stretch has no end, and shear keeps J = 1, where the incremental moduli are strongly
-    // elliptic for every ν (a·A(a⊗N)·N = μ|a|²|N|² + (μ + λ)(N·F⁻¹a)², μ + λ > 0) and
-    // every boundary node is held.
+    // The homogeneous uniaxial path ends at a fold only for λ < 0 (ν = −0.9 in
+    // compression); with λ ≥ 0 the branch of the lateral stretch has no end. Shear keeps
+    // J = 1, where the incremental moduli are strongly elliptic for every ν
+    // (a·A(a⊗N)·N = μ|a|²|N|² + (μ + λ)(N·F⁻¹a)², μ + λ > 0), and every boundary node is
+    // held, so it stays stable. The end states of the uniaxial runs are checked stable
+    // below.
     let unstable = match motion {
         Motion::Shear => false,
         _ => lateral_stretch(motion.amount(), mu, lambda).is_none(),
@@ -283,7 +284,9 @@ fn extreme_case(name: &str, nu: f64, motion: Motion) {
     if unstable {
         let fold = (1.0 - fold_stretch(mu, lambda)) / (1.0 - motion.amount());
         let critical = critical_load_factor(motion, mu, lambda);
-        eprintln!("{name}: fold of the homogeneous path at load factor {fold:.6}, its loss of stability at {critical:.6}");
+        eprintln!(
+            "{name}: fold of the homogeneous path at load factor {fold:.6}, its loss of stability at {critical:.6}"
+        );
         // No stable homogeneous equilibrium exists beyond `critical`: load control must
         // stop before it, keep the last converged state and say why.
         assert_eq!(run.output.status.code(), Some(2), "{name}: {}", run.stderr());
@@ -306,7 +309,9 @@ fn extreme_case(name: &str, nu: f64, motion: Motion) {
         let last = num(&a["status"]["reason"]["attempted"]);
         let log = a["newton_log"].as_array().unwrap();
         assert!(
-            log.iter().any(|it| num(&it["load_factor"]) == last && it["note"].as_str().unwrap().contains("not positive definite")),
+            log.iter()
+                .any(|it| num(&it["load_factor"]) == last
+                    && it["note"].as_str().unwrap().contains("not positive definite")),
             "{name}: no indefinite tangent logged in the last attempt"
         );
     } else {
@@ -314,6 +319,9 @@ fn extreme_case(name: &str, nu: f64, motion: Motion) {
         assert!(!run.partial);
         assert_eq!(a["status"]["status"], "converged", "{name}");
         assert_eq!(reached, 1.0, "{name}");
+        if motion != Motion::Shear {
+            assert!(homogeneous_state_is_stable(motion.amount(), mu, lambda), "{name}: an unstable end state");
+        }
         // Moved by fixes alone: no load, and reactions that cancel to roundoff.
         let imbalance = num(&a["load_imbalance_relative"]);
         assert!(imbalance < 1e-8, "{name}: the reactions do not balance: {imbalance:e}");

@@ -85,7 +85,12 @@ fn bar_scene(load: Load, v: &Variant) -> String {
 
 /// Iterations per attempted step.
 fn iterations(run: &Run) -> Vec<u64> {
-    run.analysis()["load_steps_attempted"].as_array().unwrap().iter().map(|s| s["iterations"].as_u64().unwrap()).collect()
+    run.analysis()["load_steps_attempted"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["iterations"].as_u64().unwrap())
+        .collect()
 }
 
 fn check_invariance(load: Load, tag: &str) {
@@ -116,12 +121,22 @@ fn check_invariance(load: Load, tag: &str) {
                 assert_eq!(&its, its0, "{}: Newton iterations per step differ from m/Pa's", v.label);
                 let scale = u0.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 let diff = u.iter().zip(u0).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-                assert!(diff <= 1e-10 * scale, "{}: displacements differ by {:e} of the largest", v.label, diff / scale);
+                assert!(
+                    diff <= 1e-10 * scale,
+                    "{}: displacements differ by {:e} of the largest",
+                    v.label,
+                    diff / scale
+                );
                 let r_scale = r0.iter().fold(0.0f64, |m, x| m.max(x.abs()));
                 assert_eq!(reaction.len(), r0.len());
                 let r_diff = reaction.iter().zip(r0).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
                 assert!(r_diff <= 1e-10 * r_scale, "{}: reactions differ by {:e}", v.label, r_diff / r_scale);
-                eprintln!("{tag} {:<18}: off m/Pa by {:.1e} (displacements), {:.1e} (reactions)", v.label, diff / scale, r_diff / r_scale);
+                eprintln!(
+                    "{tag} {:<18}: off m/Pa by {:.1e} (displacements), {:.1e} (reactions)",
+                    v.label,
+                    diff / scale,
+                    r_diff / r_scale
+                );
             }
         }
     }

@@ -133,7 +133,10 @@ fn a_sliver_is_warned_about_and_solved_exactly() {
         let a = &run.summary["analyses"][i];
         assert_eq!(a["status"]["status"], "converged", "{analysis}");
         let error = max_error(&run, analysis);
-        eprintln!("sliver, {analysis}: error {error:.1e} of the motion, imbalance {:.1e}", num(&a["load_imbalance_relative"]));
+        eprintln!(
+            "sliver, {analysis}: error {error:.1e} of the motion, imbalance {:.1e}",
+            num(&a["load_imbalance_relative"])
+        );
         assert!(error < 1e-10, "{analysis}: {error:e}");
         assert!(num(&a["load_imbalance_relative"]) < 1e-10, "{analysis}: {}", a["load_imbalance_relative"]);
     }
@@ -156,7 +159,10 @@ fn a_nearly_zero_volume_element_is_warned_about_and_solved_finite() {
         let a = &run.summary["analyses"][i];
         assert_eq!(a["status"]["status"], "converged", "{analysis}");
         let error = max_error(&run, analysis);
-        eprintln!("near-flat, {analysis}: error {error:.1e} of the motion, imbalance {:.1e}", num(&a["load_imbalance_relative"]));
+        eprintln!(
+            "near-flat, {analysis}: error {error:.1e} of the motion, imbalance {:.1e}",
+            num(&a["load_imbalance_relative"])
+        );
         errors.push(error);
     }
     assert!(errors[0] < 1e-5, "linear: {:e}", errors[0]);
