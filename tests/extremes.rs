@@ -4,7 +4,9 @@
 //! with `scale_invariance` and `slivers`).
 //!
 //! `cargo test -p tetfem-cli --test tests extremes -- --nocapture --test-threads 1` prints
-//! each case's row of the table (iterations, load steps, cutbacks, time).
+//! each case's row of the table: name, ν, outcome, load factor reached, Newton iterations,
+//! load steps attempted, cutbacks, the run's wall time (s) and the largest error against
+//! the exact field, relative to the motion.
 
 use crate::common::{out_dir, tetfem_in};
 use serde_json::Value;
