@@ -6,9 +6,12 @@
 
 mod common;
 mod end_to_end;
+mod extremes;
 mod inputs;
 mod meshing;
 #[cfg(unix)]
 mod outputs;
+mod scale_invariance;
 mod scenes;
+mod slivers;
 mod validation;

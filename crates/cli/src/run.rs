@@ -477,7 +477,11 @@ pub fn solve(
         progress.println(newton_table(&solution.iterations));
     }
     if let Status::NotConverged(reason) = &solution.status {
-        progress.println(format!("{analysis:?} analysis did not converge: {reason}"));
+        let what = match Outcome::of(&solution) {
+            Outcome::Partial => "did not reach the full load",
+            _ => "did not converge",
+        };
+        progress.println(format!("{analysis:?} analysis {what}: {reason}"));
     }
     Ok((solution, note, path))
 }
@@ -579,11 +583,6 @@ fn run_analysis(
     let Elements { asm, f_dead, build_time } = &built;
     let build_time = *build_time;
     let outcome = Outcome::of(&solution);
-    if outcome == Outcome::Partial {
-        if let Some(reason) = solution.status.failure() {
-            progress.println(format!("{analysis:?}: {reason}"));
-        }
-    }
     let t = progress.stage("stresses and reactions");
     let x = &solution.positions;
     // Applied load at the final state (pressure follows the faces in nonlinear runs), at
@@ -655,7 +654,10 @@ fn run_analysis(
         reaction_list.push(Reaction { fix: name.clone(), force_n: sum3(&reactions, &mut unique) });
     }
     let total_reaction = sum3(&reactions, &mut (0..reactions.len()));
-    let scale = Vector3::from(applied_total).norm().max(Vector3::from(total_reaction).norm());
+    // A body moved by fixes alone has no load, and reactions whose sum is roundoff: that
+    // sum is measured against the reactions themselves, not against itself.
+    let largest_fix = reaction_list.iter().map(|r| Vector3::from(r.force_n).norm()).fold(0.0, f64::max);
+    let scale = Vector3::from(applied_total).norm().max(Vector3::from(total_reaction).norm()).max(largest_fix);
     let imbalance =
         (Vector3::from(applied_total) + Vector3::from(total_reaction)).norm() / scale.max(f64::MIN_POSITIVE);
     let timings = &solution.timings;
