@@ -139,6 +139,28 @@ pub enum Failure {
         /// ‖r‖ needed, in newtons.
         tolerance: f64,
     },
+    /// The iterations of a load step ran into indefinite tangents (shifted to be
+    /// factored) and did not converge: the held body lost stability within the step.
+    Unstable {
+        /// Load step, from 1.
+        load_step: usize,
+        /// Iterations taken.
+        iterations: usize,
+        /// How many of them had an indefinite tangent.
+        indefinite: usize,
+    },
+    /// The residual grew beyond any use (a millionfold of the step's reference): the
+    /// iteration left the neighbourhood of an equilibrium.
+    Diverged {
+        /// Load step, from 1.
+        load_step: usize,
+        /// Iteration within the load step.
+        iteration: usize,
+        /// ‖r‖ reached, in newtons.
+        residual: f64,
+        /// The step's reference ‖r‖, in newtons.
+        reference: f64,
+    },
     /// No step along the Newton direction was acceptable.
     LineSearchFailed {
         /// Load step, from 1.
@@ -229,8 +251,9 @@ impl fmt::Display for Failure {
         match self {
             Failure::IterationLimit { load_step, load_steps, iterations, residual, tolerance } => {
                 write!(f, "load step {load_step}")?;
-                // Arc-length paths have no set number of steps.
-                if *load_steps > 0 {
+                // Arc-length paths have no set number of steps, and after cutbacks a run
+                // takes more than it was asked for.
+                if *load_steps > 0 && load_step <= load_steps {
                     write!(f, "/{load_steps}")?;
                 }
                 write!(
@@ -239,6 +262,17 @@ impl fmt::Display for Failure {
                      needed {tolerance:e} N)"
                 )
             }
+            Failure::Unstable { load_step, iterations, indefinite } => write!(
+                f,
+                "load step {load_step}: no equilibrium in {iterations} Newton iterations, {indefinite} of them with an \
+                 indefinite tangent: the held body loses stability in this step (it buckles or snaps through, or a \
+                 follower load exceeds what it can carry); control = \"arc_length\" follows the path past a limit point"
+            ),
+            Failure::Diverged { load_step, iteration, residual, reference } => write!(
+                f,
+                "load step {load_step}, iteration {iteration}: the residual grew to {residual:.3e} N from \
+                 {reference:.3e} N: Newton diverged"
+            ),
             Failure::PathStepLimit { steps } => write!(
                 f,
                 "the arc-length path took {steps} steps without reaching the full load (it may turn back before it, \
@@ -283,7 +317,14 @@ impl fmt::Display for Failure {
                     write!(f, "the next step failed ({cause})")?;
                 }
                 // An arc-length path has no load increment (NaN): its arc was cut instead.
-                if retryable(cause) && increment.is_finite() {
+                if matches!(**cause, Failure::Unstable { .. }) && increment.is_finite() {
+                    write!(
+                        f,
+                        "; cut back to an increment of {increment:.1e} of the load, the smallest allowed \
+                         (min_load_increment), it found no stable state beyond {:.4} %",
+                        100.0 * load_factor
+                    )?;
+                } else if retryable(cause) && increment.is_finite() {
                     write!(
                         f,
                         "; it was cut back to an increment of {increment:.1e} of the load, the smallest allowed \
@@ -338,6 +379,8 @@ pub enum Note {
     Shortened,
     /// No acceptable step was found.
     LineSearchFailed,
+    /// The residual grew a millionfold: the step is given up.
+    Diverged,
     /// The step's starting state folds this element (the increment of prescribed motion
     /// is too large for it).
     InadmissibleStart {
@@ -373,6 +416,7 @@ impl fmt::Display for Note {
             }
             Note::Shortened => f.write_str("step shortened for sufficient decrease"),
             Note::LineSearchFailed => f.write_str("line search failed"),
+            Note::Diverged => f.write_str("diverged: residual a millionfold the step's start"),
             Note::InadmissibleStart { element } => write!(f, "the starting state inverts element {element}"),
             Note::NoArcLengthRoot => f.write_str("the arc-length constraint has no real root"),
             Note::StabilityChanged { before, now } => write!(
@@ -923,6 +967,10 @@ pub(crate) fn count_negative(
     Some(now)
 }
 
+/// A load step whose residual grows past this multiple of its reference is given up
+/// (and cut back): the iteration has left every equilibrium near the step's start.
+const DIVERGENCE_RATIO: f64 = 1e6;
+
 /// A step that converges in this many Newton iterations or fewer doubles the next
 /// increment.
 const EASY_STEP_ITERATIONS: usize = 4;
@@ -933,6 +981,8 @@ fn retryable(failure: &Failure) -> bool {
     matches!(
         failure,
         Failure::IterationLimit { .. }
+            | Failure::Unstable { .. }
+            | Failure::Diverged { .. }
             | Failure::LineSearchFailed { .. }
             | Failure::IndefiniteTangent { .. }
             | Failure::InadmissibleState { .. }
@@ -1004,15 +1054,22 @@ fn predict(
         (Predictor::Extrapolation, None) | (Predictor::Tangent, _) => p.tangent_response(&delta_fixed).ok(),
     };
     let Some(d) = correction else { return false };
-    // The prediction is a guess: where it folds an element, less of it is taken, and
-    // none where even a small part does.
+    // The prediction is a guess, linear in a motion that may be large: where it folds an
+    // element, or lands higher in energy than moving the prescribed DOFs alone (a
+    // near-incompressible part stretched threefold, whose linear response flattens its
+    // elements), less of it is taken, and none where even a small part does not help.
     let start = x.to_vec();
+    let (pi_start, _) = p.potential(&start, t);
     let mut alpha = 1.0;
     for _ in 0..8 {
         x.copy_from_slice(&start);
         p.problem.dofs().add_free(x, &d, alpha);
         if p.problem.min_jacobian(x).0 > 0.0 {
-            return true;
+            let (pi, _) = p.potential(x, t);
+            // NaN and +∞ (inadmissible) starts compare false on the left only.
+            if pi < pi_start || (pi.is_finite() && !pi_start.is_finite()) {
+                return true;
+            }
         }
         alpha *= 0.5;
     }
@@ -1059,6 +1116,9 @@ fn equilibrate(
     let tol = (options.rtol * reference).max(run.floor);
     let (mut pi, mut pi_roundoff) = p.potential(x, t);
     let mut iteration = 0;
+    // Iterations whose tangent was not positive definite, and the last shift.
+    let mut indefinite = 0;
+    let mut last_shift: f64 = 0.0;
     // The line search already measured min J of the step it accepted.
     let mut min_j_known: Option<f64> = None;
     loop {
@@ -1078,6 +1138,11 @@ fn equilibrate(
         if iteration >= options.max_iterations {
             entry.notes.push(Note::IterationLimit);
             run.log.push(entry);
+            // A step that spent most of its iterations on indefinite tangents did not
+            // run out of iterations: it has no stable equilibrium to go to.
+            if 2 * indefinite >= iteration.max(1) {
+                return Ok(Some(Failure::Unstable { load_step: step, iterations: iteration, indefinite }));
+            }
             return Ok(Some(Failure::IterationLimit {
                 load_step: step,
                 load_steps: steps,
@@ -1085,6 +1150,17 @@ fn equilibrate(
                 residual,
                 tolerance: tol,
             }));
+        }
+        // A residual a millionfold the step's reference is no path to an equilibrium
+        // nearby; a smaller increment is (the line search bounds the energy, not ‖r‖).
+        if iteration > 0 && residual > DIVERGENCE_RATIO * reference {
+            entry.notes.push(Note::Diverged);
+            run.log.push(entry);
+            // Diverging on indefinite tangents is the loss of stability, not a bad guess.
+            if indefinite > 0 {
+                return Ok(Some(Failure::Unstable { load_step: step, iterations: iteration, indefinite }));
+            }
+            return Ok(Some(Failure::Diverged { load_step: step, iteration, residual, reference }));
         }
         // Tangent, shifted if it is not positive definite. An iterative solver finds
         // indefiniteness while solving, so the solve is part of the retry; a direct
@@ -1095,7 +1171,14 @@ fn equilibrate(
         factored = factored.and_then(|()| p.solve(&mut d));
         let mut tries = 0;
         while let Err(SolveError::NotPositiveDefinite { .. }) = factored {
-            shift = if shift == 0.0 { 1e-8 * p.mean_diagonal() } else { shift * 10.0 };
+            // The shift that worked last in this step, a hundredth of it, is where the
+            // search resumes: it shrinks as the iterate nears a stable state, and each
+            // tenfold try costs a factorization.
+            shift = match (shift, last_shift) {
+                (0.0, 0.0) => 1e-8 * p.mean_diagonal(),
+                (0.0, last) => (0.01 * last).max(1e-8 * p.mean_diagonal()),
+                (s, _) => s * 10.0,
+            };
             tries += 1;
             if tries > 30 {
                 break;
@@ -1103,6 +1186,10 @@ fn equilibrate(
             d.copy_from_slice(&r);
             factored = p.factor(x, t, shift).and_then(|()| p.solve(&mut d));
         }
+        if shift > 0.0 {
+            indefinite += 1;
+        }
+        last_shift = shift;
         if let Err(e) = factored {
             entry.notes.push(Note::TangentNotFactored { error: e.to_string() });
             run.log.push(entry);
