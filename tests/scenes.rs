@@ -837,3 +837,46 @@ fn load_control_with_stability_brackets_the_buckling_load() {
     assert!(err.contains("control = \"arc_length\""), "{err}");
     assert_eq!(out.status.code(), Some(2), "{err}");
 }
+
+/// The example arch (`data/scenes/snap_arch.toml`, its mesh a TetGen file) snaps
+/// through: its path has the limit point and the valley that
+/// `verification::snap_through` checks against displacement control on the same arch
+/// built in memory (0.6448 and 0.3947 of the load there, sampled), with the eigenvalue
+/// count 0, 1, 0 and both changes reported.
+#[test]
+fn example_arch_snaps_through_under_arc_length_control() {
+    let (dir, summary) = run_scene("snap_arch.toml");
+    let a = &summary["analyses"][0];
+    assert_eq!(a["load_factor_reached"].as_f64(), Some(1.0));
+    let path = a["arc_length_path"].as_array().unwrap();
+    let lam: Vec<f64> = path.iter().map(|p| p["load_factor"].as_f64().unwrap()).collect();
+    let peak = (1..lam.len() - 1).find(|&k| lam[k + 1] < lam[k]).expect("no limit point");
+    let valley = lam[peak..].iter().copied().fold(f64::INFINITY, f64::min);
+    assert!((lam[peak] - 0.645).abs() < 0.01, "limit load factor {}", lam[peak]);
+    assert!((valley - 0.39).abs() < 0.02, "valley {valley}");
+    let changes = a["stability_changes"].as_array().unwrap();
+    assert_eq!(changes.len(), 2, "{changes:?}");
+    assert_eq!(changes[0]["negative_eigenvalues"], serde_json::json!([0, 1]));
+    assert_eq!(changes[1]["negative_eigenvalues"], serde_json::json!([1, 0]));
+    for f in ["path.csv", "path.svg", "path.png"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+}
+
+/// The bracket's pressed top is an open surface (its edges are free), so the symmetric
+/// part of the pressure's load stiffness is not the whole tangent: with `solver = "lu"`
+/// Newton gets the exact, non-symmetric tangent and converges quadratically. Measured:
+/// 5 + 5 iterations against 8 + 10 over the two load steps, the same displacements.
+#[test]
+fn exact_follower_tangent_with_lu_converges_in_fewer_iterations() {
+    let nonlinear = |s: String| s.replace("model = [\"linear\", \"nonlinear\"]", "model = \"nonlinear\"");
+    let (_, sym) = run_edited("bracket.toml", "symmetric", nonlinear);
+    let (_, lu) =
+        run_edited("bracket.toml", "lu", |s| nonlinear(s).replace("load_steps = 2", "load_steps = 2\nsolver = \"lu\""));
+    let (a, b) = (&sym["analyses"][0], &lu["analyses"][0]);
+    assert_eq!(b["solver"], "lu");
+    let (n_sym, n_lu) = (f(&a["newton_iterations"]), f(&b["newton_iterations"]));
+    assert!(n_lu <= 12.0 && n_sym >= 16.0, "LU {n_lu} iterations, symmetric {n_sym}");
+    let (u_sym, u_lu) = (f(&a["max_displacement_m"]), f(&b["max_displacement_m"]));
+    assert!((u_sym - u_lu).abs() < 1e-8 * u_sym, "{u_sym} vs {u_lu}");
+}

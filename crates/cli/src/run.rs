@@ -532,9 +532,12 @@ fn write_path(
         (Some(name), Some(end)) => {
             let c = (0..3).max_by(|&a, &b| end[a].abs().total_cmp(&end[b].abs())).unwrap_or(2);
             let axis = ["x", "y", "z"][c];
+            // Drawn so that the path runs left to right: a crown pushed down is plotted
+            // as −u_z.
+            let (sign, minus) = if end[c] < 0.0 { (-1.0, "−") } else { (1.0, "") };
             (
-                format!("mean displacement u_{axis} of probe \"{name}\" [m]"),
-                path.iter().map(|r| r.probe_displacement_m.map_or(f64::NAN, |p| p[c])).collect(),
+                format!("mean displacement {minus}u_{axis} of probe \"{name}\" [m]"),
+                path.iter().map(|r| r.probe_displacement_m.map_or(f64::NAN, |p| sign * p[c])).collect(),
             )
         }
         _ => ("largest displacement |u| [m]".into(), path.iter().map(|r| r.max_displacement_m).collect()),
@@ -922,6 +925,13 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                     crate::memory::IGNORE_FLAG
                 );
             }
+        }
+        crate::scene::SolverKind::Lu => {
+            outln!(
+                "sparse LU with partial pivoting: nnz(K) = {}; the factor's size is known only once factored \
+                 (several times Cholesky's)",
+                reduced.as_csmat().nnz()
+            );
         }
         crate::scene::SolverKind::ConjugateGradient => {
             let nnz = reduced.as_csmat().nnz();

@@ -473,7 +473,8 @@ pub struct AnalysisSpec {
     /// Ordering of the sparse Cholesky: `auto`, `nested_dissection` or `amd`.
     #[serde(default)]
     pub ordering: tetfem_solve::Ordering,
-    /// Linear solver: `direct` (sparse Cholesky) or `conjugate_gradient`.
+    /// Linear solver: `direct` (sparse Cholesky), `conjugate_gradient` or `lu` (sparse LU, for
+    /// the exact tangent of follower pressure on an open surface).
     #[serde(default)]
     pub solver: SolverKind,
     /// Conjugate gradients: relative residual tolerance of each linear solve.
@@ -503,6 +504,7 @@ impl AnalysisSpec {
     pub fn static_options(&self) -> tetfem_solve::StaticOptions {
         let solver = match self.solver {
             SolverKind::Direct => tetfem_solve::LinearSolver::Direct { ordering: self.ordering },
+            SolverKind::Lu => tetfem_solve::LinearSolver::Lu,
             SolverKind::ConjugateGradient => tetfem_solve::LinearSolver::ConjugateGradient(tetfem_solve::CgOptions {
                 rtol: self.cg_rtol,
                 max_iterations: self.cg_max_iterations,
@@ -557,6 +559,9 @@ pub enum SolverKind {
     Direct,
     /// Preconditioned conjugate gradients.
     ConjugateGradient,
+    /// Sparse LU: the exact, non-symmetric tangent of a follower pressure on an open
+    /// surface.
+    Lu,
 }
 
 /// The `predictor` key of a scene's `[analysis]` table.

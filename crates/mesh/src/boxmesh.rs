@@ -1,6 +1,7 @@
 use crate::tetmesh::{six_volume, MAX_TET_VOLUME, MIN_TET_VOLUME};
 use crate::{MeshError, TetMesh};
 use nalgebra::Vector3;
+use std::f64::consts::PI;
 
 /// How each grid cube of a [`box_mesh`] is split into tets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -151,9 +152,81 @@ pub fn box_mesh(dims: [usize; 3], h: f64, split: BoxSplit) -> Result<TetMesh, Me
     Ok(TetMesh::from_parts_unchecked(vertices, tets))
 }
 
+/// A circular arch band: the box mesh of `cells = [along, across, through]` cubes bent so
+/// that its length follows a circular arc of `span` (chord) and `rise` (height of the
+/// midline above the chord), its third axis through the `thickness` (radial) and its second
+/// across the `width` (y). The chord lies on z = 0 at the midline, centred on x = 0, the
+/// arch rising in +z: the standard shallow-arch structure for snap-through (clamp both
+/// ends, push the crown down). The end faces are radial.
+///
+/// # Errors
+/// [`MeshError::InvalidGrid`] for a count of 0, and for a span, rise, thickness or width
+/// that is not positive and finite, or a thickness reaching the arc's centre.
+pub fn circular_arch(
+    span: f64,
+    rise: f64,
+    thickness: f64,
+    width: f64,
+    cells: [usize; 3],
+) -> Result<TetMesh, MeshError> {
+    let bad = |reason: String| MeshError::InvalidGrid { reason };
+    if [span, rise, thickness, width].iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        return Err(bad(format!(
+            "an arch needs a positive span, rise, thickness and width, got {span}, {rise}, {thickness}, {width}"
+        )));
+    }
+    if cells.contains(&0) {
+        return Err(bad(format!("an arch needs at least one cell each way, got {cells:?}")));
+    }
+    let radius = (span * span / 4.0 + rise * rise) / (2.0 * rise);
+    if thickness >= 2.0 * radius {
+        return Err(bad(format!("a thickness of {thickness} reaches the centre of the arc (radius {radius})")));
+    }
+    let [nx, ny, nz] = cells;
+    let grid = box_mesh([nx + 1, ny + 1, nz + 1], 1.0, BoxSplit::Conforming)?;
+    // The chord subtends 2θ₀ at the centre; for a rise above the half span the arc is
+    // more than a half circle.
+    let half_angle = if rise <= radius { (span / (2.0 * radius)).asin() } else { PI - (span / (2.0 * radius)).asin() };
+    let vertices = grid
+        .vertices()
+        .iter()
+        .map(|p| {
+            let angle = half_angle * (2.0 * p.x / nx as f64 - 1.0);
+            let r = radius + (p.z / nz as f64 - 0.5) * thickness;
+            Vector3::new(r * angle.sin(), p.y / ny as f64 * width, r * angle.cos() - radius * half_angle.cos())
+        })
+        .collect();
+    Ok(TetMesh::new(vertices, grid.tets().to_vec())?.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The bent box fills the annular sector of the arc (volume 2θ₀·R·t·w) up to its
+    /// straight chords, its crown's top sits at rise + t/2, its ends on the chord's line,
+    /// and no tet is inverted.
+    #[test]
+    fn circular_arch_is_the_annular_sector() {
+        let (span, rise, t, w) = (1.0, 0.1, 0.02, 0.03);
+        let mesh = circular_arch(span, rise, t, w, [40, 1, 2]).unwrap();
+        let radius = (span * span / 4.0 + rise * rise) / (2.0 * rise);
+        let half_angle = (span / (2.0 * radius)).asin();
+        let exact = 2.0 * half_angle * radius * t * w;
+        // Chords of 40 segments, each subtending 2θ₀/40, keep sin(2θ₀/40)/(2θ₀/40) of
+        // the sector's area.
+        let segment = 2.0 * half_angle / 40.0;
+        let chord = segment.sin() / segment;
+        let volume = mesh.total_volume();
+        assert!((volume / (exact * chord) - 1.0).abs() < 1e-12, "{volume} vs {exact}");
+        let top = mesh.vertices().iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
+        assert!((top - (rise + t / 2.0)).abs() < 1e-12, "{top}");
+        let x = mesh.vertices().iter().map(|p| p.x.abs()).fold(0.0, f64::max);
+        assert!((x - (radius + t / 2.0) * half_angle.sin()).abs() < 1e-12);
+        assert!((0..mesh.num_tets()).all(|e| mesh.tet_volume(e) > 0.0));
+        assert!(circular_arch(span, 0.0, t, w, [4, 1, 1]).is_err());
+        assert!(circular_arch(span, rise, t, w, [4, 0, 1]).is_err());
+    }
 
     #[test]
     fn spacings_whose_volumes_leave_f64_are_refused() {

@@ -17,7 +17,7 @@ mod voxel;
 mod voxelize;
 
 pub use boundary::FaceUsage;
-pub use boxmesh::{box_mesh, check_grid_geometry, BoxSplit, MIN_RELATIVE_SPACING};
+pub use boxmesh::{box_mesh, check_grid_geometry, circular_arch, BoxSplit, MIN_RELATIVE_SPACING};
 pub use components::Components;
 pub use nalgebra::Vector3;
 pub use quadratic::{NotATetFace, QuadraticNodes, TET_EDGES};

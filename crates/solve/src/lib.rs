@@ -5,6 +5,7 @@ mod arclength;
 mod cholesky;
 mod iterative;
 mod linear;
+mod lu;
 pub mod memory;
 mod newton;
 mod problem;
@@ -15,6 +16,7 @@ pub use arclength::{arc_length, ArcLengthOptions, PathPoint};
 pub use cholesky::{Cholesky, Inertia, Ordering, AUTO_NESTED_DISSECTION_MIN};
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
 pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, SymmetricSolver};
+pub use lu::LuSolver;
 pub use newton::{
     newton, Failure, IterationLog, LinearSolveStats, NewtonOptions, Note, Predictor, StaticSolution, Status,
     StepRecord, Timings,

@@ -85,6 +85,12 @@ pub trait SymmetricSolver: Send {
         None
     }
 
+    /// Whether the solver takes matrices that are not symmetric (an LU), so that a problem
+    /// may hand it its exact tangent rather than the symmetric part.
+    fn takes_nonsymmetric(&self) -> bool {
+        false
+    }
+
     /// What the solver is and holds, for reports.
     fn info(&self) -> SolverInfo;
 }
@@ -132,6 +138,9 @@ pub enum LinearSolver {
     /// Preconditioned conjugate gradients ([`Pcg`]): memory O(nnz(K)), accurate to its
     /// tolerance, time set by the conditioning.
     ConjugateGradient(CgOptions),
+    /// Sparse LU with partial pivoting ([`LuSolver`]): takes the exact, non-symmetric
+    /// tangent of a follower pressure on an open surface.
+    Lu,
 }
 
 impl Default for LinearSolver {
@@ -146,6 +155,7 @@ impl LinearSolver {
         match *self {
             LinearSolver::Direct { ordering } => Box::new(DirectSolver::new(ordering)),
             LinearSolver::ConjugateGradient(options) => Box::new(CgSolver::new(options)),
+            LinearSolver::Lu => Box::new(crate::lu::LuSolver::new()),
         }
     }
 

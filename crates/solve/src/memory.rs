@@ -154,6 +154,10 @@ impl SymmetricSolver for MemoryGuard {
         self.inner.inertia(a)
     }
 
+    fn takes_nonsymmetric(&self) -> bool {
+        self.inner.takes_nonsymmetric()
+    }
+
     fn info(&self) -> SolverInfo {
         self.inner.info()
     }

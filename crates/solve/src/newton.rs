@@ -87,9 +87,11 @@ pub struct StepRecord {
     /// Negative eigenvalues of the tangent at the converged state, where they were
     /// counted ([`NewtonOptions::stability`], and always along an arc-length path): 0 is a
     /// stable equilibrium, more an unstable one (past a limit or bifurcation point).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub negative_eigenvalues: Option<usize>,
     /// The arc length of the step, for arc-length continuation (in metres: the norm of the
     /// free DOFs' increment).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub arc_length: Option<f64>,
 }
 
@@ -587,6 +589,8 @@ impl<'p, 's> Driver<'p, 's> {
                 reason: format!("{} rest positions for {n} DOFs", problem.rest_positions().len()),
             });
         }
+        // A solver that takes non-symmetric matrices gets the problem's exact tangent.
+        problem.set_nonsymmetric_tangent(solver.takes_nonsymmetric());
         let k_full = problem.new_tangent();
         Ok(Driver {
             problem,

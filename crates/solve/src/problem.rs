@@ -73,6 +73,13 @@ pub trait Problem {
     /// The smallest det F over the elements and its element: a state is admissible when it
     /// is positive.
     fn min_jacobian(&self, x: &[f64]) -> (f64, usize);
+
+    /// Told by Newton whether its linear solver takes non-symmetric matrices: a problem
+    /// whose exact tangent is not symmetric then gives it whole instead of its symmetric
+    /// part. The default ignores it (a symmetric tangent either way).
+    fn set_nonsymmetric_tangent(&mut self, allowed: bool) {
+        let _ = allowed;
+    }
 }
 
 /// Positions-dependent loads, such as pressure that follows the deformed surface: a part
@@ -99,6 +106,15 @@ pub trait FollowerLoad: Sync {
     /// [`AssemblyError::OutsidePattern`] for a Jacobian entry outside `k`'s pattern.
     fn add_load_stiffness(&self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
         k.add_triplets(&self.jacobian(x, t), -0.5, true)
+    }
+
+    /// Adds the load's whole part of the tangent, −∂f/∂x, into `k`: the exact tangent,
+    /// not symmetric where the loaded surface has free edges, for a solver that takes it.
+    ///
+    /// # Errors
+    /// [`AssemblyError::OutsidePattern`] for a Jacobian entry outside `k`'s pattern.
+    fn add_exact_load_stiffness(&self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
+        k.add_triplets(&self.jacobian(x, t), -1.0, false)
     }
 }
 
@@ -131,6 +147,9 @@ pub struct StaticProblem<'a> {
     scratch: Vec<f64>,
     follower_scratch: Vec<f64>,
     load_norm: f64,
+    /// Whether the tangent takes the follower loads' whole Jacobian (a non-symmetric
+    /// solver) or its symmetric part.
+    exact_followers: bool,
 }
 
 impl std::fmt::Debug for StaticProblem<'_> {
@@ -175,6 +194,7 @@ impl<'a> StaticProblem<'a> {
             scratch: vec![0.0; n],
             follower_scratch: Vec::new(),
             load_norm,
+            exact_followers: false,
         })
     }
 
@@ -255,9 +275,17 @@ impl Problem for StaticProblem<'_> {
     fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
         self.asm.stiffness(x, k)?;
         for load in &self.followers {
-            load.add_load_stiffness(x, t, k)?;
+            if self.exact_followers {
+                load.add_exact_load_stiffness(x, t, k)?;
+            } else {
+                load.add_load_stiffness(x, t, k)?;
+            }
         }
         Ok(())
+    }
+
+    fn set_nonsymmetric_tangent(&mut self, allowed: bool) {
+        self.exact_followers = allowed;
     }
 
     fn min_jacobian(&self, x: &[f64]) -> (f64, usize) {

@@ -5,8 +5,8 @@ use tetfem_assembly::{Assembler, DofMap};
 use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, TetMesh};
 use tetfem_solve::{
-    solve_linear, solve_newton, CgOptions, Cholesky, Failure, Note, Ordering, Preconditioner, Predictor, SolveError,
-    StaticOptions, Status,
+    solve_linear, solve_newton, CgOptions, Cholesky, Failure, LuSolver, Note, Ordering, Preconditioner, Predictor,
+    SolveError, StaticOptions, Status, SymmetricSolver,
 };
 
 const E: f64 = 1e6;
@@ -856,5 +856,47 @@ fn inertia_counts_negative_eigenvalues_like_a_dense_eigensolver() {
         let exact = dense_shifted.lu().solve(&nalgebra::DVector::from_vec(b.clone())).unwrap();
         let err = (nalgebra::DVector::from_vec(x) - &exact).norm() / exact.norm();
         assert!(err < 1e-8, "{dims:?}: LDLᵀ solve off by {err:e}");
+    }
+}
+
+/// The sparse LU solves a non-symmetric system with a symmetric pattern (a stiffness plus
+/// an antisymmetric part on its own entries, as a follower load's Jacobian adds) as a
+/// dense LU does, with and without a diagonal shift.
+#[test]
+fn lu_solves_a_nonsymmetric_system_like_a_dense_lu() {
+    let mesh = box_mesh([4, 3, 3], 0.1, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(lame())));
+    let mut k = asm.new_stiffness();
+    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+    let x0 = asm.rest_positions();
+    let held = (0..asm.num_dofs()).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0));
+    let dofs = DofMap::new(asm.num_dofs(), held).unwrap();
+    let mut a = tetfem_assembly::ReducedMatrix::new(&k, &dofs).as_csmat().clone();
+    let scale = a.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).fold(0.0, f64::max);
+    let n = a.rows();
+    for r in 0..n {
+        let (start, end) = (a.indptr().index(r), a.indptr().index(r + 1));
+        for p in start..end {
+            let c = a.indices()[p];
+            a.data_mut()[p] += 0.05 * scale * ((r as f64) - (c as f64)).signum() * (((r + 2 * c) % 5) as f64 / 5.0);
+        }
+    }
+    let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+    for (v, (r, c)) in a.iter() {
+        dense[(r, c)] = *v;
+    }
+    assert!((&dense - dense.transpose()).norm() > 1e-3 * dense.norm(), "the test matrix must not be symmetric");
+    let b: Vec<f64> = (0..n).map(|i| ((i * 7) % 11) as f64 - 5.0).collect();
+    let mut lu = LuSolver::new();
+    assert!(lu.takes_nonsymmetric());
+    lu.analyze(&a).unwrap();
+    for shift in [0.0, 0.3 * scale] {
+        lu.factor(&a, shift).unwrap();
+        let mut x = b.clone();
+        lu.solve(&a, &mut x).unwrap();
+        let shifted = &dense + nalgebra::DMatrix::<f64>::identity(n, n) * shift;
+        let exact = shifted.lu().solve(&nalgebra::DVector::from_vec(b.clone())).unwrap();
+        let err = (nalgebra::DVector::from_vec(x) - &exact).norm() / exact.norm();
+        assert!(err < 1e-10, "shift {shift:e}: off by {err:e}");
     }
 }

@@ -11,13 +11,13 @@
 use super::*;
 use std::time::Instant;
 use tetfem_material::NeoHookean;
-use tetfem_mesh::{box_mesh, BoxSplit};
+use tetfem_mesh::circular_arch;
 use tetfem_solve::{arc_length, newton, ArcLengthOptions, LinearSolver, NewtonOptions, StaticProblem};
 
-/// A clamped circular arch of `span` and `rise` (midline), `thickness` × `width`, with
-/// `nx` elements along the span and `nz` through the thickness (one across the width), as
-/// a bent box mesh. Returns the mesh, the crown vertex (top surface, mid-span, on y = 0)
-/// and the clamped vertices (both ends).
+/// The clamped circular arch of `span` and `rise` (midline), `thickness` × `width`, with
+/// `nx` elements along the span and `nz` through the thickness (one across the width).
+/// Returns the mesh, the crown vertex (top surface, mid-span, on y = 0) and the clamped
+/// vertices (both end faces).
 pub(super) fn arch(
     span: f64,
     rise: f64,
@@ -27,30 +27,14 @@ pub(super) fn arch(
     nz: usize,
 ) -> (TetMesh, usize, Vec<usize>) {
     assert!(nx.is_multiple_of(2), "the crown needs a vertex at mid-span");
-    let grid = box_mesh([nx + 1, 2, nz + 1], 1.0, BoxSplit::Conforming).unwrap();
-    let radius = (span * span / 4.0 + rise * rise) / (2.0 * rise);
-    let half_angle = (span / (2.0 * radius)).asin();
-    let mut crown = None;
-    let mut clamped = Vec::new();
-    let vertices: Vec<Vector3<f64>> = grid
-        .vertices()
-        .iter()
-        .enumerate()
-        .map(|(v, p)| {
-            let (i, j, k) = (p.x, p.y, p.z);
-            if (i - (nx / 2) as f64).abs() < 1e-9 && j.abs() < 1e-9 && (k - nz as f64).abs() < 1e-9 {
-                crown = Some(v);
-            }
-            if i.abs() < 1e-9 || (i - nx as f64).abs() < 1e-9 {
-                clamped.push(v);
-            }
-            let angle = half_angle * (2.0 * i / nx as f64 - 1.0);
-            let r = radius + (k / nz as f64 - 0.5) * thickness;
-            Vector3::new(r * angle.sin(), j * width, r * angle.cos() - radius * half_angle.cos())
-        })
-        .collect();
-    let (mesh, _) = TetMesh::new(vertices, grid.tets().to_vec()).unwrap();
-    (mesh, crown.unwrap(), clamped)
+    let mesh = circular_arch(span, rise, thickness, width, [nx, 1, nz]).unwrap();
+    // The bent box keeps the box's vertex order: (i, j, k) is i·2·(nz + 1) + j·(nz + 1) + k.
+    let index = |i: usize, j: usize, k: usize| i * 2 * (nz + 1) + j * (nz + 1) + k;
+    let crown = index(nx / 2, 0, nz);
+    assert!((mesh.vertices()[crown].z - (rise + thickness / 2.0)).abs() < 1e-12);
+    let clamped =
+        [0, nx].iter().flat_map(|&i| (0..2).flat_map(move |j| (0..=nz).map(move |k| index(i, j, k)))).collect();
+    (mesh, crown, clamped)
 }
 
 /// Reference: the displacement-controlled path of the same arch. Every arc-length point
