@@ -926,6 +926,14 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                 );
             }
         }
+        crate::scene::SolverKind::Multigrid => {
+            outln!(
+                "conjugate gradients with smoothed-aggregation multigrid (rtol {:e}): nnz(K) = {}; the hierarchy \
+                 costs a small multiple of K (its operator complexity is reported after the run)",
+                scene.analysis.cg_rtol,
+                reduced.as_csmat().nnz()
+            );
+        }
         crate::scene::SolverKind::Lu => {
             outln!(
                 "sparse LU with partial pivoting: nnz(K) = {}; the factor's size is known only once factored \

@@ -505,10 +505,17 @@ impl AnalysisSpec {
         let solver = match self.solver {
             SolverKind::Direct => tetfem_solve::LinearSolver::Direct { ordering: self.ordering },
             SolverKind::Lu => tetfem_solve::LinearSolver::Lu,
+            SolverKind::Multigrid => tetfem_solve::LinearSolver::ConjugateGradient(tetfem_solve::CgOptions {
+                rtol: self.cg_rtol,
+                max_iterations: self.cg_max_iterations,
+                preconditioner: tetfem_solve::Preconditioner::Multigrid,
+                ..tetfem_solve::CgOptions::default()
+            }),
             SolverKind::ConjugateGradient => tetfem_solve::LinearSolver::ConjugateGradient(tetfem_solve::CgOptions {
                 rtol: self.cg_rtol,
                 max_iterations: self.cg_max_iterations,
                 preconditioner: self.preconditioner,
+                ..tetfem_solve::CgOptions::default()
             }),
         };
         tetfem_solve::StaticOptions {
@@ -562,6 +569,9 @@ pub enum SolverKind {
     /// Sparse LU: the exact, non-symmetric tangent of a follower pressure on an open
     /// surface.
     Lu,
+    /// Conjugate gradients preconditioned by smoothed-aggregation multigrid over the
+    /// rigid-body modes (`cg_rtol`, `cg_max_iterations` apply).
+    Multigrid,
 }
 
 /// The `predictor` key of a scene's `[analysis]` table.

@@ -9,6 +9,7 @@
 //! Every sum runs in a fixed order (matrix–vector products row by row in parallel, dot
 //! products sequentially), so the iterates are bitwise the same for any thread count.
 
+use crate::amg::{Multigrid, MultigridOptions, NearNullSpace};
 use crate::SolveError;
 use rayon::prelude::*;
 use sprs::CsMat;
@@ -25,6 +26,10 @@ pub enum Preconditioner {
     /// setup and triangular solves; several times fewer iterations than Jacobi.
     #[default]
     IncompleteCholesky,
+    /// Smoothed-aggregation algebraic multigrid ([`Multigrid`]) over the rigid-body modes:
+    /// iterations nearly independent of the mesh size; needs the near-null space
+    /// ([`Pcg::set_near_null_space`]).
+    Multigrid,
 }
 
 /// Settings of the conjugate-gradient solver.
@@ -38,11 +43,18 @@ pub struct CgOptions {
     pub max_iterations: usize,
     /// The preconditioner.
     pub preconditioner: Preconditioner,
+    /// The multigrid hierarchy's settings, for [`Preconditioner::Multigrid`].
+    pub multigrid: MultigridOptions,
 }
 
 impl Default for CgOptions {
     fn default() -> Self {
-        CgOptions { rtol: 1e-10, max_iterations: 20_000, preconditioner: Preconditioner::IncompleteCholesky }
+        CgOptions {
+            rtol: 1e-10,
+            max_iterations: 20_000,
+            preconditioner: Preconditioner::IncompleteCholesky,
+            multigrid: MultigridOptions::default(),
+        }
     }
 }
 
@@ -77,6 +89,11 @@ enum Setup {
         factor: LowerFactor,
         ic_shift: f64,
     },
+    /// The hierarchy, and the shifted matrix it was built for when the shift is not 0.
+    Multigrid {
+        hierarchy: std::sync::Arc<Multigrid>,
+        shifted: Option<CsMat<f64>>,
+    },
 }
 
 /// A conjugate-gradient solver for one symmetric positive definite matrix pattern.
@@ -89,6 +106,7 @@ pub struct Pcg {
     n: usize,
     shift: f64,
     setup: Setup,
+    near_null: Option<NearNullSpace>,
 }
 
 /// Number of stored entries of the lower triangle of a CSR matrix, diagonal included.
@@ -116,7 +134,21 @@ impl Pcg {
                 ),
             });
         }
-        Ok(Pcg { options: *options, n: a.rows(), shift: 0.0, setup: Setup::None })
+        Ok(Pcg { options: *options, n: a.rows(), shift: 0.0, setup: Setup::None, near_null: None })
+    }
+
+    /// The near-null space the multigrid preconditioner builds its coarse levels from
+    /// (for elasticity, [`NearNullSpace::rigid_body`] of the free DOFs).
+    pub fn set_near_null_space(&mut self, near_null: NearNullSpace) {
+        self.near_null = Some(near_null);
+    }
+
+    /// The multigrid hierarchy, when that is the preconditioner set up.
+    pub fn multigrid(&self) -> Option<&Multigrid> {
+        match &self.setup {
+            Setup::Multigrid { hierarchy, .. } => Some(hierarchy),
+            _ => None,
+        }
     }
 
     /// Dimension.
@@ -130,6 +162,7 @@ impl Pcg {
             Setup::None => 0,
             Setup::Jacobi(d) => d.len(),
             Setup::Ic { factor, .. } => factor.data.len(),
+            Setup::Multigrid { hierarchy, .. } => hierarchy.stored_values(),
         }
     }
 
@@ -164,6 +197,26 @@ impl Pcg {
         self.shift = shift;
         self.setup = match self.options.preconditioner {
             Preconditioner::Jacobi => Setup::Jacobi(diag.iter().map(|d| 1.0 / d).collect()),
+            Preconditioner::Multigrid => {
+                let near_null = self.near_null.as_ref().ok_or_else(|| SolveError::InvalidMatrix {
+                    reason: "the multigrid preconditioner needs the near-null space (rigid-body modes)".into(),
+                })?;
+                let shifted = (shift != 0.0).then(|| {
+                    let mut m = a.clone();
+                    for i in 0..self.n {
+                        if let Some(v) = m.get_mut(i, i) {
+                            *v += shift;
+                        }
+                    }
+                    m
+                });
+                let hierarchy = std::sync::Arc::new(Multigrid::new(
+                    shifted.as_ref().unwrap_or(a),
+                    near_null,
+                    &self.options.multigrid,
+                )?);
+                Setup::Multigrid { hierarchy, shifted }
+            }
             Preconditioner::IncompleteCholesky => {
                 let scale: Vec<f64> = diag.iter().map(|d| 1.0 / d.sqrt()).collect();
                 let mut ic_shift = 0.0;
@@ -181,10 +234,11 @@ impl Pcg {
         Ok(())
     }
 
-    /// z = M⁻¹ r.
-    fn precondition(&self, r: &[f64], z: &mut [f64]) {
+    /// z = M⁻¹ r (`a`: the matrix of the solve, for multigrid's finest level).
+    fn precondition(&self, a: &CsMat<f64>, r: &[f64], z: &mut [f64]) {
         match &self.setup {
             Setup::None => z.copy_from_slice(r),
+            Setup::Multigrid { hierarchy, shifted } => hierarchy.apply(shifted.as_ref().unwrap_or(a), r, z),
             Setup::Jacobi(inv) => z.par_iter_mut().zip(r.par_iter().zip(inv)).for_each(|(z, (r, d))| *z = r * d),
             Setup::Ic { scale, factor, .. } => {
                 for i in 0..self.n {
@@ -255,7 +309,7 @@ impl Pcg {
             r[i] = b[i] - r[i];
         }
         let mut z = vec![0.0; n];
-        self.precondition(&r, &mut z);
+        self.precondition(a, &r, &mut z);
         let mut p = z.clone();
         let mut q = vec![0.0; n];
         let mut rz = dot(&r, &z);
@@ -277,7 +331,7 @@ impl Pcg {
             if r_norm <= target {
                 break;
             }
-            self.precondition(&r, &mut z);
+            self.precondition(a, &r, &mut z);
             let rz_new = dot(&r, &z);
             let beta = rz_new / rz;
             rz = rz_new;

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
+mod amg;
 mod arclength;
 mod cholesky;
 mod iterative;
@@ -12,6 +13,7 @@ mod problem;
 mod rigid;
 mod statics;
 
+pub use amg::{Multigrid, MultigridOptions, NearNullSpace};
 pub use arclength::{arc_length, ArcLengthOptions, PathPoint};
 pub use cholesky::{Cholesky, Inertia, Ordering, AUTO_NESTED_DISSECTION_MIN};
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};

@@ -6,6 +6,7 @@
 //! (multigrid, a distributed one) is added by implementing the trait; nothing in Newton
 //! changes. [`LinearSolver`] names the built-in ones with their own settings.
 
+use crate::amg::NearNullSpace;
 use crate::cholesky::{Cholesky, Inertia, Ordering};
 use crate::iterative::{CgOptions, Pcg};
 use crate::SolveError;
@@ -83,6 +84,19 @@ pub trait SymmetricSolver: Send {
     fn inertia(&mut self, a: &CsMat<f64>) -> Option<Result<Inertia, SolveError>> {
         let _ = a;
         None
+    }
+
+    /// Whether the solver builds on the near-null space of the matrix (multigrid): the
+    /// caller then hands it over with [`set_near_null_space`](Self::set_near_null_space)
+    /// before [`analyze`](Self::analyze).
+    fn uses_near_null_space(&self) -> bool {
+        false
+    }
+
+    /// The near-null space of the matrices to come, in their unknowns' order (ignored by
+    /// solvers that do not use it).
+    fn set_near_null_space(&mut self, near_null: NearNullSpace) {
+        let _ = near_null;
     }
 
     /// Whether the solver takes matrices that are not symmetric (an LU), so that a problem
@@ -238,19 +252,40 @@ impl SymmetricSolver for DirectSolver {
 pub struct CgSolver {
     options: CgOptions,
     pcg: Option<Pcg>,
+    near_null: Option<NearNullSpace>,
 }
 
 impl CgSolver {
     /// A conjugate-gradient solver with these settings.
     pub fn new(options: CgOptions) -> Self {
-        CgSolver { options, pcg: None }
+        CgSolver { options, pcg: None, near_null: None }
+    }
+
+    /// The multigrid hierarchy of the last set-up, when multigrid preconditions.
+    pub fn multigrid(&self) -> Option<&crate::Multigrid> {
+        self.pcg.as_ref().and_then(Pcg::multigrid)
     }
 }
 
 impl SymmetricSolver for CgSolver {
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
-        self.pcg = Some(Pcg::new(a, &self.options)?);
+        let mut pcg = Pcg::new(a, &self.options)?;
+        if let Some(near_null) = self.near_null.take() {
+            pcg.set_near_null_space(near_null);
+        }
+        self.pcg = Some(pcg);
         Ok(())
+    }
+
+    fn uses_near_null_space(&self) -> bool {
+        self.options.preconditioner == crate::Preconditioner::Multigrid
+    }
+
+    fn set_near_null_space(&mut self, near_null: NearNullSpace) {
+        match &mut self.pcg {
+            Some(pcg) => pcg.set_near_null_space(near_null),
+            None => self.near_null = Some(near_null),
+        }
     }
 
     fn factor(&mut self, a: &CsMat<f64>, shift: f64) -> Result<(), SolveError> {
@@ -276,7 +311,11 @@ impl SymmetricSolver for CgSolver {
 
     fn info(&self) -> SolverInfo {
         SolverInfo {
-            name: "conjugate_gradient".into(),
+            name: if self.options.preconditioner == crate::Preconditioner::Multigrid {
+                "multigrid_cg".into()
+            } else {
+                "conjugate_gradient".into()
+            },
             ordering: None,
             stored_values: self.pcg.as_ref().map_or(0, Pcg::preconditioner_len),
         }

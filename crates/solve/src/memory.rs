@@ -158,6 +158,14 @@ impl SymmetricSolver for MemoryGuard {
         self.inner.takes_nonsymmetric()
     }
 
+    fn uses_near_null_space(&self) -> bool {
+        self.inner.uses_near_null_space()
+    }
+
+    fn set_near_null_space(&mut self, near_null: crate::NearNullSpace) {
+        self.inner.set_near_null_space(near_null);
+    }
+
     fn info(&self) -> SolverInfo {
         self.inner.info()
     }

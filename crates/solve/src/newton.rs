@@ -591,6 +591,12 @@ impl<'p, 's> Driver<'p, 's> {
         }
         // A solver that takes non-symmetric matrices gets the problem's exact tangent.
         problem.set_nonsymmetric_tangent(solver.takes_nonsymmetric());
+        if solver.uses_near_null_space() {
+            solver.set_near_null_space(crate::NearNullSpace::rigid_body(
+                problem.rest_positions(),
+                problem.dofs().free_dofs(),
+            ));
+        }
         let k_full = problem.new_tangent();
         Ok(Driver {
             problem,
