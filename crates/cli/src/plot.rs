@@ -74,7 +74,7 @@ pub fn error_vs_time(svg: &Path, png: &Path, series: &[Series]) -> Result<()> {
     write_chart(svg, png, &ErrorVsTime(series))
 }
 
-/// One point of a load path: displacement [m], load factor, and whether the state is
+/// One point of a load path: displacement (m), load factor, and whether the state is
 /// unstable (the tangent has a negative eigenvalue there).
 pub type PathSample = (f64, f64, bool);
 

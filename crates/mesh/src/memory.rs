@@ -10,12 +10,12 @@ use crate::{MeshError, TetMesh, VoxelResolution};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-/// Bytes of one vertex of a [`TetMesh`](crate::TetMesh).
+/// Bytes of one vertex of a [`TetMesh`].
 pub const VERTEX_BYTES: u64 = 24;
-/// Bytes of one tet of a [`TetMesh`](crate::TetMesh).
+/// Bytes of one tet of a [`TetMesh`].
 pub const TET_BYTES: u64 = 32;
 
-/// Bytes a [`TetMesh`](crate::TetMesh) of `vertices` vertices and `tets` tets holds.
+/// Bytes a [`TetMesh`] of `vertices` vertices and `tets` tets holds.
 pub fn tet_mesh_bytes(vertices: u64, tets: u64) -> u64 {
     vertices.saturating_mul(VERTEX_BYTES).saturating_add(tets.saturating_mul(TET_BYTES))
 }

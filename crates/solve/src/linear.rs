@@ -152,7 +152,7 @@ pub enum LinearSolver {
     /// Preconditioned conjugate gradients ([`Pcg`]): memory O(nnz(K)), accurate to its
     /// tolerance, time set by the conditioning.
     ConjugateGradient(CgOptions),
-    /// Sparse LU with partial pivoting ([`LuSolver`]): takes the exact, non-symmetric
+    /// Sparse LU with partial pivoting ([`LuSolver`](crate::LuSolver)): takes the exact, non-symmetric
     /// tangent of a follower pressure on an open surface.
     Lu,
 }
