@@ -51,6 +51,8 @@ pub enum SolverArg {
     Cg,
     /// Conjugate gradients with Jacobi.
     CgJacobi,
+    /// Conjugate gradients with smoothed-aggregation multigrid.
+    Amg,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -235,7 +237,11 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
                 OrderingArg::Nd => Ordering::NestedDissection,
                 OrderingArg::Amd => Ordering::Amd,
             },
-            solver: if args.solver == SolverArg::Direct { SolverKind::Direct } else { SolverKind::ConjugateGradient },
+            solver: match args.solver {
+                SolverArg::Direct => SolverKind::Direct,
+                SolverArg::Amg => SolverKind::Multigrid,
+                SolverArg::Cg | SolverArg::CgJacobi => SolverKind::ConjugateGradient,
+            },
             cg_rtol: args.cg_rtol,
             preconditioner: if args.solver == SolverArg::CgJacobi {
                 Preconditioner::Jacobi

@@ -58,6 +58,7 @@ pub struct StudyArgs {
 enum SolverArg {
     Direct,
     Cg,
+    Amg,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -335,7 +336,11 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     } else {
         args.solvers
             .iter()
-            .map(|s| if *s == SolverArg::Direct { SolverKind::Direct } else { SolverKind::ConjugateGradient })
+            .map(|s| match s {
+                SolverArg::Direct => SolverKind::Direct,
+                SolverArg::Cg => SolverKind::ConjugateGradient,
+                SolverArg::Amg => SolverKind::Multigrid,
+            })
             .collect()
     };
     let solvers = unique(solvers);
@@ -364,7 +369,12 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                             AnalysisModel::Nonlinear => "nonlinear".to_string(),
                         };
                         if solvers.len() > 1 {
-                            name.push_str(if solver == SolverKind::Direct { " direct" } else { " cg" });
+                            name.push_str(match solver {
+                                SolverKind::Direct => " direct",
+                                SolverKind::Multigrid => " amg",
+                                SolverKind::Lu => " lu",
+                                SolverKind::ConjugateGradient => " cg",
+                            });
                         }
                         if orders.len() > 1 {
                             name.push_str(if order == 1 { " P1" } else { " P2" });

@@ -132,6 +132,58 @@ fn spmv(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
     });
 }
 
+/// C = A B for CSR matrices, row by row in parallel (Gustavson's algorithm): each row's
+/// sums run in the order of A's row, so the product is the same for any thread count.
+fn spgemm(a: &CsMat<f64>, b: &CsMat<f64>) -> CsMat<f64> {
+    let (n, m) = (a.rows(), b.cols());
+    // A few chunks of rows per thread, each with one dense accumulator of B's width.
+    let chunk = (n / (4 * rayon::current_num_threads().max(1))).max(256);
+    let starts: Vec<usize> = (0..n).step_by(chunk).collect();
+    let rows: Vec<(Vec<usize>, Vec<f64>)> = starts
+        .par_iter()
+        .map(|&start| {
+            let (mut acc, mut seen) = (vec![0.0f64; m], vec![false; m]);
+            (start..(start + chunk).min(n))
+                .map(|i| {
+                    let mut cols = Vec::new();
+                    for (k, av) in a.outer_view(i).expect("row in range").iter() {
+                        for (j, bv) in b.outer_view(k).expect("row in range").iter() {
+                            if !seen[j] {
+                                seen[j] = true;
+                                cols.push(j);
+                            }
+                            acc[j] += av * bv;
+                        }
+                    }
+                    cols.sort_unstable();
+                    let vals = cols
+                        .iter()
+                        .map(|&j| {
+                            seen[j] = false;
+                            std::mem::take(&mut acc[j])
+                        })
+                        .collect();
+                    (cols, vals)
+                })
+                .collect::<Vec<_>>()
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect();
+    let nnz = rows.iter().map(|r| r.0.len()).sum();
+    let mut indptr = Vec::with_capacity(n + 1);
+    let mut indices = Vec::with_capacity(nnz);
+    let mut data = Vec::with_capacity(nnz);
+    indptr.push(0);
+    for (cols, vals) in rows {
+        indices.extend(cols);
+        data.extend(vals);
+        indptr.push(indices.len());
+    }
+    CsMat::new((n, m), indptr, indices, data)
+}
+
 /// Estimate of the largest eigenvalue of D⁻¹A (similar to the symmetric D^{-1/2}AD^{-1/2})
 /// by power iteration from a fixed start, so the estimate is reproducible.
 fn spectral_radius(a: &CsMat<f64>, inv_diag: &[f64]) -> f64 {
@@ -324,7 +376,7 @@ impl Multigrid {
             }
             // P = (I − ω D⁻¹A) T with ω = 4 / (3ρ): damps T's high-energy components.
             let omega = 4.0 / (3.0 * rho);
-            let at = current * &tentative;
+            let at = spgemm(current, &tentative);
             let mut scaled = at.clone();
             let indptr = at.indptr().to_proper().into_owned();
             let data = scaled.data_mut();
@@ -334,7 +386,7 @@ impl Multigrid {
             }
             let p = &tentative - &scaled;
             let pt: CsMat<f64> = p.transpose_view().to_csr();
-            let ac: CsMat<f64> = &(&pt * current) * &p;
+            let ac = spgemm(&spgemm(&pt, current), &p);
             nnz.push(ac.nnz());
             sizes.push(ac.rows());
             levels.push(Level { inv_diag, rho, p, pt });
@@ -386,7 +438,7 @@ impl Multigrid {
         let level = &self.levels[l];
         let n = b.len();
         x.fill(0.0);
-        self.smooth(level, a, b, x);
+        self.smooth(level, a, b, x, true);
         let mut r = vec![0.0; n];
         spmv(a, x, &mut r);
         r.par_iter_mut().zip(b.par_iter()).for_each(|(r, b)| *r = b - *r);
@@ -397,12 +449,13 @@ impl Multigrid {
         self.cycle(l + 1, &self.coarse_ops[l], &bc, &mut xc);
         spmv(&level.p, &xc, &mut r);
         x.par_iter_mut().zip(r.par_iter()).for_each(|(x, c)| *x += c);
-        self.smooth(level, a, b, x);
+        self.smooth(level, a, b, x, false);
     }
 
     /// Chebyshev iteration of the given degree on D⁻¹A x = D⁻¹b over [ρ/30, 1.1ρ] (the
-    /// upper part of the spectrum, which the coarse levels do not reach).
-    fn smooth(&self, level: &Level, a: &CsMat<f64>, b: &[f64], x: &mut [f64]) {
+    /// upper part of the spectrum, which the coarse levels do not reach), from `x`
+    /// (`x_is_zero` when it is known to be 0).
+    fn smooth(&self, level: &Level, a: &CsMat<f64>, b: &[f64], x: &mut [f64], x_is_zero: bool) {
         let upper = 1.1 * level.rho;
         let lower = upper / 30.0;
         let theta = 0.5 * (upper + lower);
@@ -411,7 +464,10 @@ impl Multigrid {
         let mut rho_k = 1.0 / sigma;
         let n = b.len();
         let mut ax = vec![0.0; n];
-        spmv(a, x, &mut ax);
+        // From x = 0 (pre-smoothing) the residual is b itself.
+        if !x_is_zero {
+            spmv(a, x, &mut ax);
+        }
         let mut r: Vec<f64> = (0..n).map(|i| level.inv_diag[i] * (b[i] - ax[i])).collect();
         let mut d: Vec<f64> = r.iter().map(|v| v / theta).collect();
         for k in 0..self.degree {
