@@ -131,3 +131,27 @@ fn multigrid_cg_matches_direct_with_flat_iteration_counts() {
     assert!(2 * mg_last <= 3 * mg_first, "multigrid iterations grow: {iterations:?}");
     assert!(mg_last < ic_last, "multigrid should beat IC(0) at 8 across: {iterations:?}");
 }
+
+/// Every sum of the hierarchy and the cycle runs in a fixed order, so only the coarsest
+/// level's Cholesky solve (faer's kernels block by thread count) can differ between one
+/// thread and two: the solutions agree to roundoff, and the iteration counts exactly.
+#[test]
+fn multigrid_solution_is_the_same_on_one_and_two_threads() {
+    let (asm, dofs, f) = cantilever(6, 0.3);
+    let multigrid = MultigridOptions { coarse_size: 100, ..MultigridOptions::default() };
+    let options = StaticOptions::default().with_cg(CgOptions {
+        rtol: 1e-10,
+        max_iterations: 5000,
+        preconditioner: Preconditioner::Multigrid,
+        multigrid,
+    });
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| solve_linear(&asm, &dofs, &f, &options).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.linear.iterations, two.linear.iterations);
+    let umax = one.displacement(asm.rest_positions()).iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let diff = one.positions.iter().zip(&two.positions).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(diff <= 1e-12 * umax, "one and two threads differ by {diff:e} (|u| {umax:e})");
+}
