@@ -105,7 +105,9 @@ struct Level {
     inv_diag: Vec<f64>,
     /// Estimate of ρ(D⁻¹A).
     rho: f64,
-    /// Prolongator from the next level, and its transpose (both CSR).
+    /// The tentative prolongator (kept for refreshes), the smoothed one from the next
+    /// level, and its transpose (all CSR).
+    tentative: CsMat<f64>,
     p: CsMat<f64>,
     pt: CsMat<f64>,
 }
@@ -117,6 +119,8 @@ pub struct Multigrid {
     /// The operators of levels 1, 2, …, the last one the coarsest.
     coarse_ops: Vec<CsMat<f64>>,
     coarse: Option<Cholesky>,
+    /// nnz of the coarsest operator when it was analyzed.
+    coarse_nnz: usize,
     degree: usize,
     /// nnz of every level's operator, the finest first.
     nnz: Vec<usize>,
@@ -332,6 +336,35 @@ fn tentative(a: &CsMat<f64>, nns: &NearNullSpace, strength: f64) -> Result<(CsMa
     Ok((p, NearNullSpace { block_ptr: coarse_ptr, modes: coarse_modes, count: k }))
 }
 
+/// One level's smoother data and transfers from its tentative prolongator, and the next
+/// level's operator: P = (I − ω D⁻¹A) T with ω = 4 / (3ρ(D⁻¹A)), which damps T's
+/// high-energy components, and Pᵀ A P.
+fn galerkin(current: &CsMat<f64>, tentative: CsMat<f64>) -> Result<(Level, CsMat<f64>), SolveError> {
+    let n = current.rows();
+    let mut inv_diag = vec![0.0; n];
+    for (i, row) in current.outer_iterator().enumerate() {
+        let d = row.get(i).copied().unwrap_or(0.0);
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(SolveError::NotPositiveDefinite { unknown: i });
+        }
+        inv_diag[i] = 1.0 / d;
+    }
+    let rho = spectral_radius(current, &inv_diag);
+    let omega = 4.0 / (3.0 * rho);
+    let at = spgemm(current, &tentative);
+    let mut scaled = at.clone();
+    let indptr = at.indptr().to_proper().into_owned();
+    let data = scaled.data_mut();
+    for i in 0..n {
+        let s = omega * inv_diag[i];
+        data[indptr[i]..indptr[i + 1]].iter_mut().for_each(|v| *v *= s);
+    }
+    let p = &tentative - &scaled;
+    let pt: CsMat<f64> = p.transpose_view().to_csr();
+    let ac = spgemm(&spgemm(&pt, current), &p);
+    Ok((Level { inv_diag, rho, tentative, p, pt }, ac))
+}
+
 impl Multigrid {
     /// The hierarchy for `a` (square CSR, symmetric positive definite, both triangles)
     /// with near-null space `nns` (of `a`'s unknowns).
@@ -361,42 +394,64 @@ impl Multigrid {
             if n <= options.coarse_size || levels.len() + 1 >= options.max_levels {
                 break;
             }
-            let mut inv_diag = vec![0.0; n];
-            for (i, row) in current.outer_iterator().enumerate() {
-                let d = row.get(i).copied().unwrap_or(0.0);
-                if !(d > 0.0 && d.is_finite()) {
-                    return Err(SolveError::NotPositiveDefinite { unknown: i });
-                }
-                inv_diag[i] = 1.0 / d;
-            }
-            let rho = spectral_radius(current, &inv_diag);
             let (tentative, next_nns) = tentative(current, &nns, options.strength)?;
             if tentative.cols() >= n {
                 break; // no coarsening left
             }
-            // P = (I − ω D⁻¹A) T with ω = 4 / (3ρ): damps T's high-energy components.
-            let omega = 4.0 / (3.0 * rho);
-            let at = spgemm(current, &tentative);
-            let mut scaled = at.clone();
-            let indptr = at.indptr().to_proper().into_owned();
-            let data = scaled.data_mut();
-            for i in 0..n {
-                let s = omega * inv_diag[i];
-                data[indptr[i]..indptr[i + 1]].iter_mut().for_each(|v| *v *= s);
-            }
-            let p = &tentative - &scaled;
-            let pt: CsMat<f64> = p.transpose_view().to_csr();
-            let ac = spgemm(&spgemm(&pt, current), &p);
+            let (level, ac) = galerkin(current, tentative)?;
             nnz.push(ac.nnz());
             sizes.push(ac.rows());
-            levels.push(Level { inv_diag, rho, p, pt });
+            levels.push(level);
             coarse_ops.push(ac);
             nns = next_nns;
         }
         let coarsest = coarse_ops.last().unwrap_or(a);
         let mut chol = Cholesky::analyze(coarsest, Ordering::Auto)?;
         chol.factor(coarsest)?;
-        Ok(Multigrid { levels, coarse_ops, coarse: Some(chol), degree: options.smoother_degree.max(1), nnz, sizes })
+        let coarse_nnz = coarsest.nnz();
+        Ok(Multigrid {
+            levels,
+            coarse_ops,
+            coarse: Some(chol),
+            coarse_nnz,
+            degree: options.smoother_degree.max(1),
+            nnz,
+            sizes,
+        })
+    }
+
+    /// The hierarchy for new values of the matrix it was built for (same pattern, as a
+    /// Newton tangent): the aggregates and tentative prolongators, which depend only on
+    /// the pattern's strong connections and the near-null space, are kept; the smoothed
+    /// prolongators, Galerkin operators and smoother bounds are recomputed, and the
+    /// coarsest level is refactored on its symbolic analysis when its pattern held.
+    ///
+    /// # Errors
+    /// As [`new`](Self::new).
+    pub fn refresh(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
+        if a.rows() != self.sizes[0] {
+            return Err(SolveError::InvalidMatrix {
+                reason: format!("multigrid: a {}-unknown matrix for a hierarchy of {}", a.rows(), self.sizes[0]),
+            });
+        }
+        self.nnz[0] = a.nnz();
+        for l in 0..self.levels.len() {
+            let tentative = std::mem::replace(&mut self.levels[l].tentative, CsMat::zero((0, 0)));
+            let current = if l == 0 { a } else { &self.coarse_ops[l - 1] };
+            let (level, ac) = galerkin(current, tentative)?;
+            self.nnz[l + 1] = ac.nnz();
+            self.levels[l] = level;
+            self.coarse_ops[l] = ac;
+        }
+        let coarsest = self.coarse_ops.last().unwrap_or(a);
+        // Cancellation can drop an entry of a Galerkin product; a new pattern is analyzed.
+        let same_pattern =
+            self.coarse.as_ref().is_some_and(|c| c.dim() == coarsest.rows()) && self.coarse_nnz == coarsest.nnz();
+        if !same_pattern {
+            self.coarse = Some(Cholesky::analyze(coarsest, Ordering::Auto)?);
+        }
+        self.coarse_nnz = coarsest.nnz();
+        self.coarse.as_mut().expect("analyzed").factor(coarsest)
     }
 
     /// Number of levels, the coarsest (factored) one included.
@@ -417,7 +472,7 @@ impl Multigrid {
     /// Stored values of the coarse operators and transfers (8 bytes each).
     pub fn stored_values(&self) -> usize {
         self.coarse_ops.iter().map(CsMat::nnz).sum::<usize>()
-            + self.levels.iter().map(|l| 2 * l.p.nnz() + l.inv_diag.len()).sum::<usize>()
+            + self.levels.iter().map(|l| 2 * l.p.nnz() + l.tentative.nnz() + l.inv_diag.len()).sum::<usize>()
             + self.coarse.as_ref().map_or(0, Cholesky::factor_len)
     }
 

@@ -195,6 +195,9 @@ impl Pcg {
             return Err(SolveError::NotPositiveDefinite { unknown });
         }
         self.shift = shift;
+        // A hierarchy built for this pattern is refreshed, not rebuilt (Newton's next
+        // tangent): its aggregates depend on the pattern and the rigid-body modes only.
+        let previous = std::mem::replace(&mut self.setup, Setup::None);
         self.setup = match self.options.preconditioner {
             Preconditioner::Jacobi => Setup::Jacobi(diag.iter().map(|d| 1.0 / d).collect()),
             Preconditioner::Multigrid => {
@@ -210,11 +213,19 @@ impl Pcg {
                     }
                     m
                 });
-                let hierarchy = std::sync::Arc::new(Multigrid::new(
-                    shifted.as_ref().unwrap_or(a),
-                    near_null,
-                    &self.options.multigrid,
-                )?);
+                let matrix = shifted.as_ref().unwrap_or(a);
+                let reused = match previous {
+                    Setup::Multigrid { hierarchy, .. } => std::sync::Arc::try_unwrap(hierarchy).ok(),
+                    _ => None,
+                };
+                let hierarchy = match reused {
+                    Some(mut h) => {
+                        h.refresh(matrix)?;
+                        h
+                    }
+                    None => Multigrid::new(matrix, near_null, &self.options.multigrid)?,
+                };
+                let hierarchy = std::sync::Arc::new(hierarchy);
                 Setup::Multigrid { hierarchy, shifted }
             }
             Preconditioner::IncompleteCholesky => {

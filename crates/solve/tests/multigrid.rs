@@ -155,3 +155,30 @@ fn multigrid_solution_is_the_same_on_one_and_two_threads() {
     let diff = one.positions.iter().zip(&two.positions).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(diff <= 1e-12 * umax, "one and two threads differ by {diff:e} (|u| {umax:e})");
 }
+
+/// A refreshed hierarchy (aggregates kept, values recomputed) is the hierarchy built anew
+/// for the new values, when the aggregates do not depend on them (θ = 0: every
+/// connection is strong): the cycles agree to roundoff.
+#[test]
+fn refreshed_hierarchy_equals_a_new_one() {
+    let (asm, dofs, _) = cantilever(4, 0.3);
+    let a = reduced(&asm, &dofs);
+    let nns = NearNullSpace::rigid_body(asm.rest_positions(), dofs.free_dofs());
+    let options = MultigridOptions { coarse_size: 50, ..MultigridOptions::default() };
+    let mut refreshed = Multigrid::new(&a, &nns, &options).unwrap();
+    // New values on the same pattern: the same mesh of a nearly incompressible material.
+    let (asm2, dofs2, _) = cantilever(4, 0.45);
+    let b = reduced(&asm2, &dofs2);
+    assert_eq!((b.nnz(), b.rows()), (a.nnz(), a.rows()));
+    refreshed.refresh(&b).unwrap();
+    let fresh = Multigrid::new(&b, &nns, &options).unwrap();
+    assert_eq!(refreshed.level_sizes(), fresh.level_sizes());
+    let n = b.rows();
+    let r: Vec<f64> = (0..n).map(|i| ((i * 13) % 19) as f64 - 9.0).collect();
+    let (mut z1, mut z2) = (vec![0.0; n], vec![0.0; n]);
+    refreshed.apply(&b, &r, &mut z1);
+    fresh.apply(&b, &r, &mut z2);
+    let scale = z2.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let diff = z1.iter().zip(&z2).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(diff <= 1e-12 * scale, "refreshed and new cycles differ by {diff:e} of {scale:e}");
+}
