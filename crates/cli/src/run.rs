@@ -416,7 +416,16 @@ pub fn solve(
 ) -> Result<(StaticSolution, Option<String>, Vec<PathRow>)> {
     let setup = &model.setup;
     let Elements { asm, f_dead, .. } = elements;
-    let options: StaticOptions = scene.analysis.static_options();
+    let free = setup.dofs.num_free();
+    let options: StaticOptions = scene.analysis.static_options_for(free);
+    if scene.analysis.solver == crate::scene::SolverKind::Auto
+        && scene.analysis.resolved_solver(free) == crate::scene::SolverKind::Multigrid
+    {
+        progress.println(format!(
+            "note: solver auto: multigrid for {free} free DOFs (direct below {})",
+            crate::scene::AUTO_MULTIGRID_MIN_DOFS
+        ));
+    }
     let nonlinear: Vec<&str> =
         setup.materials.iter().filter(|m| !m.material.is_linear()).map(|m| m.model.key()).collect();
     let has_nonlinear = !nonlinear.is_empty();
@@ -905,8 +914,17 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     let mut k = asm.new_stiffness();
     asm.stiffness(asm.rest_positions(), &mut k)?;
     let reduced = tetfem_assembly::ReducedMatrix::new(&k, &setup.dofs);
-    match scene.analysis.solver {
-        crate::scene::SolverKind::Direct => {
+    let resolved = scene.analysis.resolved_solver(setup.dofs.num_free());
+    if scene.analysis.solver == crate::scene::SolverKind::Auto {
+        outln!(
+            "solver auto: {} for {} free DOFs (multigrid from {})",
+            if resolved == crate::scene::SolverKind::Multigrid { "multigrid" } else { "direct" },
+            setup.dofs.num_free(),
+            crate::scene::AUTO_MULTIGRID_MIN_DOFS
+        );
+    }
+    match resolved {
+        crate::scene::SolverKind::Auto | crate::scene::SolverKind::Direct => {
             let chol = tetfem_solve::Cholesky::analyze(reduced.as_csmat(), scene.analysis.ordering)?;
             outln!(
                 "factorization: {:?} ordering, nnz(L) = {}, about {:.2} GB for L (symbolic analysis took {:.2} s)",

@@ -473,8 +473,9 @@ pub struct AnalysisSpec {
     /// Ordering of the sparse Cholesky: `auto`, `nested_dissection` or `amd`.
     #[serde(default)]
     pub ordering: tetfem_solve::Ordering,
-    /// Linear solver: `direct` (sparse Cholesky), `conjugate_gradient` or `lu` (sparse LU, for
-    /// the exact tangent of follower pressure on an open surface).
+    /// Linear solver: `auto` (direct, or multigrid for large problems), `direct` (sparse
+    /// Cholesky), `conjugate_gradient`, `multigrid` or `lu` (sparse LU, for the exact
+    /// tangent of follower pressure on an open surface).
     #[serde(default)]
     pub solver: SolverKind,
     /// Conjugate gradients: relative residual tolerance of each linear solve.
@@ -500,10 +501,21 @@ fn default_cg_max_iterations() -> usize {
 }
 
 impl AnalysisSpec {
-    /// The solver settings this table asks for.
-    pub fn static_options(&self) -> tetfem_solve::StaticOptions {
-        let solver = match self.solver {
-            SolverKind::Direct => tetfem_solve::LinearSolver::Direct { ordering: self.ordering },
+    /// The solver this table asks for, for a problem of `free_dofs` unknowns: `auto`
+    /// resolved.
+    pub fn resolved_solver(&self, free_dofs: usize) -> SolverKind {
+        match self.solver {
+            SolverKind::Auto if self.stability || self.control == ControlKind::ArcLength => SolverKind::Direct,
+            SolverKind::Auto if free_dofs >= AUTO_MULTIGRID_MIN_DOFS => SolverKind::Multigrid,
+            SolverKind::Auto => SolverKind::Direct,
+            other => other,
+        }
+    }
+
+    /// The solver settings this table asks for, `auto` resolved for `free_dofs` unknowns.
+    pub fn static_options_for(&self, free_dofs: usize) -> tetfem_solve::StaticOptions {
+        let solver = match self.resolved_solver(free_dofs) {
+            SolverKind::Auto | SolverKind::Direct => tetfem_solve::LinearSolver::Direct { ordering: self.ordering },
             SolverKind::Lu => tetfem_solve::LinearSolver::Lu,
             SolverKind::Multigrid => tetfem_solve::LinearSolver::ConjugateGradient(tetfem_solve::CgOptions {
                 rtol: self.cg_rtol,
@@ -561,8 +573,11 @@ impl Choices for ControlKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SolverKind {
-    /// Sparse Cholesky.
+    /// Direct below [`AUTO_MULTIGRID_MIN_DOFS`] free DOFs (and wherever the analysis
+    /// needs a factorization: `stability`, arc-length), multigrid from there.
     #[default]
+    Auto,
+    /// Sparse Cholesky.
     Direct,
     /// Preconditioned conjugate gradients.
     ConjugateGradient,
@@ -573,6 +588,12 @@ pub enum SolverKind {
     /// rigid-body modes (`cg_rtol`, `cg_max_iterations` apply).
     Multigrid,
 }
+
+/// From this many free DOFs, `solver = "auto"` takes multigrid: measured on the course
+/// beam (linear, 2 cores), direct is about twice as fast at 30k DOFs (0.9 s against 2.0 s)
+/// and multigrid 1.4 times as fast at 243k (10.7 s against 15.5 s, and 1.45 GB against
+/// 1.74 GB), and the factor's memory grows faster than the mesh.
+pub const AUTO_MULTIGRID_MIN_DOFS: usize = 150_000;
 
 /// The `predictor` key of a scene's `[analysis]` table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -635,7 +656,7 @@ impl Default for AnalysisSpec {
             rtol: default_rtol(),
             max_iterations: default_max_iterations(),
             ordering: tetfem_solve::Ordering::Auto,
-            solver: SolverKind::Direct,
+            solver: SolverKind::Auto,
             cg_rtol: default_cg_rtol(),
             cg_max_iterations: default_cg_max_iterations(),
             preconditioner: tetfem_solve::Preconditioner::IncompleteCholesky,
@@ -921,4 +942,32 @@ fn syntax_message(e: &toml::de::Error, text: &str, origin: &str) -> String {
         .map(|p| format!("{}: ", validate::key_name(&p)))
         .unwrap_or_default();
     format!("{origin} line {line}, column {column}: {key}{}", e.message().trim_end())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `auto` is direct below the threshold and wherever a factorization's eigenvalue
+    /// count is needed, multigrid from it; a named solver is kept.
+    #[test]
+    fn auto_solver_resolves_by_size_and_analysis() {
+        let a = AnalysisSpec::default();
+        assert_eq!(a.solver, SolverKind::Auto);
+        assert_eq!(a.resolved_solver(AUTO_MULTIGRID_MIN_DOFS - 1), SolverKind::Direct);
+        assert_eq!(a.resolved_solver(AUTO_MULTIGRID_MIN_DOFS), SolverKind::Multigrid);
+        let counting = AnalysisSpec { stability: true, ..AnalysisSpec::default() };
+        assert_eq!(counting.resolved_solver(10 * AUTO_MULTIGRID_MIN_DOFS), SolverKind::Direct);
+        let path = AnalysisSpec { control: ControlKind::ArcLength, ..AnalysisSpec::default() };
+        assert_eq!(path.resolved_solver(10 * AUTO_MULTIGRID_MIN_DOFS), SolverKind::Direct);
+        let named = AnalysisSpec { solver: SolverKind::Lu, ..AnalysisSpec::default() };
+        assert_eq!(named.resolved_solver(10 * AUTO_MULTIGRID_MIN_DOFS), SolverKind::Lu);
+        assert!(matches!(
+            a.static_options_for(AUTO_MULTIGRID_MIN_DOFS).solver,
+            tetfem_solve::LinearSolver::ConjugateGradient(tetfem_solve::CgOptions {
+                preconditioner: tetfem_solve::Preconditioner::Multigrid,
+                ..
+            })
+        ));
+    }
 }

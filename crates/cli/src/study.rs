@@ -371,6 +371,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                         if solvers.len() > 1 {
                             name.push_str(match solver {
                                 SolverKind::Direct => " direct",
+                                SolverKind::Auto => " auto",
                                 SolverKind::Multigrid => " amg",
                                 SolverKind::Lu => " lu",
                                 SolverKind::ConjugateGradient => " cg",

@@ -651,7 +651,7 @@ fn analysis(scene: &Scene, out: &mut Vec<Invalid>) {
                 "needs model = \"nonlinear\": a linear analysis has no path to follow",
             ));
         }
-        if a.solver != crate::scene::SolverKind::Direct {
+        if !matches!(a.solver, crate::scene::SolverKind::Direct | crate::scene::SolverKind::Auto) {
             out.push(Invalid::new(
                 &p("control"),
                 "\"arc_length\"",
@@ -660,7 +660,7 @@ fn analysis(scene: &Scene, out: &mut Vec<Invalid>) {
             ));
         }
     }
-    if a.stability && a.solver != crate::scene::SolverKind::Direct {
+    if a.stability && !matches!(a.solver, crate::scene::SolverKind::Direct | crate::scene::SolverKind::Auto) {
         out.push(Invalid::new(
             &p("stability"),
             "true",
