@@ -8,9 +8,10 @@
 //! is LDLᵀ: past a limit point the tangent is indefinite, and its negative eigenvalues are
 //! counted at every converged state.
 
+use crate::driver::{dot, norm, Driver};
 use crate::linear::SymmetricSolver;
-use crate::newton::StepRecord;
-use crate::newton::{count_negative, dot, norm, Driver, Failure, IterationLog, Note, Run, StaticSolution, Status};
+use crate::newton::{count_negative, Run};
+use crate::outcome::{Failure, IterationLog, Note, StaticSolution, Status, StepRecord};
 use crate::problem::Problem;
 use crate::SolveError;
 use tetfem_assembly::AssemblyError;

@@ -4,11 +4,13 @@
 mod amg;
 mod arclength;
 mod cholesky;
+mod driver;
 mod iterative;
 mod linear;
 mod lu;
 pub mod memory;
 mod newton;
+mod outcome;
 mod problem;
 mod rigid;
 mod statics;
@@ -19,10 +21,8 @@ pub use cholesky::{Cholesky, Inertia, Ordering, AUTO_NESTED_DISSECTION_MIN};
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
 pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, SymmetricSolver};
 pub use lu::LuSolver;
-pub use newton::{
-    newton, Failure, IterationLog, LinearSolveStats, NewtonOptions, Note, Predictor, StaticSolution, Status,
-    StepRecord, Timings,
-};
+pub use newton::{newton, NewtonOptions, Predictor};
+pub use outcome::{Failure, IterationLog, LinearSolveStats, Note, StaticSolution, Status, StepRecord, Timings};
 pub use problem::{FollowerLoad, Problem, StaticProblem};
 pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};
 pub use statics::{

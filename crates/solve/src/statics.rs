@@ -3,11 +3,11 @@
 //! [`StaticProblem`](crate::StaticProblem)).
 
 use crate::cholesky::Ordering;
+use crate::driver::{norm, Driver};
 use crate::iterative::CgOptions;
 use crate::linear::{LinearSolver, SymmetricSolver};
-use crate::newton::{
-    newton, norm, Driver, Failure, IterationLog, NewtonOptions, Note, Predictor, StaticSolution, Status,
-};
+use crate::newton::{newton, NewtonOptions, Predictor};
+use crate::outcome::{Failure, IterationLog, Note, StaticSolution, Status};
 use crate::problem::{FollowerLoad, Problem, StaticProblem};
 use crate::SolveError;
 use tetfem_assembly::{Assembler, DofMap};
