@@ -590,7 +590,7 @@ pub enum SolverKind {
 }
 
 /// From this many free DOFs, `solver = "auto"` takes multigrid: measured on the course
-/// beam (linear, 2 cores), direct is about twice as fast at 30k DOFs (0.9 s against 2.0 s)
+/// beam (linear, 2 cores), direct is about 1.5 times as fast at 30k DOFs (0.76 s against 1.14 s)
 /// and multigrid 1.4 times as fast at 243k (10.7 s against 15.5 s, and 1.45 GB against
 /// 1.74 GB), and the factor's memory grows faster than the mesh.
 pub const AUTO_MULTIGRID_MIN_DOFS: usize = 150_000;

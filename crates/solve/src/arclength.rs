@@ -123,10 +123,7 @@ pub fn arc_length(
     };
     let tol = (options.rtol * q_norm).max(run.floor);
     let mut records: Vec<StepRecord> = Vec::new();
-    let mut negative = match p.factor_indefinite(&rest, 0.0) {
-        Ok(inertia) => Some(inertia.negative),
-        Err(e) => return Err(e),
-    };
+    let mut negative = Some(p.factor_indefinite(&rest, 0.0)?.negative);
     observe(&PathPoint { step: 0, load_factor: 0.0, negative_eigenvalues: negative }, &rest);
     if q_norm == 0.0 {
         return Ok(p.finish(rest, Status::Converged, run.log, 0.0, 0, 1.0, records));
@@ -152,7 +149,9 @@ pub fn arc_length(
             Ok(point) => point,
             Err(failure) => {
                 records.push(record(lam_done, f64::NAN, iterations, Some(failure.clone()), None, arc));
-                if 0.5 * arc >= min_arc && retryable(&failure) {
+                // What a smaller load increment cures, a shorter arc does, and a missed sphere too.
+                let curable = failure.is_retryable() || matches!(failure, Failure::NoArcLengthRoot { .. });
+                if 0.5 * arc >= min_arc && curable {
                     arc *= 0.5;
                     continue;
                 }
@@ -214,11 +213,6 @@ fn record(
     }
 }
 
-/// Whether a shorter arc can cure a failed step.
-fn retryable(failure: &Failure) -> bool {
-    !matches!(failure, Failure::LinearSolverStopped { .. } | Failure::LinearSolverError { .. })
-}
-
 /// ‖x − y‖ on the free DOFs.
 fn norm_free(p: &Driver<'_, '_>, x: &[f64], y: &[f64]) -> f64 {
     let d: Vec<f64> = p.problem.dofs().free_dofs().iter().map(|&d| x[d] - y[d]).collect();
@@ -272,17 +266,11 @@ fn corrector(
     let mut iteration = 0;
     loop {
         let min_j = p.problem.min_jacobian(&x).0;
+        let f_norm = run.f_norm;
         let entry = |residual: f64, energy: f64, notes: Vec<Note>| IterationLog {
-            load_step: step,
-            load_factor: lam,
-            iteration,
-            residual,
-            relative_residual: if run.f_norm > 0.0 { residual / run.f_norm } else { 0.0 },
-            energy,
-            min_j,
             step: 1.0,
-            shift: 0.0,
             notes,
+            ..IterationLog::at(step, lam, iteration, residual, f_norm, energy, min_j)
         };
         let r = match p.residual(&x, lam) {
             Ok(r) => r,
@@ -374,17 +362,12 @@ fn fixed_load_newton(
 ) -> Result<Option<Failure>, SolveError> {
     for iteration in 0..=max_iterations {
         let min_j = p.problem.min_jacobian(x).0;
+        // Residual and energy are filled in once known (NaN in the entry of a state whose
+        // residual cannot be evaluated).
         let mut entry = IterationLog {
-            load_step: step,
-            load_factor: lam,
-            iteration,
-            residual: f64::NAN,
-            relative_residual: f64::NAN,
-            energy: f64::NAN,
-            min_j,
             step: 1.0,
-            shift: 0.0,
-            notes: Vec::new(),
+            relative_residual: f64::NAN,
+            ..IterationLog::at(step, lam, iteration, f64::NAN, run.f_norm, f64::NAN, min_j)
         };
         let r = match p.residual(x, lam) {
             Ok(r) => r,

@@ -66,11 +66,13 @@ impl SymmetricSolver for LuSolver {
         if a.nnz() != indices.len() || a.rows() + 1 != indptr.len() {
             return Err(SolveError::InvalidMatrix { reason: "matrix pattern differs from the analyzed one".into() });
         }
-        let mut values = a.data().to_vec();
+        // The matrix's own values unless a shift is to be added to its diagonal.
+        let mut values = std::borrow::Cow::Borrowed(a.data());
         if shift != 0.0 {
+            let shifted = values.to_mut();
             for r in 0..n {
                 if let Ok(k) = indices[indptr[r]..indptr[r + 1]].binary_search(&r) {
-                    values[indptr[r] + k] += shift;
+                    shifted[indptr[r] + k] += shift;
                 }
             }
         }

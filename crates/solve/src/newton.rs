@@ -236,12 +236,10 @@ pub(crate) fn count_negative(
     t: f64,
     before: &mut Option<usize>,
 ) -> Option<usize> {
-    let now = match p.factor_indefinite(x, t) {
-        Ok(inertia) => inertia.negative,
-        // A zero pivot: the state is singular, which the next state's count will tell.
-        Err(SolveError::SingularPivot { .. }) => return None,
-        Err(_) => return None,
-    };
+    // A zero pivot (the state is singular, which the next state's count will tell) or a
+    // solver that cannot count: no count here.
+    let Ok(inertia) = p.factor_indefinite(x, t) else { return None };
+    let now = inertia.negative;
     if let Some(b) = *before {
         if b != now {
             if let Some(entry) = run.log.last_mut() {
@@ -361,17 +359,8 @@ fn equilibrate(
     options: &NewtonOptions,
     tangent_current: &mut bool,
 ) -> Result<Option<Failure>, SolveError> {
-    let entry_at = |iteration, residual, reference: f64, energy, min_j| IterationLog {
-        load_step: step,
-        load_factor: t,
-        iteration,
-        residual,
-        relative_residual: if reference > 0.0 { residual / reference } else { 0.0 },
-        energy,
-        min_j,
-        step: 0.0,
-        shift: 0.0,
-        notes: Vec::new(),
+    let entry_at = |iteration, residual, reference, energy, min_j| {
+        IterationLog::at(step, t, iteration, residual, reference, energy, min_j)
     };
     let mut r = match p.residual(x, t) {
         Ok(r) => r,

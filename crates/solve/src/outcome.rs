@@ -394,6 +394,32 @@ pub struct IterationLog {
 }
 
 impl IterationLog {
+    /// The entry of an iterate of load step `load_step` at load factor `load_factor`: its
+    /// residual, relative to `reference` (0 where that is 0), energy and min J; no step
+    /// taken from it yet, no shift, no notes.
+    pub(crate) fn at(
+        load_step: usize,
+        load_factor: f64,
+        iteration: usize,
+        residual: f64,
+        reference: f64,
+        energy: f64,
+        min_j: f64,
+    ) -> Self {
+        IterationLog {
+            load_step,
+            load_factor,
+            iteration,
+            residual,
+            relative_residual: if reference > 0.0 { residual / reference } else { 0.0 },
+            energy,
+            min_j,
+            step: 0.0,
+            shift: 0.0,
+            notes: Vec::new(),
+        }
+    }
+
     /// The notes in words, joined by "; ".
     pub fn note_text(&self) -> String {
         self.notes.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")

@@ -141,16 +141,9 @@ pub fn linear_solve(
     let (min_j, _) = p.problem.min_jacobian(&x);
     let tol = (rtol * reference).max(p.residual_floor());
     let log = |iteration, residual: f64, min_j, step, note: Note| IterationLog {
-        load_step: 1,
-        load_factor: 1.0,
-        iteration,
-        residual,
-        relative_residual: if reference > 0.0 { residual / reference } else { 0.0 },
-        energy: f64::NAN,
-        min_j,
         step,
-        shift: 0.0,
         notes: vec![note],
+        ..IterationLog::at(1, 1.0, iteration, residual, reference, f64::NAN, min_j)
     };
     let iterations = vec![log(0, r0, 1.0, 1.0, Note::RestState), log(1, residual, min_j, 0.0, Note::LinearSolve)];
     let status = if let Some(report) = p.stopped {

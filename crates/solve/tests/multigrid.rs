@@ -56,10 +56,8 @@ fn v_cycle_is_symmetric_and_positive() {
     assert!(dot(&mx, &x) > 0.0 && dot(&my, &y) > 0.0);
 }
 
-/// A free body's stiffness maps the rigid-body modes to zero, and so does every coarse
-/// operator the modes are carried to: the coarse levels see the body's rigid motions
-/// exactly. Checked through the cycle: applied to K·b for a rigid mode b on a held body,
-/// the preconditioner returns a vector close to b where a smoother alone could not.
+/// The near-null space built from the node coordinates is that of elasticity: a free
+/// body's stiffness maps each of the six rigid-body modes to zero (to roundoff of K).
 #[test]
 fn rigid_body_modes_are_in_the_near_null_space() {
     let mesh = box_mesh([5, 4, 3], 0.05, BoxSplit::Conforming).unwrap();
