@@ -1,5 +1,6 @@
 //! Assembly benchmarks on the course beam: per element and whole mesh, 4-node (P1) and
-//! 10-node (P2) tets, displacement and (Neo-Hookean) mixed formulation.
+//! 10-node (P2) tets, displacement and (Neo-Hookean) mixed formulations (for 10-node tets
+//! both the linear pressure with its bubble and the mean dilatation).
 //!
 //! `cargo bench -p tetfem-assembly`; the whole-pipeline table at the three beam sizes
 //! comes from `bench/beam.sh`.
@@ -21,7 +22,11 @@ fn bench(c: &mut Criterion) {
         let quadratic = QuadraticNodes::new(&mesh);
         let cases = models.iter().flat_map(|(name, m)| {
             let plain = [(*name, m, 1, Formulation::Displacement), (*name, m, 2, Formulation::Displacement)];
-            let mixed = [(*name, m, 1, Formulation::Mixed), (*name, m, 2, Formulation::Mixed)];
+            let mixed = [
+                (*name, m, 1, Formulation::Mixed),
+                (*name, m, 2, Formulation::Mixed),
+                (*name, m, 2, Formulation::MeanDilatation),
+            ];
             plain.into_iter().chain(mixed.into_iter().filter(|c| c.0 == "neohookean"))
         });
         for (name, material, order, formulation) in cases {
@@ -32,9 +37,15 @@ fn bench(c: &mut Criterion) {
             };
             let asm = asm.with_formulation(formulation).unwrap();
             let name = format!("{name}/P{order}/{}", formulation.name());
-            // A deformed state, so Neo-Hookean does real work.
-            let x: Vec<f64> =
-                asm.rest_positions().iter().enumerate().map(|(d, x)| x * (1.0 + 0.01 * (d % 3) as f64)).collect();
+            // A deformed state, so Neo-Hookean does real work, and not affine, so the
+            // bubble of 10-node mixed tets does too (its local solve is trivial under an
+            // affine motion).
+            let rest = asm.rest_positions();
+            let x: Vec<f64> = rest
+                .iter()
+                .enumerate()
+                .map(|(d, x)| x * (1.0 + 0.01 * (d % 3) as f64) + 0.002 * (40.0 * rest[d - d % 3]).sin())
+                .collect();
             let mut k = asm.new_stiffness();
             // Throughput in elements, so the per-element cost reads off directly.
             group.throughput(Throughput::Elements(asm.num_elements() as u64));
@@ -46,6 +57,7 @@ fn bench(c: &mut Criterion) {
             group.bench_function(BenchmarkId::new("force", &id), |b| {
                 b.iter(|| asm.force(black_box(&x), &mut f).unwrap())
             });
+            group.bench_function(BenchmarkId::new("energy", &id), |b| b.iter(|| asm.energy(black_box(&x))));
         }
     }
     group.finish();

@@ -1,4 +1,5 @@
 use crate::element::{deformation_gradient, element_force, element_stiffness, TetRest};
+use crate::linear_pressure;
 use crate::mixed::{self, Formulation, NodalState, NodalVolumes};
 use crate::pattern::BlockPattern;
 use crate::quadratic;
@@ -113,11 +114,14 @@ pub struct Assembler {
     pattern_id: u64,
     rest_positions: Vec<f64>,
     mixed: Option<MixedData>,
+    /// Per element, the load on its interior DOFs at load factor 1 (empty: none).
+    interior: Vec<Vector3<f64>>,
 }
 
 /// What the mixed formulation adds: each material's split and, for 4-node tets, the
 /// vertex volumes.
 struct MixedData {
+    formulation: Formulation,
     splits: Vec<VolumetricSplit>,
     nodal: Option<NodalVolumes>,
 }
@@ -161,6 +165,7 @@ impl Assembler {
             pattern_id: NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed),
             rest_positions: mesh.vertices().iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
             mixed: None,
+            interior: Vec::new(),
         })
     }
 
@@ -196,6 +201,7 @@ impl Assembler {
             pattern_id: NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed),
             rest_positions: nodes.positions(mesh).iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
             mixed: None,
+            interior: Vec::new(),
         })
     }
 
@@ -237,6 +243,20 @@ impl Assembler {
         if formulation == self.formulation() {
             return Ok(self);
         }
+        if formulation == Formulation::MeanDilatation && self.order() == ElementOrder::Tet4 {
+            return Err(AssemblyError::MaterialAssignment {
+                reason: "the mean_dilatation formulation needs 10-node tets (a 4-node tet's volume change is \
+                         already constant); use mixed for 4-node tets"
+                    .into(),
+            });
+        }
+        if let (Some(mixed), Topology::Quadratic { .. }) = (&mut self.mixed, &self.topology) {
+            if formulation != Formulation::Displacement {
+                // Between the two 10-node mixed kernels only the kernel changes.
+                mixed.formulation = formulation;
+                return Ok(self);
+            }
+        }
         if formulation == Formulation::Displacement {
             self.mixed = None;
             if let Topology::Linear(_) = self.topology {
@@ -270,7 +290,7 @@ impl Assembler {
                 }
                 Topology::Quadratic { .. } => None,
             };
-            self.mixed = Some(MixedData { splits, nodal });
+            self.mixed = Some(MixedData { formulation, splits, nodal });
         }
         self.pattern_id = NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed);
         Ok(self)
@@ -278,11 +298,7 @@ impl Assembler {
 
     /// How the elements treat volume change.
     pub fn formulation(&self) -> Formulation {
-        if self.mixed.is_some() {
-            Formulation::Mixed
-        } else {
-            Formulation::Displacement
-        }
+        self.mixed.as_ref().map_or(Formulation::Displacement, |m| m.formulation)
     }
 
     /// The elements' order.
@@ -425,7 +441,7 @@ impl Assembler {
     /// If `x` has the wrong length.
     #[track_caller]
     pub fn energy(&self, x: &[f64]) -> f64 {
-        self.energy_sum(x, false).0
+        self.energy_sum(x, 1.0, false).0
     }
 
     /// The energy and a bound on its rounding error, the sum over elements of the
@@ -435,13 +451,23 @@ impl Assembler {
     /// # Panics
     /// If `x` has the wrong length.
     pub fn energy_and_roundoff(&self, x: &[f64]) -> (f64, f64) {
-        self.energy_sum(x, true)
+        self.energy_sum(x, 1.0, true)
     }
 
-    fn energy_sum(&self, x: &[f64], with_roundoff: bool) -> (f64, f64) {
+    /// [`energy_and_roundoff`](Self::energy_and_roundoff) with the
+    /// [interior loads](Self::set_interior_loads) at load factor `t`, whose work (on the
+    /// interior DOFs) it includes: what an incremental solve minimizes at `t`.
+    ///
+    /// # Panics
+    /// If `x` has the wrong length.
+    pub fn energy_and_roundoff_at(&self, x: &[f64], t: f64) -> (f64, f64) {
+        self.energy_sum(x, t, true)
+    }
+
+    fn energy_sum(&self, x: &[f64], t: f64, with_roundoff: bool) -> (f64, f64) {
         assert_eq!(x.len(), self.num_dofs());
         if let Some(mixed) = &self.mixed {
-            return self.mixed_energy_sum(mixed, x, with_roundoff);
+            return self.mixed_energy_sum(mixed, x, t, with_roundoff);
         }
         let density = |m: &dyn Material, f: &Matrix3<f64>| {
             let psi = m.energy_density(f);
@@ -483,10 +509,23 @@ impl Assembler {
     /// If `x` or `out` has the wrong length.
     #[track_caller]
     pub fn force(&self, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
+        self.force_at(x, 1.0, out)
+    }
+
+    /// [`force`](Self::force) with the [interior loads](Self::set_interior_loads) at load
+    /// factor `t` (they move the condensed interior DOFs, hence the nodes' forces).
+    ///
+    /// # Errors
+    /// As [`force`](Self::force).
+    ///
+    /// # Panics
+    /// If `x` or `out` has the wrong length.
+    #[track_caller]
+    pub fn force_at(&self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {
         assert_eq!(out.len(), self.num_dofs(), "force vector length");
         assert_eq!(x.len(), self.num_dofs(), "position vector length");
         if let Some(mixed) = &self.mixed {
-            return self.mixed_force(mixed, x, out);
+            return self.mixed_force(mixed, x, t, out);
         }
         match &self.topology {
             Topology::Linear(pattern) => pattern.assemble_vector(&self.tets, out, |e, fe| {
@@ -537,11 +576,24 @@ impl Assembler {
     /// If `k` was not created by this assembler's [`new_stiffness`](Self::new_stiffness).
     #[track_caller]
     pub fn stiffness(&self, x: &[f64], k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
+        self.stiffness_at(x, 1.0, k)
+    }
+
+    /// [`stiffness`](Self::stiffness) with the [interior loads](Self::set_interior_loads)
+    /// at load factor `t`.
+    ///
+    /// # Errors
+    /// As [`stiffness`](Self::stiffness).
+    ///
+    /// # Panics
+    /// If `k` was not created by this assembler's [`new_stiffness`](Self::new_stiffness).
+    #[track_caller]
+    pub fn stiffness_at(&self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
         assert_eq!(k.pattern_id, self.pattern_id, "stiffness matrix from another assembler");
         assert_eq!(x.len(), self.num_dofs(), "position vector length");
         let values = k.matrix.data_mut();
         if let Some(mixed) = &self.mixed {
-            return self.mixed_stiffness(mixed, x, values);
+            return self.mixed_stiffness(mixed, x, t, values);
         }
         match &self.topology {
             Topology::Linear(pattern) => pattern.assemble_matrix(&self.tets, values, |e, ke| {
@@ -604,7 +656,12 @@ impl Assembler {
         state.pressures(volumes, &mixed.splits).map_err(|(a, err)| element_error((volumes.first_element(a), err)))
     }
 
-    fn mixed_energy_sum(&self, mixed: &MixedData, x: &[f64], with_roundoff: bool) -> (f64, f64) {
+    /// Element `e`'s interior load at load factor `t`.
+    fn interior_load(&self, e: usize, t: f64) -> Vector3<f64> {
+        self.interior.get(e).map_or_else(Vector3::zeros, |b| b * t)
+    }
+
+    fn mixed_energy_sum(&self, mixed: &MixedData, x: &[f64], t: f64, with_roundoff: bool) -> (f64, f64) {
         match (&self.topology, &mixed.nodal) {
             (Topology::Linear(_), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
@@ -623,13 +680,17 @@ impl Assembler {
             }
             (Topology::Quadratic { elements, .. }, _) => fixed_order_sum(self.tets.len(), |e| {
                 let xe = Self::quadratic_positions(elements, x, e);
-                mixed::mean_dilatation_energy(&self.rest[e], self.split(mixed, e), &xe, with_roundoff)
+                let (rest, split) = (&self.rest[e], self.split(mixed, e));
+                match mixed.formulation {
+                    Formulation::MeanDilatation => mixed::mean_dilatation_energy(rest, split, &xe, with_roundoff),
+                    _ => linear_pressure::energy(rest, split, &xe, &self.interior_load(e, t), with_roundoff),
+                }
             }),
             (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
         }
     }
 
-    fn mixed_force(&self, mixed: &MixedData, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
+    fn mixed_force(&self, mixed: &MixedData, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {
         match (&self.topology, &mixed.nodal) {
             (Topology::Linear(pattern), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
@@ -641,14 +702,18 @@ impl Assembler {
             }
             (Topology::Quadratic { elements, pattern }, _) => pattern.assemble_vector(elements, out, |e, fe| {
                 let xe = Self::quadratic_positions(elements, x, e);
-                mixed::mean_dilatation_force(&self.rest[e], self.split(mixed, e), &xe, fe)
+                let (rest, split) = (&self.rest[e], self.split(mixed, e));
+                match mixed.formulation {
+                    Formulation::MeanDilatation => mixed::mean_dilatation_force(rest, split, &xe, fe),
+                    _ => linear_pressure::force(rest, split, &xe, &self.interior_load(e, t), fe),
+                }
             }),
             (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
         }
         .map_err(element_error)
     }
 
-    fn mixed_stiffness(&self, mixed: &MixedData, x: &[f64], values: &mut [f64]) -> Result<(), AssemblyError> {
+    fn mixed_stiffness(&self, mixed: &MixedData, x: &[f64], t: f64, values: &mut [f64]) -> Result<(), AssemblyError> {
         match (&self.topology, &mixed.nodal) {
             (Topology::Linear(pattern), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
@@ -688,7 +753,11 @@ impl Assembler {
             (Topology::Quadratic { elements, pattern }, _) => pattern
                 .assemble_matrix(elements, values, |e, ke| {
                     let xe = Self::quadratic_positions(elements, x, e);
-                    mixed::mean_dilatation_stiffness(&self.rest[e], self.split(mixed, e), &xe, ke)
+                    let (rest, split) = (&self.rest[e], self.split(mixed, e));
+                    match mixed.formulation {
+                        Formulation::MeanDilatation => mixed::mean_dilatation_stiffness(rest, split, &xe, ke),
+                        _ => linear_pressure::stiffness(rest, split, &xe, &self.interior_load(e, t), ke),
+                    }
                 })
                 .map_err(element_error),
             (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
@@ -709,6 +778,19 @@ impl Assembler {
     /// If `x` has the wrong length.
     #[track_caller]
     pub fn pressures(&self, x: &[f64]) -> Result<Option<Vec<(f64, f64)>>, AssemblyError> {
+        self.pressures_at(x, 1.0)
+    }
+
+    /// [`pressures`](Self::pressures) with the [interior loads](Self::set_interior_loads)
+    /// at load factor `t`.
+    ///
+    /// # Errors
+    /// As [`pressures`](Self::pressures).
+    ///
+    /// # Panics
+    /// If `x` has the wrong length.
+    #[track_caller]
+    pub fn pressures_at(&self, x: &[f64], t: f64) -> Result<Option<Vec<(f64, f64)>>, AssemblyError> {
         assert_eq!(x.len(), self.num_dofs(), "position vector length");
         let Some(mixed) = &self.mixed else { return Ok(None) };
         let per_element = match (&self.topology, &mixed.nodal) {
@@ -730,9 +812,17 @@ impl Assembler {
             (Topology::Quadratic { elements, .. }, _) => (0..self.tets.len())
                 .into_par_iter()
                 .map(|e| {
-                    let u = &self.split(mixed, e).volumetric;
-                    let delta = mixed::mean_volume_change(&self.rest[e], u, &Self::quadratic_positions(elements, x, e));
-                    u.pressure(delta).map(|p| (p, u.energy(delta))).map_err(|err| element_error((e, err)))
+                    let (rest, split) = (&self.rest[e], self.split(mixed, e));
+                    let xe = Self::quadratic_positions(elements, x, e);
+                    match mixed.formulation {
+                        Formulation::MeanDilatation => {
+                            let u = &split.volumetric;
+                            let delta = mixed::mean_volume_change(rest, u, &xe);
+                            u.pressure(delta).map(|p| (p, u.energy(delta)))
+                        }
+                        _ => linear_pressure::pressure(rest, split, &xe, &self.interior_load(e, t)),
+                    }
+                    .map_err(|err| element_error((e, err)))
                 })
                 .collect::<Result<Vec<_>, _>>()?,
             (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
@@ -743,5 +833,67 @@ impl Assembler {
     /// The shear/bulk split of element `e`'s material under the mixed formulation.
     pub(crate) fn mixed_split(&self, e: usize) -> Option<&VolumetricSplit> {
         self.mixed.as_ref().map(|m| self.split(m, e))
+    }
+
+    /// Whether the elements have interior DOFs, condensed out of every vector and matrix:
+    /// the bubble of 10-node tets under [`Formulation::Mixed`].
+    pub fn has_interior_dofs(&self) -> bool {
+        self.order() == ElementOrder::Tet10 && self.formulation() == Formulation::Mixed
+    }
+
+    /// Sets the loads on the elements' interior DOFs at load factor 1: per element,
+    /// ∫ f N_int dV for a body force f and the interior shape function N_int
+    /// ([`bubble_shape`](crate::bubble_shape)). Without them a body force would miss its
+    /// share on the interior DOFs, which costs an order of convergence in the energy norm;
+    /// [`interior_body_force_load`](crate::interior_body_force_load) gives them for
+    /// constant accelerations.
+    /// Elements without interior DOFs ignore them. An empty vector removes them.
+    ///
+    /// # Panics
+    /// If `loads` is neither empty nor one per element.
+    #[track_caller]
+    pub fn set_interior_loads(&mut self, loads: Vec<Vector3<f64>>) {
+        assert!(loads.is_empty() || loads.len() == self.tets.len(), "one interior load per element");
+        self.interior = loads;
+    }
+
+    /// The interior loads at load factor 1, one per element (empty: none).
+    pub fn interior_loads(&self) -> &[Vector3<f64>] {
+        &self.interior
+    }
+
+    /// The interior DOFs' displacements at `x` and load factor `t`: per element, the
+    /// amplitude β of its bubble (the displacement at its centroid beyond the quadratic
+    /// field's, u = Σ N_a u_a + N_int β), recovered by the same condensation as the
+    /// energy; `None` where the elements have no interior DOFs.
+    ///
+    /// # Errors
+    /// [`AssemblyError::Inverted`] for an inadmissible element.
+    ///
+    /// # Panics
+    /// If `x` has the wrong length.
+    #[track_caller]
+    pub fn interior_displacements(&self, x: &[f64], t: f64) -> Result<Option<Vec<Vector3<f64>>>, AssemblyError> {
+        assert_eq!(x.len(), self.num_dofs(), "position vector length");
+        let (Some(mixed), Topology::Quadratic { elements, .. }) = (&self.mixed, &self.topology) else {
+            return Ok(None);
+        };
+        if mixed.formulation != Formulation::Mixed {
+            return Ok(None);
+        }
+        (0..self.tets.len())
+            .into_par_iter()
+            .map(|e| {
+                let xe = Self::quadratic_positions(elements, x, e);
+                linear_pressure::interior_displacement(
+                    &self.rest[e],
+                    self.split(mixed, e),
+                    &xe,
+                    &self.interior_load(e, t),
+                )
+                .map_err(|err| element_error((e, err)))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
     }
 }

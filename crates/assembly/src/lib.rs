@@ -4,6 +4,7 @@
 mod assembler;
 mod dofs;
 mod element;
+mod linear_pressure;
 mod loads;
 mod mixed;
 mod pattern;
@@ -13,9 +14,11 @@ mod quadratic;
 
 pub use assembler::{Assembler, ElementOrder, StiffnessMatrix};
 pub use dofs::{DofMap, ReducedMatrix};
+pub use linear_pressure::bubble_shape;
 pub use loads::{
-    body_force_load, pressure_load, pressure_load_jacobian, pressure_potential, quadratic_pressure_load,
-    quadratic_pressure_load_jacobian, quadratic_surface_traction_load, reactions, surface_area, surface_traction_load,
+    body_force_load, interior_body_force_load, pressure_load, pressure_load_jacobian, pressure_potential,
+    quadratic_pressure_load, quadratic_pressure_load_jacobian, quadratic_surface_traction_load, reactions,
+    surface_area, surface_traction_load,
 };
 pub use mixed::Formulation;
 pub use postprocess::{element_stresses, ElementStress};

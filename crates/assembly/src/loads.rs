@@ -356,6 +356,37 @@ pub fn body_force_load(asm: &Assembler, density_of_element: &[f64], acceleration
     }
 }
 
+/// Adds the share of a constant acceleration field's body force that falls on the
+/// elements' interior DOFs into `per_element` (one entry per element; an empty vector is
+/// filled with zeros first): ρ_e V_e g · 32/105, the mean of the bubble
+/// ([`bubble_shape`](crate::bubble_shape)) times the element's weight, for elements that
+/// have interior DOFs ([`Assembler::has_interior_dofs`]), and nothing otherwise. Give the
+/// sum of all body forces' shares to [`Assembler::set_interior_loads`], next to the nodal
+/// loads of [`body_force_load`].
+///
+/// # Panics
+/// If `density_of_element` or a non-empty `per_element` does not have one entry per
+/// element.
+#[track_caller]
+pub fn interior_body_force_load(
+    asm: &Assembler,
+    density_of_element: &[f64],
+    acceleration: Vector3<f64>,
+    per_element: &mut Vec<Vector3<f64>>,
+) {
+    assert_eq!(density_of_element.len(), asm.num_elements(), "one density per element");
+    if per_element.is_empty() {
+        per_element.resize(asm.num_elements(), Vector3::zeros());
+    }
+    assert_eq!(per_element.len(), asm.num_elements(), "one interior load per element");
+    if !asm.has_interior_dofs() {
+        return;
+    }
+    for (e, load) in per_element.iter_mut().enumerate() {
+        *load += acceleration * (density_of_element[e] * asm.rest_volume(e) * crate::linear_pressure::BUBBLE_MEAN);
+    }
+}
+
 /// Reaction forces at the fixed DOFs of an equilibrium state `positions` under the external
 /// load `f_ext`: −(f_int(x) + f_ext) on fixed DOFs, the force the supports must provide, and
 /// 0 on free DOFs.

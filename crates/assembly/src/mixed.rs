@@ -7,10 +7,13 @@
 //! symmetric, positive definite wherever the material is stable, and checked against
 //! differences like the displacement kernels.
 //!
-//! - 10-node tets (P2–P0, the mean-dilatation element): E_e = Σ_q w_q Ψₛ(F_q) + V_e U(δ̄_e)
-//!   with δ̄_e = (1/V_e) Σ_q w_q δ(F_q), the element's mean volume change. Equivalent to a
-//!   pressure and a volume ratio constant per element, which is inf-sup stable with
-//!   quadratic displacements.
+//! - 10-node tets, [`Formulation::Mixed`]: a linear pressure per element with the
+//!   element's bubble (P2⁺–P1disc), in [`crate::linear_pressure`]'s kernels.
+//! - 10-node tets, [`Formulation::MeanDilatation`] (P2–P0, the mean-dilatation element):
+//!   E_e = Σ_q w_q Ψₛ(F_q) + V_e U(δ̄_e) with δ̄_e = (1/V_e) Σ_q w_q δ(F_q), the element's
+//!   mean volume change. Equivalent to a pressure and a volume ratio constant per
+//!   element, which is inf-sup stable with quadratic displacements; cheaper than the
+//!   linear pressure, but too soft in bending on a coarse mesh.
 //! - 4-node tets (the averaged nodal volume tet of Bonet and Burton): each vertex a owns a
 //!   quarter of the rest volume of its tets, S_a/4 with S_a = Σ_{e∋a} V_e, and its
 //!   volume change δ̄_a = Σ_{e∋a} V_e δ(F_e) / S_a; E = Σ_e V_e Ψₛ(F_e) + Σ_a (S_a/4) U(δ̄_a).
@@ -34,20 +37,30 @@ pub enum Formulation {
     /// (is far too stiff) as ν → 0.5, badly for 4-node tets, mildly for 10-node tets.
     #[default]
     Displacement,
-    /// The bulk part of the energy sees a volume change averaged over a patch (per
-    /// element for 10-node tets, per vertex for 4-node tets): no volumetric locking. Every
-    /// material must have a [`VolumetricSplit`].
+    /// The bulk part of the energy sees a volume change averaged over a patch: no
+    /// volumetric locking. 10-node tets: a linear pressure per element with the element's
+    /// bubble (P2⁺–P1disc), accurate in bending at one element through the depth; 4-node
+    /// tets: one volume per vertex (the averaged nodal volume tet). Every material must
+    /// have a [`VolumetricSplit`].
     Mixed,
+    /// 10-node tets only: one pressure per element (P2–P0, the mean-dilatation element).
+    /// About three times cheaper per element than [`Mixed`](Self::Mixed) and as free of
+    /// locking, but too soft in bending where there are few elements through the depth.
+    MeanDilatation,
 }
 
 impl Formulation {
-    /// The scene-file name: `displacement` or `mixed`.
+    /// The scene-file name: `displacement`, `mixed` or `mean_dilatation`.
     pub fn name(self) -> &'static str {
         match self {
             Formulation::Displacement => "displacement",
             Formulation::Mixed => "mixed",
+            Formulation::MeanDilatation => "mean_dilatation",
         }
     }
+
+    /// Every formulation, in the order of the docs.
+    pub const ALL: [Formulation; 3] = [Formulation::Displacement, Formulation::Mixed, Formulation::MeanDilatation];
 }
 
 /// The vertex volumes of the averaged nodal volume tet: one "volume node" per (vertex,

@@ -114,23 +114,25 @@ pub(crate) fn element_stiffness(
     Ok(())
 }
 
-/// Adds w Dᵀ C D at one quadrature point with shape gradients `g` to the 30×30 `out`.
-pub(crate) fn add_point_stiffness(g: &[Vector3<f64>; NODES], c: &tetfem_material::Matrix9, w: f64, out: &mut [f64]) {
-    const M: usize = 3 * NODES;
+/// Adds w Dᵀ C D at one quadrature point with shape gradients `g` (at most 11 nodes: the
+/// ten of the element and a bubble) to the row-major (3·len)² `out`.
+pub(crate) fn add_point_stiffness(g: &[Vector3<f64>], c: &tetfem_material::Matrix9, w: f64, out: &mut [f64]) {
+    let m = 3 * g.len();
+    debug_assert!(g.len() <= NODES + 1 && out.len() == m * m);
     // cd[r][3b + k] = Σ_l C[r, vec(k, l)] g_b,l
-    let mut cd = [[0.0f64; M]; 9];
+    let mut cd = [[0.0f64; 3 * (NODES + 1)]; 9];
     for (r, row) in cd.iter_mut().enumerate() {
-        for b in 0..NODES {
+        for (b, gb) in g.iter().enumerate() {
             for k in 0..3 {
-                row[3 * b + k] = (0..3).map(|m| c[(r, vec_index(k, m))] * g[b][m]).fold(0.0, |s, t| s + t);
+                row[3 * b + k] = (0..3).map(|l| c[(r, vec_index(k, l))] * gb[l]).fold(0.0, |s, t| s + t);
             }
         }
     }
-    for a in 0..NODES {
+    for (a, ga) in g.iter().enumerate() {
         for i in 0..3 {
-            let dst = &mut out[(3 * a + i) * M..(3 * a + i + 1) * M];
+            let dst = &mut out[(3 * a + i) * m..(3 * a + i + 1) * m];
             for (col, d) in dst.iter_mut().enumerate() {
-                *d += w * (0..3).map(|j| cd[vec_index(i, j)][col] * g[a][j]).fold(0.0, |s, t| s + t);
+                *d += w * (0..3).map(|j| cd[vec_index(i, j)][col] * ga[j]).fold(0.0, |s, t| s + t);
             }
         }
     }

@@ -39,6 +39,11 @@ fn pairs(mesh: &TetMesh) -> Vec<(String, Assembler, Assembler)> {
         let p2 = || Assembler::quadratic(mesh, &nodes, materials.clone(), of.clone()).unwrap();
         out.push((format!("{name}, 4-node"), p1(), p1().with_formulation(Formulation::Mixed).unwrap()));
         out.push((format!("{name}, 10-node"), p2(), p2().with_formulation(Formulation::Mixed).unwrap()));
+        out.push((
+            format!("{name}, 10-node mean dilatation"),
+            p2(),
+            p2().with_formulation(Formulation::MeanDilatation).unwrap(),
+        ));
     }
     out
 }
@@ -52,7 +57,7 @@ fn assemblers(mesh: &TetMesh) -> Vec<(String, Assembler)> {
 fn mixed_force_is_minus_energy_gradient_and_stiffness_its_jacobian() {
     let mesh = irregular_mesh();
     for (name, asm) in assemblers(&mesh) {
-        assert_eq!(asm.formulation(), Formulation::Mixed);
+        assert_ne!(asm.formulation(), Formulation::Displacement);
         let x = deformed(&asm, 1.0);
         let n = asm.num_dofs();
         let mut f = vec![0.0; n];
@@ -233,4 +238,65 @@ fn collapsed_vertex_volume_is_an_error_naming_a_tet() {
     assert!(matches!(asm.force(&x, &mut f), Err(AssemblyError::Inverted { .. })));
     assert!(f.iter().all(|&v| v == 0.0));
     assert_eq!(asm.energy(&x), f64::INFINITY);
+}
+
+/// Interior loads (the bubbles' share of a body force under 10-node mixed tets) enter the
+/// condensed energy, force and tangent consistently at any load factor, and pass no net
+/// force to the nodes: the bubble is not a partition of unity's member, so its load is
+/// work-conjugate to β and what reaches the nodes is self-equilibrated.
+#[test]
+fn interior_loads_are_consistent_and_self_equilibrated() {
+    let mesh = irregular_mesh();
+    let nodes = QuadraticNodes::new(&mesh);
+    let (_, material) = mixed_materials().swap_remove(1);
+    let mut asm = Assembler::quadratic(&mesh, &nodes, vec![material], vec![0; mesh.num_tets()])
+        .unwrap()
+        .with_formulation(Formulation::Mixed)
+        .unwrap();
+    assert!(asm.has_interior_dofs());
+    let mut loads = Vec::new();
+    crate::interior_body_force_load(&asm, &vec![1e3; mesh.num_tets()], Vector3::new(3e4, -1e4, -9e4), &mut loads);
+    assert!((loads[0].z + 9e7 * asm.rest_volume(0) * 32.0 / 105.0).abs() < 1e-9 * loads[0].norm());
+    asm.set_interior_loads(loads);
+    let n = asm.num_dofs();
+    let t = 0.7;
+    // At rest the interior loads alone push the nodes, with no resultant.
+    let mut f = vec![0.0; n];
+    asm.force_at(asm.rest_positions(), t, &mut f).unwrap();
+    let scale = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 0.0, "interior loads reach the nodes");
+    for c in 0..3 {
+        let total: f64 = f.iter().skip(c).step_by(3).sum();
+        assert!(total.abs() < 1e-10 * scale, "component {c}: net {total:e}");
+    }
+    let mut zero = vec![0.0; n];
+    asm.force_at(asm.rest_positions(), 0.0, &mut zero).unwrap();
+    assert!(zero.iter().all(|v| v.abs() < 1e-12 * scale), "t = 0 carries no interior load");
+    // Derivatives at a deformed state, on every tenth DOF.
+    let x = deformed(&asm, 1.0);
+    asm.force_at(&x, t, &mut f).unwrap();
+    let mut k = asm.new_stiffness();
+    asm.stiffness_at(&x, t, &mut k).unwrap();
+    let kd = dense(&k);
+    let f_scale = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let k_scale = kd.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let h = 1e-7;
+    for d in (0..n).step_by(10) {
+        let (mut xp, mut xm) = (x.clone(), x.clone());
+        xp[d] += h;
+        xm[d] -= h;
+        let fd = -(asm.energy_and_roundoff_at(&xp, t).0 - asm.energy_and_roundoff_at(&xm, t).0) / (2.0 * h);
+        assert!((fd - f[d]).abs() < 1e-6 * f_scale, "f[{d}] {} vs -dE/dx {fd}", f[d]);
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        asm.force_at(&xp, t, &mut fp).unwrap();
+        asm.force_at(&xm, t, &mut fm).unwrap();
+        for r in 0..n {
+            let fd = -(fp[r] - fm[r]) / (2.0 * h);
+            assert!((fd - kd[r][d]).abs() < 1e-6 * k_scale, "K[{r}][{d}] {} vs -df/dx {fd}", kd[r][d]);
+        }
+    }
+    // The bubbles move with the load.
+    let (at_t, at_0) =
+        (asm.interior_displacements(&x, t).unwrap().unwrap(), asm.interior_displacements(&x, 0.0).unwrap().unwrap());
+    assert!(at_t.iter().zip(&at_0).any(|(a, b)| (a - b).norm() > 0.0));
 }

@@ -757,7 +757,17 @@ pub fn assembler_for(data: &MeshData, setup: &Setup, analysis: AnalysisModel) ->
         None => Assembler::with_materials(&data.mesh, models, setup.material_of.clone())?,
         Some(q) => Assembler::quadratic(&data.mesh, q, models, setup.material_of.clone())?,
     };
-    Ok(asm.with_formulation(setup.formulation)?)
+    let mut asm = asm.with_formulation(setup.formulation)?;
+    // Body forces have a share on the interior DOFs of 10-node mixed tets (their bubbles),
+    // which the condensation passes on to the nodes.
+    if asm.has_interior_dofs() && !setup.body_forces.is_empty() {
+        let mut interior = Vec::new();
+        for (density, g) in &setup.body_forces {
+            tetfem_assembly::interior_body_force_load(&asm, density, *g, &mut interior);
+        }
+        asm.set_interior_loads(interior);
+    }
+    Ok(asm)
 }
 
 /// The threads the libraries run on (rayon's default), for what each thread allocates.

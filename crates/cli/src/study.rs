@@ -34,8 +34,8 @@ pub struct StudyArgs {
     /// Element orders to compare: 1 (4-node tets), 2 (10-node tets) (default: the scene's).
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..=2))]
     orders: Vec<u8>,
-    /// Formulations to compare: displacement, mixed (locking-free near incompressibility)
-    /// (default: the scene's).
+    /// Formulations to compare: displacement, mixed (locking-free near incompressibility),
+    /// mean-dilatation (10-node tets: one pressure per element) (default: the scene's).
     #[arg(long, value_delimiter = ',', value_enum)]
     formulations: Vec<FormulationArg>,
     /// A node selection whose mean displacement is the quantity of interest (default: the
@@ -65,6 +65,7 @@ enum SolverArg {
 enum FormulationArg {
     Displacement,
     Mixed,
+    MeanDilatation,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -350,7 +351,11 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     } else {
         args.formulations
             .iter()
-            .map(|f| if *f == FormulationArg::Mixed { FormulationKind::Mixed } else { FormulationKind::Displacement })
+            .map(|f| match f {
+                FormulationArg::Displacement => FormulationKind::Displacement,
+                FormulationArg::Mixed => FormulationKind::Mixed,
+                FormulationArg::MeanDilatation => FormulationKind::MeanDilatation,
+            })
             .collect()
     };
     let formulations = unique(formulations);

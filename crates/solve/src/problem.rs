@@ -224,7 +224,7 @@ impl Problem for StaticProblem<'_> {
     }
 
     fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64) {
-        let (e, e_roundoff) = self.asm.energy_and_roundoff(x);
+        let (e, e_roundoff) = self.asm.energy_and_roundoff_at(x, t);
         // x − X is rounded to ε·|x|, which a small load's work can fall below.
         let (w, w_roundoff) = x
             .iter()
@@ -236,7 +236,7 @@ impl Problem for StaticProblem<'_> {
     }
 
     fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {
-        self.asm.force(x, &mut self.scratch)?;
+        self.asm.force_at(x, t, &mut self.scratch)?;
         if !self.followers.is_empty() {
             self.follower_scratch.clear();
             self.follower_scratch.resize(x.len(), 0.0);
@@ -254,6 +254,18 @@ impl Problem for StaticProblem<'_> {
     }
 
     fn load_vector(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
+        if !self.asm.interior_loads().is_empty() && self.asm.has_interior_dofs() {
+            // Interior loads reach the nodes through the condensation, which is nonlinear
+            // in t for a nonlinear material: the difference of the residuals at t = 1 and
+            // t = 0 (exact for linear elasticity).
+            let mut at_zero = vec![0.0; out.len()];
+            self.residual(x, 0.0, &mut at_zero)?;
+            self.residual(x, 1.0, out)?;
+            for (o, z) in out.iter_mut().zip(&at_zero) {
+                *o -= z;
+            }
+            return Ok(());
+        }
         out.copy_from_slice(self.f_ext);
         for load in &self.followers {
             load.add_force(x, 1.0, out);
@@ -273,7 +285,7 @@ impl Problem for StaticProblem<'_> {
     }
 
     fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
-        self.asm.stiffness(x, k)?;
+        self.asm.stiffness_at(x, t, k)?;
         for load in &self.followers {
             if self.exact_followers {
                 load.add_exact_load_stiffness(x, t, k)?;

@@ -373,6 +373,14 @@ fn analysis(scene: &Scene, out: &mut Vec<Invalid>) {
             "must name \"linear\", \"nonlinear\" or both, each once",
         ));
     }
+    if a.formulation == crate::scene::FormulationKind::MeanDilatation && scene.mesh.order == 1 {
+        out.push(Invalid::new(
+            &p("formulation"),
+            "\"mean_dilatation\"",
+            "needs 10-node tets ([mesh] order = 2): a 4-node tet's volume change is already one per element; \
+             \"mixed\" is the locking-free choice for 4-node tets",
+        ));
+    }
     let nonlinear = models.contains(&AnalysisModel::Nonlinear);
     if a.load_steps == 0 {
         out.push(Invalid::new(

@@ -228,6 +228,8 @@ pub(super) fn manufactured_cases(
             })
             .collect();
         let mut f = vec![0.0; numbering.num_dofs()];
+        // ∫ b N_int dV per element: the load on the bubble of mixed 10-node tets.
+        let mut interior = vec![Vector3::zeros(); mesh.num_tets()];
         let (mut max_stretch, mut min_j) = (0.0f64, f64::INFINITY);
         // u* and ∇u* at every quadrature point, in the order of the loops, for the errors.
         let mut exact = Vec::with_capacity(geometry.len() * rule.len());
@@ -237,6 +239,7 @@ pub(super) fn manufactured_cases(
             for (l, w) in &rule {
                 let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
                 let b = body(&x);
+                interior[e] += b * (w * volume * tetfem_assembly::bubble_shape(*l));
                 let (shape, _) = shape_functions(order, l, g);
                 for (a, &node) in nodes.iter().enumerate() {
                     for c in 0..3 {
@@ -257,7 +260,10 @@ pub(super) fn manufactured_cases(
         drop(numbering);
         for (case, levels) in cases.iter().zip(&mut levels) {
             let clock = Instant::now();
-            let asm = build(case);
+            let mut asm = build(case);
+            if asm.has_interior_dofs() {
+                asm.set_interior_loads(interior.iter().map(|b| b * case.load_scale).collect());
+            }
             let f: Vec<f64> = f.iter().map(|v| v * case.load_scale).collect();
             let sol = match newton {
                 Some(options) => solve_newton(&asm, &dofs, &f, options).unwrap(),
@@ -268,6 +274,8 @@ pub(super) fn manufactured_cases(
             let nnz = ReducedMatrix::new(&asm.new_stiffness(), &dofs).as_csmat().nnz();
             let (mut l2, mut h1, mut h1_exact) = (0.0, 0.0, 0.0);
             let mut exact = exact.iter();
+            // The discrete field includes the bubbles of mixed 10-node tets.
+            let bubbles = asm.interior_displacements(&sol.positions, 1.0).unwrap();
             for (e, (_, g)) in geometry.iter().enumerate() {
                 let volume = mesh.tet_volume(e);
                 let us: Vec<Vector3<f64>> =
@@ -280,6 +288,14 @@ pub(super) fn manufactured_cases(
                     for (a, u) in us.iter().enumerate() {
                         u_h += u * shape[a];
                         grad_h += u * grads[a].transpose();
+                    }
+                    if let Some(beta) = bubbles.as_ref().map(|b| b[e]) {
+                        // N_int = 256 λ₀λ₁λ₂λ₃, ∇N_int = 256 Σ_i (Π_{j≠i} λ_j) ∇λ_i.
+                        let grad_b: Vector3<f64> = (0..4)
+                            .map(|i| g[i] * (256.0 * (0..4).filter(|&j| j != i).map(|j| l[j]).product::<f64>()))
+                            .sum();
+                        u_h += beta * tetfem_assembly::bubble_shape(*l);
+                        grad_h += beta * grad_b.transpose();
                     }
                     l2 += w * volume * (u_h - value).norm_squared();
                     h1 += w * volume * (grad_h - grad).norm_squared();

@@ -8,11 +8,12 @@ use super::*;
 
 /// Reference problem: the slender cantilever of cantilever.rs (L = 1, 0.1 × 0.1, tip shear
 /// P) at ν = 0.4999, linear elasticity, with m elements through the depth. The converged
-/// value is taken as the finest mixed 10-node solution (m = 4, 17763 DOFs): the 10-node
-/// sequences bracket it (mixed from above, displacement from below, 1.4 % apart at m = 4),
-/// and it sits 1.6 % below Timoshenko's δ with ν = 0.4999, as a clamped 3D beam is a little
-/// stiffer than beam theory (0.8 % at ν = 0.3, more as the clamp holds the incompressible
-/// section's Poisson expansion).
+/// value is extrapolated (Richardson, from m = 1, 2, 4 at the observed rate) from each of
+/// the two 10-node mixed sequences, which converge from opposite sides: the linear
+/// pressure with its bubble from below, the mean dilatation from above. Their limits agree
+/// to 0.01 %, and sit 1.8 % below Timoshenko's δ with ν = 0.4999, as a clamped 3D beam is
+/// a little stiffer than beam theory (0.8 % at ν = 0.3, more as the clamp holds the
+/// incompressible section's Poisson expansion).
 #[test]
 fn cantilever_near_incompressible() {
     let start = Instant::now();
@@ -21,7 +22,10 @@ fn cantilever_near_incompressible() {
     let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame(youngs, poisson)));
     let mut runs = Vec::new();
     for (order, ms) in [(ElementOrder::Tet10, vec![1, 2, 4]), (ElementOrder::Tet4, vec![1, 2, 4, 8])] {
-        for formulation in [Formulation::Mixed, Formulation::Displacement] {
+        for formulation in Formulation::ALL {
+            if formulation == Formulation::MeanDilatation && order == ElementOrder::Tet4 {
+                continue;
+            }
             for &m in &ms {
                 let clock = Instant::now();
                 let (deflection, dofs) = tip_deflection(order, formulation, (length, depth), m, material.clone(), p);
@@ -32,10 +36,17 @@ fn cantilever_near_incompressible() {
     let deflection = |order: ElementOrder, formulation: Formulation, m: usize| {
         runs.iter().find(|r| r.0 == order && r.1 == formulation && r.2 == m).unwrap().4
     };
-    let reference = deflection(ElementOrder::Tet10, Formulation::Mixed, 4);
+    // d_∞ = d₄ + (d₄ − d₂)/(ρ − 1) with ρ = (d₂ − d₁)/(d₄ − d₂), the observed ratio.
+    let extrapolated = |formulation| {
+        let d = [1, 2, 4].map(|m| deflection(ElementOrder::Tet10, formulation, m));
+        let rho = (d[1] - d[0]) / (d[2] - d[1]);
+        d[2] + (d[2] - d[1]) / (rho - 1.0)
+    };
+    let (from_below, from_above) = (extrapolated(Formulation::Mixed), extrapolated(Formulation::MeanDilatation));
+    let reference = 0.5 * (from_below + from_above);
     eprintln!(
-        "cantilever L = 1, 0.1 × 0.1, E = 1e6, ν = 0.4999, P = {p}: Timoshenko {beam:.6e}, reference (10-node mixed, \
-         m = 4) {reference:.6e}"
+        "cantilever L = 1, 0.1 × 0.1, E = 1e6, ν = 0.4999, P = {p}: Timoshenko {beam:.6e}, converged {reference:.6e} \
+         (extrapolated from the linear pressure {from_below:.6e} and the mean dilatation {from_above:.6e})"
     );
     eprintln!(
         "{:>8} {:>13} {:>6} {:>7} {:>12} {:>9} {:>11} {:>7}",
@@ -50,22 +61,47 @@ fn cantilever_near_incompressible() {
             d / beam
         );
     }
+    // The same beam at ν = 0.3, where nothing locks: how close quadratic tets come at one
+    // element through the depth when incompressibility is not in the way.
+    let compressible: Arc<dyn Material> = Arc::new(LinearElastic::new(lame(youngs, 0.3)));
+    let at_03: Vec<(Formulation, Vec<f64>)> = [Formulation::Displacement, Formulation::Mixed]
+        .into_iter()
+        .map(|formulation| {
+            let d = [1, 2, 4].map(|m| {
+                tip_deflection(ElementOrder::Tet10, formulation, (length, depth), m, compressible.clone(), p).0
+            });
+            (formulation, d.to_vec())
+        })
+        .collect();
+    for (formulation, d) in &at_03 {
+        eprintln!(
+            "ν = 0.3, 10-node {:>12}: m = 1, 2, 4 ÷ m = 4: {:.4?}",
+            formulation.name(),
+            d.iter().map(|v| v / d[2]).collect::<Vec<_>>()
+        );
+    }
     let error = |order, formulation, m| (deflection(order, formulation, m) - reference).abs() / reference;
-    // The reference against beam theory: within the 3 % a clamped 3D beam may differ.
-    assert!((reference - beam).abs() < 0.03 * beam, "reference {reference:e}, Timoshenko {beam:e}");
+    // The two limits agree (measured 0.01 %), and the sequences bracket them.
+    assert!((from_below - from_above).abs() < 1e-3 * reference, "{from_below:e} vs {from_above:e}");
     assert!(
-        deflection(ElementOrder::Tet10, Formulation::Displacement, 4) < reference,
-        "the 10-node sequences do not bracket the reference"
+        deflection(ElementOrder::Tet10, Formulation::Mixed, 4) < reference
+            && deflection(ElementOrder::Tet10, Formulation::MeanDilatation, 4) > reference,
+        "the 10-node mixed sequences do not bracket the converged value"
     );
-    // Issue 11's target for 10-node mixed tets is 5 % at one element through the depth. P2–P0
-    // misses it: 16 % too soft at m = 1 (11 % at ν = 0.3 too, so it is the element, not
-    // the incompressibility: one pressure per element leaves the linear part of div u
-    // unpenalized, a reduced integration of the bulk energy that is too soft on a coarse
-    // mesh; a P2–P1 pressure with a bubble would not be). It meets it one level later:
-    // 1.6 % at m = 2. Asserted: m = 1 within 20 %, m = 2 within 5 %.
-    let p2 = |m| error(ElementOrder::Tet10, Formulation::Mixed, m);
-    assert!(p2(1) < 0.2, "10-node mixed, m = 1: {:.3}", p2(1));
-    assert!(p2(2) < 0.05, "10-node mixed, m = 2: {:.3}", p2(2));
+    // The converged value against beam theory: within the 3 % a clamped 3D beam may differ.
+    assert!((reference - beam).abs() < 0.03 * beam, "reference {reference:e}, Timoshenko {beam:e}");
+    // Issue 11's target for 10-node mixed tets is 5 % at one element through the depth.
+    // Missed: the linear pressure with its bubble is 6.5 % stiff at m = 1 (the mean
+    // dilatation 16 % soft, the displacement formulation 11 % stiff), 2.4 % at m = 2. At
+    // ν = 0.3, where nothing locks, 10-node tets are 1.5 % short at m = 1: the rest is the
+    // four pressure constraints per element on a mesh this coarse. Asserted: m = 1 within
+    // 8 % and better than both other formulations, m = 2 within 3 %.
+    let mixed = |m| error(ElementOrder::Tet10, Formulation::Mixed, m);
+    assert!(mixed(1) < 0.08, "10-node mixed, m = 1: {:.3}", mixed(1));
+    assert!(mixed(2) < 0.03, "10-node mixed, m = 2: {:.3}", mixed(2));
+    for other in [Formulation::Displacement, Formulation::MeanDilatation] {
+        assert!(mixed(1) < error(ElementOrder::Tet10, other, 1), "10-node mixed vs {other:?} at m = 1");
+    }
     // 4-node mixed tets converge monotonically (from below, locking in shear as they do at
     // ν = 0.3) and beat the displacement formulation at every level.
     let p1: Vec<f64> = [1, 2, 4, 8].iter().map(|&m| deflection(ElementOrder::Tet4, Formulation::Mixed, m)).collect();
@@ -77,10 +113,9 @@ fn cantilever_near_incompressible() {
             "m = {m}"
         );
     }
-    // The issue's target for them, 5 % at the finest level, is missed: 5.8 % short of the
-    // reference at m = 8 (7.3 % short of Timoshenko), 17 % at m = 4. Asserted: within 8 %
-    // at m = 8.
+    // The issue's target for them, 5 % at the finest level, is missed: 5.6 % short at m = 8
+    // (15 % at m = 4). Asserted: within 7 % at m = 8.
     let p1_error = error(ElementOrder::Tet4, Formulation::Mixed, 8);
-    assert!(p1_error < 0.08, "4-node mixed, m = 8: {p1_error:.3}");
+    assert!(p1_error < 0.07, "4-node mixed, m = 8: {p1_error:.3}");
     eprintln!("cantilever_near_incompressible: {:.2} s", start.elapsed().as_secs_f64());
 }

@@ -41,12 +41,37 @@ fn four_point_rule() -> [[f64; 4]; 4] {
     [[a, b, b, b], [b, a, b, b], [b, b, a, b], [b, b, b, a]]
 }
 
+/// Walkington's 14-point degree-5 rule (barycentric coordinates, fraction of the volume),
+/// written here from the published orbits: the quadrature of 10-node mixed tets.
+fn fourteen_point_rule() -> Vec<([f64; 4], f64)> {
+    let mut rule = Vec::new();
+    for (a, w) in [(0.092_735_250_310_891_23, 0.07349304311636196), (0.310_885_919_263_300_6, 0.11268792571801584)] {
+        for i in 0..4 {
+            let mut l = [a; 4];
+            l[i] = 1.0 - 3.0 * a;
+            rule.push((l, w));
+        }
+    }
+    let (b, w) = (0.045_503_704_125_649_65, 0.042546020777081466);
+    for i in 0..4 {
+        for j in i + 1..4 {
+            let mut l = [0.5 - b; 4];
+            l[i] = b;
+            l[j] = b;
+            rule.push((l, w));
+        }
+    }
+    rule
+}
+
 /// The volume ratios of a deformed mixed model, computed here from the positions.
 #[derive(Debug)]
 struct VolumeRatios {
     /// What the formulation constrains, with where: the patch volume ratio
     /// Σ_{e∋a} v_e / Σ_{e∋a} V_e of each vertex a (4-node tets, at the vertex), the mean
-    /// of det F over the quadrature points of each element (10-node tets, at its centroid).
+    /// of det F over the quadrature points of each element (10-node tets under the mean
+    /// dilatation, at its centroid), or the P1 projection θ of det F with the bubble
+    /// (10-node mixed tets, at each corner: the extremes of a linear field).
     constrained: Vec<(Vector3<f64>, f64)>,
     /// det F at the quadrature points (the tet's one value for 4-node tets).
     quadrature: Vec<f64>,
@@ -87,6 +112,45 @@ fn volume_ratios(mesh: &TetMesh, asm: &Assembler, x: &[f64], pressure: impl Fn(f
             let vertex_j: Vec<f64> = deformed.iter().zip(&rest).map(|(d, r)| d / r).collect();
             let own = mesh.tets().iter().map(|t| t.iter().map(|&v| pressure(vertex_j[v])).sum::<f64>() / 4.0).collect();
             (mesh.vertices().iter().copied().zip(vertex_j).collect(), j, Vec::new(), own)
+        }
+        ElementOrder::Tet10 if asm.formulation() == Formulation::Mixed => {
+            // J̄ = 1 + θ with θ = M⁻¹ ∫ λ (J − 1) the L2 projection onto P1, J of the
+            // quadratic field plus the bubble β N_int, on the 14-point rule; the element's
+            // pressure is the mean of U'(1 + θ) (the projection keeps the mean).
+            let bubbles = asm.interior_displacements(x, 1.0).unwrap().expect("10-node mixed tets have bubbles");
+            let rule = fourteen_point_rule();
+            let (mut constrained, mut quadrature, mut corner_j, mut own) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for (e, beta) in bubbles.iter().enumerate() {
+                let g = barycentric_grads(&corners(e));
+                let volume = mesh.tet_volume(e);
+                let mut moments = [0.0; 4];
+                for (l, w) in &rule {
+                    let grad_b: Vector3<f64> = (0..4)
+                        .map(|i| g[i] * (256.0 * (0..4).filter(|&j| j != i).map(|j| l[j]).product::<f64>()))
+                        .sum();
+                    let j = (f_at(e, l) + beta * grad_b.transpose()).determinant();
+                    quadrature.push(j);
+                    for i in 0..4 {
+                        moments[i] += w * volume * l[i] * (j - 1.0);
+                    }
+                }
+                let total: f64 = moments.iter().sum();
+                let c: Vec<f64> = moments.iter().map(|m| 20.0 / volume * (m - total / 5.0)).collect();
+                let mut mean_pressure = 0.0;
+                for (l, w) in &rule {
+                    let theta: f64 = (0..4).map(|i| l[i] * c[i]).sum();
+                    mean_pressure += w * pressure(1.0 + theta);
+                }
+                own.push(mean_pressure);
+                for corner in 0..4 {
+                    constrained.push((corners(e)[corner], 1.0 + c[corner]));
+                    let mut l = [0.0; 4];
+                    l[corner] = 1.0;
+                    corner_j.push(f_at(e, &l).determinant());
+                }
+            }
+            (constrained, quadrature, corner_j, own)
         }
         ElementOrder::Tet10 => {
             let (mut constrained, mut quadrature, mut corner_j) = (Vec::new(), Vec::new(), Vec::new());
@@ -236,11 +300,14 @@ fn neohookean_block_compressed_30_percent() {
     let inside = |x: &Vector3<f64>| x.z > 1e-9 && x.z < 1.0 - 1e-9;
     for ends in [Ends::Frictionless, Ends::Bonded] {
         for (order, n) in [(ElementOrder::Tet4, 6), (ElementOrder::Tet10, 4)] {
-            for formulation in [Formulation::Mixed, Formulation::Displacement] {
+            for formulation in Formulation::ALL {
+                if formulation == Formulation::MeanDilatation && order == ElementOrder::Tet4 {
+                    continue;
+                }
                 let c = Compression::run(n, order, formulation, ends, lame, 1.0 - stretch, steps);
                 let x = &c.solution.positions;
                 let force = c.top_force();
-                let ratios = (formulation == Formulation::Mixed)
+                let ratios = (formulation != Formulation::Displacement)
                     .then(|| volume_ratios(&c.mesh, &c.asm, x, neohookean_pressure(lame)));
                 let centroid_j =
                     || range((0..c.asm.num_elements()).map(|e| c.asm.deformation_gradient(x, e).determinant()));
@@ -469,6 +536,7 @@ fn rubber_cylinder_twisted_90_degrees() {
         ("Neo-Hookean", &neo_hookean, ElementOrder::Tet4, Formulation::Mixed, 3),
         ("Neo-Hookean", &neo_hookean, ElementOrder::Tet4, Formulation::Displacement, 3),
         ("Neo-Hookean", &neo_hookean, ElementOrder::Tet10, Formulation::Mixed, 2),
+        ("Neo-Hookean", &neo_hookean, ElementOrder::Tet10, Formulation::MeanDilatation, 2),
         ("Mooney–Rivlin", &mooney_rivlin, ElementOrder::Tet10, Formulation::Mixed, 2),
     ];
     let mut p1_mixed = Vec::new();
@@ -478,7 +546,7 @@ fn rubber_cylinder_twisted_90_degrees() {
         let reference = mu0 * (angle / height) * polar_moment(&mesh, height);
         let (asm, positions) = model(&mesh, order, formulation, material.clone());
         let (sol, torque) = twisted_cylinder(&asm, &positions, height, angle, 6);
-        let ratios = (formulation == Formulation::Mixed).then(|| {
+        let ratios = (formulation != Formulation::Displacement).then(|| {
             if name == "Neo-Hookean" {
                 volume_ratios(&mesh, &asm, &sol.positions, neohookean_pressure(lame))
             } else {
