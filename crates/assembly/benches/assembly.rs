@@ -1,6 +1,6 @@
 //! Assembly benchmarks on the course beam: per element and whole mesh, 4-node (P1) and
 //! 10-node (P2) tets, displacement and (Neo-Hookean) mixed formulations (for 10-node tets
-//! both the linear pressure with its bubble and the mean dilatation).
+//! both the mean dilatation and the linear pressure with its bubble).
 //!
 //! `cargo bench -p tetfem-assembly`; the whole-pipeline table at the three beam sizes
 //! comes from `bench/beam.sh`.
@@ -25,7 +25,7 @@ fn bench(c: &mut Criterion) {
             let mixed = [
                 (*name, m, 1, Formulation::Mixed),
                 (*name, m, 2, Formulation::Mixed),
-                (*name, m, 2, Formulation::MeanDilatation),
+                (*name, m, 2, Formulation::LinearPressure),
             ];
             plain.into_iter().chain(mixed.into_iter().filter(|c| c.0 == "neohookean"))
         });

@@ -238,15 +238,16 @@ impl Assembler {
     ///
     /// # Errors
     /// [`AssemblyError::MaterialAssignment`] if a material has no
-    /// [`volumetric_split`](Material::volumetric_split).
+    /// [`volumetric_split`](Material::volumetric_split), or for
+    /// [`Formulation::LinearPressure`] on 4-node tets.
     pub fn with_formulation(mut self, formulation: Formulation) -> Result<Self, AssemblyError> {
         if formulation == self.formulation() {
             return Ok(self);
         }
-        if formulation == Formulation::MeanDilatation && self.order() == ElementOrder::Tet4 {
+        if formulation == Formulation::LinearPressure && self.order() == ElementOrder::Tet4 {
             return Err(AssemblyError::MaterialAssignment {
-                reason: "the mean_dilatation formulation needs 10-node tets (a 4-node tet's volume change is \
-                         already constant); use mixed for 4-node tets"
+                reason: "the linear_pressure formulation needs 10-node tets (a 4-node tet has no room for a \
+                         linear pressure); use mixed for 4-node tets"
                     .into(),
             });
         }
@@ -682,8 +683,10 @@ impl Assembler {
                 let xe = Self::quadratic_positions(elements, x, e);
                 let (rest, split) = (&self.rest[e], self.split(mixed, e));
                 match mixed.formulation {
-                    Formulation::MeanDilatation => mixed::mean_dilatation_energy(rest, split, &xe, with_roundoff),
-                    _ => linear_pressure::energy(rest, split, &xe, &self.interior_load(e, t), with_roundoff),
+                    Formulation::LinearPressure => {
+                        linear_pressure::energy(rest, split, &xe, &self.interior_load(e, t), with_roundoff)
+                    }
+                    _ => mixed::mean_dilatation_energy(rest, split, &xe, with_roundoff),
                 }
             }),
             (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
@@ -704,8 +707,10 @@ impl Assembler {
                 let xe = Self::quadratic_positions(elements, x, e);
                 let (rest, split) = (&self.rest[e], self.split(mixed, e));
                 match mixed.formulation {
-                    Formulation::MeanDilatation => mixed::mean_dilatation_force(rest, split, &xe, fe),
-                    _ => linear_pressure::force(rest, split, &xe, &self.interior_load(e, t), fe),
+                    Formulation::LinearPressure => {
+                        linear_pressure::force(rest, split, &xe, &self.interior_load(e, t), fe)
+                    }
+                    _ => mixed::mean_dilatation_force(rest, split, &xe, fe),
                 }
             }),
             (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
@@ -755,8 +760,10 @@ impl Assembler {
                     let xe = Self::quadratic_positions(elements, x, e);
                     let (rest, split) = (&self.rest[e], self.split(mixed, e));
                     match mixed.formulation {
-                        Formulation::MeanDilatation => mixed::mean_dilatation_stiffness(rest, split, &xe, ke),
-                        _ => linear_pressure::stiffness(rest, split, &xe, &self.interior_load(e, t), ke),
+                        Formulation::LinearPressure => {
+                            linear_pressure::stiffness(rest, split, &xe, &self.interior_load(e, t), ke)
+                        }
+                        _ => mixed::mean_dilatation_stiffness(rest, split, &xe, ke),
                     }
                 })
                 .map_err(element_error),
@@ -815,12 +822,14 @@ impl Assembler {
                     let (rest, split) = (&self.rest[e], self.split(mixed, e));
                     let xe = Self::quadratic_positions(elements, x, e);
                     match mixed.formulation {
-                        Formulation::MeanDilatation => {
+                        Formulation::LinearPressure => {
+                            linear_pressure::pressure(rest, split, &xe, &self.interior_load(e, t))
+                        }
+                        _ => {
                             let u = &split.volumetric;
                             let delta = mixed::mean_volume_change(rest, u, &xe);
                             u.pressure(delta).map(|p| (p, u.energy(delta)))
                         }
-                        _ => linear_pressure::pressure(rest, split, &xe, &self.interior_load(e, t)),
                     }
                     .map_err(|err| element_error((e, err)))
                 })
@@ -836,9 +845,9 @@ impl Assembler {
     }
 
     /// Whether the elements have interior DOFs, condensed out of every vector and matrix:
-    /// the bubble of 10-node tets under [`Formulation::Mixed`].
+    /// the bubble of 10-node tets under [`Formulation::LinearPressure`].
     pub fn has_interior_dofs(&self) -> bool {
-        self.order() == ElementOrder::Tet10 && self.formulation() == Formulation::Mixed
+        self.order() == ElementOrder::Tet10 && self.formulation() == Formulation::LinearPressure
     }
 
     /// Sets the loads on the elements' interior DOFs at load factor 1: per element,
@@ -878,7 +887,7 @@ impl Assembler {
         let (Some(mixed), Topology::Quadratic { elements, .. }) = (&self.mixed, &self.topology) else {
             return Ok(None);
         };
-        if mixed.formulation != Formulation::Mixed {
+        if mixed.formulation != Formulation::LinearPressure {
             return Ok(None);
         }
         (0..self.tets.len())

@@ -7,13 +7,12 @@
 //! symmetric, positive definite wherever the material is stable, and checked against
 //! differences like the displacement kernels.
 //!
-//! - 10-node tets, [`Formulation::Mixed`]: a linear pressure per element with the
-//!   element's bubble (P2⁺–P1disc), in [`crate::linear_pressure`]'s kernels.
-//! - 10-node tets, [`Formulation::MeanDilatation`] (P2–P0, the mean-dilatation element):
+//! - 10-node tets, [`Formulation::Mixed`] (P2–P0, the mean-dilatation element):
 //!   E_e = Σ_q w_q Ψₛ(F_q) + V_e U(δ̄_e) with δ̄_e = (1/V_e) Σ_q w_q δ(F_q), the element's
 //!   mean volume change. Equivalent to a pressure and a volume ratio constant per
-//!   element, which is inf-sup stable with quadratic displacements; cheaper than the
-//!   linear pressure, but too soft in bending on a coarse mesh.
+//!   element, which is inf-sup stable with quadratic displacements.
+//! - 10-node tets, [`Formulation::LinearPressure`]: a linear pressure per element with the
+//!   element's bubble (P2⁺–P1disc), in [`crate::linear_pressure`]'s kernels.
 //! - 4-node tets (the averaged nodal volume tet of Bonet and Burton): each vertex a owns a
 //!   quarter of the rest volume of its tets, S_a/4 with S_a = Σ_{e∋a} V_e, and its
 //!   volume change δ̄_a = Σ_{e∋a} V_e δ(F_e) / S_a; E = Σ_e V_e Ψₛ(F_e) + Σ_a (S_a/4) U(δ̄_a).
@@ -38,29 +37,30 @@ pub enum Formulation {
     #[default]
     Displacement,
     /// The bulk part of the energy sees a volume change averaged over a patch: no
-    /// volumetric locking. 10-node tets: a linear pressure per element with the element's
-    /// bubble (P2⁺–P1disc), accurate in bending at one element through the depth; 4-node
-    /// tets: one volume per vertex (the averaged nodal volume tet). Every material must
-    /// have a [`VolumetricSplit`].
+    /// volumetric locking. 4-node tets: one volume per vertex (the averaged nodal volume
+    /// tet); 10-node tets: one per element (P2–P0, the mean-dilatation element). Every
+    /// material must have a [`VolumetricSplit`].
     Mixed,
-    /// 10-node tets only: one pressure per element (P2–P0, the mean-dilatation element).
-    /// About three times cheaper per element than [`Mixed`](Self::Mixed) and as free of
-    /// locking, but too soft in bending where there are few elements through the depth.
-    MeanDilatation,
+    /// 10-node tets only: a linear pressure per element with the element's bubble
+    /// (P2⁺–P1disc), condensed. Stiffer than [`Mixed`](Self::Mixed) where there is one
+    /// element through the depth of a bent part (6.5 % short of the converged deflection
+    /// where `Mixed` is 16 % over), about as accurate from two on, and 2–16 times dearer
+    /// per element.
+    LinearPressure,
 }
 
 impl Formulation {
-    /// The scene-file name: `displacement`, `mixed` or `mean_dilatation`.
+    /// The scene-file name: `displacement`, `mixed` or `linear_pressure`.
     pub fn name(self) -> &'static str {
         match self {
             Formulation::Displacement => "displacement",
             Formulation::Mixed => "mixed",
-            Formulation::MeanDilatation => "mean_dilatation",
+            Formulation::LinearPressure => "linear_pressure",
         }
     }
 
     /// Every formulation, in the order of the docs.
-    pub const ALL: [Formulation; 3] = [Formulation::Displacement, Formulation::Mixed, Formulation::MeanDilatation];
+    pub const ALL: [Formulation; 3] = [Formulation::Displacement, Formulation::Mixed, Formulation::LinearPressure];
 }
 
 /// The vertex volumes of the averaged nodal volume tet: one "volume node" per (vertex,

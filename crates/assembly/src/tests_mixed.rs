@@ -40,9 +40,9 @@ fn pairs(mesh: &TetMesh) -> Vec<(String, Assembler, Assembler)> {
         out.push((format!("{name}, 4-node"), p1(), p1().with_formulation(Formulation::Mixed).unwrap()));
         out.push((format!("{name}, 10-node"), p2(), p2().with_formulation(Formulation::Mixed).unwrap()));
         out.push((
-            format!("{name}, 10-node mean dilatation"),
+            format!("{name}, 10-node linear pressure"),
             p2(),
-            p2().with_formulation(Formulation::MeanDilatation).unwrap(),
+            p2().with_formulation(Formulation::LinearPressure).unwrap(),
         ));
     }
     out
@@ -251,7 +251,7 @@ fn interior_loads_are_consistent_and_self_equilibrated() {
     let (_, material) = mixed_materials().swap_remove(1);
     let mut asm = Assembler::quadratic(&mesh, &nodes, vec![material], vec![0; mesh.num_tets()])
         .unwrap()
-        .with_formulation(Formulation::Mixed)
+        .with_formulation(Formulation::LinearPressure)
         .unwrap();
     assert!(asm.has_interior_dofs());
     let mut loads = Vec::new();

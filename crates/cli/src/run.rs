@@ -858,10 +858,10 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
         "formulation: {}",
         match (setup.formulation, setup.quadratic.is_some()) {
             (tetfem_assembly::Formulation::Displacement, _) => "displacement",
-            (tetfem_assembly::Formulation::MeanDilatation, _) => {
-                "mean_dilatation (P2–P0: one mean volume change and pressure per element)"
+            (tetfem_assembly::Formulation::LinearPressure, _) => {
+                "linear_pressure (P2⁺–P1: a linear pressure and volume change per element, with the element's bubble)"
             }
-            (_, true) => "mixed (P2⁺–P1: a linear pressure and volume change per element, with the element's bubble)",
+            (_, true) => "mixed (P2–P0: one mean volume change and pressure per element)",
             (_, false) => "mixed (averaged nodal volume tets: one volume per vertex and material, two-ring pattern)",
         }
     );

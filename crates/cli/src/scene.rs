@@ -626,12 +626,12 @@ pub enum FormulationKind {
     /// Displacement only: each element's own volume change (locks as ν → 0.5).
     #[default]
     Displacement,
-    /// No volumetric locking: a volume change averaged per vertex (4-node tets), or a
-    /// linear pressure per element with the element's bubble (10-node tets).
+    /// No volumetric locking: a volume change averaged per vertex (4-node tets) or per
+    /// element (10-node tets).
     Mixed,
-    /// 10-node tets only: one pressure per element (P2–P0), cheaper than `mixed` and too
-    /// soft in bending on coarse meshes.
-    MeanDilatation,
+    /// 10-node tets only: a linear pressure per element with the element's bubble, for
+    /// one element through the depth of a bent part.
+    LinearPressure,
 }
 
 impl FormulationKind {
@@ -640,7 +640,7 @@ impl FormulationKind {
         match self {
             FormulationKind::Displacement => tetfem_assembly::Formulation::Displacement,
             FormulationKind::Mixed => tetfem_assembly::Formulation::Mixed,
-            FormulationKind::MeanDilatation => tetfem_assembly::Formulation::MeanDilatation,
+            FormulationKind::LinearPressure => tetfem_assembly::Formulation::LinearPressure,
         }
     }
 }
@@ -731,7 +731,7 @@ impl Choices for AnalysisModel {
 }
 
 impl Choices for FormulationKind {
-    const CHOICES: &'static str = "\"displacement\", \"mixed\" or \"mean_dilatation\"";
+    const CHOICES: &'static str = "\"displacement\", \"mixed\" or \"linear_pressure\"";
 }
 
 impl Choices for PredictorKind {

@@ -35,7 +35,8 @@ pub struct StudyArgs {
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..=2))]
     orders: Vec<u8>,
     /// Formulations to compare: displacement, mixed (locking-free near incompressibility),
-    /// mean-dilatation (10-node tets: one pressure per element) (default: the scene's).
+    /// linear-pressure (10-node tets: a linear pressure and a bubble per element) (default:
+    /// the scene's).
     #[arg(long, value_delimiter = ',', value_enum)]
     formulations: Vec<FormulationArg>,
     /// A node selection whose mean displacement is the quantity of interest (default: the
@@ -65,7 +66,7 @@ enum SolverArg {
 enum FormulationArg {
     Displacement,
     Mixed,
-    MeanDilatation,
+    LinearPressure,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -354,7 +355,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
             .map(|f| match f {
                 FormulationArg::Displacement => FormulationKind::Displacement,
                 FormulationArg::Mixed => FormulationKind::Mixed,
-                FormulationArg::MeanDilatation => FormulationKind::MeanDilatation,
+                FormulationArg::LinearPressure => FormulationKind::LinearPressure,
             })
             .collect()
     };
@@ -368,6 +369,10 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
             for &solver in &solvers {
                 for &order in &orders {
                     for &formulation in &formulations {
+                        if formulation == FormulationKind::LinearPressure && order == 1 {
+                            // A 10-node formulation only.
+                            continue;
+                        }
                         let mut name = match model {
                             AnalysisModel::Linear => "linear".to_string(),
                             AnalysisModel::Nonlinear if rtols.len() > 1 => format!("nonlinear rtol={rtol:e}"),

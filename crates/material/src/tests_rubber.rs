@@ -97,11 +97,10 @@ fn vec9(m: &Matrix3<f64>) -> SVector<f64, 9> {
 
 /// Fourth-order central difference of `g` along entry `n` of F: truncation O(h⁴) ≈ 1e-16
 /// relative and roundoff ε/h ≈ 1e-12 for h = 1e-4.
-fn derivative_along<T>(f: &Matrix3<f64>, n: usize, g: impl Fn(&Matrix3<f64>) -> T) -> T
+fn derivative_along<T>(f: &Matrix3<f64>, n: usize, h: f64, g: impl Fn(&Matrix3<f64>) -> T) -> T
 where
     T: Sub<Output = T> + Mul<f64, Output = T> + Add<Output = T>,
 {
-    let h = 1e-4;
     let at = |s: f64| {
         let mut fs = *f;
         fs.as_mut_slice()[n] += s * h;
@@ -111,18 +110,30 @@ where
 }
 
 /// Relative errors of P against differences of Ψ and of ∂P/∂F against differences of P.
+///
+/// Differences with steps 1e-5 to 3e-4, the best of them: a small step's error is the
+/// rounding of Ψ (or P) over h, a large one's the fourth-order truncation, which a stretch
+/// much smaller than the step's reach raises (Ogden with α = 12 and −1.5 at stretches 0.02
+/// to 2, J = 0.07: 1.4e-8 at 1e-4, 7e-10 at 3e-5); a wrong derivative is off at every
+/// step.
 fn derivative_errors(m: &dyn Material, f: &Matrix3<f64>) -> (f64, f64) {
     let (p, c) = m.stress_and_tangent(f).unwrap();
-    let mut p_fd = Matrix3::zeros();
-    let mut c_fd = Matrix9::zeros();
-    for n in 0..9 {
-        p_fd.as_mut_slice()[n] = derivative_along(f, n, |g| m.energy_density(g));
-        let dp = derivative_along(f, n, |g| m.first_piola(g).unwrap());
-        c_fd.column_mut(n).copy_from_slice(dp.as_slice());
-    }
     // Stress near rest is judged against the material's stress scale, not its own size.
     let scale = m.first_piola_derivative(&Matrix3::identity()).unwrap().norm();
-    ((p_fd - p).norm() / p.norm().max(1e-2 * scale), (c_fd - c).norm() / c.norm())
+    let errors = |h: f64| {
+        let mut p_fd = Matrix3::zeros();
+        let mut c_fd = Matrix9::zeros();
+        for n in 0..9 {
+            p_fd.as_mut_slice()[n] = derivative_along(f, n, h, |g| m.energy_density(g));
+            let dp = derivative_along(f, n, h, |g| m.first_piola(g).unwrap());
+            c_fd.column_mut(n).copy_from_slice(dp.as_slice());
+        }
+        ((p_fd - p).norm() / p.norm().max(1e-2 * scale), (c_fd - c).norm() / c.norm())
+    };
+    [1e-5, 3e-5, 1e-4, 3e-4]
+        .map(errors)
+        .iter()
+        .fold((f64::INFINITY, f64::INFINITY), |m, e| (m.0.min(e.0), m.1.min(e.1)))
 }
 
 /// The states where two or three principal stretches coincide, or nearly (1e-8 apart),

@@ -726,14 +726,15 @@ fn mixed_newton_converges_for_tip_loads_over_eight_orders_of_magnitude() {
     let mesh = box_mesh([5, 3, 3], h, BoxSplit::Conforming).unwrap();
     let lame = Lame::from_youngs_poisson(1e6, 0.4999).unwrap();
     let nodes = tetfem_mesh::QuadraticNodes::new(&mesh);
-    for order in [1, 2] {
+    use tetfem_assembly::Formulation;
+    for (order, formulation) in [(1, Formulation::Mixed), (2, Formulation::Mixed), (2, Formulation::LinearPressure)] {
         let build = |m: Arc<dyn tetfem_material::Material>| {
             let asm = if order == 1 {
                 Assembler::new(&mesh, m)
             } else {
                 Assembler::quadratic(&mesh, &nodes, vec![m], vec![0; mesh.num_tets()]).unwrap()
             };
-            asm.with_formulation(tetfem_assembly::Formulation::Mixed).unwrap()
+            asm.with_formulation(formulation).unwrap()
         };
         let asm = build(Arc::new(NeoHookean::new(lame)));
         let linear = build(Arc::new(tetfem_material::LinearElastic::new(lame)));
@@ -756,7 +757,7 @@ fn mixed_newton_converges_for_tip_loads_over_eight_orders_of_magnitude() {
             let force = 10f64.powi(k);
             let options = StaticOptions { load_steps: if force > 1.0 { 10 } else { 1 }, ..StaticOptions::default() };
             let sol = solve_newton(&asm, &dofs, &load(force), &options).unwrap();
-            assert!(sol.status.is_converged(), "order {order}, {force:e} N: {:?}", sol.status);
+            assert!(sol.status.is_converged(), "order {order} {formulation:?}, {force:e} N: {:?}", sol.status);
             let c = deflection(&sol.positions) / force;
             eprintln!(
                 "order {order}, {force:e} N: {} iterations, deflection {:.3e} m",

@@ -373,12 +373,11 @@ fn analysis(scene: &Scene, out: &mut Vec<Invalid>) {
             "must name \"linear\", \"nonlinear\" or both, each once",
         ));
     }
-    if a.formulation == crate::scene::FormulationKind::MeanDilatation && scene.mesh.order == 1 {
+    if a.formulation == crate::scene::FormulationKind::LinearPressure && scene.mesh.order == 1 {
         out.push(Invalid::new(
             &p("formulation"),
-            "\"mean_dilatation\"",
-            "needs 10-node tets ([mesh] order = 2): a 4-node tet's volume change is already one per element; \
-             \"mixed\" is the locking-free choice for 4-node tets",
+            "\"linear_pressure\"",
+            "needs 10-node tets ([mesh] order = 2); \"mixed\" is the locking-free choice for 4-node tets",
         ));
     }
     let nonlinear = models.contains(&AnalysisModel::Nonlinear);

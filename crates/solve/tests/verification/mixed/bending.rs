@@ -9,8 +9,8 @@ use super::*;
 /// Reference problem: the slender cantilever of cantilever.rs (L = 1, 0.1 × 0.1, tip shear
 /// P) at ν = 0.4999, linear elasticity, with m elements through the depth. The converged
 /// value is extrapolated (Richardson, from m = 1, 2, 4 at the observed rate) from each of
-/// the two 10-node mixed sequences, which converge from opposite sides: the linear
-/// pressure with its bubble from below, the mean dilatation from above. Their limits agree
+/// the two locking-free 10-node sequences, which converge from opposite sides: the linear
+/// pressure with its bubble from below, `mixed` (the mean dilatation) from above. Their limits agree
 /// to 0.01 %, and sit 1.8 % below Timoshenko's δ with ν = 0.4999, as a clamped 3D beam is
 /// a little stiffer than beam theory (0.8 % at ν = 0.3, more as the clamp holds the
 /// incompressible section's Poisson expansion).
@@ -23,7 +23,7 @@ fn cantilever_near_incompressible() {
     let mut runs = Vec::new();
     for (order, ms) in [(ElementOrder::Tet10, vec![1, 2, 4]), (ElementOrder::Tet4, vec![1, 2, 4, 8])] {
         for formulation in Formulation::ALL {
-            if formulation == Formulation::MeanDilatation && order == ElementOrder::Tet4 {
+            if formulation == Formulation::LinearPressure && order == ElementOrder::Tet4 {
                 continue;
             }
             for &m in &ms {
@@ -42,7 +42,7 @@ fn cantilever_near_incompressible() {
         let rho = (d[1] - d[0]) / (d[2] - d[1]);
         d[2] + (d[2] - d[1]) / (rho - 1.0)
     };
-    let (from_below, from_above) = (extrapolated(Formulation::Mixed), extrapolated(Formulation::MeanDilatation));
+    let (from_below, from_above) = (extrapolated(Formulation::LinearPressure), extrapolated(Formulation::Mixed));
     let reference = 0.5 * (from_below + from_above);
     eprintln!(
         "cantilever L = 1, 0.1 × 0.1, E = 1e6, ν = 0.4999, P = {p}: Timoshenko {beam:.6e}, converged {reference:.6e} \
@@ -64,7 +64,7 @@ fn cantilever_near_incompressible() {
     // The same beam at ν = 0.3, where nothing locks: how close quadratic tets come at one
     // element through the depth when incompressibility is not in the way.
     let compressible: Arc<dyn Material> = Arc::new(LinearElastic::new(lame(youngs, 0.3)));
-    let at_03: Vec<(Formulation, Vec<f64>)> = [Formulation::Displacement, Formulation::Mixed]
+    let at_03: Vec<(Formulation, Vec<f64>)> = [Formulation::Displacement, Formulation::LinearPressure]
         .into_iter()
         .map(|formulation| {
             let d = [1, 2, 4].map(|m| {
@@ -84,24 +84,28 @@ fn cantilever_near_incompressible() {
     // The two limits agree (measured 0.01 %), and the sequences bracket them.
     assert!((from_below - from_above).abs() < 1e-3 * reference, "{from_below:e} vs {from_above:e}");
     assert!(
-        deflection(ElementOrder::Tet10, Formulation::Mixed, 4) < reference
-            && deflection(ElementOrder::Tet10, Formulation::MeanDilatation, 4) > reference,
+        deflection(ElementOrder::Tet10, Formulation::LinearPressure, 4) < reference
+            && deflection(ElementOrder::Tet10, Formulation::Mixed, 4) > reference,
         "the 10-node mixed sequences do not bracket the converged value"
     );
     // The converged value against beam theory: within the 3 % a clamped 3D beam may differ.
     assert!((reference - beam).abs() < 0.03 * beam, "reference {reference:e}, Timoshenko {beam:e}");
     // Issue 11's target for 10-node mixed tets is 5 % at one element through the depth.
-    // Missed: the linear pressure with its bubble is 6.5 % stiff at m = 1 (the mean
-    // dilatation 16 % soft, the displacement formulation 11 % stiff), 2.4 % at m = 2. At
+    // Missed by both: the linear pressure with its bubble is 6.5 % stiff at m = 1 (`mixed`,
+    // the mean dilatation, 16 % soft, the displacement formulation 11 % stiff), 2.4 % at m = 2. At
     // ν = 0.3, where nothing locks, 10-node tets are 1.5 % short at m = 1: the rest is the
     // four pressure constraints per element on a mesh this coarse. Asserted: m = 1 within
     // 8 % and better than both other formulations, m = 2 within 3 %.
+    let linear = |m| error(ElementOrder::Tet10, Formulation::LinearPressure, m);
     let mixed = |m| error(ElementOrder::Tet10, Formulation::Mixed, m);
-    assert!(mixed(1) < 0.08, "10-node mixed, m = 1: {:.3}", mixed(1));
-    assert!(mixed(2) < 0.03, "10-node mixed, m = 2: {:.3}", mixed(2));
-    for other in [Formulation::Displacement, Formulation::MeanDilatation] {
-        assert!(mixed(1) < error(ElementOrder::Tet10, other, 1), "10-node mixed vs {other:?} at m = 1");
+    assert!(linear(1) < 0.08, "10-node linear pressure, m = 1: {:.3}", linear(1));
+    assert!(linear(2) < 0.03, "10-node linear pressure, m = 2: {:.3}", linear(2));
+    for other in [Formulation::Displacement, Formulation::Mixed] {
+        assert!(linear(1) < error(ElementOrder::Tet10, other, 1), "10-node linear pressure vs {other:?} at m = 1");
     }
+    // `mixed` (the mean dilatation) is the more accurate from two elements on: 1.8 % at
+    // m = 2, 0.2 % at m = 4 (16 % at m = 1). Asserted: m = 2 within 3 %, m = 4 within 1 %.
+    assert!(mixed(2) < 0.03 && mixed(4) < 0.01, "10-node mixed: {:.3}, {:.3}", mixed(2), mixed(4));
     // 4-node mixed tets converge monotonically (from below, locking in shear as they do at
     // ν = 0.3) and beat the displacement formulation at every level.
     let p1: Vec<f64> = [1, 2, 4, 8].iter().map(|&m| deflection(ElementOrder::Tet4, Formulation::Mixed, m)).collect();

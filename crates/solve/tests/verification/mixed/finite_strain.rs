@@ -113,7 +113,7 @@ fn volume_ratios(mesh: &TetMesh, asm: &Assembler, x: &[f64], pressure: impl Fn(f
             let own = mesh.tets().iter().map(|t| t.iter().map(|&v| pressure(vertex_j[v])).sum::<f64>() / 4.0).collect();
             (mesh.vertices().iter().copied().zip(vertex_j).collect(), j, Vec::new(), own)
         }
-        ElementOrder::Tet10 if asm.formulation() == Formulation::Mixed => {
+        ElementOrder::Tet10 if asm.formulation() == Formulation::LinearPressure => {
             // J̄ = 1 + θ with θ = M⁻¹ ∫ λ (J − 1) the L2 projection onto P1, J of the
             // quadratic field plus the bubble β N_int, on the 14-point rule; the element's
             // pressure is the mean of U'(1 + θ) (the projection keeps the mean).
@@ -301,7 +301,7 @@ fn neohookean_block_compressed_30_percent() {
     for ends in [Ends::Frictionless, Ends::Bonded] {
         for (order, n) in [(ElementOrder::Tet4, 6), (ElementOrder::Tet10, 4)] {
             for formulation in Formulation::ALL {
-                if formulation == Formulation::MeanDilatation && order == ElementOrder::Tet4 {
+                if formulation == Formulation::LinearPressure && order == ElementOrder::Tet4 {
                     continue;
                 }
                 let c = Compression::run(n, order, formulation, ends, lame, 1.0 - stretch, steps);
@@ -536,7 +536,7 @@ fn rubber_cylinder_twisted_90_degrees() {
         ("Neo-Hookean", &neo_hookean, ElementOrder::Tet4, Formulation::Mixed, 3),
         ("Neo-Hookean", &neo_hookean, ElementOrder::Tet4, Formulation::Displacement, 3),
         ("Neo-Hookean", &neo_hookean, ElementOrder::Tet10, Formulation::Mixed, 2),
-        ("Neo-Hookean", &neo_hookean, ElementOrder::Tet10, Formulation::MeanDilatation, 2),
+        ("Neo-Hookean", &neo_hookean, ElementOrder::Tet10, Formulation::LinearPressure, 2),
         ("Mooney–Rivlin", &mooney_rivlin, ElementOrder::Tet10, Formulation::Mixed, 2),
     ];
     let mut p1_mixed = Vec::new();

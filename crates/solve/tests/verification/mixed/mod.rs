@@ -195,7 +195,10 @@ fn run_studies(
     let mut keys = Vec::new();
     for &poisson in poissons {
         let lame = lame(1.0, poisson);
-        for formulation in [Formulation::Displacement, Formulation::Mixed] {
+        for formulation in Formulation::ALL {
+            if formulation == Formulation::LinearPressure && order == ElementOrder::Tet4 {
+                continue;
+            }
             cases.push(Case { formulation, material: Arc::new(LinearElastic::new(lame)), load_scale: lame.mu });
             keys.push((poisson, formulation));
         }
@@ -364,7 +367,8 @@ fn divergence_free_manufactured_solution_linear_elements() {
 }
 
 /// Reference problem: the divergence-free manufactured solutions with 10-node tets (P2–P0
-/// mean dilatation for `mixed`).
+/// mean dilatation for `mixed`; the linear pressure with its bubble, whose share of the
+/// body force goes to its interior DOFs, for `linear_pressure`).
 #[test]
 fn divergence_free_manufactured_solution_quadratic_elements() {
     let start = Instant::now();
@@ -377,18 +381,27 @@ fn divergence_free_manufactured_solution_quadratic_elements() {
     print_errors(ElementOrder::Tet10, &studies);
     print_cost(ElementOrder::Tet10, &studies, "clamped");
     let mixed = locking_ratios(&studies, "clamped", Formulation::Mixed);
+    let linear = locking_ratios(&studies, "clamped", Formulation::LinearPressure);
     let displacement = locking_ratios(&studies, "clamped", Formulation::Displacement);
-    eprintln!("H1 error at ν = 0.4999 ÷ at ν = 0.3, n = 3, 5, 9: displacement {displacement:.3?}, mixed {mixed:.3?}");
-    // The issue's target, on every mesh.
+    eprintln!(
+        "H1 error at ν = 0.4999 ÷ at ν = 0.3, n = 3, 5, 9: displacement {displacement:.3?}, mixed {mixed:.3?}, \
+         linear pressure {linear:.3?}"
+    );
+    // The issue's target, on every mesh, for both locking-free 10-node formulations.
     assert!(mixed.iter().all(|&r| r <= 1.5), "mixed 10-node tets lock: {mixed:?}");
+    assert!(linear.iter().all(|&r| r <= 1.5), "linear-pressure 10-node tets lock: {linear:?}");
     // Plain 10-node tets lock mildly (the issue's words): about 2.7× on the finest mesh;
     // 2× leaves room below that.
     assert!(*displacement.last().unwrap() > 2.0, "displacement 10-node tets: {displacement:?}");
     // Rates on the sliding field: on the clamped one (frequency 2π) n = 5 → 9 is not yet
     // asymptotic for any formulation, ν = 0.3 included (H1 1.46; 1.96 from n = 9 to 17,
     // measured once, too slow for the suite). P2 rates 3 and 2, thresholds 0.9×.
-    let (l2_rate, h1_rate) = last_rates(study(&studies, "sliding", 0.4999, Formulation::Mixed));
-    assert!(l2_rate >= 2.7, "L2 rate {l2_rate}");
-    assert!(h1_rate >= 1.8, "H1 rate {h1_rate}");
+    // The linear pressure's rates need the bubbles' share of the body force: without it
+    // they fell to 2.5 and 1.4 here.
+    for formulation in [Formulation::Mixed, Formulation::LinearPressure] {
+        let (l2_rate, h1_rate) = last_rates(study(&studies, "sliding", 0.4999, formulation));
+        assert!(l2_rate >= 2.7, "{formulation:?}: L2 rate {l2_rate}");
+        assert!(h1_rate >= 1.8, "{formulation:?}: H1 rate {h1_rate}");
+    }
     eprintln!("divergence_free_manufactured_solution_quadratic_elements: {:.2} s", start.elapsed().as_secs_f64());
 }
