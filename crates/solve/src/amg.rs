@@ -128,62 +128,76 @@ pub struct Multigrid {
     sizes: Vec<usize>,
 }
 
-/// y = A x, rows in parallel, each summed in order.
+/// Rows per parallel task of [`spmv`] (and the fewest of [`spgemm`]): enough work to
+/// amortize a task.
+const ROWS_PER_TASK: usize = 512;
+
+/// y = A x for CSR `a`, rows in parallel, each row summed in its stored order (so the bits
+/// do not depend on the thread count), on the raw CSR arrays.
 fn spmv(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
-    y.par_iter_mut().enumerate().for_each(|(i, yi)| {
-        let row = a.outer_view(i).expect("row in range");
-        *yi = row.iter().map(|(j, v)| v * x[j]).sum();
+    let (indptr, indices, data) = (a.indptr(), a.indices(), a.data());
+    let indptr = indptr.raw_storage();
+    y.par_chunks_mut(ROWS_PER_TASK).enumerate().for_each(|(c, ys)| {
+        for (k, yi) in ys.iter_mut().enumerate() {
+            let i = c * ROWS_PER_TASK + k;
+            let (lo, hi) = (indptr[i], indptr[i + 1]);
+            *yi = indices[lo..hi].iter().zip(&data[lo..hi]).fold(0.0, |s, (&j, v)| s + v * x[j]);
+        }
     });
 }
 
-/// C = A B for CSR matrices, row by row in parallel (Gustavson's algorithm): each row's
-/// sums run in the order of A's row, so the product is the same for any thread count.
+/// C = A B for CSR matrices, rows in parallel (Gustavson's algorithm): each row's sums run
+/// in the order of A's row, so the product is the same for any thread count. Each task
+/// fills one contiguous block of rows of the result with a dense accumulator of B's
+/// width; the blocks are concatenated.
 fn spgemm(a: &CsMat<f64>, b: &CsMat<f64>) -> CsMat<f64> {
     let (n, m) = (a.rows(), b.cols());
-    // A few chunks of rows per thread, each with one dense accumulator of B's width.
-    let chunk = (n / (4 * rayon::current_num_threads().max(1))).max(256);
+    let (a_ptr, a_idx, a_val) = (a.indptr(), a.indices(), a.data());
+    let (b_ptr, b_idx, b_val) = (b.indptr(), b.indices(), b.data());
+    let (a_ptr, b_ptr) = (a_ptr.raw_storage(), b_ptr.raw_storage());
+    // A few blocks per thread, each with its own dense accumulator (B's width).
+    let chunk = (n / (4 * rayon::current_num_threads().max(1))).max(ROWS_PER_TASK);
     let starts: Vec<usize> = (0..n).step_by(chunk).collect();
-    let rows: Vec<(Vec<usize>, Vec<f64>)> = starts
+    let blocks: Vec<(Vec<usize>, Vec<usize>, Vec<f64>)> = starts
         .par_iter()
         .map(|&start| {
             let (mut acc, mut seen) = (vec![0.0f64; m], vec![false; m]);
-            (start..(start + chunk).min(n))
-                .map(|i| {
-                    let mut cols = Vec::new();
-                    for (k, av) in a.outer_view(i).expect("row in range").iter() {
-                        for (j, bv) in b.outer_view(k).expect("row in range").iter() {
-                            if !seen[j] {
-                                seen[j] = true;
-                                cols.push(j);
-                            }
-                            acc[j] += av * bv;
+            let end = (start + chunk).min(n);
+            let (mut lengths, mut cols, mut vals) = (Vec::with_capacity(end - start), Vec::new(), Vec::new());
+            for i in start..end {
+                let first = cols.len();
+                for p in a_ptr[i]..a_ptr[i + 1] {
+                    let (k, av) = (a_idx[p], a_val[p]);
+                    for q in b_ptr[k]..b_ptr[k + 1] {
+                        let j = b_idx[q];
+                        if !seen[j] {
+                            seen[j] = true;
+                            cols.push(j);
                         }
+                        acc[j] += av * b_val[q];
                     }
-                    cols.sort_unstable();
-                    let vals = cols
-                        .iter()
-                        .map(|&j| {
-                            seen[j] = false;
-                            std::mem::take(&mut acc[j])
-                        })
-                        .collect();
-                    (cols, vals)
-                })
-                .collect::<Vec<_>>()
+                }
+                cols[first..].sort_unstable();
+                vals.extend(cols[first..].iter().map(|&j| {
+                    seen[j] = false;
+                    std::mem::take(&mut acc[j])
+                }));
+                lengths.push(cols.len() - first);
+            }
+            (lengths, cols, vals)
         })
-        .collect::<Vec<_>>()
-        .into_iter()
-        .flatten()
         .collect();
-    let nnz = rows.iter().map(|r| r.0.len()).sum();
+    let nnz = blocks.iter().map(|b| b.1.len()).sum();
     let mut indptr = Vec::with_capacity(n + 1);
     let mut indices = Vec::with_capacity(nnz);
     let mut data = Vec::with_capacity(nnz);
     indptr.push(0);
-    for (cols, vals) in rows {
+    for (lengths, cols, vals) in blocks {
+        for len in lengths {
+            indptr.push(indptr.last().expect("starts at 0") + len);
+        }
         indices.extend(cols);
         data.extend(vals);
-        indptr.push(indices.len());
     }
     CsMat::new((n, m), indptr, indices, data)
 }
@@ -339,6 +353,35 @@ fn tentative(a: &CsMat<f64>, nns: &NearNullSpace, strength: f64) -> Result<(CsMa
 /// One level's smoother data and transfers from its tentative prolongator, and the next
 /// level's operator: P = (I − ω D⁻¹A) T with ω = 4 / (3ρ(D⁻¹A)), which damps T's
 /// high-energy components, and Pᵀ A P.
+/// P = T − ω D⁻¹ (A T), in place in A T's arrays: T's pattern lies within A T's (A has
+/// its diagonal), so each row merges T's entries into A T's.
+fn smoothed(tentative: &CsMat<f64>, at: CsMat<f64>, inv_diag: &[f64], omega: f64) -> CsMat<f64> {
+    let shape = at.shape();
+    let (indptr, indices, mut data) = at.into_raw_storage();
+    let (t_ptr, t_idx, t_val) = (tentative.indptr(), tentative.indices(), tentative.data());
+    let t_ptr = t_ptr.raw_storage();
+    let mut rows: Vec<&mut [f64]> = Vec::with_capacity(shape.0);
+    let mut rest: &mut [f64] = &mut data;
+    for i in 0..shape.0 {
+        let (head, tail) = rest.split_at_mut(indptr[i + 1] - indptr[i]);
+        rows.push(head);
+        rest = tail;
+    }
+    rows.into_par_iter().enumerate().for_each(|(i, row)| {
+        let s = -omega * inv_diag[i];
+        row.iter_mut().for_each(|v| *v *= s);
+        let cols = &indices[indptr[i]..indptr[i + 1]];
+        let mut at_k = 0;
+        for q in t_ptr[i]..t_ptr[i + 1] {
+            while cols[at_k] < t_idx[q] {
+                at_k += 1;
+            }
+            row[at_k] += t_val[q];
+        }
+    });
+    CsMat::new(shape, indptr, indices, data)
+}
+
 fn galerkin(current: &CsMat<f64>, tentative: CsMat<f64>) -> Result<(Level, CsMat<f64>), SolveError> {
     let n = current.rows();
     let mut inv_diag = vec![0.0; n];
@@ -352,14 +395,7 @@ fn galerkin(current: &CsMat<f64>, tentative: CsMat<f64>) -> Result<(Level, CsMat
     let rho = spectral_radius(current, &inv_diag);
     let omega = 4.0 / (3.0 * rho);
     let at = spgemm(current, &tentative);
-    let mut scaled = at.clone();
-    let indptr = at.indptr().to_proper().into_owned();
-    let data = scaled.data_mut();
-    for i in 0..n {
-        let s = omega * inv_diag[i];
-        data[indptr[i]..indptr[i + 1]].iter_mut().for_each(|v| *v *= s);
-    }
-    let p = &tentative - &scaled;
+    let p = smoothed(&tentative, at, &inv_diag, omega);
     let pt: CsMat<f64> = p.transpose_view().to_csr();
     let ac = spgemm(&spgemm(&pt, current), &p);
     Ok((Level { inv_diag, rho, tentative, p, pt }, ac))
