@@ -397,7 +397,7 @@ fn galerkin(current: &CsMat<f64>, tentative: CsMat<f64>) -> Result<(Level, CsMat
     let at = spgemm(current, &tentative);
     let p = smoothed(&tentative, at, &inv_diag, omega);
     let pt: CsMat<f64> = p.transpose_view().to_csr();
-    let ac = spgemm(&spgemm(&pt, current), &p);
+    let ac = spgemm(&pt, &spgemm(current, &p));
     Ok((Level { inv_diag, rho, tentative, p, pt }, ac))
 }
 
