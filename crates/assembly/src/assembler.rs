@@ -12,6 +12,8 @@ use std::sync::Arc;
 use tetfem_material::{Material, MaterialError, VolumetricSplit};
 use tetfem_mesh::{QuadraticNodes, TetMesh};
 
+mod mass;
+
 /// Elements per task in the deterministic energy sum: chunk boundaries must not depend on
 /// the thread count.
 const ENERGY_CHUNK: usize = 4096;

@@ -87,6 +87,8 @@ pub enum AssemblyError {
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
+mod tests_mass;
+#[cfg(test)]
 mod tests_mixed;
 #[cfg(test)]
 mod tests_quadratic;

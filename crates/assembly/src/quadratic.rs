@@ -26,6 +26,19 @@ pub(crate) const POINTS: [[f64; 4]; 4] = [[QA, QB, QB, QB], [QB, QA, QB, QB], [Q
 /// The element's centroid, where stresses are reported.
 const CENTROID: [f64; 4] = [0.25; 4];
 
+/// The ten shape functions at barycentric point `l`: λ_i(2λ_i − 1) at corner i, 4λ_iλ_j
+/// at the node of edge ij.
+pub(crate) fn shape_functions(l: &[f64; 4]) -> [f64; NODES] {
+    let mut out = [0.0; NODES];
+    for i in 0..4 {
+        out[i] = l[i] * (2.0 * l[i] - 1.0);
+    }
+    for (k, [i, j]) in TET_EDGES.iter().enumerate() {
+        out[4 + k] = 4.0 * l[*i] * l[*j];
+    }
+    out
+}
+
 /// Gradients of the ten shape functions at barycentric point `l`.
 #[inline]
 pub(crate) fn grads(rest: &TetRest, l: &[f64; 4]) -> [Vector3<f64>; NODES] {

@@ -315,19 +315,37 @@ pub fn write_course_stl<W: Write + ?Sized>(
     positions: &[Vector3<f64>],
 ) -> io::Result<()> {
     check_corners(positions, tets.iter().map(|t| &t[..]), false)?;
+    // Every vertex appears in a dozen facets or more: its line is formatted once (the
+    // float formatting is what the writing costs), and the file assembled from the lines
+    // in blocks of tets.
+    let mut lines: Vec<usize> = Vec::with_capacity(positions.len() + 1);
+    let mut text = String::new();
+    for p in positions {
+        lines.push(text.len());
+        use std::fmt::Write as _;
+        writeln!(text, "vertex {:.6} {:.6} {:.6}", p.x, p.y, p.z).expect("writing to a String");
+    }
+    lines.push(text.len());
+    let line = |i: usize| -> io::Result<&[u8]> {
+        corner(positions, i)?;
+        Ok(&text.as_bytes()[lines[i]..lines[i + 1]])
+    };
     writeln!(w, "solid tet_mesh")?;
+    let mut block = Vec::with_capacity(1 << 16);
     for &[a, b, c, d] in tets {
         let v = [a, b, d, c];
         for facet in [[0, 1, 2], [1, 3, 2], [1, 0, 3], [0, 2, 3]] {
-            writeln!(w, "facet normal 0 0 0")?;
-            writeln!(w, "outer loop")?;
+            block.extend_from_slice(b"facet normal 0 0 0\nouter loop\n");
             for local in facet {
-                let p = corner(positions, v[local])?;
-                writeln!(w, "vertex {:.6} {:.6} {:.6}", p.x, p.y, p.z)?;
+                block.extend_from_slice(line(v[local])?);
             }
-            writeln!(w, "endloop")?;
-            writeln!(w, "endfacet")?;
+            block.extend_from_slice(b"endloop\nendfacet\n");
+        }
+        if block.len() >= 1 << 16 {
+            w.write_all(&block)?;
+            block.clear();
         }
     }
+    w.write_all(&block)?;
     writeln!(w, "endsolid")
 }
