@@ -72,6 +72,35 @@ impl StiffnessMatrix {
         }
         Ok(())
     }
+    /// Adds `scale · other` (a matrix of the same pattern, such as the
+    /// [mass matrix](Assembler::mass_matrix) of the same assembler): the tangent of an
+    /// implicit time step, K + s M.
+    ///
+    /// # Panics
+    /// If `other` has another pattern.
+    #[track_caller]
+    pub fn add_scaled(&mut self, other: &StiffnessMatrix, scale: f64) {
+        assert_eq!(self.pattern_id, other.pattern_id, "matrices of different patterns");
+        for (v, o) in self.matrix.data_mut().iter_mut().zip(other.matrix.data()) {
+            *v += scale * o;
+        }
+    }
+
+    /// Adds `scale · d[n]` to the three diagonal entries of each node n (a lumped mass).
+    ///
+    /// # Panics
+    /// If `d` does not have one entry per node.
+    #[track_caller]
+    pub fn add_node_diagonal(&mut self, d: &[f64], scale: f64) {
+        assert_eq!(3 * d.len(), self.matrix.rows(), "one value per node");
+        let indptr = self.matrix.indptr().to_proper().into_owned();
+        let indices = self.matrix.indices().to_vec();
+        let data = self.matrix.data_mut();
+        for (row, window) in indptr.windows(2).enumerate() {
+            let k = indices[window[0]..window[1]].binary_search(&row).expect("the pattern holds the diagonal");
+            data[window[0] + k] += scale * d[row / 3];
+        }
+    }
 }
 
 /// The error for a failed kernel of `element`.

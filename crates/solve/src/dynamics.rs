@@ -1,0 +1,320 @@
+//! Implicit time stepping as the minimization of an incremental potential: each step is a
+//! static problem for Newton, so its line search, inversion guard and linear solvers
+//! serve dynamics unchanged.
+//!
+//! With x̃ the position the step would reach without forces and s a scale set by the
+//! integrator and dt, the new position minimizes
+//!
+//!   Π(x) = s/2 (x − x̃)ᵀ M (x − x̃) + E(x) − f(t_{n+1})·x,
+//!
+//! whose stationarity is the integrator's equation of motion M (x − x̃) s = f + f_int(x):
+//!
+//! - backward Euler: x̃ = x_n + dt v_n, s = 1/dt²; v_{n+1} = (x_{n+1} − x_n)/dt. First
+//!   order, dissipative (a mode of frequency ω loses the factor (1 + ω²dt²)^(−1/2) of its
+//!   amplitude per step).
+//! - Newmark, β = 1/4, γ = 1/2 (average acceleration): x̃ = x_n + dt v_n + dt²/4 a_n,
+//!   s = 4/dt²; a_{n+1} = s (x_{n+1} − x̃), v_{n+1} = v_n + dt/2 (a_n + a_{n+1}). Second
+//!   order, conserves the energy of a linear system exactly, and keeps every mode's
+//!   amplitude (its frequency becomes 2/dt · atan(ω dt/2)).
+//! - BDF2: x̃ = 4/3 x_n − 1/3 x_{n−1} + 2dt/3 (4/3 v_n − 1/3 v_{n−1}), s = 9/(4dt²);
+//!   v_{n+1} = (3x_{n+1} − 4x_n + x_{n−1})/(2dt). Second order, mildly dissipative; its
+//!   first step is backward Euler's.
+
+use crate::outcome::StaticSolution;
+use crate::problem::{Problem, ENERGY_ROUNDOFF};
+use crate::{newton, Cholesky, NewtonOptions, Ordering, SolveError, SymmetricSolver};
+use tetfem_assembly::{Assembler, AssemblyError, DofMap, StiffnessMatrix};
+
+/// The mass a step uses.
+#[derive(Debug, Clone)]
+pub enum Mass {
+    /// The consistent mass matrix ([`Assembler::mass_matrix`]).
+    Consistent(StiffnessMatrix),
+    /// One mass per node ([`Assembler::lumped_masses`]).
+    Lumped(Vec<f64>),
+}
+
+impl Mass {
+    /// y = M x, all DOFs.
+    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+        match self {
+            Mass::Consistent(m) => {
+                let m = m.as_csmat();
+                for (i, row) in m.outer_iterator().enumerate() {
+                    y[i] = row.iter().fold(0.0, |s, (j, v)| s + v * x[j]);
+                }
+            }
+            Mass::Lumped(d) => {
+                for (i, (yi, xi)) in y.iter_mut().zip(x).enumerate() {
+                    *yi = d[i / 3] * xi;
+                }
+            }
+        }
+    }
+
+    /// ½ xᵀ M x.
+    pub fn kinetic(&self, v: &[f64]) -> f64 {
+        let mut mv = vec![0.0; v.len()];
+        self.apply(v, &mut mv);
+        0.5 * mv.iter().zip(v).fold(0.0, |s, (a, b)| s + a * b)
+    }
+}
+
+/// The time integrators.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Integrator {
+    /// Backward (implicit) Euler: first order, dissipative.
+    BackwardEuler,
+    /// Newmark's average acceleration (β = 1/4, γ = 1/2): second order, energy-conserving
+    /// for linear systems.
+    #[default]
+    Newmark,
+    /// The second-order backward differentiation formula, started by backward Euler.
+    Bdf2,
+}
+
+/// Where a motion is: positions, velocities and accelerations at one time (all DOFs),
+/// and for BDF2 the step before.
+#[derive(Debug, Clone)]
+pub struct MotionState {
+    /// The time, s.
+    pub time: f64,
+    /// Positions x.
+    pub positions: Vec<f64>,
+    /// Velocities v.
+    pub velocities: Vec<f64>,
+    /// Accelerations a (Newmark's; zero for the other integrators until they step).
+    pub accelerations: Vec<f64>,
+    /// Positions and velocities one step earlier (BDF2), if any.
+    previous: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl MotionState {
+    /// At rest positions `x0` with velocities `v0`; Newmark's first acceleration solves
+    /// M a₀ = f₀ + f_int(x₀) (see [`TimeStepper::new`]).
+    pub fn new(time: f64, positions: Vec<f64>, velocities: Vec<f64>) -> Self {
+        let n = positions.len();
+        MotionState { time, positions, velocities, accelerations: vec![0.0; n], previous: None }
+    }
+}
+
+/// One implicit step's incremental potential, as a [`Problem`] for Newton: the step
+/// starts at `start` (its "rest" positions, from which the fixed DOFs' prescribed
+/// increments are measured).
+struct Step<'a> {
+    asm: &'a Assembler,
+    dofs: DofMap,
+    mass: &'a Mass,
+    start: Vec<f64>,
+    target: Vec<f64>,
+    scale: f64,
+    f_ext: &'a [f64],
+    load_norm: f64,
+    scratch: Vec<f64>,
+}
+
+impl Step<'_> {
+    /// s M (x − x̃) into `out`.
+    fn inertia(&self, x: &[f64], out: &mut [f64]) {
+        let d: Vec<f64> = x.iter().zip(&self.target).map(|(a, b)| a - b).collect();
+        self.mass.apply(&d, out);
+        out.iter_mut().for_each(|v| *v *= self.scale);
+    }
+}
+
+impl Problem for Step<'_> {
+    fn dofs(&self) -> &DofMap {
+        &self.dofs
+    }
+
+    fn rest_positions(&self) -> &[f64] {
+        &self.start
+    }
+
+    fn load_norm(&self) -> f64 {
+        self.load_norm
+    }
+
+    fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64) {
+        let (e, e_roundoff) = self.asm.energy_and_roundoff_at(x, t);
+        let w = t * x.iter().zip(&self.start).zip(self.f_ext).fold(0.0, |s, ((x, x0), f)| s + f * (x - x0));
+        let d: Vec<f64> = x.iter().zip(&self.target).map(|(a, b)| a - b).collect();
+        let inertia = self.scale * self.mass.kinetic(&d);
+        let total = e - w + inertia;
+        (total, e_roundoff + ENERGY_ROUNDOFF * (e.abs() + w.abs() + inertia.abs()))
+    }
+
+    fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {
+        self.asm.force_at(x, t, out)?;
+        let mut inertia = std::mem::take(&mut self.scratch);
+        self.inertia(x, &mut inertia);
+        for ((o, f), m) in out.iter_mut().zip(self.f_ext).zip(&inertia) {
+            *o += t * f - m;
+        }
+        self.scratch = inertia;
+        Ok(())
+    }
+
+    fn new_tangent(&self) -> StiffnessMatrix {
+        self.asm.new_stiffness()
+    }
+
+    fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
+        self.asm.stiffness_at(x, t, k)?;
+        match self.mass {
+            Mass::Consistent(m) => k.add_scaled(m, self.scale),
+            Mass::Lumped(d) => k.add_node_diagonal(d, self.scale),
+        }
+        Ok(())
+    }
+
+    fn min_jacobian(&self, x: &[f64]) -> (f64, usize) {
+        self.asm.min_jacobian(x)
+    }
+}
+
+/// Steps a motion of the assembler's body with one integrator and a fixed dt.
+pub struct TimeStepper<'a> {
+    asm: &'a Assembler,
+    mass: &'a Mass,
+    dofs: &'a DofMap,
+    integrator: Integrator,
+    dt: f64,
+    newton: NewtonOptions,
+}
+
+impl<'a> TimeStepper<'a> {
+    /// A stepper for the body of `asm` with `mass`, the fixes of `dofs` (their prescribed
+    /// positions held at every step), `integrator` and step `dt` (s), each step solved by
+    /// Newton with `newton`'s options.
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidMatrix`] for a step that is not positive and finite.
+    pub fn new(
+        asm: &'a Assembler,
+        mass: &'a Mass,
+        dofs: &'a DofMap,
+        integrator: Integrator,
+        dt: f64,
+        newton: NewtonOptions,
+    ) -> Result<Self, SolveError> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(SolveError::InvalidMatrix { reason: format!("time step dt = {dt} must be positive") });
+        }
+        Ok(TimeStepper { asm, mass, dofs, integrator, dt, newton })
+    }
+
+    /// Newmark's starting acceleration a₀ = M⁻¹ (f₀ + f_int(x₀)) on the free DOFs (zero on
+    /// fixed ones), with the lumped mass directly and the consistent one by a sparse
+    /// Cholesky factorization; nothing for the other integrators.
+    ///
+    /// # Errors
+    /// The assembly's error at an inadmissible x₀; the factorization's.
+    pub fn start(&self, state: &mut MotionState, f_ext: &[f64]) -> Result<(), SolveError> {
+        if self.integrator != Integrator::Newmark {
+            return Ok(());
+        }
+        let n = self.asm.num_dofs();
+        let mut r = vec![0.0; n];
+        self.asm.force(&state.positions, &mut r)?;
+        r.iter_mut().zip(f_ext).for_each(|(r, f)| *r += f);
+        let free = self.dofs.free_dofs();
+        let mut a = vec![0.0; n];
+        match self.mass {
+            Mass::Lumped(d) => free.iter().for_each(|&i| a[i] = r[i] / d[i / 3]),
+            Mass::Consistent(m) => {
+                let reduced = tetfem_assembly::ReducedMatrix::new(m, self.dofs);
+                let mut rhs: Vec<f64> = free.iter().map(|&i| r[i]).collect();
+                let mut chol = Cholesky::analyze(reduced.as_csmat(), Ordering::Auto)?;
+                chol.factor(reduced.as_csmat())?;
+                chol.solve_in_place(&mut rhs);
+                free.iter().zip(rhs).for_each(|(&i, v)| a[i] = v);
+            }
+        }
+        state.accelerations = a;
+        Ok(())
+    }
+
+    /// One step from `state` under the load `f_ext` at the step's end (all DOFs): Newton
+    /// on the incremental potential, then the integrator's velocity (and acceleration)
+    /// update. Returns Newton's solution; `state` advances only when it converged.
+    ///
+    /// # Errors
+    /// Newton's.
+    pub fn step(
+        &self,
+        state: &mut MotionState,
+        f_ext: &[f64],
+        solver: &mut dyn SymmetricSolver,
+    ) -> Result<StaticSolution, SolveError> {
+        let dt = self.dt;
+        let (x, v, a) = (&state.positions, &state.velocities, &state.accelerations);
+        let bdf2 = self.integrator == Integrator::Bdf2 && state.previous.is_some();
+        let (target, scale): (Vec<f64>, f64) = match self.integrator {
+            Integrator::Newmark => {
+                ((0..x.len()).map(|i| x[i] + dt * v[i] + 0.25 * dt * dt * a[i]).collect(), 4.0 / (dt * dt))
+            }
+            Integrator::Bdf2 if bdf2 => {
+                let (xp, vp) = state.previous.as_ref().expect("checked");
+                let target = (0..x.len())
+                    .map(|i| (4.0 * x[i] - xp[i]) / 3.0 + 2.0 * dt / 3.0 * (4.0 * v[i] - vp[i]) / 3.0)
+                    .collect();
+                (target, 9.0 / (4.0 * dt * dt))
+            }
+            Integrator::BackwardEuler | Integrator::Bdf2 => {
+                ((0..x.len()).map(|i| x[i] + dt * v[i]).collect(), 1.0 / (dt * dt))
+            }
+        };
+        // The fixes hold their prescribed positions: zero increments from where the step
+        // starts (whose fixed DOFs already sit there).
+        let fixed: Vec<(usize, f64)> = (0..x.len())
+            .filter(|&d| self.dofs.is_fixed(d))
+            .map(|d| (d, self.asm.rest_positions()[d] + self.dofs.prescribed()[d] - x[d]))
+            .collect();
+        let dofs = DofMap::new(x.len(), fixed)?;
+        let mut problem = Step {
+            asm: self.asm,
+            dofs,
+            mass: self.mass,
+            start: x.clone(),
+            target,
+            scale,
+            f_ext,
+            load_norm: 0.0,
+            scratch: vec![0.0; x.len()],
+        };
+        // Newton's tolerance is relative to the step's own out-of-balance force at its
+        // start (inertia included), not the load alone, which may be zero (free vibration).
+        let mut r0 = vec![0.0; x.len()];
+        problem.residual(&problem.start.clone(), 1.0, &mut r0)?;
+        let free = problem.dofs.free_dofs();
+        let norm = |v: &[f64]| free.iter().map(|&d| v[d] * v[d]).sum::<f64>().sqrt();
+        problem.load_norm = norm(&r0).max(norm(f_ext)).max(f64::MIN_POSITIVE);
+        let solution = newton(&mut problem, solver, &self.newton)?;
+        if !solution.status.is_converged() {
+            return Ok(solution);
+        }
+        let xn = &solution.positions;
+        let (xo, vo) = (std::mem::take(&mut state.positions), std::mem::take(&mut state.velocities));
+        match self.integrator {
+            Integrator::Newmark => {
+                let an: Vec<f64> = (0..xn.len()).map(|i| scale * (xn[i] - problem.target[i])).collect();
+                state.velocities = (0..xn.len()).map(|i| vo[i] + 0.5 * dt * (state.accelerations[i] + an[i])).collect();
+                state.accelerations = an;
+            }
+            Integrator::Bdf2 if bdf2 => {
+                let (xp, _) = state.previous.as_ref().expect("checked");
+                state.velocities = (0..xn.len()).map(|i| (3.0 * xn[i] - 4.0 * xo[i] + xp[i]) / (2.0 * dt)).collect();
+            }
+            Integrator::BackwardEuler | Integrator::Bdf2 => {
+                state.velocities = (0..xn.len()).map(|i| (xn[i] - xo[i]) / dt).collect();
+            }
+        }
+        if self.integrator == Integrator::Bdf2 {
+            state.previous = Some((xo, vo));
+        }
+        state.positions = xn.clone();
+        state.time += dt;
+        Ok(solution)
+    }
+}

@@ -1,0 +1,209 @@
+//! Implicit time stepping against the closed forms of a linear system's vibration mode:
+//! started in its lowest mode, the body must follow each integrator's scalar recurrence
+//! for that mode (the modes decouple exactly), and Newmark must keep the energy.
+
+use nalgebra::{DMatrix, DVector};
+use std::f64::consts::PI;
+use std::sync::Arc;
+use tetfem_assembly::{Assembler, DofMap, ReducedMatrix};
+use tetfem_material::{Lame, LinearElastic};
+use tetfem_mesh::{box_mesh, BoxSplit};
+use tetfem_solve::{DirectSolver, Integrator, Mass, MotionState, NewtonOptions, Ordering, TimeStepper};
+
+/// A bar 0.3 × 0.1 × 0.1 m clamped at x = 0, E = 1 MPa, ν = 0.3, ρ = 1000 kg/m³.
+fn bar() -> (Assembler, DofMap, Vec<f64>) {
+    let mesh = box_mesh([4, 2, 2], 0.1, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(Lame::from_youngs_poisson(1e6, 0.3).unwrap())));
+    let x0 = asm.rest_positions().to_vec();
+    let dofs =
+        DofMap::new(asm.num_dofs(), (0..asm.num_dofs()).filter(|&d| x0[d - d % 3] == 0.0).map(|d| (d, 0.0))).unwrap();
+    let rho = vec![1000.0; asm.num_elements()];
+    (asm, dofs, rho)
+}
+
+fn dense(m: &sprs::CsMat<f64>) -> DMatrix<f64> {
+    let mut d = DMatrix::zeros(m.rows(), m.cols());
+    for (i, row) in m.outer_iterator().enumerate() {
+        for (j, v) in row.iter() {
+            d[(i, j)] = *v;
+        }
+    }
+    d
+}
+
+/// The lowest mode of K φ = ω² M φ on the free DOFs: (ω, φ with φᵀMφ = 1).
+fn lowest_mode(k: &DMatrix<f64>, m: &DMatrix<f64>) -> (f64, DVector<f64>) {
+    let l = m.clone().cholesky().unwrap().l();
+    let linv = l.clone().try_inverse().unwrap();
+    let a = &linv * k * linv.transpose();
+    let eig = (0.5 * (&a + a.transpose())).symmetric_eigen();
+    let (i, lambda) =
+        eig.eigenvalues.iter().enumerate().fold((0, f64::INFINITY), |b, (i, &v)| if v < b.1 { (i, v) } else { b });
+    let phi = linv.transpose() * eig.eigenvectors.column(i);
+    (lambda.sqrt(), phi)
+}
+
+/// The mode's amplitude in a free-DOF vector (M-orthogonal projection) and what is left.
+fn project(u: &DVector<f64>, phi: &DVector<f64>, m: &DMatrix<f64>) -> (f64, f64) {
+    let q = (phi.transpose() * m * u)[0];
+    (q, (u - phi * q).norm())
+}
+
+/// Each integrator's own recurrence for one mode ẍ = −ω² x, written from its definition:
+/// positions q and velocities p from (q₀, 0), `steps` steps of `dt`.
+fn scalar_recurrence(integrator: Integrator, omega: f64, dt: f64, q0: f64, steps: usize) -> Vec<f64> {
+    let w2 = omega * omega;
+    let mut out = vec![q0];
+    let (mut q, mut p, mut a) = (q0, 0.0, -w2 * q0);
+    let (mut q_prev, mut p_prev) = (f64::NAN, f64::NAN);
+    for n in 0..steps {
+        let (qn, pn) = match integrator {
+            // q' = q + dt p', p' = p − dt ω² q'.
+            Integrator::BackwardEuler => {
+                let qn = (q + dt * p) / (1.0 + dt * dt * w2);
+                (qn, (qn - q) / dt)
+            }
+            Integrator::Bdf2 if n == 0 => {
+                let qn = (q + dt * p) / (1.0 + dt * dt * w2);
+                (qn, (qn - q) / dt)
+            }
+            // p' = (3q' − 4q + q₋)/(2dt), (3p' − 4p + p₋)/(2dt) = −ω² q': linear in q'.
+            Integrator::Bdf2 => {
+                let c = 2.0 * dt;
+                // 3/c (3q' − 4q + q₋)/c − (4p − p₋)/c = −ω² q'
+                let qn = ((3.0 * (4.0 * q - q_prev)) / (c * c) + (4.0 * p - p_prev) / c) / (9.0 / (c * c) + w2);
+                (qn, (3.0 * qn - 4.0 * q + q_prev) / c)
+            }
+            // q' = q + dt p + dt²/4 (a + a'), a' = −ω² q', p' = p + dt/2 (a + a').
+            Integrator::Newmark => {
+                let qn = (q + dt * p + 0.25 * dt * dt * a) / (1.0 + 0.25 * dt * dt * w2);
+                let an = -w2 * qn;
+                let pn = p + 0.5 * dt * (a + an);
+                a = an;
+                (qn, pn)
+            }
+        };
+        (q_prev, p_prev) = (q, p);
+        (q, p) = (qn, pn);
+        out.push(q);
+    }
+    out
+}
+
+/// Started in the lowest mode at rest, the body follows each integrator's scalar
+/// recurrence for that mode to 1e-9 of the amplitude, nothing leaks into other modes, and
+/// Newmark's amplitude is its closed form amp · cos(Ω n dt) with Ω = 2/dt · atan(ω dt/2)
+/// while its energy ½vᵀMv + ½uᵀKu stays constant to 1e-10.
+#[test]
+fn a_vibration_mode_follows_each_integrators_recurrence() {
+    let (asm, dofs, rho) = bar();
+    let mass = Mass::Consistent(asm.mass_matrix(&rho));
+    let Mass::Consistent(mm) = &mass else { unreachable!() };
+    let mut k = asm.new_stiffness();
+    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+    let (kd, md) = (dense(ReducedMatrix::new(&k, &dofs).as_csmat()), dense(ReducedMatrix::new(mm, &dofs).as_csmat()));
+    let (omega, phi) = lowest_mode(&kd, &md);
+    let period = 2.0 * PI / omega;
+    let free = dofs.free_dofs();
+    let amp = 1e-3;
+    let steps = 40;
+    let dt = period / 20.0;
+    eprintln!("lowest mode ω = {omega:.6e} rad/s (period {period:.4e} s), dt = T/20, {steps} steps");
+    for integrator in [Integrator::BackwardEuler, Integrator::Newmark, Integrator::Bdf2] {
+        let mut x = asm.rest_positions().to_vec();
+        for (i, &d) in free.iter().enumerate() {
+            x[d] += amp * phi[i];
+        }
+        let mut state = MotionState::new(0.0, x, vec![0.0; asm.num_dofs()]);
+        let stepper = TimeStepper::new(&asm, &mass, &dofs, integrator, dt, NewtonOptions::default()).unwrap();
+        let f = vec![0.0; asm.num_dofs()];
+        stepper.start(&mut state, &f).unwrap();
+        let expected = scalar_recurrence(integrator, omega, dt, amp, steps);
+        let energy = |s: &MotionState| {
+            let u = DVector::from_iterator(free.len(), free.iter().map(|&d| s.positions[d] - asm.rest_positions()[d]));
+            let v = DVector::from_iterator(free.len(), free.iter().map(|&d| s.velocities[d]));
+            0.5 * (v.transpose() * &md * &v)[0] + 0.5 * (u.transpose() * &kd * &u)[0]
+        };
+        let e0 = energy(&state);
+        let mut solver = DirectSolver::new(Ordering::Auto);
+        let (mut worst, mut leak, mut drift) = (0.0f64, 0.0f64, 0.0f64);
+        for n in 1..=steps {
+            let sol = stepper.step(&mut state, &f, &mut solver).unwrap();
+            assert!(sol.status.is_converged(), "{integrator:?} step {n}: {:?}", sol.status);
+            let u =
+                DVector::from_iterator(free.len(), free.iter().map(|&d| state.positions[d] - asm.rest_positions()[d]));
+            let (q, rest) = project(&u, &phi, &md);
+            worst = worst.max((q - expected[n]).abs() / amp);
+            leak = leak.max(rest / (amp * phi.norm()));
+            drift = drift.max((energy(&state) - e0).abs() / e0);
+            if integrator == Integrator::Newmark {
+                let big_omega = 2.0 / dt * (omega * dt / 2.0).atan();
+                let closed = amp * (big_omega * n as f64 * dt).cos();
+                assert!((q - closed).abs() < 1e-9 * amp, "Newmark step {n}: {q:e} vs amp cos(Ω t) {closed:e}");
+            }
+        }
+        eprintln!(
+            "{integrator:?}: amplitude after {steps} steps {:.6} of the start, off its recurrence by {worst:.1e}, \
+             leak {leak:.1e}, energy drift {drift:.1e}",
+            expected[steps] / amp
+        );
+        assert!(worst < 1e-9, "{integrator:?}: off the recurrence by {worst:e} of the amplitude");
+        assert!(leak < 1e-9, "{integrator:?}: {leak:e} of the amplitude in other modes");
+        match integrator {
+            Integrator::Newmark => assert!(drift < 1e-10, "Newmark energy drift {drift:e}"),
+            // Backward Euler turns the mode's (ωq, p) by atan(ω dt) and shrinks it by
+            // (1 + ω²dt²)^(−1/2) per step: the energy ½(p² + ω²q²) by exactly 1/(1 + ω²dt²).
+            Integrator::BackwardEuler => {
+                let closed = e0 * (1.0 + omega * omega * dt * dt).powi(-(steps as i32));
+                assert!(
+                    (energy(&state) - closed).abs() < 1e-9 * e0,
+                    "backward Euler energy {:e} vs {closed:e}",
+                    energy(&state)
+                );
+            }
+            Integrator::Bdf2 => assert!(energy(&state) < e0, "BDF2 gains energy"),
+        }
+    }
+}
+
+/// With the lumped mass (row sums for 4-node tets) Newmark still conserves the energy of
+/// the linear system it integrates, ½vᵀM_L v + ½uᵀKu, from a general start.
+#[test]
+fn newmark_conserves_the_energy_with_a_lumped_mass() {
+    let (asm, dofs, rho) = bar();
+    let lumped = asm.lumped_masses(&rho);
+    let mass = Mass::Lumped(lumped);
+    let mut k = asm.new_stiffness();
+    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+    let kd = dense(ReducedMatrix::new(&k, &dofs).as_csmat());
+    let free = dofs.free_dofs();
+    let x0 = asm.rest_positions().to_vec();
+    // A bend of the bar, and a twist rate.
+    let mut x = x0.clone();
+    let mut v = vec![0.0; x.len()];
+    for &d in free {
+        let p = &x0[d - d % 3..d - d % 3 + 3];
+        if d % 3 == 2 {
+            x[d] += 1e-3 * p[0] * p[0];
+        }
+        if d % 3 == 1 {
+            v[d] = -0.01 * (p[2] - 0.05);
+        }
+    }
+    let mut state = MotionState::new(0.0, x, v);
+    let stepper = TimeStepper::new(&asm, &mass, &dofs, Integrator::Newmark, 2e-3, NewtonOptions::default()).unwrap();
+    let f = vec![0.0; asm.num_dofs()];
+    stepper.start(&mut state, &f).unwrap();
+    let energy = |s: &MotionState| {
+        let u = DVector::from_iterator(free.len(), free.iter().map(|&d| s.positions[d] - x0[d]));
+        mass.kinetic(&s.velocities) + 0.5 * (u.transpose() * &kd * &u)[0]
+    };
+    let e0 = energy(&state);
+    let mut solver = DirectSolver::new(Ordering::Auto);
+    for n in 0..50 {
+        let sol = stepper.step(&mut state, &f, &mut solver).unwrap();
+        assert!(sol.status.is_converged(), "step {n}");
+        let drift = (energy(&state) - e0).abs() / e0;
+        assert!(drift < 1e-10, "step {n}: energy drift {drift:e}");
+    }
+}
