@@ -880,3 +880,36 @@ fn exact_follower_tangent_with_lu_converges_in_fewer_iterations() {
     let (u_sym, u_lu) = (f(&a["max_displacement_m"]), f(&b["max_displacement_m"]));
     assert!((u_sym - u_lu).abs() < 1e-8 * u_sym, "{u_sym} vs {u_lu}");
 }
+
+/// The swaying jelly (`data/scenes/jelly_sway.toml`): every step converges, the series and
+/// the energy table are written, and the energy balance kinetic + elastic − work holds
+/// to 0.5 % of the energy moved (measured 0.06 %; Newmark conserves it only for linear systems); linearized,
+/// it holds to roundoff. A static scene writes none of it.
+#[test]
+fn a_motion_writes_its_series_and_keeps_its_energy_balance() {
+    for (tag, edit) in [("nonlinear", None), ("linear", Some(("model = \"nonlinear\"", "model = \"linear\"")))] {
+        let (dir, s) = run_edited("jelly_sway.toml", tag, |t| match edit {
+            Some((from, to)) => t.replace(from, to),
+            None => t,
+        });
+        let a = &s["analyses"][0];
+        assert_eq!(a["dynamics"]["steps_done"], 80, "{tag}: {a}");
+        assert!((f(&a["dynamics"]["time_reached_s"]) - 0.4).abs() < 1e-9, "{tag}");
+        for n in [0, 10, 40, 80] {
+            assert!(dir.join(format!("result_{n:05}.vtu")).exists(), "{tag}: step {n} not written");
+        }
+        let pvd = std::fs::read_to_string(dir.join("result.pvd")).unwrap();
+        assert_eq!(pvd.matches("<DataSet").count(), 9, "{tag}: {pvd}");
+        let csv = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
+        let rows: Vec<Vec<f64>> =
+            csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+        assert_eq!(rows.len(), 81);
+        let moved = rows.iter().map(|r| r[2] + r[3]).fold(0.0, f64::max);
+        let worst = rows.iter().map(|r| r[5].abs()).fold(0.0, f64::max);
+        let bound = if tag == "linear" { 1e-9 } else { 5e-3 };
+        assert!(moved > 0.0 && worst < bound * moved, "{tag}: balance off by {worst:e} of {moved:e}");
+        assert!(rows.iter().skip(1).all(|r| r[6] >= 1.0), "{tag}: a step without a Newton iteration");
+    }
+    let (dir, _) = run_scene("block_gravity.toml");
+    assert!(!dir.join("energy.csv").exists() && !dir.join("result.pvd").exists(), "a static scene writes a series");
+}

@@ -94,6 +94,8 @@ fn check_and_run_refuse_each_bad_value_alike() {
                  "\"displacement\", \"mixed\" or \"linear_pressure\""], vec![]),
         ("linear-pressure-4-node", with("[analysis]\nformulation = \"linear_pressure\"\n"),
             vec!["line 17: [analysis] formulation = \"linear_pressure\":", "needs 10-node tets"], vec![]),
+        ("dynamics-dt-zero", with("[dynamics]\ndt = 0\nduration = 1\n"),
+            vec!["line 17: [dynamics] dt = 0:", "positive time step"], vec![]),
         ("directory-empty", with("[output]\ndirectory = \"\"\n"),
             vec!["line 17: [output] directory = \"\":", "\".\""], vec![]),
         ("probe-undefined", with("[output]\nprobe = \"nope\"\n"),

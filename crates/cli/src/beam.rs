@@ -260,6 +260,7 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
             picture: true,
             probe: None,
         },
+        dynamics: None,
     }
 }
 

@@ -3,6 +3,7 @@
 
 mod beam;
 mod console;
+mod dynamics;
 mod memory;
 mod meshfile;
 mod model;

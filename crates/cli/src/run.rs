@@ -216,7 +216,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         } else {
             staging.to_path_buf()
         };
-        let (summary, analysis_outcome) = run_analysis(&scene, &model, analysis, &dir, &progress, probe.as_ref())?;
+        let (summary, analysis_outcome) = match &scene.dynamics {
+            Some(spec) => crate::dynamics::run_dynamics(&scene, spec, &model, analysis, &dir, &progress)?,
+            None => run_analysis(&scene, &model, analysis, &dir, &progress, probe.as_ref())?,
+        };
         outcome = outcome.max(analysis_outcome);
         summaries.push(summary);
     }
@@ -306,6 +309,21 @@ pub fn is_result_entry(name: &str) -> bool {
         ("mesh", "ele"),
     ];
     if name == "linear" || name == "nonlinear" {
+        return true;
+    }
+    // A motion's series: result_NNNNN.vtu, result.pvd, energy.csv.
+    if name
+        .strip_prefix("result_")
+        .and_then(|n| n.strip_suffix(".vtu"))
+        .is_some_and(|n| n.bytes().all(|b| b.is_ascii_digit()))
+    {
+        return true;
+    }
+    if ["result.pvd", "energy.csv"].contains(&name)
+        || [Outcome::Partial, Outcome::Unconverged]
+            .iter()
+            .any(|o| name == o.file_name("result", "pvd") || name == o.file_name("energy", "csv"))
+    {
         return true;
     }
     FILES.iter().any(|(base, ext)| {

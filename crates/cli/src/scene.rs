@@ -8,6 +8,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+mod dynamics;
+pub use dynamics::{DynamicsSpec, MassKind};
+
 /// The embedded default scene: the 20×8×8 reference beam, linear and Neo-Hookean.
 pub const DEFAULT_SCENE: &str = include_str!("../../../data/scenes/beam.toml");
 
@@ -34,6 +37,9 @@ pub struct Scene {
     /// What to write.
     #[serde(default)]
     pub output: OutputSpec,
+    /// A motion instead of an equilibrium, when present.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dynamics: Option<DynamicsSpec>,
 }
 
 /// `[mesh]`: exactly one of `box`, `file` or `stl`.

@@ -184,6 +184,7 @@ pub fn problems(scene: &Scene) -> Vec<Invalid> {
         load(&p, l, &mut out);
     }
     analysis(scene, &mut out);
+    dynamics(scene, &mut out);
     let o = &scene.output;
     if o.directory.as_os_str().is_empty() {
         out.push(Invalid::new(
@@ -351,6 +352,31 @@ fn load(p: &[Step], l: &LoadSpec, out: &mut Vec<Invalid>) {
     }
     if let Some(pr) = l.pressure.filter(|x| !x.is_finite()) {
         out.push(Invalid::new(&at(p, "pressure"), num(pr), "must be a finite pressure in pascals"));
+    }
+}
+
+fn dynamics(scene: &Scene, out: &mut Vec<Invalid>) {
+    let Some(d) = &scene.dynamics else { return };
+    let p = |k: &str| path(&["dynamics", k]);
+    if !(d.dt > 0.0 && d.dt.is_finite()) {
+        out.push(Invalid::new(&p("dt"), num(d.dt), "must be a positive time step in seconds"));
+    }
+    if !(d.duration > 0.0 && d.duration.is_finite()) {
+        out.push(Invalid::new(&p("duration"), num(d.duration), "must be a positive time in seconds"));
+    } else if d.dt > 0.0 && d.duration / d.dt > 1e7 {
+        out.push(Invalid::new(
+            &p("duration"),
+            num(d.duration),
+            format!("is {:.3e} steps of dt = {}: at most 1e7", d.duration / d.dt, num(d.dt)),
+        ));
+    }
+    if d.output_every == 0 {
+        out.push(Invalid::new(&p("output_every"), "0", "must be at least 1 (write every that many steps)"));
+    }
+    if let Some(v) = d.initial_velocity {
+        if v.iter().any(|c| !c.is_finite()) {
+            out.push(Invalid::new(&p("initial_velocity"), vec3(&v), "must be finite, m/s"));
+        }
     }
 }
 
