@@ -52,7 +52,8 @@ pub fn run_dynamics(
     };
     let options = scene.analysis.static_options_for(setup.dofs.num_free());
     let stepper = TimeStepper::new(asm, &mass, &setup.dofs, spec.integrator.to_solve(), spec.dt, options.newton())?;
-    let mut solver = crate::memory::guarded(options.solver.build());
+    // A linear scene's step matrix K + sM is the same at every step: factored once.
+    let mut solver = tetfem_solve::FactorReuse::new(crate::memory::guarded(options.solver.build()));
     let rest = asm.rest_positions().to_vec();
     let start = setup.dofs.prescribed_positions(&rest);
     let mut velocities = vec![0.0; rest.len()];
@@ -111,7 +112,7 @@ pub fn run_dynamics(
         let _t = progress.stage("time steps");
         for n in 1..=steps {
             let solution = stepper
-                .step(&mut state, f_dead, solver.as_mut())
+                .step(&mut state, f_dead, &mut solver)
                 .map_err(crate::memory::explain)
                 .with_context(|| format!("time step {n} (t = {:.6e} s)", n as f64 * spec.dt))?;
             if !solution.status.is_converged() {

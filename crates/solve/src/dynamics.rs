@@ -318,3 +318,95 @@ impl<'a> TimeStepper<'a> {
         Ok(solution)
     }
 }
+
+/// A linear solver that factors a matrix only when its values change: a linear scene with
+/// a constant dt has the same step matrix K + sM at every step, which is then analyzed and
+/// factored once for the whole motion. The values are compared bit for bit with the last
+/// factored ones (O(nnz), next to a factorization's cost), so a changed matrix is never
+/// solved with a stale factor.
+pub struct FactorReuse {
+    inner: Box<dyn SymmetricSolver>,
+    /// The indptr/indices the symbolic analysis was made for.
+    analyzed: Option<(Vec<usize>, Vec<usize>)>,
+    /// The values and shift of the current factor.
+    factored: Option<(Vec<f64>, f64)>,
+    factorizations: usize,
+    reuses: usize,
+}
+
+impl FactorReuse {
+    /// `inner`, factoring only what it has not factored already.
+    pub fn new(inner: Box<dyn SymmetricSolver>) -> Self {
+        FactorReuse { inner, analyzed: None, factored: None, factorizations: 0, reuses: 0 }
+    }
+
+    /// Factorizations made, and factorizations saved by reusing the last one.
+    pub fn counts(&self) -> (usize, usize) {
+        (self.factorizations, self.reuses)
+    }
+}
+
+impl SymmetricSolver for FactorReuse {
+    fn analyze(&mut self, a: &sprs::CsMat<f64>) -> Result<(), SolveError> {
+        let pattern = (a.indptr().raw_storage().to_vec(), a.indices().to_vec());
+        if self.analyzed.as_ref() == Some(&pattern) {
+            return Ok(());
+        }
+        self.inner.analyze(a)?;
+        self.analyzed = Some(pattern);
+        self.factored = None;
+        Ok(())
+    }
+
+    fn factor(&mut self, a: &sprs::CsMat<f64>, shift: f64) -> Result<(), SolveError> {
+        let same = self
+            .factored
+            .as_ref()
+            .is_some_and(|(values, s)| s.to_bits() == shift.to_bits() && bitwise_equal(values, a.data()));
+        if same {
+            self.reuses += 1;
+            return Ok(());
+        }
+        self.factored = None;
+        self.inner.factor(a, shift)?;
+        self.factorizations += 1;
+        self.factored = Some((a.data().to_vec(), shift));
+        Ok(())
+    }
+
+    fn solve(&mut self, a: &sprs::CsMat<f64>, rhs: &mut [f64]) -> Result<crate::SolveReport, SolveError> {
+        self.inner.solve(a, rhs)
+    }
+
+    fn factor_indefinite(&mut self, a: &sprs::CsMat<f64>, shift: f64) -> Result<crate::Inertia, SolveError> {
+        self.factored = None;
+        self.inner.factor_indefinite(a, shift)
+    }
+
+    fn inertia(&mut self, a: &sprs::CsMat<f64>) -> Option<Result<crate::Inertia, SolveError>> {
+        // It may refactor.
+        self.factored = None;
+        self.inner.inertia(a)
+    }
+
+    fn uses_near_null_space(&self) -> bool {
+        self.inner.uses_near_null_space()
+    }
+
+    fn set_near_null_space(&mut self, near_null: crate::NearNullSpace) {
+        self.inner.set_near_null_space(near_null)
+    }
+
+    fn takes_nonsymmetric(&self) -> bool {
+        self.inner.takes_nonsymmetric()
+    }
+
+    fn info(&self) -> crate::SolverInfo {
+        self.inner.info()
+    }
+}
+
+/// Whether two value arrays hold the same bits.
+fn bitwise_equal(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}

@@ -19,7 +19,7 @@ mod statics;
 pub use amg::{Multigrid, MultigridOptions, NearNullSpace};
 pub use arclength::{arc_length, ArcLengthOptions, PathPoint};
 pub use cholesky::{Cholesky, Inertia, Ordering, AUTO_NESTED_DISSECTION_MIN};
-pub use dynamics::{Integrator, Mass, MotionState, TimeStepper};
+pub use dynamics::{FactorReuse, Integrator, Mass, MotionState, TimeStepper};
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
 pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, SymmetricSolver};
 pub use lu::LuSolver;

@@ -207,3 +207,35 @@ fn newmark_conserves_the_energy_with_a_lumped_mass() {
         assert!(drift < 1e-10, "step {n}: energy drift {drift:e}");
     }
 }
+
+/// A linear motion with constant dt factors its step matrix once: the solver that reuses
+/// an unchanged factor gives the same bits as one that refactors every step.
+#[test]
+fn a_linear_motion_factors_once() {
+    let (asm, dofs, rho) = bar();
+    let mass = Mass::Consistent(asm.mass_matrix(&rho));
+    let x0 = asm.rest_positions().to_vec();
+    let mut f = vec![0.0; asm.num_dofs()];
+    for d in (2..asm.num_dofs()).step_by(3) {
+        if x0[d - 2] > 0.29 {
+            f[d] = -1.0;
+        }
+    }
+    let run = |solver: &mut dyn tetfem_solve::SymmetricSolver| {
+        let stepper =
+            TimeStepper::new(&asm, &mass, &dofs, Integrator::Newmark, 1e-3, NewtonOptions::default()).unwrap();
+        let mut state = MotionState::new(0.0, x0.clone(), vec![0.0; x0.len()]);
+        stepper.start(&mut state, &f).unwrap();
+        for _ in 0..25 {
+            assert!(stepper.step(&mut state, &f, solver).unwrap().status.is_converged());
+        }
+        state.positions
+    };
+    let plain = run(&mut DirectSolver::new(Ordering::Auto));
+    let mut reusing = tetfem_solve::FactorReuse::new(Box::new(DirectSolver::new(Ordering::Auto)));
+    let reused = run(&mut reusing);
+    assert!(plain.iter().zip(&reused).all(|(a, b)| a.to_bits() == b.to_bits()), "reuse changed the result");
+    let (factorizations, reuses) = reusing.counts();
+    assert_eq!(factorizations, 1, "{reuses} reuses");
+    assert!(reuses >= 24, "{reuses} reuses");
+}
