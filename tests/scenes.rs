@@ -898,7 +898,11 @@ fn a_motion_writes_its_series_and_keeps_its_energy_balance() {
         for n in [0, 10, 40, 80] {
             assert!(dir.join(format!("result_{n:05}.vtu")).exists(), "{tag}: step {n} not written");
         }
+        for f in ["energy.png", "energy.svg", "probe.png", "probe.svg", "surface.stl", "picture.svg"] {
+            assert!(dir.join(f).exists(), "{tag}: no {f}");
+        }
         let pvd = std::fs::read_to_string(dir.join("result.pvd")).unwrap();
+
         assert_eq!(pvd.matches("<DataSet").count(), 9, "{tag}: {pvd}");
         let csv = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
         let rows: Vec<Vec<f64>> =

@@ -102,6 +102,18 @@ pub fn run_dynamics(
         series.push((n as f64 * spec.dt, name));
         Ok(())
     };
+    // The probe's mean displacement per step.
+    let probe_mean = |s: &MotionState| -> [f64; 3] {
+        let Some((_, nodes)) = &model.probe else { return [0.0; 3] };
+        let mut m = [0.0; 3];
+        for &v in nodes {
+            for (c, mc) in m.iter_mut().enumerate() {
+                *mc += (s.positions[3 * v + c] - rest[3 * v + c]) / nodes.len() as f64;
+            }
+        }
+        m
+    };
+    let mut probe_rows = vec![(0.0, probe_mean(&state))];
     rows.push(energy_row(0, &state, 0));
     write_state(0, &state, &mut series)?;
     let clock = std::time::Instant::now();
@@ -128,6 +140,7 @@ pub fn run_dynamics(
                 break;
             }
             rows.push(energy_row(n, &state, solution.newton_iterations));
+            probe_rows.push((n as f64 * spec.dt, probe_mean(&state)));
             if n % spec.output_every.max(1) == 0 || n == steps {
                 write_state(n, &state, &mut series)?;
             }
@@ -163,6 +176,33 @@ pub fn run_dynamics(
         Ok(())
     })?;
     files.push(name);
+    // The energies over time, and the probe's mean displacement if the scene names one.
+    let curve = |f: fn(&EnergyRow) -> f64| rows.iter().map(|r| (r.time_s, f(r))).collect::<Vec<_>>();
+    let energies = [
+        ("kinetic".to_string(), curve(|r| r.kinetic_j)),
+        ("elastic".to_string(), curve(|r| r.elastic_j)),
+        ("work of the loads".to_string(), curve(|r| r.external_work_j)),
+        ("kinetic + elastic − work".to_string(), curve(|r| r.total_j)),
+    ];
+    let (svg, png) = (outcome.file_name("energy", "svg"), outcome.file_name("energy", "png"));
+    crate::plot::over_time(
+        &dir.join(&svg),
+        &dir.join(&png),
+        &format!("{}: energy", data.source),
+        "energy [J]",
+        &energies,
+    )?;
+    files.extend([svg, png]);
+    if let Some((name, _)) = &model.probe {
+        let (svg, png) = (outcome.file_name("probe", "svg"), outcome.file_name("probe", "png"));
+        let title = format!("{}: mean displacement of \"{name}\"", data.source);
+        let labels = ["u_x", "u_y", "u_z"];
+        let curves: Vec<(String, Vec<(f64, f64)>)> = (0..3)
+            .map(|c| (labels[c].to_string(), probe_rows.iter().map(|p: &(f64, [f64; 3])| (p.0, p.1[c])).collect()))
+            .collect();
+        crate::plot::over_time(&dir.join(&svg), &dir.join(&png), &title, "displacement [m]", &curves)?;
+        files.extend([svg, png]);
+    }
     // The final state's surface files and picture, as a static run writes them.
     if let Some(solution) = &last {
         let u: Vec<f64> = state.positions.iter().zip(&rest).map(|(x, x0)| x - x0).collect();

@@ -84,6 +84,68 @@ pub fn load_path(svg: &Path, png: &Path, title: &str, x_label: &str, points: &[P
     write_chart(svg, png, &LoadPath { title, x_label, points })
 }
 
+/// Writes curves of quantities against time (s), linear axes, as SVG and PNG: a motion's
+/// energies, or a probe's displacement.
+pub fn over_time(svg: &Path, png: &Path, title: &str, y_label: &str, curves: &[Series]) -> Result<()> {
+    write_chart(svg, png, &OverTime { title, y_label, curves })
+}
+
+struct OverTime<'a> {
+    title: &'a str,
+    y_label: &'a str,
+    curves: &'a [Series],
+}
+
+impl Chart for OverTime<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, k: f64) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let px = |v: f64| (v * k).round() as u32;
+        let font = |v: f64| ("sans-serif", v * k);
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plot: {e}");
+        root.fill(&WHITE).map_err(err)?;
+        let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+        let all: Vec<(f64, f64)> = self.curves.iter().flat_map(|c| c.1.iter().filter(finite).copied()).collect();
+        let span = |f: fn(&(f64, f64)) -> f64| {
+            let (lo, hi) = all.iter().map(f).fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+            let pad = 0.05 * (hi - lo).max(f64::MIN_POSITIVE);
+            (lo - pad)..(hi + pad)
+        };
+        let mut chart = ChartBuilder::on(root)
+            .caption(self.title, font(20.0))
+            .margin(px(15.0))
+            .x_label_area_size(px(45.0))
+            .y_label_area_size(px(70.0))
+            .build_cartesian_2d(span(|p| p.0), span(|p| p.1))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .label_style(font(12.0))
+            .axis_desc_style(font(14.0))
+            .x_desc("time [s]")
+            .y_desc(self.y_label)
+            .draw()
+            .map_err(err)?;
+        for (i, (name, points)) in self.curves.iter().enumerate() {
+            let color = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(LineSeries::new(points.iter().filter(finite).copied(), color.stroke_width(px(2.0))))
+                .map_err(err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .label_font(font(13.0))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    }
+}
+
 struct ErrorVsTime<'a>(&'a [Series]);
 
 impl Chart for ErrorVsTime<'_> {

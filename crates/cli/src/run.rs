@@ -319,11 +319,17 @@ pub fn is_result_entry(name: &str) -> bool {
     {
         return true;
     }
-    if ["result.pvd", "energy.csv"].contains(&name)
-        || [Outcome::Partial, Outcome::Unconverged]
-            .iter()
-            .any(|o| name == o.file_name("result", "pvd") || name == o.file_name("energy", "csv"))
-    {
+    const SERIES: [(&str, &str); 6] = [
+        ("result", "pvd"),
+        ("energy", "csv"),
+        ("energy", "svg"),
+        ("energy", "png"),
+        ("probe", "svg"),
+        ("probe", "png"),
+    ];
+    if SERIES.iter().any(|(base, ext)| {
+        [Outcome::Converged, Outcome::Partial, Outcome::Unconverged].iter().any(|o| name == o.file_name(base, ext))
+    }) {
         return true;
     }
     FILES.iter().any(|(base, ext)| {
