@@ -6,6 +6,7 @@
 //! it), because a bitmap needs real glyphs and a fresh machine may have no system font.
 
 use anyhow::{anyhow, Result};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -104,29 +105,9 @@ impl Chart for OverTime<'_> {
         let px = |v: f64| (v * k).round() as u32;
         let font = |v: f64| ("sans-serif", v * k);
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plot: {e}");
-        root.fill(&WHITE).map_err(err)?;
         let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
         let all: Vec<(f64, f64)> = self.curves.iter().flat_map(|c| c.1.iter().filter(finite).copied()).collect();
-        let span = |f: fn(&(f64, f64)) -> f64| {
-            let (lo, hi) = all.iter().map(f).fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-            let pad = 0.05 * (hi - lo).max(f64::MIN_POSITIVE);
-            (lo - pad)..(hi + pad)
-        };
-        let mut chart = ChartBuilder::on(root)
-            .caption(self.title, font(20.0))
-            .margin(px(15.0))
-            .x_label_area_size(px(45.0))
-            .y_label_area_size(px(70.0))
-            .build_cartesian_2d(span(|p| p.0), span(|p| p.1))
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .label_style(font(12.0))
-            .axis_desc_style(font(14.0))
-            .x_desc("time [s]")
-            .y_desc(self.y_label)
-            .draw()
-            .map_err(err)?;
+        let mut chart = linear_axes(root, self.title, ("time [s]", self.y_label), &all, k)?;
         for (i, (name, points)) in self.curves.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
             chart
@@ -144,6 +125,45 @@ impl Chart for OverTime<'_> {
             .map_err(err)?;
         Ok(())
     }
+}
+
+/// A white chart with linear axes spanning `points` (and 0) with 5 % padding, its title and
+/// axis labels drawn.
+fn linear_axes<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    (x_label, y_label): (&str, &str),
+    points: &[(f64, f64)],
+    k: f64,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>>
+where
+    DB::ErrorType: 'static,
+{
+    let px = |v: f64| (v * k).round() as u32;
+    let font = |v: f64| ("sans-serif", v * k);
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plot: {e}");
+    root.fill(&WHITE).map_err(err)?;
+    let span = |f: fn(&(f64, f64)) -> f64| {
+        let (lo, hi) = points.iter().map(f).fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+        let pad = 0.05 * (hi - lo).max(f64::MIN_POSITIVE);
+        (lo - pad)..(hi + pad)
+    };
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, font(20.0))
+        .margin(px(15.0))
+        .x_label_area_size(px(45.0))
+        .y_label_area_size(px(70.0))
+        .build_cartesian_2d(span(|p| p.0), span(|p| p.1))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .label_style(font(12.0))
+        .axis_desc_style(font(14.0))
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
 }
 
 struct ErrorVsTime<'a>(&'a [Series]);
@@ -171,29 +191,9 @@ impl Chart for LoadPath<'_> {
         let px = |v: f64| (v * k).round() as u32;
         let font = |v: f64| ("sans-serif", v * k);
         let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plot: {e}");
-        root.fill(&WHITE).map_err(err)?;
         let pts: Vec<(f64, f64)> =
             self.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).map(|p| (p.0, p.1)).collect();
-        let span = |f: fn(&(f64, f64)) -> f64| {
-            let (lo, hi) = pts.iter().map(f).fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-            let pad = 0.05 * (hi - lo).max(f64::MIN_POSITIVE);
-            (lo - pad)..(hi + pad)
-        };
-        let mut chart = ChartBuilder::on(root)
-            .caption(self.title, font(20.0))
-            .margin(px(15.0))
-            .x_label_area_size(px(45.0))
-            .y_label_area_size(px(60.0))
-            .build_cartesian_2d(span(|p| p.0), span(|p| p.1))
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .label_style(font(12.0))
-            .axis_desc_style(font(14.0))
-            .x_desc(self.x_label)
-            .y_desc("load factor (1 = the full load)")
-            .draw()
-            .map_err(err)?;
+        let mut chart = linear_axes(root, self.title, (self.x_label, "load factor (1 = the full load)"), &pts, k)?;
         let blue = RGBColor(31, 119, 180);
         let red = RGBColor(214, 39, 40);
         chart.draw_series(LineSeries::new(pts.clone(), blue.stroke_width(px(2.0)))).map_err(err)?;
