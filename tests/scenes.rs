@@ -883,15 +883,16 @@ fn exact_follower_tangent_with_lu_converges_in_fewer_iterations() {
 
 /// The swaying jelly (`data/scenes/jelly_sway.toml`): every step converges, the series and
 /// the energy table are written, and the energy balance kinetic + elastic − work holds
-/// to 0.5 % of the energy moved (measured 0.06 %; Newmark conserves it only for linear systems); linearized,
-/// it holds to roundoff. A static scene writes none of it.
+/// to 0.5 % of the energy moved (measured 0.06 %; Newmark conserves it only for linear
+/// systems); linearized, it holds to roundoff, with Rayleigh damping too once the
+/// dissipated energy is counted. A static scene writes none of it.
 #[test]
 fn a_motion_writes_its_series_and_keeps_its_energy_balance() {
-    for (tag, edit) in [("nonlinear", None), ("linear", Some(("model = \"nonlinear\"", "model = \"linear\"")))] {
-        let (dir, s) = run_edited("jelly_sway.toml", tag, |t| match edit {
-            Some((from, to)) => t.replace(from, to),
-            None => t,
-        });
+    let linear = ("model = \"nonlinear\"", "model = \"linear\"");
+    let damped = ("output_every = 10", "output_every = 10\nrayleigh = [5.0, 1e-3]");
+    for (tag, edits) in [("nonlinear", vec![]), ("linear", vec![linear]), ("damped", vec![linear, damped])] {
+        let (dir, s) =
+            run_edited("jelly_sway.toml", tag, |t| edits.iter().fold(t, |t, (from, to)| t.replace(from, to)));
         let a = &s["analyses"][0];
         assert_eq!(a["dynamics"]["steps_done"], 80, "{tag}: {a}");
         assert!((f(&a["dynamics"]["time_reached_s"]) - 0.4).abs() < 1e-9, "{tag}");
@@ -909,10 +910,15 @@ fn a_motion_writes_its_series_and_keeps_its_energy_balance() {
             csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
         assert_eq!(rows.len(), 81);
         let moved = rows.iter().map(|r| r[2] + r[3]).fold(0.0, f64::max);
-        let worst = rows.iter().map(|r| r[5].abs()).fold(0.0, f64::max);
-        let bound = if tag == "linear" { 1e-9 } else { 5e-3 };
+        let worst = rows.iter().map(|r| r[6].abs()).fold(0.0, f64::max);
+        let bound = if tag == "nonlinear" { 5e-3 } else { 1e-9 };
+        if tag == "damped" {
+            // The balance counts what damping dissipated, a good part of the energy moved.
+            let dissipated = rows.last().unwrap()[5];
+            assert!(dissipated > 0.1 * moved, "damped: dissipated {dissipated:e} of {moved:e}");
+        }
         assert!(moved > 0.0 && worst < bound * moved, "{tag}: balance off by {worst:e} of {moved:e}");
-        assert!(rows.iter().skip(1).all(|r| r[6] >= 1.0), "{tag}: a step without a Newton iteration");
+        assert!(rows.iter().skip(1).all(|r| r[7] >= 1.0), "{tag}: a step without a Newton iteration");
     }
     let (dir, _) = run_scene("block_gravity.toml");
     assert!(!dir.join("energy.csv").exists() && !dir.join("result.pvd").exists(), "a static scene writes a series");

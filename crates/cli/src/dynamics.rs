@@ -16,8 +16,10 @@ struct EnergyRow {
     kinetic_j: f64,
     elastic_j: f64,
     external_work_j: f64,
-    /// Kinetic + elastic − external work: constant for an undamped linear system under
-    /// Newmark, falling under backward Euler and BDF2.
+    /// The energy Rayleigh damping has dissipated since the start.
+    damping_j: f64,
+    /// Kinetic + elastic − external work + dissipated: constant for a linear system under
+    /// Newmark, falling under backward Euler and BDF2 (their numerical damping).
     total_j: f64,
     newton_iterations: usize,
 }
@@ -51,7 +53,9 @@ pub fn run_dynamics(
         MassKind::Lumped => Mass::Lumped(asm.lumped_masses(&density)),
     };
     let options = scene.analysis.static_options_for(setup.dofs.num_free());
-    let stepper = TimeStepper::new(asm, &mass, &setup.dofs, spec.integrator.to_solve(), spec.dt, options.newton())?;
+    let [alpha, beta] = spec.rayleigh.unwrap_or([0.0, 0.0]);
+    let stepper = TimeStepper::new(asm, &mass, &setup.dofs, spec.integrator.to_solve(), spec.dt, options.newton())?
+        .with_rayleigh(alpha, beta)?;
     // A linear scene's step matrix K + sM is the same at every step: factored once.
     let mut solver = tetfem_solve::FactorReuse::new(crate::memory::guarded(options.solver.build()));
     let rest = asm.rest_positions().to_vec();
@@ -68,7 +72,7 @@ pub fn run_dynamics(
     let steps = spec.steps();
     let mut rows = Vec::with_capacity(steps + 1);
     let mut series: Vec<(f64, String)> = Vec::new();
-    let energy_row = |n: usize, s: &MotionState, newton: usize| {
+    let energy_row = |n: usize, s: &MotionState, newton: usize, damping: f64| {
         let kinetic = mass.kinetic(&s.velocities);
         let elastic = asm.energy(&s.positions);
         let work: f64 = s.positions.iter().zip(&start).zip(f_dead).map(|((x, x0), f)| f * (x - x0)).sum();
@@ -79,7 +83,8 @@ pub fn run_dynamics(
             kinetic_j: kinetic,
             elastic_j: elastic,
             external_work_j: work,
-            total_j: kinetic + elastic - work,
+            damping_j: damping,
+            total_j: kinetic + elastic - work + damping,
             newton_iterations: newton,
         }
     };
@@ -114,7 +119,8 @@ pub fn run_dynamics(
         m
     };
     let mut probe_rows = vec![(0.0, probe_mean(&state))];
-    rows.push(energy_row(0, &state, 0));
+    rows.push(energy_row(0, &state, 0, 0.0));
+    let mut dissipated = 0.0;
     write_state(0, &state, &mut series)?;
     let clock = std::time::Instant::now();
     let mut outcome = Outcome::Converged;
@@ -123,6 +129,7 @@ pub fn run_dynamics(
     {
         let _t = progress.stage("time steps");
         for n in 1..=steps {
+            let before = state.velocities.clone();
             let solution = stepper
                 .step(&mut state, f_dead, &mut solver)
                 .map_err(crate::memory::explain)
@@ -139,7 +146,8 @@ pub fn run_dynamics(
                 outcome = Outcome::Partial;
                 break;
             }
-            rows.push(energy_row(n, &state, solution.newton_iterations));
+            dissipated += stepper.dissipated(&before, &state.velocities);
+            rows.push(energy_row(n, &state, solution.newton_iterations, dissipated));
             probe_rows.push((n as f64 * spec.dt, probe_mean(&state)));
             if n % spec.output_every.max(1) == 0 || n == steps {
                 write_state(n, &state, &mut series)?;
@@ -165,12 +173,19 @@ pub fn run_dynamics(
     }
     let name = outcome.file_name("energy", "csv");
     tetfem_io::write_atomic(dir.join(&name), |w| {
-        writeln!(w, "step,time_s,kinetic_j,elastic_j,external_work_j,total_j,newton_iterations")?;
+        writeln!(w, "step,time_s,kinetic_j,elastic_j,external_work_j,damping_j,total_j,newton_iterations")?;
         for r in &rows {
             writeln!(
                 w,
-                "{},{:e},{:e},{:e},{:e},{:e},{}",
-                r.step, r.time_s, r.kinetic_j, r.elastic_j, r.external_work_j, r.total_j, r.newton_iterations
+                "{},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+                r.step,
+                r.time_s,
+                r.kinetic_j,
+                r.elastic_j,
+                r.external_work_j,
+                r.damping_j,
+                r.total_j,
+                r.newton_iterations
             )?;
         }
         Ok(())
@@ -182,7 +197,8 @@ pub fn run_dynamics(
         ("kinetic".to_string(), curve(|r| r.kinetic_j)),
         ("elastic".to_string(), curve(|r| r.elastic_j)),
         ("work of the loads".to_string(), curve(|r| r.external_work_j)),
-        ("kinetic + elastic − work".to_string(), curve(|r| r.total_j)),
+        ("dissipated by damping".to_string(), curve(|r| r.damping_j)),
+        ("kinetic + elastic − work + dissipated".to_string(), curve(|r| r.total_j)),
     ];
     let (svg, png) = (outcome.file_name("energy", "svg"), outcome.file_name("energy", "png"));
     crate::plot::over_time(

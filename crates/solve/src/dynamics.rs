@@ -19,6 +19,14 @@
 //! - BDF2: x̃ = 4/3 x_n − 1/3 x_{n−1} + 2dt/3 (4/3 v_n − 1/3 v_{n−1}), s = 9/(4dt²);
 //!   v_{n+1} = (3x_{n+1} − 4x_n + x_{n−1})/(2dt). Second order, mildly dissipative; its
 //!   first step is backward Euler's.
+//!
+//! Rayleigh damping C = αM + βK₀ adds c/2 (x − x_v)ᵀ C (x − x_v), where each integrator's
+//! new velocity is v_{n+1} = c (x − x_v) (backward Euler: c = 1/dt, x_v = x_n; Newmark:
+//! c = 2/dt, x_v = x_n + dt/2 v_n; BDF2: c = 3/(2dt), x_v = (4x_n − x_{n−1})/3), so its
+//! gradient is the damping force C v_{n+1}. K₀ is the stiffness at rest, for nonlinear
+//! materials too: a constant C is what keeps each step the minimization of a potential
+//! (a tangent-proportional C would not be), and it damps the small-strain modes as
+//! Rayleigh's rule is meant to.
 
 use crate::outcome::StaticSolution;
 use crate::problem::{Problem, ENERGY_ROUNDOFF};
@@ -58,6 +66,14 @@ impl Mass {
         self.apply(v, &mut mv);
         0.5 * mv.iter().zip(v).fold(0.0, |s, (a, b)| s + a * b)
     }
+}
+
+/// ½ vᵀ A v for a CSR matrix, rows in order.
+fn half_quadratic(a: &sprs::CsMat<f64>, v: &[f64]) -> f64 {
+    0.5 * a
+        .outer_iterator()
+        .enumerate()
+        .fold(0.0, |s, (i, row)| s + v[i] * row.iter().fold(0.0, |t, (j, x)| t + x * v[j]))
 }
 
 /// The time integrators.
@@ -111,6 +127,8 @@ struct Step<'a> {
     f_ext: &'a [f64],
     load_norm: f64,
     scratch: Vec<f64>,
+    /// C, c and x_v of the damping potential, if damped.
+    damping: Option<(&'a StiffnessMatrix, f64, Vec<f64>)>,
 }
 
 impl Step<'_> {
@@ -139,7 +157,11 @@ impl Problem for Step<'_> {
         let (e, e_roundoff) = self.asm.energy_and_roundoff_at(x, t);
         let w = t * x.iter().zip(&self.start).zip(self.f_ext).fold(0.0, |s, ((x, x0), f)| s + f * (x - x0));
         let d: Vec<f64> = x.iter().zip(&self.target).map(|(a, b)| a - b).collect();
-        let inertia = self.scale * self.mass.kinetic(&d);
+        let mut inertia = self.scale * self.mass.kinetic(&d);
+        if let Some((c, rate, xv)) = &self.damping {
+            let dv: Vec<f64> = x.iter().zip(xv).map(|(a, b)| a - b).collect();
+            inertia += rate * half_quadratic(c.as_csmat(), &dv);
+        }
         let total = e - w + inertia;
         (total, e_roundoff + ENERGY_ROUNDOFF * (e.abs() + w.abs() + inertia.abs()))
     }
@@ -150,6 +172,13 @@ impl Problem for Step<'_> {
         self.inertia(x, &mut inertia);
         for ((o, f), m) in out.iter_mut().zip(self.f_ext).zip(&inertia) {
             *o += t * f - m;
+        }
+        if let Some((c, rate, xv)) = &self.damping {
+            let dv: Vec<f64> = x.iter().zip(xv).map(|(a, b)| a - b).collect();
+            let cv = c.as_csmat() * &sprs::CsVec::new(dv.len(), (0..dv.len()).collect(), dv);
+            for (i, v) in cv.iter() {
+                out[i] -= rate * v;
+            }
         }
         self.scratch = inertia;
         Ok(())
@@ -164,6 +193,9 @@ impl Problem for Step<'_> {
         match self.mass {
             Mass::Consistent(m) => k.add_scaled(m, self.scale),
             Mass::Lumped(d) => k.add_node_diagonal(d, self.scale),
+        }
+        if let Some((c, rate, _)) = &self.damping {
+            k.add_scaled(c, *rate);
         }
         Ok(())
     }
@@ -181,6 +213,8 @@ pub struct TimeStepper<'a> {
     integrator: Integrator,
     dt: f64,
     newton: NewtonOptions,
+    /// Rayleigh's C = αM + βK₀, when damped.
+    damping: Option<StiffnessMatrix>,
 }
 
 impl<'a> TimeStepper<'a> {
@@ -201,10 +235,49 @@ impl<'a> TimeStepper<'a> {
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(SolveError::InvalidMatrix { reason: format!("time step dt = {dt} must be positive") });
         }
-        Ok(TimeStepper { asm, mass, dofs, integrator, dt, newton })
+        Ok(TimeStepper { asm, mass, dofs, integrator, dt, newton, damping: None })
     }
 
-    /// Newmark's starting acceleration a₀ = M⁻¹ (f₀ + f_int(x₀)) on the free DOFs (zero on
+    /// The same stepper with Rayleigh damping C = αM + βK₀ (1/s and s; K₀ the stiffness at
+    /// rest), or none for α = β = 0.
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidMatrix`] for a negative or non-finite coefficient; the
+    /// assembly's error for the rest stiffness.
+    pub fn with_rayleigh(mut self, alpha: f64, beta: f64) -> Result<Self, SolveError> {
+        if !(alpha >= 0.0 && beta >= 0.0 && alpha.is_finite() && beta.is_finite()) {
+            return Err(SolveError::InvalidMatrix {
+                reason: format!("Rayleigh damping α = {alpha}, β = {beta}: both must be non-negative"),
+            });
+        }
+        if alpha == 0.0 && beta == 0.0 {
+            self.damping = None;
+            return Ok(self);
+        }
+        let mut c = self.asm.new_stiffness();
+        if beta > 0.0 {
+            let mut k0 = self.asm.new_stiffness();
+            self.asm.stiffness(self.asm.rest_positions(), &mut k0)?;
+            c.add_scaled(&k0, beta);
+        }
+        match self.mass {
+            Mass::Consistent(m) => c.add_scaled(m, alpha),
+            Mass::Lumped(d) => c.add_node_diagonal(d, alpha),
+        }
+        self.damping = Some(c);
+        Ok(self)
+    }
+
+    /// The energy Rayleigh damping dissipates over a step from velocities `before` to
+    /// `after`: dt · v̄ᵀ C v̄ with v̄ their mean (exact for Newmark on a linear system);
+    /// zero undamped.
+    pub fn dissipated(&self, before: &[f64], after: &[f64]) -> f64 {
+        let Some(c) = &self.damping else { return 0.0 };
+        let mean: Vec<f64> = before.iter().zip(after).map(|(a, b)| 0.5 * (a + b)).collect();
+        2.0 * self.dt * half_quadratic(c.as_csmat(), &mean)
+    }
+
+    /// Newmark's starting acceleration a₀ = M⁻¹ (f₀ + f_int(x₀) − C v₀) on the free DOFs (zero on
     /// fixed ones), with the lumped mass directly and the consistent one by a sparse
     /// Cholesky factorization; nothing for the other integrators.
     ///
@@ -218,6 +291,13 @@ impl<'a> TimeStepper<'a> {
         let mut r = vec![0.0; n];
         self.asm.force(&state.positions, &mut r)?;
         r.iter_mut().zip(f_ext).for_each(|(r, f)| *r += f);
+        if let Some(c) = &self.damping {
+            let v = &state.velocities;
+            let cv = c.as_csmat() * &sprs::CsVec::new(v.len(), (0..v.len()).collect(), v.clone());
+            for (i, x) in cv.iter() {
+                r[i] -= x;
+            }
+        }
         let free = self.dofs.free_dofs();
         let mut a = vec![0.0; n];
         match self.mass {
@@ -272,6 +352,17 @@ impl<'a> TimeStepper<'a> {
             .map(|d| (d, self.asm.rest_positions()[d] + self.dofs.prescribed()[d] - x[d]))
             .collect();
         let dofs = DofMap::new(x.len(), fixed)?;
+        let damping = self.damping.as_ref().map(|c| {
+            let (rate, xv): (f64, Vec<f64>) = match self.integrator {
+                Integrator::Newmark => (2.0 / dt, (0..x.len()).map(|i| x[i] + 0.5 * dt * v[i]).collect()),
+                Integrator::Bdf2 if bdf2 => {
+                    let (xp, _) = state.previous.as_ref().expect("checked");
+                    (1.5 / dt, (0..x.len()).map(|i| (4.0 * x[i] - xp[i]) / 3.0).collect())
+                }
+                Integrator::BackwardEuler | Integrator::Bdf2 => (1.0 / dt, x.clone()),
+            };
+            (c, rate, xv)
+        });
         let mut problem = Step {
             asm: self.asm,
             dofs,
@@ -282,6 +373,7 @@ impl<'a> TimeStepper<'a> {
             f_ext,
             load_norm: 0.0,
             scratch: vec![0.0; x.len()],
+            damping,
         };
         // Newton's tolerance is relative to the step's own out-of-balance force at its
         // start (inertia included), not the load alone, which may be zero (free vibration).

@@ -31,6 +31,28 @@ fn dense(m: &sprs::CsMat<f64>) -> DMatrix<f64> {
     d
 }
 
+/// The bar with its consistent mass, the dense reduced K and M, and its lowest mode.
+struct Modal {
+    asm: Assembler,
+    dofs: DofMap,
+    mass: Mass,
+    kd: DMatrix<f64>,
+    md: DMatrix<f64>,
+    omega: f64,
+    phi: DVector<f64>,
+}
+
+fn modal() -> Modal {
+    let (asm, dofs, rho) = bar();
+    let mass = Mass::Consistent(asm.mass_matrix(&rho));
+    let Mass::Consistent(mm) = &mass else { unreachable!() };
+    let mut k = asm.new_stiffness();
+    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+    let (kd, md) = (dense(ReducedMatrix::new(&k, &dofs).as_csmat()), dense(ReducedMatrix::new(mm, &dofs).as_csmat()));
+    let (omega, phi) = lowest_mode(&kd, &md);
+    Modal { asm, dofs, mass, kd, md, omega, phi }
+}
+
 /// The lowest mode of K φ = ω² M φ on the free DOFs: (ω, φ with φᵀMφ = 1).
 fn lowest_mode(k: &DMatrix<f64>, m: &DMatrix<f64>) -> (f64, DVector<f64>) {
     let l = m.clone().cholesky().unwrap().l();
@@ -96,13 +118,7 @@ fn scalar_recurrence(integrator: Integrator, omega: f64, dt: f64, q0: f64, steps
 /// while its energy ½vᵀMv + ½uᵀKu stays constant to 1e-10.
 #[test]
 fn a_vibration_mode_follows_each_integrators_recurrence() {
-    let (asm, dofs, rho) = bar();
-    let mass = Mass::Consistent(asm.mass_matrix(&rho));
-    let Mass::Consistent(mm) = &mass else { unreachable!() };
-    let mut k = asm.new_stiffness();
-    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
-    let (kd, md) = (dense(ReducedMatrix::new(&k, &dofs).as_csmat()), dense(ReducedMatrix::new(mm, &dofs).as_csmat()));
-    let (omega, phi) = lowest_mode(&kd, &md);
+    let Modal { asm, dofs, mass, kd, md, omega, phi } = modal();
     let period = 2.0 * PI / omega;
     let free = dofs.free_dofs();
     let amp = 1e-3;
@@ -238,4 +254,60 @@ fn a_linear_motion_factors_once() {
     let (factorizations, reuses) = reusing.counts();
     assert_eq!(factorizations, 1, "{reuses} reuses");
     assert!(reuses >= 24, "{reuses} reuses");
+}
+
+/// Rayleigh damping C = αM + βK₀ damps the mode by c = α + βω² (φᵀCφ with φᵀMφ = 1):
+/// the body follows Newmark's recurrence for q'' + c q' + ω² q = 0, and the energy it
+/// loses is exactly the dissipation dt · v̄ᵀCv̄ of each step.
+#[test]
+fn rayleigh_damping_damps_the_mode_by_alpha_plus_beta_omega_squared() {
+    let Modal { asm, dofs, mass, kd, md, omega, phi } = modal();
+    let (alpha, beta) = (2.0, 1e-4);
+    let c = alpha + beta * omega * omega;
+    let dt = 2.0 * PI / omega / 20.0;
+    let free = dofs.free_dofs();
+    let amp = 1e-3;
+    let mut x = asm.rest_positions().to_vec();
+    for (i, &d) in free.iter().enumerate() {
+        x[d] += amp * phi[i];
+    }
+    let mut state = MotionState::new(0.0, x, vec![0.0; asm.num_dofs()]);
+    let stepper = TimeStepper::new(&asm, &mass, &dofs, Integrator::Newmark, dt, NewtonOptions::default())
+        .unwrap()
+        .with_rayleigh(alpha, beta)
+        .unwrap();
+    let f = vec![0.0; asm.num_dofs()];
+    stepper.start(&mut state, &f).unwrap();
+    let energy = |s: &MotionState| {
+        let u = DVector::from_iterator(free.len(), free.iter().map(|&d| s.positions[d] - asm.rest_positions()[d]));
+        let v = DVector::from_iterator(free.len(), free.iter().map(|&d| s.velocities[d]));
+        0.5 * (v.transpose() * &md * &v)[0] + 0.5 * (u.transpose() * &kd * &u)[0]
+    };
+    let e0 = energy(&state);
+    // Newmark on the damped mode: q' = q + dt p + dt²/4 (a + a'), p' = p + dt/2 (a + a'),
+    // a' = −ω² q' − c p'.
+    let (mut q, mut p, mut a) = (amp, 0.0, -omega * omega * amp);
+    let mut dissipated = 0.0;
+    let mut solver = DirectSolver::new(Ordering::Auto);
+    for n in 1..=40 {
+        let lhs = nalgebra::Matrix2::new(1.0, -0.25 * dt * dt, omega * omega, 1.0 + 0.5 * c * dt);
+        let rhs = nalgebra::Vector2::new(q + dt * p + 0.25 * dt * dt * a, -c * (p + 0.5 * dt * a));
+        let sol = lhs.lu().solve(&rhs).unwrap();
+        let (qn, an) = (sol[0], sol[1]);
+        p += 0.5 * dt * (a + an);
+        (q, a) = (qn, an);
+        let before = state.velocities.clone();
+        assert!(stepper.step(&mut state, &f, &mut solver).unwrap().status.is_converged(), "step {n}");
+        dissipated += stepper.dissipated(&before, &state.velocities);
+        let u = DVector::from_iterator(free.len(), free.iter().map(|&d| state.positions[d] - asm.rest_positions()[d]));
+        let (qh, rest) = project(&u, &phi, &md);
+        assert!((qh - q).abs() < 1e-9 * amp && rest < 1e-9 * amp, "step {n}: {qh:e} vs {q:e}, leak {rest:e}");
+        let balance = (energy(&state) + dissipated - e0).abs() / e0;
+        assert!(balance < 1e-10, "step {n}: energy + dissipation off by {balance:e}");
+    }
+    eprintln!("damped mode: c = {c:.4} 1/s, amplitude after 40 steps {:.4} of the start", q / amp);
+    // Two periods on: the envelope exp(−c t/2) = 0.767 of the continuous mode, within the
+    // discrete frequency's shift.
+    let envelope = (-0.5 * c * 40.0 * dt).exp();
+    assert!((q / amp - envelope).abs() < 0.01, "{} vs {envelope}", q / amp);
 }

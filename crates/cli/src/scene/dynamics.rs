@@ -24,6 +24,9 @@ pub struct DynamicsSpec {
     /// A uniform initial velocity of every free node, m/s.
     #[serde(default)]
     pub initial_velocity: Option<[f64; 3]>,
+    /// Rayleigh damping C = αM + βK₀: `[α (1/s), β (s)]`, K₀ the stiffness at rest.
+    #[serde(default)]
+    pub rayleigh: Option<[f64; 2]>,
 }
 
 fn one() -> usize {

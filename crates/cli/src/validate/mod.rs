@@ -373,6 +373,11 @@ fn dynamics(scene: &Scene, out: &mut Vec<Invalid>) {
     if d.output_every == 0 {
         out.push(Invalid::new(&p("output_every"), "0", "must be at least 1 (write every that many steps)"));
     }
+    if let Some(r) = d.rayleigh {
+        if r.iter().any(|c| !(c.is_finite() && *c >= 0.0)) {
+            out.push(Invalid::new(&p("rayleigh"), list(&r), "must be [α, β], both finite and non-negative (1/s, s)"));
+        }
+    }
     if let Some(v) = d.initial_velocity {
         if v.iter().any(|c| !c.is_finite()) {
             out.push(Invalid::new(&p("initial_velocity"), vec3(&v), "must be finite, m/s"));
