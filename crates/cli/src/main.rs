@@ -2,6 +2,7 @@
 //! prints; the physics lives in the libraries.
 
 mod beam;
+mod check;
 mod console;
 mod dynamics;
 mod memory;
@@ -40,7 +41,7 @@ enum Command {
     Run(run::RunArgs),
     /// Print what a scene will build and compute (mesh, DOFs, factorization memory)
     /// without solving.
-    Check(run::CheckArgs),
+    Check(check::CheckArgs),
     /// Convert a tet mesh between formats (by extension), or mesh an STL surface by voxels
     /// or TetGen.
     Mesh(meshfile::MeshArgs),
@@ -74,7 +75,7 @@ fn main() -> ExitCode {
     memory::set_ignore_limit(cli.ignore_memory_limit);
     let result = match cli.command {
         Command::Run(args) => run::run(&args),
-        Command::Check(args) => run::check(&args),
+        Command::Check(args) => check::check(&args),
         Command::Mesh(args) => meshfile::mesh_command(&args),
         Command::Info(args) => meshfile::info_command(&args),
         Command::Study(args) => study::study(&args),

@@ -1,6 +1,6 @@
 //! `tetfem run` and `tetfem check`: a scene file in, results and a report out.
 
-use crate::console::{errln, outln};
+use crate::console::errln;
 use crate::model::{assembler_for, build_mesh, build_setup, MeshData, Selections, Setup};
 use crate::report::{argmax, magnitudes, newton_table, peak_memory_bytes, Progress};
 use crate::scene::{AnalysisModel, Scene, DEFAULT_SCENE};
@@ -30,14 +30,7 @@ pub struct RunArgs {
     quiet: bool,
 }
 
-/// Arguments of `tetfem check`.
-#[derive(Debug, Args)]
-pub struct CheckArgs {
-    /// The scene file (TOML). Without it, the embedded default scene.
-    scene: Option<PathBuf>,
-}
-
-fn load_scene(path: Option<&Path>) -> Result<(Scene, PathBuf, String)> {
+pub fn load_scene(path: Option<&Path>) -> Result<(Scene, PathBuf, String)> {
     match path {
         Some(p) => {
             let scene = Scene::read(p)?;
@@ -850,168 +843,4 @@ pub fn write_results(
         files.push(f);
     }
     Ok(files)
-}
-
-/// Prints what a run would build and compute, without solving.
-pub fn check(args: &CheckArgs) -> Result<ExitCode> {
-    let (scene, base, origin) = load_scene(args.scene.as_deref())?;
-    crate::validate::output_dir_writable(&scene.output.directory, "[output] directory")?;
-    let Model { data, setup, probe, .. } = prepare(&scene, &base, &Progress::new(true))?;
-    let q = data.mesh.quality();
-    outln!("scene: {origin}");
-    outln!("mesh: {}", data.source);
-    outln!(
-        "  {} vertices, {} tets, volume {:.6e} m³",
-        data.mesh.num_vertices(),
-        data.mesh.num_tets(),
-        data.mesh.total_volume()
-    );
-    outln!(
-        "  quality: dihedral angles {:.1}° to {:.1}°, max aspect ratio {:.2}",
-        q.min_dihedral_deg,
-        q.max_dihedral_deg,
-        q.max_aspect_ratio
-    );
-    outln!(
-        "DOFs: {} in all, {} free ({})",
-        setup.dofs.num_dofs(),
-        setup.dofs.num_free(),
-        if setup.quadratic.is_some() { "10-node tets: a node on every edge" } else { "4-node tets" }
-    );
-    outln!(
-        "formulation: {}",
-        match (setup.formulation, setup.quadratic.is_some()) {
-            (tetfem_assembly::Formulation::Displacement, _) => "displacement",
-            (tetfem_assembly::Formulation::LinearPressure, _) => {
-                "linear_pressure (P2⁺–P1: a linear pressure and volume change per element, with the element's bubble)"
-            }
-            (_, true) => "mixed (P2–P0: one mean volume change and pressure per element)",
-            (_, false) => "mixed (averaged nodal volume tets: one volume per vertex and material, two-ring pattern)",
-        }
-    );
-    for (i, m) in setup.materials.iter().enumerate() {
-        let n = setup.material_of.iter().filter(|&&k| k == i).count();
-        let kappa = m.lame.lambda + 2.0 * m.lame.mu / 3.0;
-        if m.model.is_rubber() {
-            outln!(
-                "material \"{}\": {}, μ₀ = {:.4e} Pa, κ = {:.4e} Pa (κ/μ₀ = {:.4}), {n} elements",
-                m.name,
-                m.model.key(),
-                m.lame.mu,
-                kappa,
-                kappa / m.lame.mu
-            );
-        } else {
-            outln!(
-                "material \"{}\": {:?}, μ = {:.4e} Pa, λ = {:.4e} Pa, κ = {:.4e} Pa, {n} elements",
-                m.name,
-                m.model,
-                m.lame.mu,
-                m.lame.lambda,
-                kappa
-            );
-        }
-    }
-    for (name, dofs) in &setup.fixes {
-        outln!("fix on \"{name}\": {} DOFs", dofs.len());
-    }
-    if let Some((name, nodes)) = &probe {
-        outln!("probe \"{name}\": mean displacement of {} nodes", nodes.len());
-    }
-    let asm = assembler_for(&data, &setup, AnalysisModel::Linear)?;
-    let f = setup.dead_load(&asm);
-    let total: [f64; 3] = [0, 1, 2].map(|c| f.iter().skip(c).step_by(3).sum());
-    outln!(
-        "dead loads: total [{:.4e}, {:.4e}, {:.4e}] N; {} pressure loads",
-        total[0],
-        total[1],
-        total[2],
-        setup.pressures.len()
-    );
-    for a in scene.analysis.model.to_vec() {
-        let what = match a {
-            AnalysisModel::Linear => "one assembly and one linear solve".to_string(),
-            AnalysisModel::Nonlinear => {
-                format!("Newton, {} load step(s), rtol {:e}", scene.analysis.load_steps, scene.analysis.rtol)
-            }
-        };
-        outln!("analysis {a:?}: {what}");
-    }
-    let start = Instant::now();
-    let mut k = asm.new_stiffness();
-    asm.stiffness(asm.rest_positions(), &mut k)?;
-    let reduced = tetfem_assembly::ReducedMatrix::new(&k, &setup.dofs);
-    let resolved = scene.analysis.resolved_solver(setup.dofs.num_free());
-    if scene.analysis.solver == crate::scene::SolverKind::Auto {
-        outln!(
-            "solver auto: {} for {} free DOFs (multigrid from {})",
-            if resolved == crate::scene::SolverKind::Multigrid { "multigrid" } else { "direct" },
-            setup.dofs.num_free(),
-            crate::scene::AUTO_MULTIGRID_MIN_DOFS
-        );
-    }
-    match resolved {
-        crate::scene::SolverKind::Auto | crate::scene::SolverKind::Direct => {
-            let chol = tetfem_solve::Cholesky::analyze(reduced.as_csmat(), scene.analysis.ordering)?;
-            outln!(
-                "factorization: {:?} ordering, nnz(L) = {}, about {:.2} GB for L (symbolic analysis took {:.2} s)",
-                chol.ordering(),
-                chol.factor_len(),
-                chol.factor_len() as f64 * 8.0 / 1e9,
-                start.elapsed().as_secs_f64()
-            );
-            let needed = tetfem_solve::memory::factor_bytes(chol.factor_len());
-            if let Some(a) = crate::memory::available()?.filter(|a| needed > a.bytes) {
-                println!(
-                    "warning: the factor needs more than the {} of memory available ({}): `tetfem run` would refuse \
-                     it (pass {} to try anyway)",
-                    tetfem_solve::memory::human_bytes(a.bytes),
-                    a.source,
-                    crate::memory::IGNORE_FLAG
-                );
-            }
-        }
-        crate::scene::SolverKind::Multigrid => {
-            outln!(
-                "conjugate gradients with smoothed-aggregation multigrid (rtol {:e}): nnz(K) = {}; the hierarchy \
-                 costs a small multiple of K (its operator complexity is reported after the run)",
-                scene.analysis.cg_rtol,
-                reduced.as_csmat().nnz()
-            );
-        }
-        crate::scene::SolverKind::Lu => {
-            outln!(
-                "sparse LU with partial pivoting: nnz(K) = {}; the factor's size is known only once factored \
-                 (several times Cholesky's)",
-                reduced.as_csmat().nnz()
-            );
-        }
-        crate::scene::SolverKind::ConjugateGradient => {
-            let nnz = reduced.as_csmat().nnz();
-            outln!(
-                "conjugate gradients ({:?} preconditioner, rtol {:e}): nnz(K) = {nnz}, about {:.2} GB for K and \
-                 the preconditioner; no factorization",
-                scene.analysis.preconditioner,
-                scene.analysis.cg_rtol,
-                (nnz as f64 * 12.0 + (nnz as f64 / 2.0) * 16.0) / 1e9
-            );
-        }
-    }
-    for w in &setup.warnings {
-        outln!("warning: {w}");
-    }
-    for n in &data.notes {
-        println!("note: {n}");
-    }
-    let o = &scene.output;
-    outln!(
-        "outputs in {}: vtu {}, surface_stl {}, course_stl {}, tetgen {}, picture {}",
-        o.directory.display(),
-        o.vtu,
-        o.surface_stl,
-        o.course_stl,
-        o.tetgen,
-        o.picture
-    );
-    Ok(ExitCode::SUCCESS)
 }
