@@ -885,12 +885,20 @@ fn exact_follower_tangent_with_lu_converges_in_fewer_iterations() {
 /// the energy table are written, and the energy balance kinetic + elastic − work holds
 /// to 0.5 % of the energy moved (measured 0.06 %; Newmark conserves it only for linear
 /// systems); linearized, it holds to roundoff, with Rayleigh damping too once the
-/// dissipated energy is counted. A static scene writes none of it.
+/// dissipated energy is counted, and with the loads ramped up (their work summed step by
+/// step). A static scene writes none of it.
 #[test]
 fn a_motion_writes_its_series_and_keeps_its_energy_balance() {
     let linear = ("model = \"nonlinear\"", "model = \"linear\"");
     let damped = ("output_every = 10", "output_every = 10\nrayleigh = [5.0, 1e-3]");
-    for (tag, edits) in [("nonlinear", vec![]), ("linear", vec![linear]), ("damped", vec![linear, damped])] {
+    let ramped = ("output_every = 10", "output_every = 10\nload_ramp = 0.1");
+    let cases = [
+        ("nonlinear", vec![]),
+        ("linear", vec![linear]),
+        ("damped", vec![linear, damped]),
+        ("ramped", vec![linear, ramped]),
+    ];
+    for (tag, edits) in cases {
         let (dir, s) =
             run_edited("jelly_sway.toml", tag, |t| edits.iter().fold(t, |t, (from, to)| t.replace(from, to)));
         let a = &s["analyses"][0];

@@ -67,15 +67,20 @@ pub fn run_dynamics(
         }
     }
     let mut state = MotionState::new(0.0, start.clone(), velocities);
-    stepper.start(&mut state, f_dead).context("the starting acceleration")?;
+    let load_at = |n: usize| -> Vec<f64> {
+        let factor = spec.load_factor(n as f64 * spec.dt);
+        f_dead.iter().map(|f| f * factor).collect()
+    };
+    stepper.start(&mut state, &load_at(0)).context("the starting acceleration")?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating the output directory {}", dir.display()))?;
     let steps = spec.steps();
     let mut rows = Vec::with_capacity(steps + 1);
     let mut series: Vec<(f64, String)> = Vec::new();
-    let energy_row = |n: usize, s: &MotionState, newton: usize, damping: f64| {
+    // The loads' work, summed step by step with the trapezoidal rule (exact for Newmark,
+    // whose equation holds at both ends of a step), so a ramped load is counted right.
+    let energy_row = |n: usize, s: &MotionState, newton: usize, damping: f64, work: f64| {
         let kinetic = mass.kinetic(&s.velocities);
         let elastic = asm.energy(&s.positions);
-        let work: f64 = s.positions.iter().zip(&start).zip(f_dead).map(|((x, x0), f)| f * (x - x0)).sum();
         EnergyRow {
             step: n,
             // n·dt, not the sum of the steps, which rounds.
@@ -96,7 +101,7 @@ pub fn run_dynamics(
         let stresses = tetfem_assembly::element_stresses(asm, &s.positions)?;
         let pressure: Option<Vec<f64>> = asm.pressures(&s.positions)?.map(|p| p.into_iter().map(|(p, _)| p).collect());
         // Support forces of the static balance (without the fixed nodes' inertia).
-        let reactions = tetfem_assembly::reactions(asm, &setup.dofs, &s.positions, f_dead)?;
+        let reactions = tetfem_assembly::reactions(asm, &setup.dofs, &s.positions, &load_at(n))?;
         let fields =
             crate::vtk::ResultFields { stresses: &stresses, reactions: &reactions, pressure: pressure.as_deref() };
         let vtu = crate::vtk::result_vtu(&data.mesh, setup.quadratic.as_ref(), &u, &fields, &setup.material_of);
@@ -119,8 +124,8 @@ pub fn run_dynamics(
         m
     };
     let mut probe_rows = vec![(0.0, probe_mean(&state))];
-    rows.push(energy_row(0, &state, 0, 0.0));
-    let mut dissipated = 0.0;
+    rows.push(energy_row(0, &state, 0, 0.0, 0.0));
+    let (mut dissipated, mut work) = (0.0, 0.0);
     write_state(0, &state, &mut series)?;
     let clock = std::time::Instant::now();
     let mut outcome = Outcome::Converged;
@@ -129,9 +134,10 @@ pub fn run_dynamics(
     {
         let _t = progress.stage("time steps");
         for n in 1..=steps {
-            let before = state.velocities.clone();
+            let (before, x_before) = (state.velocities.clone(), state.positions.clone());
+            let (f_before, f_after) = (load_at(n - 1), load_at(n));
             let solution = stepper
-                .step(&mut state, f_dead, &mut solver)
+                .step(&mut state, &f_after, &mut solver)
                 .map_err(crate::memory::explain)
                 .with_context(|| format!("time step {n} (t = {:.6e} s)", n as f64 * spec.dt))?;
             if !solution.status.is_converged() {
@@ -147,7 +153,10 @@ pub fn run_dynamics(
                 break;
             }
             dissipated += stepper.dissipated(&before, &state.velocities);
-            rows.push(energy_row(n, &state, solution.newton_iterations, dissipated));
+            work += (0..x_before.len())
+                .map(|i| 0.5 * (f_before[i] + f_after[i]) * (state.positions[i] - x_before[i]))
+                .sum::<f64>();
+            rows.push(energy_row(n, &state, solution.newton_iterations, dissipated, work));
             probe_rows.push((n as f64 * spec.dt, probe_mean(&state)));
             if n % spec.output_every.max(1) == 0 || n == steps {
                 write_state(n, &state, &mut series)?;

@@ -27,6 +27,10 @@ pub struct DynamicsSpec {
     /// Rayleigh damping C = αM + βK₀: `[α (1/s), β (s)]`, K₀ the stiffness at rest.
     #[serde(default)]
     pub rayleigh: Option<[f64; 2]>,
+    /// The loads rise linearly from zero to their full value over this time, s, then stay
+    /// (default: applied in full from the start, a sudden load).
+    #[serde(default)]
+    pub load_ramp: Option<f64>,
 }
 
 fn one() -> usize {
@@ -37,6 +41,11 @@ impl DynamicsSpec {
     /// The number of steps: duration / dt, rounded.
     pub fn steps(&self) -> usize {
         (self.duration / self.dt).round().max(1.0) as usize
+    }
+
+    /// The fraction of the loads applied at time `t`.
+    pub fn load_factor(&self, t: f64) -> f64 {
+        self.load_ramp.map_or(1.0, |ramp| (t / ramp).clamp(0.0, 1.0))
     }
 }
 

@@ -373,6 +373,11 @@ fn dynamics(scene: &Scene, out: &mut Vec<Invalid>) {
     if d.output_every == 0 {
         out.push(Invalid::new(&p("output_every"), "0", "must be at least 1 (write every that many steps)"));
     }
+    if let Some(t) = d.load_ramp {
+        if !(t > 0.0 && t.is_finite()) {
+            out.push(Invalid::new(&p("load_ramp"), num(t), "must be a positive time in seconds"));
+        }
+    }
     if let Some(r) = d.rayleigh {
         if r.iter().any(|c| !(c.is_finite() && *c >= 0.0)) {
             out.push(Invalid::new(&p("rayleigh"), list(&r), "must be [α, β], both finite and non-negative (1/s, s)"));
