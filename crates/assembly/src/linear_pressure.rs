@@ -191,24 +191,6 @@ impl State {
     }
 }
 
-/// Σ_q w_q (Ψₛ(F_q) + U(θ_q)) at `y`, and its rounding bound if asked; infinite where
-/// inadmissible.
-fn energy_at(pts: &Points, split: &VolumetricSplit, y: &Positions, with_roundoff: bool) -> (f64, f64) {
-    let state = State::new(pts, split, y);
-    let (mut e, mut err) = (0.0, 0.0);
-    for q in 0..NPOINTS {
-        let f = &state.f[q];
-        let psi = split.shear.energy_density(f);
-        let u = split.volumetric.energy(state.theta[q]);
-        e += pts.w[q] * (psi + u);
-        if with_roundoff {
-            err += pts.w[q]
-                * (split.shear.energy_density_roundoff(f, psi) + split.volumetric.energy_roundoff(state.theta[q], u));
-        }
-    }
-    (if e.is_nan() { f64::INFINITY } else { e }, err)
-}
-
 /// The Hessian ∂²E_e/∂y² (33×33) at `y`: Σ_q w_q Dᵀ (Cₛ + p ∂²δ/∂F²) D + Gᵀ A G with
 /// G = M⁻¹ Σ_q w_q λ(q) ∂δ_q/∂y and A = Σ_q w_q U''(θ_q) λ(q) λ(q)ᵀ.
 fn hessian_at(pts: &Points, split: &VolumetricSplit, y: &Positions) -> Result<SMatrix<f64, DOFS, DOFS>, MaterialError> {
@@ -255,11 +237,17 @@ fn bubble_block(h: &SMatrix<f64, DOFS, DOFS>) -> Matrix3<f64> {
     h.fixed_view::<3, 3>(OUTER, OUTER).into_owned()
 }
 
-/// One iterate of the local solve: E_e − load·β, and the first Piola stresses (shear plus
-/// projected pressure) at the points, from which the gradient follows.
+/// One iterate of the local solve: E_e − load·β, and at the points the first Piola
+/// stresses (shear plus projected pressure), from which the gradient follows, and what
+/// the energy, its rounding and the element's pressure are made of.
 struct Iterate {
     energy: f64,
     piola: [Matrix3<f64>; NPOINTS],
+    state: State,
+    /// Ψₛ(F_q) and U(θ_q).
+    densities: [(f64, f64); NPOINTS],
+    /// The projected pressure p(q).
+    pressure: [f64; NPOINTS],
 }
 
 impl Iterate {
@@ -269,15 +257,31 @@ impl Iterate {
         let p = state.pressures(pts, split)?;
         let mut energy = -load.dot(&y[quadratic::NODES]);
         let mut piola = [Matrix3::zeros(); NPOINTS];
+        let mut densities = [(0.0, 0.0); NPOINTS];
         for q in 0..NPOINTS {
             let f = &state.f[q];
-            energy += pts.w[q] * (split.shear.energy_density(f) + split.volumetric.energy(state.theta[q]));
+            densities[q] = (split.shear.energy_density(f), split.volumetric.energy(state.theta[q]));
+            energy += pts.w[q] * (densities[q].0 + densities[q].1);
             piola[q] = split.shear.first_piola(f)? + split.volumetric.volume_change_gradient(f) * p[q];
         }
         if !energy.is_finite() {
             return Err(MaterialError::Inverted { j: state.f.iter().map(|f| f.determinant()).fold(0.0, f64::min) });
         }
-        Ok(Iterate { energy, piola })
+        Ok(Iterate { energy, piola, state, densities, pressure: p })
+    }
+
+    /// Σ_q w_q (Ψₛ + U) − load·β, summed as a fresh evaluation would, and the rounding
+    /// bound of the sum.
+    fn energy_and_roundoff(&self, pts: &Points, split: &VolumetricSplit, work: f64) -> (f64, f64) {
+        let (mut e, mut err) = (0.0, 0.0);
+        for q in 0..NPOINTS {
+            let (psi, u) = self.densities[q];
+            e += pts.w[q] * (psi + u);
+            err += pts.w[q]
+                * (split.shear.energy_density_roundoff(&self.state.f[q], psi)
+                    + split.volumetric.energy_roundoff(self.state.theta[q], u));
+        }
+        (e - work, err + 4.0 * f64::EPSILON * work.abs())
     }
 
     /// r = ∂E_e/∂β − load.
@@ -446,11 +450,7 @@ pub(crate) fn energy(
 ) -> (f64, f64) {
     let pts = Points::new(rest);
     match condensed(rest, &pts, split, x, load, Need::Energy) {
-        Ok((y, _)) if with_roundoff => {
-            let (e, err) = energy_at(&pts, split, &y, true);
-            let work = load.dot(&y[quadratic::NODES]);
-            (e - work, err + 4.0 * f64::EPSILON * work.abs())
-        }
+        Ok((y, iterate)) if with_roundoff => iterate.energy_and_roundoff(&pts, split, load.dot(&y[quadratic::NODES])),
         Ok((_, iterate)) => (iterate.energy, 0.0),
         Err(_) => (f64::INFINITY, 0.0),
     }
@@ -526,13 +526,11 @@ pub(crate) fn pressure(
     load: &Vector3<f64>,
 ) -> Result<(f64, f64), MaterialError> {
     let pts = Points::new(rest);
-    let (y, _) = condensed(rest, &pts, split, x, load, Need::Gradient)?;
-    let state = State::new(&pts, split, &y);
-    let p = state.pressures(&pts, split)?;
+    let (_, iterate) = condensed(rest, &pts, split, x, load, Need::Gradient)?;
     let (mut mean, mut bulk) = (0.0, 0.0);
     for q in 0..NPOINTS {
-        mean += pts.w[q] * p[q];
-        bulk += pts.w[q] * split.volumetric.energy(state.theta[q]);
+        mean += pts.w[q] * iterate.pressure[q];
+        bulk += pts.w[q] * iterate.densities[q].1;
     }
     Ok((mean / rest.volume, bulk / rest.volume))
 }

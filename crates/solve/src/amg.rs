@@ -134,7 +134,7 @@ const ROWS_PER_TASK: usize = 512;
 
 /// y = A x for CSR `a`, rows in parallel, each row summed in its stored order (so the bits
 /// do not depend on the thread count), on the raw CSR arrays.
-fn spmv(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
+pub(crate) fn spmv(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
     let (indptr, indices, data) = (a.indptr(), a.indices(), a.data());
     let indptr = indptr.raw_storage();
     y.par_chunks_mut(ROWS_PER_TASK).enumerate().for_each(|(c, ys)| {

@@ -46,12 +46,7 @@ impl Mass {
     /// y = M x, all DOFs.
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
         match self {
-            Mass::Consistent(m) => {
-                let m = m.as_csmat();
-                for (i, row) in m.outer_iterator().enumerate() {
-                    y[i] = row.iter().fold(0.0, |s, (j, v)| s + v * x[j]);
-                }
-            }
+            Mass::Consistent(m) => crate::amg::spmv(m.as_csmat(), x, y),
             Mass::Lumped(d) => {
                 for (i, (yi, xi)) in y.iter_mut().zip(x).enumerate() {
                     *yi = d[i / 3] * xi;
@@ -70,10 +65,9 @@ impl Mass {
 
 /// ½ vᵀ A v for a CSR matrix, rows in order.
 fn half_quadratic(a: &sprs::CsMat<f64>, v: &[f64]) -> f64 {
-    0.5 * a
-        .outer_iterator()
-        .enumerate()
-        .fold(0.0, |s, (i, row)| s + v[i] * row.iter().fold(0.0, |t, (j, x)| t + x * v[j]))
+    let mut av = vec![0.0; v.len()];
+    crate::amg::spmv(a, v, &mut av);
+    0.5 * av.iter().zip(v).fold(0.0, |s, (a, b)| s + a * b)
 }
 
 /// The time integrators.
@@ -175,10 +169,9 @@ impl Problem for Step<'_> {
         }
         if let Some((c, rate, xv)) = &self.damping {
             let dv: Vec<f64> = x.iter().zip(xv).map(|(a, b)| a - b).collect();
-            let cv = c.as_csmat() * &sprs::CsVec::new(dv.len(), (0..dv.len()).collect(), dv);
-            for (i, v) in cv.iter() {
-                out[i] -= rate * v;
-            }
+            let mut cv = vec![0.0; dv.len()];
+            crate::amg::spmv(c.as_csmat(), &dv, &mut cv);
+            out.iter_mut().zip(&cv).for_each(|(o, v)| *o -= rate * v);
         }
         self.scratch = inertia;
         Ok(())
@@ -292,11 +285,9 @@ impl<'a> TimeStepper<'a> {
         self.asm.force(&state.positions, &mut r)?;
         r.iter_mut().zip(f_ext).for_each(|(r, f)| *r += f);
         if let Some(c) = &self.damping {
-            let v = &state.velocities;
-            let cv = c.as_csmat() * &sprs::CsVec::new(v.len(), (0..v.len()).collect(), v.clone());
-            for (i, x) in cv.iter() {
-                r[i] -= x;
-            }
+            let mut cv = vec![0.0; n];
+            crate::amg::spmv(c.as_csmat(), &state.velocities, &mut cv);
+            r.iter_mut().zip(&cv).for_each(|(r, v)| *r -= v);
         }
         let free = self.dofs.free_dofs();
         let mut a = vec![0.0; n];
@@ -440,12 +431,13 @@ impl FactorReuse {
 
 impl SymmetricSolver for FactorReuse {
     fn analyze(&mut self, a: &sprs::CsMat<f64>) -> Result<(), SolveError> {
-        let pattern = (a.indptr().raw_storage().to_vec(), a.indices().to_vec());
-        if self.analyzed.as_ref() == Some(&pattern) {
+        let indptr = a.indptr();
+        let (indptr, indices) = (indptr.raw_storage(), a.indices());
+        if self.analyzed.as_ref().is_some_and(|(p, i)| p.as_slice() == indptr && i.as_slice() == indices) {
             return Ok(());
         }
         self.inner.analyze(a)?;
-        self.analyzed = Some(pattern);
+        self.analyzed = Some((indptr.to_vec(), indices.to_vec()));
         self.factored = None;
         Ok(())
     }

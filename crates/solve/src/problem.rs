@@ -51,13 +51,7 @@ pub trait Problem {
     /// # Errors
     /// The assembly's error for an inadmissible state.
     fn load_vector(&mut self, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
-        let mut at_zero = vec![0.0; out.len()];
-        self.residual(x, 0.0, &mut at_zero)?;
-        self.residual(x, 1.0, out)?;
-        for (o, z) in out.iter_mut().zip(&at_zero) {
-            *o -= z;
-        }
-        Ok(())
+        residual_difference(self, x, out)
     }
 
     /// A tangent matrix with the problem's fixed sparsity pattern (values unspecified).
@@ -80,6 +74,17 @@ pub trait Problem {
     fn set_nonsymmetric_tangent(&mut self, allowed: bool) {
         let _ = allowed;
     }
+}
+
+/// r(x, 1) − r(x, 0) into `out`: the load vector of a residual affine in t.
+fn residual_difference<P: Problem + ?Sized>(p: &mut P, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
+    let mut at_zero = vec![0.0; out.len()];
+    p.residual(x, 0.0, &mut at_zero)?;
+    p.residual(x, 1.0, out)?;
+    for (o, z) in out.iter_mut().zip(&at_zero) {
+        *o -= z;
+    }
+    Ok(())
 }
 
 /// Positions-dependent loads, such as pressure that follows the deformed surface: a part
@@ -258,13 +263,7 @@ impl Problem for StaticProblem<'_> {
             // Interior loads reach the nodes through the condensation, which is nonlinear
             // in t for a nonlinear material: the difference of the residuals at t = 1 and
             // t = 0 (exact for linear elasticity).
-            let mut at_zero = vec![0.0; out.len()];
-            self.residual(x, 0.0, &mut at_zero)?;
-            self.residual(x, 1.0, out)?;
-            for (o, z) in out.iter_mut().zip(&at_zero) {
-                *o -= z;
-            }
-            return Ok(());
+            return residual_difference(self, x, out);
         }
         out.copy_from_slice(self.f_ext);
         for load in &self.followers {

@@ -288,6 +288,7 @@ fn rayleigh_damping_damps_the_mode_by_alpha_plus_beta_omega_squared() {
     // a' = −ω² q' − c p'.
     let (mut q, mut p, mut a) = (amp, 0.0, -omega * omega * amp);
     let mut dissipated = 0.0;
+    let (mut worst, mut worst_balance) = (0.0f64, 0.0f64);
     let mut solver = DirectSolver::new(Ordering::Auto);
     for n in 1..=40 {
         let lhs = nalgebra::Matrix2::new(1.0, -0.25 * dt * dt, omega * omega, 1.0 + 0.5 * c * dt);
@@ -302,10 +303,16 @@ fn rayleigh_damping_damps_the_mode_by_alpha_plus_beta_omega_squared() {
         let u = DVector::from_iterator(free.len(), free.iter().map(|&d| state.positions[d] - asm.rest_positions()[d]));
         let (qh, rest) = project(&u, &phi, &md);
         assert!((qh - q).abs() < 1e-9 * amp && rest < 1e-9 * amp, "step {n}: {qh:e} vs {q:e}, leak {rest:e}");
+        worst = worst.max((qh - q).abs() / amp);
         let balance = (energy(&state) + dissipated - e0).abs() / e0;
+        worst_balance = worst_balance.max(balance);
         assert!(balance < 1e-10, "step {n}: energy + dissipation off by {balance:e}");
     }
-    eprintln!("damped mode: c = {c:.4} 1/s, amplitude after 40 steps {:.4} of the start", q / amp);
+    eprintln!(
+        "damped mode: c = {c:.4} 1/s, amplitude after 40 steps {:.4} of the start, off its recurrence by {worst:.1e}, \
+         energy + dissipation off by {worst_balance:.1e}",
+        q / amp
+    );
     // Two periods on: the envelope exp(−c t/2) = 0.767 of the continuous mode, within the
     // discrete frequency's shift.
     let envelope = (-0.5 * c * 40.0 * dt).exp();

@@ -171,6 +171,12 @@ fn rate(e_coarse: f64, e_fine: f64, h_coarse: f64, h_fine: f64) -> f64 {
 
 /// Barycentric gradients ∇λ_i of the tet with corners `xs`: rows of Dm⁻¹ for i = 1..3,
 /// minus their sum for i = 0 (written here, not taken from the crate).
+/// ∇N_int of the bubble N_int = 256 λ₀λ₁λ₂λ₃ of 10-node linear-pressure tets at
+/// barycentric `l`, from the barycentric gradients `g`: 256 Σ_i (Π_{j≠i} λ_j) ∇λ_i.
+fn bubble_gradient(l: &[f64; 4], g: &[Vector3<f64>; 4]) -> Vector3<f64> {
+    (0..4).map(|i| g[i] * (256.0 * (0..4).filter(|&j| j != i).map(|j| l[j]).product::<f64>())).sum()
+}
+
 fn barycentric_grads(xs: &[Vector3<f64>; 4]) -> [Vector3<f64>; 4] {
     let dm = Matrix3::from_columns(&[xs[1] - xs[0], xs[2] - xs[0], xs[3] - xs[0]]);
     let inv = dm.try_inverse().unwrap();

@@ -290,10 +290,7 @@ pub(super) fn manufactured_cases(
                         grad_h += u * grads[a].transpose();
                     }
                     if let Some(beta) = bubbles.as_ref().map(|b| b[e]) {
-                        // N_int = 256 λ₀λ₁λ₂λ₃, ∇N_int = 256 Σ_i (Π_{j≠i} λ_j) ∇λ_i.
-                        let grad_b: Vector3<f64> = (0..4)
-                            .map(|i| g[i] * (256.0 * (0..4).filter(|&j| j != i).map(|j| l[j]).product::<f64>()))
-                            .sum();
+                        let grad_b = bubble_gradient(l, g);
                         u_h += beta * tetfem_assembly::bubble_shape(*l);
                         grad_h += beta * grad_b.transpose();
                     }

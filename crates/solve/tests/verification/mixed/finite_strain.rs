@@ -126,9 +126,7 @@ fn volume_ratios(mesh: &TetMesh, asm: &Assembler, x: &[f64], pressure: impl Fn(f
                 let volume = mesh.tet_volume(e);
                 let mut moments = [0.0; 4];
                 for (l, w) in &rule {
-                    let grad_b: Vector3<f64> = (0..4)
-                        .map(|i| g[i] * (256.0 * (0..4).filter(|&j| j != i).map(|j| l[j]).product::<f64>()))
-                        .sum();
+                    let grad_b = bubble_gradient(l, &g);
                     let j = (f_at(e, l) + beta * grad_b.transpose()).determinant();
                     quadrature.push(j);
                     for i in 0..4 {
