@@ -44,7 +44,7 @@ pub enum Formulation {
     /// 10-node tets only: a linear pressure per element with the element's bubble
     /// (P2⁺–P1disc), condensed. Stiffer than [`Mixed`](Self::Mixed) where there is one
     /// element through the depth of a bent part (6.5 % short of the converged deflection
-    /// where `Mixed` is 16 % over), about as accurate from two on, and 2–16 times dearer
+    /// where `Mixed` is 16 % over), about as accurate from two on, and 5–15 times dearer
     /// per element.
     LinearPressure,
 }
