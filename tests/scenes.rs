@@ -918,15 +918,15 @@ fn a_motion_writes_its_series_and_keeps_its_energy_balance() {
             csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
         assert_eq!(rows.len(), 81);
         let moved = rows.iter().map(|r| r[2] + r[3]).fold(0.0, f64::max);
-        let worst = rows.iter().map(|r| r[6].abs()).fold(0.0, f64::max);
+        let worst = rows.iter().map(|r| r[7].abs()).fold(0.0, f64::max);
         let bound = if tag == "nonlinear" { 5e-3 } else { 1e-9 };
         if tag == "damped" {
             // The balance counts what damping dissipated, a good part of the energy moved.
-            let dissipated = rows.last().unwrap()[5];
+            let dissipated = rows.last().unwrap()[6];
             assert!(dissipated > 0.1 * moved, "damped: dissipated {dissipated:e} of {moved:e}");
         }
         assert!(moved > 0.0 && worst < bound * moved, "{tag}: balance off by {worst:e} of {moved:e}");
-        assert!(rows.iter().skip(1).all(|r| r[7] >= 1.0), "{tag}: a step without a Newton iteration");
+        assert!(rows.iter().skip(1).all(|r| r[8] >= 1.0), "{tag}: a step without a Newton iteration");
     }
     let (dir, _) = run_scene("block_gravity.toml");
     assert!(!dir.join("energy.csv").exists() && !dir.join("result.pvd").exists(), "a static scene writes a series");

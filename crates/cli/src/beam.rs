@@ -221,6 +221,8 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
             selection: FIXED.into(),
             components: vec![Component::X, Component::Y, Component::Z],
             displacement: [0.0; 3],
+            ramp: None,
+            history: None,
         }],
         load: vec![LoadSpec {
             selection: Some(LOADED.into()),
@@ -365,7 +367,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     let files = crate::run::write_results(
         &scene,
         &model.data,
-        &solution,
+        &solution.positions,
         &u,
         &magnitude,
         None,

@@ -398,11 +398,25 @@ pub struct Setup {
     pub pressures: FollowerPressure,
     /// Per fix: its selection name and fixed DOFs.
     pub fixes: Vec<(String, Vec<usize>)>,
+    /// Per `[[load]]`, in order: what it adds (for loads that vary in time).
+    pub load_parts: Vec<LoadPart>,
     pub warnings: Vec<String>,
     /// The edge nodes, for 10-node tets (`[mesh] order = 2`).
     pub quadratic: Option<QuadraticNodes>,
     /// How the elements treat volume change (`[analysis] formulation`).
     pub formulation: Formulation,
+}
+
+/// What one `[[load]]` contributes: node forces (sparse), or one body force or one
+/// pressure surface (an index into [`Setup::body_forces`] or [`Setup::pressures`]).
+#[derive(Debug, Clone, Default)]
+pub struct LoadPart {
+    /// `(DOF, force)` of node forces, tractions and spread forces.
+    pub forces: Vec<(usize, f64)>,
+    /// Its body force, if it is gravity.
+    pub body_force: Option<usize>,
+    /// Its pressure surface, if it is a pressure.
+    pub pressure: Option<usize>,
 }
 
 /// Resolves materials, fixes and loads.
@@ -558,9 +572,12 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     .iter()
     .flat_map(|p| [p.x, p.y, p.z])
     .collect();
+    let mut load_parts = Vec::with_capacity(scene.load.len());
+    let mut piece = vec![0.0; n];
     for (i, l) in scene.load.iter().enumerate() {
         let user = format!("[[load]] number {}", i + 1);
-        let before = f_ext.clone();
+        let (surfaces, bodies) = (pressures.len(), body_forces.len());
+        piece.iter_mut().for_each(|v| *v = 0.0);
         apply_load(
             l,
             &sel,
@@ -569,11 +586,20 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
             &materials,
             &material_of,
             (&positions, quadratic.as_ref()),
-            &mut f_ext,
+            &mut piece,
             &mut pressures,
             &mut body_forces,
         )?;
-        let on_fixed: usize = (0..n).filter(|&d| f_ext[d] != before[d] && dofs.is_fixed(d)).count();
+        let forces: Vec<(usize, f64)> = (0..n).filter(|&d| piece[d] != 0.0).map(|d| (d, piece[d])).collect();
+        for &(d, f) in &forces {
+            f_ext[d] += f;
+        }
+        let on_fixed = forces.iter().filter(|&&(d, _)| dofs.is_fixed(d)).count();
+        load_parts.push(LoadPart {
+            forces,
+            body_force: (body_forces.len() > bodies).then_some(bodies),
+            pressure: (pressures.len() > surfaces).then_some(surfaces),
+        });
         if on_fixed > 0 {
             warnings.push(format!(
                 "{user} acts on {on_fixed} fixed DOFs: that part goes straight into the supports' reactions"
@@ -599,7 +625,19 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
     if size < 1e-4 {
         warnings.push(format!("the mesh is {size:.2e} m across: is the unit right?"));
     }
-    Ok(Setup { materials, material_of, dofs, f_ext, pressures, body_forces, fixes, warnings, quadratic, formulation })
+    Ok(Setup {
+        materials,
+        material_of,
+        dofs,
+        f_ext,
+        pressures,
+        body_forces,
+        fixes,
+        load_parts,
+        warnings,
+        quadratic,
+        formulation,
+    })
 }
 
 /// A tet with a dihedral angle below this many degrees is nearly flat (a sliver, cap or

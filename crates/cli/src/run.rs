@@ -28,6 +28,11 @@ pub struct RunArgs {
     /// No progress or tables on stderr.
     #[arg(long, short)]
     quiet: bool,
+    /// Continue a motion (`[dynamics]` with `checkpoint_every`) from the checkpoint a
+    /// stopped run left in the output folder's `checkpoint/`; the result is bit for bit
+    /// the one an uninterrupted run gives.
+    #[arg(long)]
+    resume: bool,
 }
 
 pub fn load_scene(path: Option<&Path>) -> Result<(Scene, PathBuf, String)> {
@@ -168,6 +173,9 @@ struct StabilityChange {
     negative_eigenvalues: [usize; 2],
 }
 
+/// The folder of a motion's checkpoints in the output folder.
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+
 /// Runs a scene.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let total = Instant::now();
@@ -178,7 +186,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     // Taken before any work, so a second run into the same folder fails at once.
     let set = begin_outputs(&out_root)?;
     let model = prepare(&scene, &base, &progress)?;
-    let Model { data, setup, mesh_time, setup_time, probe } = &model;
+    let Model { data, setup, mesh_time, setup_time, probe, .. } = &model;
+    if args.resume && scene.dynamics.as_ref().and_then(|d| d.checkpoint_every).is_none() {
+        bail!("--resume continues a motion from its checkpoints: the scene has no [dynamics] checkpoint_every");
+    }
+    let hash = crate::dynamics::scene_hash(&scene, data);
     for w in &setup.warnings {
         progress.println(format!("warning: {w}"));
     }
@@ -209,8 +221,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         } else {
             staging.to_path_buf()
         };
+        let checkpoint_dir = if analyses.len() > 1 {
+            out_root.join(CHECKPOINT_DIR).join(format!("{analysis:?}").to_lowercase())
+        } else {
+            out_root.join(CHECKPOINT_DIR)
+        };
+        let checkpoints = crate::dynamics::Checkpoints { dir: checkpoint_dir, hash, resume: args.resume };
         let (summary, analysis_outcome) = match &scene.dynamics {
-            Some(spec) => crate::dynamics::run_dynamics(&scene, spec, &model, analysis, &dir, &progress)?,
+            Some(spec) => crate::dynamics::run_dynamics(&scene, spec, &model, analysis, &dir, &progress, &checkpoints)?,
             None => run_analysis(&scene, &model, analysis, &dir, &progress, probe.as_ref())?,
         };
         outcome = outcome.max(analysis_outcome);
@@ -249,6 +267,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         w.write_all(b"\n")
     })?;
     commit_outputs(set)?;
+    // The results are in place: nothing is left to resume.
+    if scene.dynamics.is_some() {
+        crate::dynamics::Checkpoints { dir: out_root.join(CHECKPOINT_DIR), hash, resume: false }.remove()?;
+    }
     match outcome {
         Outcome::Converged => {}
         Outcome::Partial => {
@@ -386,6 +408,9 @@ pub struct Model {
     pub setup_time: f64,
     /// The `[output] probe` selection's name and nodes.
     pub probe: Option<(String, Vec<usize>)>,
+    /// `[dynamics] initial_velocity` per selection: each entry's nodes (with 10-node tets'
+    /// edge nodes) and velocity.
+    pub initial_velocity: Vec<(Vec<usize>, [f64; 3])>,
 }
 
 /// The first stages of every run and check: scene → mesh → setup and probe; file paths are
@@ -401,7 +426,17 @@ pub fn prepare(scene: &Scene, base: &Path, progress: &Progress) -> Result<Model>
         Some(name) => Some((name.clone(), Selections::new(scene, &data, base).nodes(name, "[output] probe")?)),
         None => None,
     };
-    Ok(Model { data, setup, mesh_time, setup_time: t.elapsed().as_secs_f64(), probe })
+    let mut initial_velocity = Vec::new();
+    if let Some(crate::scene::InitialVelocity::PerSelection(list)) =
+        scene.dynamics.as_ref().and_then(|d| d.initial_velocity.as_ref())
+    {
+        let sel = Selections::new(scene, &data, base);
+        for (i, entry) in list.iter().enumerate() {
+            let user = format!("[dynamics] initial_velocity entry {}", i + 1);
+            initial_velocity.push((sel.dof_nodes(&entry.selection, &user, setup.quadratic.as_ref())?, entry.velocity));
+        }
+    }
+    Ok(Model { data, setup, mesh_time, setup_time: t.elapsed().as_secs_f64(), probe, initial_velocity })
 }
 
 /// The elements of one analysis and its dead load.
@@ -638,7 +673,8 @@ fn run_analysis(
         reactions: &reactions,
         pressure: pressure.as_deref(),
     });
-    let mut files = write_results(scene, data, &solution, &u, &magnitude, fields, setup, dir, outcome, &picture)?;
+    let mut files =
+        write_results(scene, data, &solution.positions, &u, &magnitude, fields, setup, dir, outcome, &picture)?;
     if !path.is_empty() {
         files.extend(write_path(dir, &data.source, &path, probe.map(|(name, _)| name.as_str()), outcome)?);
     }
@@ -785,7 +821,7 @@ pub struct Picture {
 pub fn write_results(
     scene: &Scene,
     data: &MeshData,
-    solution: &StaticSolution,
+    positions: &[f64],
     u: &[f64],
     magnitude: &[f64],
     fields: Option<crate::vtk::ResultFields>,
@@ -801,7 +837,7 @@ pub fn write_results(
     // The surface files and the picture show the vertices (the corners of 10-node tets);
     // result.vtu carries every node.
     let positions: Vec<Vector3<f64>> =
-        solution.positions.chunks(3).take(mesh.num_vertices()).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
+        positions.chunks(3).take(mesh.num_vertices()).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
     let magnitude = &magnitude[..mesh.num_vertices()];
     let mut files = Vec::new();
     if let Some(fields) = fields {

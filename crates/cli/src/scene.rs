@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 mod dynamics;
-pub use dynamics::{DynamicsSpec, MassKind};
+pub use dynamics::{time_factor, DynamicsSpec, InitialVelocity, IntegratorKind, MassKind};
 
 /// The embedded default scene: the 20×8×8 reference beam, linear and Neo-Hookean.
 pub const DEFAULT_SCENE: &str = include_str!("../../../data/scenes/beam.toml");
@@ -393,6 +393,13 @@ pub struct FixSpec {
     /// (default zero; entries of components not listed are ignored).
     #[serde(default)]
     pub displacement: [f64; 3],
+    /// With `[dynamics]`: the displacement rises linearly to its value over this time, s.
+    #[serde(default)]
+    pub ramp: Option<f64>,
+    /// With `[dynamics]`: the displacement's factor over time, `[[t, factor], ...]`
+    /// (piecewise linear, constant outside).
+    #[serde(default)]
+    pub history: Option<Vec<[f64; 2]>>,
 }
 
 fn all_components() -> Vec<Component> {
@@ -427,6 +434,12 @@ pub struct LoadSpec {
     pub pressure: Option<f64>,
     /// Gravitational acceleration in m/s² on the selected elements (needs `density`).
     pub gravity: Option<[f64; 3]>,
+    /// With `[dynamics]`: the load rises linearly to its value over this time, s
+    /// (overriding `[dynamics] load_ramp`).
+    pub ramp: Option<f64>,
+    /// With `[dynamics]`: the load's factor over time, `[[t, factor], ...]` (piecewise
+    /// linear, constant outside).
+    pub history: Option<Vec<[f64; 2]>>,
 }
 
 /// `[analysis]`.
@@ -749,6 +762,13 @@ fn one_choice<'de, D: serde::Deserializer<'de>, T: Deserialize<'de> + Choices>(
     deserializer: D,
 ) -> std::result::Result<T, D::Error> {
     Choice::<T>::deserialize(deserializer).map(|c| c.0)
+}
+
+/// An optional [`one_choice`] (with `#[serde(default)]`: absent is `None`).
+fn one_choice_opt<'de, D: serde::Deserializer<'de>, T: Deserialize<'de> + Choices>(
+    deserializer: D,
+) -> std::result::Result<Option<T>, D::Error> {
+    Choice::<T>::deserialize(deserializer).map(|c| Some(c.0))
 }
 
 /// One of a [`OneOrMany`]'s values, read from a string only, so that anything else gets a

@@ -19,6 +19,8 @@
 //! - BDF2: x̃ = 4/3 x_n − 1/3 x_{n−1} + 2dt/3 (4/3 v_n − 1/3 v_{n−1}), s = 9/(4dt²);
 //!   v_{n+1} = (3x_{n+1} − 4x_n + x_{n−1})/(2dt). Second order, mildly dissipative; its
 //!   first step is backward Euler's.
+//! - Central differences (explicit, [`explicit`]): with a lumped mass no system is solved;
+//!   stable only for dt below 2/ω_max, which [`TimeStepper::new`] estimates and enforces.
 //!
 //! Rayleigh damping C = αM + βK₀ adds c/2 (x − x_v)ᵀ C (x − x_v), where each integrator's
 //! new velocity is v_{n+1} = c (x − x_v) (backward Euler: c = 1/dt, x_v = x_n; Newmark:
@@ -28,10 +30,44 @@
 //! (a tangent-proportional C would not be), and it damps the small-strain modes as
 //! Rayleigh's rule is meant to.
 
+mod explicit;
+
+pub use explicit::StableStep;
+
 use crate::outcome::StaticSolution;
-use crate::problem::{Problem, ENERGY_ROUNDOFF};
+use crate::problem::{FollowerLoad, Problem, ENERGY_ROUNDOFF};
 use crate::{newton, Cholesky, NewtonOptions, Ordering, SolveError, SymmetricSolver};
 use tetfem_assembly::{Assembler, AssemblyError, DofMap, StiffnessMatrix};
+
+/// What acts on the body at one instant: dead loads, an optional load that follows the
+/// deformation (pressure), and the displacements of the fixed DOFs.
+#[derive(Clone, Copy)]
+pub struct Loads<'a> {
+    /// Dead loads, all DOFs, N.
+    pub forces: &'a [f64],
+    /// A load that depends on the positions (at its full value: load factor 1).
+    pub follower: Option<&'a dyn FollowerLoad>,
+    /// The displacements of the fixed DOFs (all DOFs; free ones ignored), m; `None`: the
+    /// [`DofMap`]'s prescribed ones.
+    pub prescribed: Option<&'a [f64]>,
+}
+
+impl<'a> Loads<'a> {
+    /// Dead loads `forces` alone, the fixes at the [`DofMap`]'s displacements.
+    pub fn dead(forces: &'a [f64]) -> Self {
+        Loads { forces, follower: None, prescribed: None }
+    }
+}
+
+impl std::fmt::Debug for Loads<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Loads")
+            .field("forces", &self.forces.len())
+            .field("follower", &self.follower.is_some())
+            .field("prescribed", &self.prescribed.is_some())
+            .finish()
+    }
+}
 
 /// The mass a step uses.
 #[derive(Debug, Clone)]
@@ -81,11 +117,16 @@ pub enum Integrator {
     Newmark,
     /// The second-order backward differentiation formula, started by backward Euler.
     Bdf2,
+    /// Explicit central differences (velocity Verlet) with a lumped mass: no system
+    /// solved, stable for dt below 2/ω_max (damped: 2/ω_max (√(1 + ξ²) − ξ)).
+    CentralDifference,
 }
 
 /// Where a motion is: positions, velocities and accelerations at one time (all DOFs),
-/// and for BDF2 the step before.
-#[derive(Debug, Clone)]
+/// the supports' forces, and for BDF2 the step before. Serializable (feature `serde`)
+/// whole, so a motion restarted from a saved state continues bit for bit.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct MotionState {
     /// The time, s.
     pub time: f64,
@@ -93,8 +134,13 @@ pub struct MotionState {
     pub positions: Vec<f64>,
     /// Velocities v.
     pub velocities: Vec<f64>,
-    /// Accelerations a (Newmark's; zero for the other integrators until they step).
+    /// Accelerations a (Newmark's and central differences'; zero for the other
+    /// integrators).
     pub accelerations: Vec<f64>,
+    /// The forces the supports exert on the fixed DOFs (zero on free ones), N: what holds
+    /// the prescribed motion against inertia, elastic forces and loads, for the supports'
+    /// work in an energy balance.
+    pub support_forces: Vec<f64>,
     /// Positions and velocities one step earlier (BDF2), if any.
     previous: Option<(Vec<f64>, Vec<f64>)>,
 }
@@ -104,7 +150,14 @@ impl MotionState {
     /// M a₀ = f₀ + f_int(x₀) (see [`TimeStepper::new`]).
     pub fn new(time: f64, positions: Vec<f64>, velocities: Vec<f64>) -> Self {
         let n = positions.len();
-        MotionState { time, positions, velocities, accelerations: vec![0.0; n], previous: None }
+        MotionState {
+            time,
+            positions,
+            velocities,
+            accelerations: vec![0.0; n],
+            support_forces: vec![0.0; n],
+            previous: None,
+        }
     }
 }
 
@@ -119,6 +172,7 @@ struct Step<'a> {
     target: Vec<f64>,
     scale: f64,
     f_ext: &'a [f64],
+    follower: Option<&'a dyn FollowerLoad>,
     load_norm: f64,
     scratch: Vec<f64>,
     /// C, c and x_v of the damping potential, if damped.
@@ -162,6 +216,9 @@ impl Problem for Step<'_> {
 
     fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {
         self.asm.force_at(x, t, out)?;
+        if let Some(load) = self.follower {
+            load.add_force(x, t, out);
+        }
         let mut inertia = std::mem::take(&mut self.scratch);
         self.inertia(x, &mut inertia);
         for ((o, f), m) in out.iter_mut().zip(self.f_ext).zip(&inertia) {
@@ -177,12 +234,22 @@ impl Problem for Step<'_> {
         Ok(())
     }
 
+    fn add_nonconservative(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> bool {
+        if let Some(load) = self.follower {
+            load.add_force(x, t, out);
+        }
+        self.follower.is_some()
+    }
+
     fn new_tangent(&self) -> StiffnessMatrix {
         self.asm.new_stiffness()
     }
 
     fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
         self.asm.stiffness_at(x, t, k)?;
+        if let Some(load) = self.follower {
+            load.add_load_stiffness(x, t, k)?;
+        }
         match self.mass {
             Mass::Consistent(m) => k.add_scaled(m, self.scale),
             Mass::Lumped(d) => k.add_node_diagonal(d, self.scale),
@@ -206,17 +273,26 @@ pub struct TimeStepper<'a> {
     integrator: Integrator,
     dt: f64,
     newton: NewtonOptions,
-    /// Rayleigh's C = αM + βK₀, when damped.
-    damping: Option<StiffnessMatrix>,
+    /// Rayleigh's C = αM + βK₀ and (α, β), when damped.
+    damping: Option<(StiffnessMatrix, [f64; 2])>,
+    /// Central differences' largest frequency and stable step.
+    stable: Option<StableStep>,
 }
 
 impl<'a> TimeStepper<'a> {
-    /// A stepper for the body of `asm` with `mass`, the fixes of `dofs` (their prescribed
-    /// positions held at every step), `integrator` and step `dt` (s), each step solved by
-    /// Newton with `newton`'s options.
+    /// A stepper for the body of `asm` with `mass`, the fixes of `dofs` (held at their
+    /// prescribed positions unless a step's [`Loads`] move them), `integrator` and step
+    /// `dt` (s), each implicit step solved by Newton with `newton`'s options.
+    ///
+    /// Central differences need a lumped mass, and dt within the stable step 2/ω_max,
+    /// ω_max the largest frequency of the free DOFs with the stiffness at rest (estimated
+    /// by Lanczos iteration, see [`StableStep`]).
     ///
     /// # Errors
-    /// [`SolveError::InvalidMatrix`] for a step that is not positive and finite.
+    /// [`SolveError::InvalidMatrix`] for a step that is not positive and finite;
+    /// [`SolveError::Unsupported`] for central differences with a consistent mass;
+    /// [`SolveError::UnstableTimeStep`] for central differences with dt beyond the stable
+    /// step; the assembly's error for the stiffness at rest.
     pub fn new(
         asm: &'a Assembler,
         mass: &'a Mass,
@@ -228,7 +304,18 @@ impl<'a> TimeStepper<'a> {
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(SolveError::InvalidMatrix { reason: format!("time step dt = {dt} must be positive") });
         }
-        Ok(TimeStepper { asm, mass, dofs, integrator, dt, newton, damping: None })
+        let mut stepper = TimeStepper { asm, mass, dofs, integrator, dt, newton, damping: None, stable: None };
+        if integrator == Integrator::CentralDifference {
+            let Mass::Lumped(masses) = mass else {
+                return Err(SolveError::Unsupported {
+                    reason: "central differences need a lumped mass (a consistent one would need a solve per step)"
+                        .into(),
+                });
+            };
+            stepper.stable = Some(StableStep::estimate(asm, dofs, masses, [0.0, 0.0])?);
+            stepper.check_stable()?;
+        }
+        Ok(stepper)
     }
 
     /// The same stepper with Rayleigh damping C = αM + βK₀ (1/s and s; K₀ the stiffness at
@@ -236,7 +323,8 @@ impl<'a> TimeStepper<'a> {
     ///
     /// # Errors
     /// [`SolveError::InvalidMatrix`] for a negative or non-finite coefficient; the
-    /// assembly's error for the rest stiffness.
+    /// assembly's error for the rest stiffness; [`SolveError::UnstableTimeStep`] for
+    /// central differences whose damped stable step dt exceeds.
     pub fn with_rayleigh(mut self, alpha: f64, beta: f64) -> Result<Self, SolveError> {
         if !(alpha >= 0.0 && beta >= 0.0 && alpha.is_finite() && beta.is_finite()) {
             return Err(SolveError::InvalidMatrix {
@@ -257,67 +345,122 @@ impl<'a> TimeStepper<'a> {
             Mass::Consistent(m) => c.add_scaled(m, alpha),
             Mass::Lumped(d) => c.add_node_diagonal(d, alpha),
         }
-        self.damping = Some(c);
+        self.damping = Some((c, [alpha, beta]));
+        if let Some(stable) = &mut self.stable {
+            stable.damp([alpha, beta]);
+            self.check_stable()?;
+        }
         Ok(self)
     }
 
+    /// Central differences' largest frequency and stable step (`None` for the implicit
+    /// integrators, stable at any dt).
+    pub fn stable_step(&self) -> Option<&StableStep> {
+        self.stable.as_ref()
+    }
+
+    fn check_stable(&self) -> Result<(), SolveError> {
+        match &self.stable {
+            Some(s) if self.dt > s.dt => {
+                Err(SolveError::UnstableTimeStep { dt: self.dt, stable_dt: s.dt, omega_max: s.omega_max })
+            }
+            _ => Ok(()),
+        }
+    }
+
+    fn damping_matrix(&self) -> Option<&StiffnessMatrix> {
+        self.damping.as_ref().map(|(c, _)| c)
+    }
+
     /// The energy Rayleigh damping dissipates over a step from velocities `before` to
-    /// `after`: dt · v̄ᵀ C v̄ with v̄ their mean (exact for Newmark on a linear system);
-    /// zero undamped.
+    /// `after`: dt · v̄ᵀ C v̄ with v̄ their mean (exact for Newmark on a linear system;
+    /// central differences damp with the mid-step velocity, which that mean approximates to
+    /// O(dt²)); zero undamped.
     pub fn dissipated(&self, before: &[f64], after: &[f64]) -> f64 {
-        let Some(c) = &self.damping else { return 0.0 };
+        let Some(c) = self.damping_matrix() else { return 0.0 };
         let mean: Vec<f64> = before.iter().zip(after).map(|(a, b)| 0.5 * (a + b)).collect();
         2.0 * self.dt * half_quadratic(c.as_csmat(), &mean)
     }
 
-    /// Newmark's starting acceleration a₀ = M⁻¹ (f₀ + f_int(x₀) − C v₀) on the free DOFs (zero on
+    /// f_ext + f_int(x) + f_follower(x) − C v at `x`, all DOFs.
+    fn net_force(&self, x: &[f64], v: &[f64], loads: &Loads) -> Result<Vec<f64>, SolveError> {
+        let n = self.asm.num_dofs();
+        let mut r = vec![0.0; n];
+        self.asm.force(x, &mut r)?;
+        r.iter_mut().zip(loads.forces).for_each(|(r, f)| *r += f);
+        if let Some(load) = loads.follower {
+            load.add_force(x, 1.0, &mut r);
+        }
+        if let Some(c) = self.damping_matrix() {
+            let mut cv = vec![0.0; n];
+            crate::amg::spmv(c.as_csmat(), v, &mut cv);
+            r.iter_mut().zip(&cv).for_each(|(r, v)| *r -= v);
+        }
+        Ok(r)
+    }
+
+    /// The starting state's accelerations and support forces. Newmark and central
+    /// differences start from a₀ = M⁻¹ (f₀ + f_int(x₀) − C v₀) on the free DOFs (zero on
     /// fixed ones), with the lumped mass directly and the consistent one by a sparse
-    /// Cholesky factorization; nothing for the other integrators.
+    /// Cholesky factorization; the other integrators need no a₀. The support forces are
+    /// M a₀ − (f₀ + f_int(x₀) − C v₀) on the fixed DOFs.
     ///
     /// # Errors
     /// The assembly's error at an inadmissible x₀; the factorization's.
-    pub fn start(&self, state: &mut MotionState, f_ext: &[f64]) -> Result<(), SolveError> {
-        if self.integrator != Integrator::Newmark {
-            return Ok(());
-        }
+    pub fn start(&self, state: &mut MotionState, loads: &Loads) -> Result<(), SolveError> {
         let n = self.asm.num_dofs();
-        let mut r = vec![0.0; n];
-        self.asm.force(&state.positions, &mut r)?;
-        r.iter_mut().zip(f_ext).for_each(|(r, f)| *r += f);
-        if let Some(c) = &self.damping {
-            let mut cv = vec![0.0; n];
-            crate::amg::spmv(c.as_csmat(), &state.velocities, &mut cv);
-            r.iter_mut().zip(&cv).for_each(|(r, v)| *r -= v);
-        }
+        let r = self.net_force(&state.positions, &state.velocities, loads)?;
         let free = self.dofs.free_dofs();
         let mut a = vec![0.0; n];
-        match self.mass {
-            Mass::Lumped(d) => free.iter().for_each(|&i| a[i] = r[i] / d[i / 3]),
-            Mass::Consistent(m) => {
-                let reduced = tetfem_assembly::ReducedMatrix::new(m, self.dofs);
-                let mut rhs: Vec<f64> = free.iter().map(|&i| r[i]).collect();
-                let mut chol = Cholesky::analyze(reduced.as_csmat(), Ordering::Auto)?;
-                chol.factor(reduced.as_csmat())?;
-                chol.solve_in_place(&mut rhs);
-                free.iter().zip(rhs).for_each(|(&i, v)| a[i] = v);
+        if matches!(self.integrator, Integrator::Newmark | Integrator::CentralDifference) {
+            match self.mass {
+                Mass::Lumped(d) => free.iter().for_each(|&i| a[i] = r[i] / d[i / 3]),
+                Mass::Consistent(m) => {
+                    let reduced = tetfem_assembly::ReducedMatrix::new(m, self.dofs);
+                    let mut rhs: Vec<f64> = free.iter().map(|&i| r[i]).collect();
+                    let mut chol = Cholesky::analyze(reduced.as_csmat(), Ordering::Auto)?;
+                    chol.factor(reduced.as_csmat())?;
+                    chol.solve_in_place(&mut rhs);
+                    free.iter().zip(rhs).for_each(|(&i, v)| a[i] = v);
+                }
             }
         }
+        let mut ma = vec![0.0; n];
+        self.mass.apply(&a, &mut ma);
+        state.support_forces = self.on_fixed(|d| ma[d] - r[d]);
         state.accelerations = a;
         Ok(())
     }
 
-    /// One step from `state` under the load `f_ext` at the step's end (all DOFs): Newton
-    /// on the incremental potential, then the integrator's velocity (and acceleration)
-    /// update. Returns Newton's solution; `state` advances only when it converged.
+    /// `value(d)` on the fixed DOFs, zero on the free ones.
+    fn on_fixed(&self, value: impl Fn(usize) -> f64) -> Vec<f64> {
+        (0..self.asm.num_dofs()).map(|d| if self.dofs.is_fixed(d) { value(d) } else { 0.0 }).collect()
+    }
+
+    /// The fixed DOFs' positions at a step's end (free ones: rest).
+    fn fixed_positions(&self, loads: &Loads) -> Vec<f64> {
+        let rest = self.asm.rest_positions();
+        let prescribed = loads.prescribed.unwrap_or(self.dofs.prescribed());
+        (0..rest.len()).map(|d| if self.dofs.is_fixed(d) { rest[d] + prescribed[d] } else { rest[d] }).collect()
+    }
+
+    /// One step from `state` under `loads` at the step's end: Newton on the incremental
+    /// potential (or, for central differences, the explicit update), then the
+    /// integrator's velocity (and acceleration) update. Returns Newton's solution (for
+    /// central differences one converged iterate); `state` advances only when it
+    /// converged.
     ///
     /// # Errors
-    /// Newton's.
+    /// Newton's; for central differences the assembly's error at an inadmissible state.
     pub fn step(
         &self,
         state: &mut MotionState,
-        f_ext: &[f64],
+        loads: &Loads,
         solver: &mut dyn SymmetricSolver,
     ) -> Result<StaticSolution, SolveError> {
+        if self.integrator == Integrator::CentralDifference {
+            return self.explicit_step(state, loads);
+        }
         let dt = self.dt;
         let (x, v, a) = (&state.positions, &state.velocities, &state.accelerations);
         let bdf2 = self.integrator == Integrator::Bdf2 && state.previous.is_some();
@@ -332,25 +475,24 @@ impl<'a> TimeStepper<'a> {
                     .collect();
                 (target, 9.0 / (4.0 * dt * dt))
             }
-            Integrator::BackwardEuler | Integrator::Bdf2 => {
+            Integrator::BackwardEuler | Integrator::Bdf2 | Integrator::CentralDifference => {
                 ((0..x.len()).map(|i| x[i] + dt * v[i]).collect(), 1.0 / (dt * dt))
             }
         };
-        // The fixes hold their prescribed positions: zero increments from where the step
-        // starts (whose fixed DOFs already sit there).
-        let fixed: Vec<(usize, f64)> = (0..x.len())
-            .filter(|&d| self.dofs.is_fixed(d))
-            .map(|d| (d, self.asm.rest_positions()[d] + self.dofs.prescribed()[d] - x[d]))
-            .collect();
+        // The fixes move to their positions at the step's end: the step's prescribed
+        // increments are measured from where it starts.
+        let goal = self.fixed_positions(loads);
+        let fixed: Vec<(usize, f64)> =
+            (0..x.len()).filter(|&d| self.dofs.is_fixed(d)).map(|d| (d, goal[d] - x[d])).collect();
         let dofs = DofMap::new(x.len(), fixed)?;
-        let damping = self.damping.as_ref().map(|c| {
+        let damping = self.damping_matrix().map(|c| {
             let (rate, xv): (f64, Vec<f64>) = match self.integrator {
                 Integrator::Newmark => (2.0 / dt, (0..x.len()).map(|i| x[i] + 0.5 * dt * v[i]).collect()),
                 Integrator::Bdf2 if bdf2 => {
                     let (xp, _) = state.previous.as_ref().expect("checked");
                     (1.5 / dt, (0..x.len()).map(|i| (4.0 * x[i] - xp[i]) / 3.0).collect())
                 }
-                Integrator::BackwardEuler | Integrator::Bdf2 => (1.0 / dt, x.clone()),
+                Integrator::BackwardEuler | Integrator::Bdf2 | Integrator::CentralDifference => (1.0 / dt, x.clone()),
             };
             (c, rate, xv)
         });
@@ -361,7 +503,8 @@ impl<'a> TimeStepper<'a> {
             start: x.clone(),
             target,
             scale,
-            f_ext,
+            f_ext: loads.forces,
+            follower: loads.follower,
             load_norm: 0.0,
             scratch: vec![0.0; x.len()],
             damping,
@@ -372,12 +515,16 @@ impl<'a> TimeStepper<'a> {
         problem.residual(&problem.start.clone(), 1.0, &mut r0)?;
         let free = problem.dofs.free_dofs();
         let norm = |v: &[f64]| free.iter().map(|&d| v[d] * v[d]).sum::<f64>().sqrt();
-        problem.load_norm = norm(&r0).max(norm(f_ext)).max(f64::MIN_POSITIVE);
+        problem.load_norm = norm(&r0).max(norm(loads.forces)).max(f64::MIN_POSITIVE);
         let solution = newton(&mut problem, solver, &self.newton)?;
         if !solution.status.is_converged() {
             return Ok(solution);
         }
         let xn = &solution.positions;
+        // The supports hold what the step's equation leaves over on the fixed DOFs.
+        let mut r = vec![0.0; xn.len()];
+        problem.residual(xn, 1.0, &mut r)?;
+        state.support_forces = self.on_fixed(|d| -r[d]);
         let (xo, vo) = (std::mem::take(&mut state.positions), std::mem::take(&mut state.velocities));
         match self.integrator {
             Integrator::Newmark => {
@@ -389,7 +536,7 @@ impl<'a> TimeStepper<'a> {
                 let (xp, _) = state.previous.as_ref().expect("checked");
                 state.velocities = (0..xn.len()).map(|i| (3.0 * xn[i] - 4.0 * xo[i] + xp[i]) / (2.0 * dt)).collect();
             }
-            Integrator::BackwardEuler | Integrator::Bdf2 => {
+            Integrator::BackwardEuler | Integrator::Bdf2 | Integrator::CentralDifference => {
                 state.velocities = (0..xn.len()).map(|i| (xn[i] - xo[i]) / dt).collect();
             }
         }

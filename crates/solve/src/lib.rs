@@ -19,7 +19,7 @@ mod statics;
 pub use amg::{Multigrid, MultigridOptions, NearNullSpace};
 pub use arclength::{arc_length, ArcLengthOptions, PathPoint};
 pub use cholesky::{Cholesky, Inertia, Ordering, AUTO_NESTED_DISSECTION_MIN};
-pub use dynamics::{FactorReuse, Integrator, Mass, MotionState, TimeStepper};
+pub use dynamics::{FactorReuse, Integrator, Loads, Mass, MotionState, StableStep, TimeStepper};
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
 pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, SymmetricSolver};
 pub use lu::LuSolver;
@@ -94,6 +94,20 @@ pub enum SolveError {
         available: u64,
         /// What said how much was available.
         available_from: String,
+    },
+    /// An explicit time step beyond the stable one: the motion would grow without bound.
+    #[error(
+        "time step dt = {dt:.4e} s exceeds central differences' stable step {stable_dt:.4e} s (2/ω_max with \
+         damping, ω_max = {omega_max:.4e} rad/s the body's highest frequency): take dt ≤ {stable_dt:.4e} s \
+         (0.9 of it leaves a margin for stiffening), or an implicit integrator, stable at any dt"
+    )]
+    UnstableTimeStep {
+        /// The step asked for, s.
+        dt: f64,
+        /// The largest stable step, s.
+        stable_dt: f64,
+        /// The highest frequency, rad/s.
+        omega_max: f64,
     },
     /// Every DOF is fixed: there is nothing to solve for.
     #[error("every degree of freedom is fixed: nothing to solve")]

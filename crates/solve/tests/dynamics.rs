@@ -8,7 +8,9 @@ use std::sync::Arc;
 use tetfem_assembly::{Assembler, DofMap, ReducedMatrix};
 use tetfem_material::{Lame, LinearElastic};
 use tetfem_mesh::{box_mesh, BoxSplit};
-use tetfem_solve::{DirectSolver, Integrator, Mass, MotionState, NewtonOptions, Ordering, TimeStepper};
+use tetfem_solve::{
+    DirectSolver, Integrator, Loads, Mass, MotionState, NewtonOptions, Ordering, SolveError, TimeStepper,
+};
 
 /// A bar 0.3 × 0.1 × 0.1 m clamped at x = 0, E = 1 MPa, ν = 0.3, ρ = 1000 kg/m³.
 fn bar() -> (Assembler, DofMap, Vec<f64>) {
@@ -104,6 +106,14 @@ fn scalar_recurrence(integrator: Integrator, omega: f64, dt: f64, q0: f64, steps
                 a = an;
                 (qn, pn)
             }
+            // Velocity Verlet: q' = q + dt p + dt²/2 a, a' = −ω² q', p' = p + dt/2 (a + a').
+            Integrator::CentralDifference => {
+                let qn = q + dt * p + 0.5 * dt * dt * a;
+                let an = -w2 * qn;
+                let pn = p + 0.5 * dt * (a + an);
+                a = an;
+                (qn, pn)
+            }
         };
         (q_prev, p_prev) = (q, p);
         (q, p) = (qn, pn);
@@ -133,7 +143,7 @@ fn a_vibration_mode_follows_each_integrators_recurrence() {
         let mut state = MotionState::new(0.0, x, vec![0.0; asm.num_dofs()]);
         let stepper = TimeStepper::new(&asm, &mass, &dofs, integrator, dt, NewtonOptions::default()).unwrap();
         let f = vec![0.0; asm.num_dofs()];
-        stepper.start(&mut state, &f).unwrap();
+        stepper.start(&mut state, &Loads::dead(&f)).unwrap();
         let expected = scalar_recurrence(integrator, omega, dt, amp, steps);
         let energy = |s: &MotionState| {
             let u = DVector::from_iterator(free.len(), free.iter().map(|&d| s.positions[d] - asm.rest_positions()[d]));
@@ -144,7 +154,7 @@ fn a_vibration_mode_follows_each_integrators_recurrence() {
         let mut solver = DirectSolver::new(Ordering::Auto);
         let (mut worst, mut leak, mut drift) = (0.0f64, 0.0f64, 0.0f64);
         for n in 1..=steps {
-            let sol = stepper.step(&mut state, &f, &mut solver).unwrap();
+            let sol = stepper.step(&mut state, &Loads::dead(&f), &mut solver).unwrap();
             assert!(sol.status.is_converged(), "{integrator:?} step {n}: {:?}", sol.status);
             let u =
                 DVector::from_iterator(free.len(), free.iter().map(|&d| state.positions[d] - asm.rest_positions()[d]));
@@ -178,6 +188,7 @@ fn a_vibration_mode_follows_each_integrators_recurrence() {
                 );
             }
             Integrator::Bdf2 => assert!(energy(&state) < e0, "BDF2 gains energy"),
+            Integrator::CentralDifference => unreachable!("not in this test"),
         }
     }
 }
@@ -209,7 +220,7 @@ fn newmark_conserves_the_energy_with_a_lumped_mass() {
     let mut state = MotionState::new(0.0, x, v);
     let stepper = TimeStepper::new(&asm, &mass, &dofs, Integrator::Newmark, 2e-3, NewtonOptions::default()).unwrap();
     let f = vec![0.0; asm.num_dofs()];
-    stepper.start(&mut state, &f).unwrap();
+    stepper.start(&mut state, &Loads::dead(&f)).unwrap();
     let energy = |s: &MotionState| {
         let u = DVector::from_iterator(free.len(), free.iter().map(|&d| s.positions[d] - x0[d]));
         mass.kinetic(&s.velocities) + 0.5 * (u.transpose() * &kd * &u)[0]
@@ -217,7 +228,7 @@ fn newmark_conserves_the_energy_with_a_lumped_mass() {
     let e0 = energy(&state);
     let mut solver = DirectSolver::new(Ordering::Auto);
     for n in 0..50 {
-        let sol = stepper.step(&mut state, &f, &mut solver).unwrap();
+        let sol = stepper.step(&mut state, &Loads::dead(&f), &mut solver).unwrap();
         assert!(sol.status.is_converged(), "step {n}");
         let drift = (energy(&state) - e0).abs() / e0;
         assert!(drift < 1e-10, "step {n}: energy drift {drift:e}");
@@ -241,9 +252,9 @@ fn a_linear_motion_factors_once() {
         let stepper =
             TimeStepper::new(&asm, &mass, &dofs, Integrator::Newmark, 1e-3, NewtonOptions::default()).unwrap();
         let mut state = MotionState::new(0.0, x0.clone(), vec![0.0; x0.len()]);
-        stepper.start(&mut state, &f).unwrap();
+        stepper.start(&mut state, &Loads::dead(&f)).unwrap();
         for _ in 0..25 {
-            assert!(stepper.step(&mut state, &f, solver).unwrap().status.is_converged());
+            assert!(stepper.step(&mut state, &Loads::dead(&f), solver).unwrap().status.is_converged());
         }
         state.positions
     };
@@ -277,7 +288,7 @@ fn rayleigh_damping_damps_the_mode_by_alpha_plus_beta_omega_squared() {
         .with_rayleigh(alpha, beta)
         .unwrap();
     let f = vec![0.0; asm.num_dofs()];
-    stepper.start(&mut state, &f).unwrap();
+    stepper.start(&mut state, &Loads::dead(&f)).unwrap();
     let energy = |s: &MotionState| {
         let u = DVector::from_iterator(free.len(), free.iter().map(|&d| s.positions[d] - asm.rest_positions()[d]));
         let v = DVector::from_iterator(free.len(), free.iter().map(|&d| s.velocities[d]));
@@ -298,7 +309,7 @@ fn rayleigh_damping_damps_the_mode_by_alpha_plus_beta_omega_squared() {
         p += 0.5 * dt * (a + an);
         (q, a) = (qn, an);
         let before = state.velocities.clone();
-        assert!(stepper.step(&mut state, &f, &mut solver).unwrap().status.is_converged(), "step {n}");
+        assert!(stepper.step(&mut state, &Loads::dead(&f), &mut solver).unwrap().status.is_converged(), "step {n}");
         dissipated += stepper.dissipated(&before, &state.velocities);
         let u = DVector::from_iterator(free.len(), free.iter().map(|&d| state.positions[d] - asm.rest_positions()[d]));
         let (qh, rest) = project(&u, &phi, &md);
@@ -317,4 +328,119 @@ fn rayleigh_damping_damps_the_mode_by_alpha_plus_beta_omega_squared() {
     // discrete frequency's shift.
     let envelope = (-0.5 * c * 40.0 * dt).exp();
     assert!((q / amp - envelope).abs() < 0.01, "{} vs {envelope}", q / amp);
+}
+
+/// The dense generalized eigenvalues of K φ = ω² M φ (M diagonal: the lumped mass on the
+/// free DOFs), ascending.
+fn lumped_frequencies(kd: &DMatrix<f64>, m: &[f64]) -> Vec<f64> {
+    let s: Vec<f64> = m.iter().map(|v| 1.0 / v.sqrt()).collect();
+    let a = DMatrix::from_fn(kd.nrows(), kd.ncols(), |i, j| s[i] * kd[(i, j)] * s[j]);
+    let mut w: Vec<f64> = a.symmetric_eigen().eigenvalues.iter().map(|l| l.max(0.0).sqrt()).collect();
+    w.sort_by(f64::total_cmp);
+    w
+}
+
+/// Central differences with a lumped mass: the stable step is 2/ω_max with ω_max the
+/// body's highest frequency, which the Lanczos estimate finds to 1e-8 of the dense
+/// eigenvalue; a step beyond it is refused with the numbers; below it, started in the
+/// lowest mode, the body follows velocity Verlet's scalar recurrence, and a general start
+/// at 0.999 of the stable step stays bounded for 3000 steps.
+#[test]
+fn central_differences_are_stable_exactly_below_two_over_omega_max() {
+    let (asm, dofs, rho) = bar();
+    let lumped = asm.lumped_masses(&rho);
+    let free = dofs.free_dofs();
+    let m_free: Vec<f64> = free.iter().map(|&d| lumped[d / 3]).collect();
+    let mass = Mass::Lumped(lumped);
+    let mut k = asm.new_stiffness();
+    asm.stiffness(asm.rest_positions(), &mut k).unwrap();
+    let kd = dense(ReducedMatrix::new(&k, &dofs).as_csmat());
+    let omegas = lumped_frequencies(&kd, &m_free);
+    let (omega_min, omega_max) = (omegas[0], *omegas.last().unwrap());
+    let probe =
+        TimeStepper::new(&asm, &mass, &dofs, Integrator::CentralDifference, 1e-9, NewtonOptions::default()).unwrap();
+    let stable = probe.stable_step().unwrap().clone();
+    eprintln!(
+        "ω_max {:.10e} (dense {omega_max:.10e}), stable dt {:.6e} s, {} Lanczos iterations",
+        stable.omega_max, stable.dt, stable.lanczos_iterations
+    );
+    assert!((stable.omega_max - omega_max).abs() < 1e-8 * omega_max, "{} vs {omega_max}", stable.omega_max);
+    assert!((stable.dt - 2.0 / stable.omega_max).abs() < 1e-15 * stable.dt);
+    // Beyond it: refused, saying by how much.
+    let beyond =
+        TimeStepper::new(&asm, &mass, &dofs, Integrator::CentralDifference, 1.01 * stable.dt, NewtonOptions::default());
+    match beyond {
+        Err(e @ SolveError::UnstableTimeStep { .. }) => eprintln!("refused: {e}"),
+        other => panic!("a step beyond the stable one was not refused: {:?}", other.err()),
+    }
+    // Damped: 2/ω (√(1 + ξ²) − ξ), refused at the undamped limit when β > 0.
+    let (alpha, beta) = (1.0, 0.1 / omega_max);
+    let damped = probe.with_rayleigh(alpha, beta).unwrap().stable_step().unwrap().clone();
+    let xi = alpha / (2.0 * stable.omega_max) + beta * stable.omega_max / 2.0;
+    assert!((damped.dt - 2.0 / stable.omega_max * ((1.0 + xi * xi).sqrt() - xi)).abs() < 1e-15 * damped.dt);
+    assert!(TimeStepper::new(
+        &asm,
+        &mass,
+        &dofs,
+        Integrator::CentralDifference,
+        0.99 * stable.dt,
+        NewtonOptions::default()
+    )
+    .unwrap()
+    .with_rayleigh(alpha, beta)
+    .is_err());
+    // The lowest mode follows the scalar recurrence.
+    let (omega, phi) = {
+        let md = DMatrix::from_diagonal(&DVector::from_vec(m_free.clone()));
+        lowest_mode(&kd, &md)
+    };
+    assert!((omega - omega_min).abs() < 1e-9 * omega_min);
+    let md = DMatrix::from_diagonal(&DVector::from_vec(m_free.clone()));
+    let amp = 1e-3;
+    let dt = 0.5 * stable.dt;
+    let steps = 400;
+    let mut x = asm.rest_positions().to_vec();
+    for (i, &d) in free.iter().enumerate() {
+        x[d] += amp * phi[i];
+    }
+    let stepper =
+        TimeStepper::new(&asm, &mass, &dofs, Integrator::CentralDifference, dt, NewtonOptions::default()).unwrap();
+    let f = vec![0.0; asm.num_dofs()];
+    let mut state = MotionState::new(0.0, x, vec![0.0; asm.num_dofs()]);
+    stepper.start(&mut state, &Loads::dead(&f)).unwrap();
+    let expected = scalar_recurrence(Integrator::CentralDifference, omega, dt, amp, steps);
+    let mut solver = DirectSolver::new(Ordering::Auto);
+    let mut worst = 0.0f64;
+    for n in 1..=steps {
+        assert!(stepper.step(&mut state, &Loads::dead(&f), &mut solver).unwrap().status.is_converged());
+        let u = DVector::from_iterator(free.len(), free.iter().map(|&d| state.positions[d] - asm.rest_positions()[d]));
+        let (q, rest) = project(&u, &phi, &md);
+        worst = worst.max((q - expected[n]).abs() / amp);
+        assert!(rest < 1e-9 * amp * phi.norm(), "step {n}: leak {rest:e}");
+    }
+    eprintln!("central differences at dt = {dt:.3e}: off the lowest mode's recurrence by {worst:.1e}");
+    assert!(worst < 1e-9, "{worst:e}");
+    // A general start (every mode, the highest included) at 0.999 of the stable step.
+    let dt = 0.999 * stable.dt;
+    let stepper =
+        TimeStepper::new(&asm, &mass, &dofs, Integrator::CentralDifference, dt, NewtonOptions::default()).unwrap();
+    let mut x = asm.rest_positions().to_vec();
+    for (i, &d) in free.iter().enumerate() {
+        x[d] += 1e-6 * ((i * 7919) % 13) as f64;
+    }
+    let mut state = MotionState::new(0.0, x, vec![0.0; asm.num_dofs()]);
+    stepper.start(&mut state, &Loads::dead(&f)).unwrap();
+    let size =
+        |s: &MotionState| free.iter().map(|&d| (s.positions[d] - asm.rest_positions()[d]).abs()).fold(0.0, f64::max);
+    let start = size(&state);
+    let mut largest = 0.0f64;
+    for _ in 0..3000 {
+        assert!(stepper.step(&mut state, &Loads::dead(&f), &mut solver).unwrap().status.is_converged());
+        largest = largest.max(size(&state));
+    }
+    eprintln!("at 0.999 of the stable step: largest |u| over 3000 steps {:.2} of the start", largest / start);
+    // Started at rest, each mode is q_n = q₀ cos(nθ) with cos θ = 1 − ω²dt²/2 exactly, so
+    // no modal amplitude grows below the stable step; the max over DOFs mixes the modes
+    // (1.9 measured), beyond it the highest mode would grow geometrically.
+    assert!(largest < 5.0 * start, "grew {}×", largest / start);
 }

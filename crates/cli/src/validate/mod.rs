@@ -185,6 +185,7 @@ pub fn problems(scene: &Scene) -> Vec<Invalid> {
     }
     analysis(scene, &mut out);
     dynamics(scene, &mut out);
+    time_functions(scene, &mut out);
     let o = &scene.output;
     if o.directory.as_os_str().is_empty() {
         out.push(Invalid::new(
@@ -383,10 +384,98 @@ fn dynamics(scene: &Scene, out: &mut Vec<Invalid>) {
             out.push(Invalid::new(&p("rayleigh"), list(&r), "must be [α, β], both finite and non-negative (1/s, s)"));
         }
     }
-    if let Some(v) = d.initial_velocity {
-        if v.iter().any(|c| !c.is_finite()) {
-            out.push(Invalid::new(&p("initial_velocity"), vec3(&v), "must be finite, m/s"));
+    match &d.initial_velocity {
+        Some(crate::scene::InitialVelocity::Uniform(v)) if v.iter().any(|c| !c.is_finite()) => {
+            out.push(Invalid::new(&p("initial_velocity"), vec3(v), "must be finite, m/s"));
         }
+        Some(crate::scene::InitialVelocity::PerSelection(list)) => {
+            for (i, e) in list.iter().enumerate() {
+                if e.velocity.iter().any(|c| !c.is_finite()) {
+                    out.push(Invalid::new(
+                        &[p("initial_velocity"), vec![Step::Index(i), Step::Key("velocity".into())]].concat(),
+                        vec3(&e.velocity),
+                        "velocity must be finite, m/s",
+                    ));
+                }
+            }
+        }
+        _ => {}
+    }
+    if d.checkpoint_every == Some(0) {
+        out.push(Invalid::new(&p("checkpoint_every"), "0", "must be at least 1 (save every that many steps)"));
+    }
+    if d.integrator == crate::scene::IntegratorKind::CentralDifference
+        && d.mass == Some(crate::scene::MassKind::Consistent)
+    {
+        out.push(Invalid::new(
+            &p("mass"),
+            "\"consistent\"",
+            "central differences need mass = \"lumped\" (a consistent mass would need a solve per step: take an \
+             implicit integrator for it)",
+        ));
+    }
+    let varies = d.load_ramp.is_some() || scene.load.iter().any(|l| l.ramp.is_some() || l.history.is_some());
+    if varies
+        && scene.analysis.formulation == crate::scene::FormulationKind::LinearPressure
+        && scene.load.iter().any(|l| l.gravity.is_some())
+    {
+        out.push(Invalid::new(
+            &p("load_ramp"),
+            "a load varying in time",
+            "gravity on `linear_pressure` elements is applied in full inside them (their bubbles): it cannot vary in \
+             time yet; take formulation = \"mixed\" or a constant gravity",
+        ));
+    }
+}
+
+/// A `ramp` or `history` of a load or fix: only with `[dynamics]`, one of them, a positive
+/// ramp, and a history of finite points in increasing time.
+fn time_function(
+    scene: &Scene,
+    prefix: &[Step],
+    ramp: Option<f64>,
+    history: Option<&[[f64; 2]]>,
+    out: &mut Vec<Invalid>,
+) {
+    if ramp.is_none() && history.is_none() {
+        return;
+    }
+    if scene.dynamics.is_none() {
+        let key = if ramp.is_some() { "ramp" } else { "history" };
+        out.push(Invalid::new(
+            &at(prefix, key),
+            "given",
+            "varies a load in time, which only a motion has: add [dynamics] (a static scene takes its loads in \
+             `load_steps`)",
+        ));
+        return;
+    }
+    if ramp.is_some() && history.is_some() {
+        out.push(Invalid::new(&at(prefix, "ramp"), "with history", "give one of `ramp` and `history`"));
+    }
+    if let Some(r) = ramp.filter(|r| !(*r > 0.0 && r.is_finite())) {
+        out.push(Invalid::new(&at(prefix, "ramp"), num(r), "must be a positive time in seconds"));
+    }
+    if let Some(h) = history {
+        let finite = h.iter().all(|p| p[0].is_finite() && p[1].is_finite());
+        let increasing = h.windows(2).all(|w| w[1][0] > w[0][0]);
+        if h.is_empty() || !finite || !increasing {
+            out.push(Invalid::new(
+                &at(prefix, "history"),
+                format!("{h:?}"),
+                "must be [[time, factor], ...]: at least one point, finite, times increasing",
+            ));
+        }
+    }
+}
+
+/// The time functions of every load and fix.
+fn time_functions(scene: &Scene, out: &mut Vec<Invalid>) {
+    for (i, l) in scene.load.iter().enumerate() {
+        time_function(scene, &[Step::Key("load".into()), Step::Index(i)], l.ramp, l.history.as_deref(), out);
+    }
+    for (i, f) in scene.fix.iter().enumerate() {
+        time_function(scene, &[Step::Key("fix".into()), Step::Index(i)], f.ramp, f.history.as_deref(), out);
     }
 }
 
