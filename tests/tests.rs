@@ -9,6 +9,7 @@ mod end_to_end;
 mod extremes;
 mod inputs;
 mod meshing;
+mod motion;
 #[cfg(unix)]
 mod outputs;
 mod scale_invariance;

@@ -76,7 +76,7 @@ pub fn run_dynamics(
     let [alpha, beta] = spec.rayleigh.unwrap_or([0.0, 0.0]);
     let stepper = TimeStepper::new(asm, &mass, &setup.dofs, spec.integrator.to_solve(), spec.dt, options.newton())
         .and_then(|s| s.with_rayleigh(alpha, beta))
-        .context("[dynamics]")?;
+        .context("[dynamics] integrator and dt")?;
     if let Some(stable) = stepper.stable_step() {
         progress.println(format!(
             "central differences: highest frequency {:.4e} rad/s, stable step {:.4e} s; dt = {:.4e} s is {:.0} % of it",
@@ -167,7 +167,12 @@ pub fn run_dynamics(
             (c.state, c.rows, c.probe_rows, c.series, c.step + 1)
         }
         None => {
-            if let Some(step) = checkpoints.peek_step().filter(|_| checkpointing) {
+            if checkpoints.resume {
+                progress.println(format!(
+                    "note: no checkpoint in {}: the motion starts from the beginning",
+                    checkpoints.dir.display()
+                ));
+            } else if let Some(step) = checkpoints.peek_step().filter(|_| checkpointing) {
                 progress.println(format!(
                     "note: {} holds a checkpoint at step {step}; starting over (tetfem run --resume continues from it)",
                     checkpoints.dir.display()
@@ -361,8 +366,10 @@ pub fn run_dynamics(
         "formulation": setup.formulation.name(),
         "dynamics": {
             "integrator": spec.integrator,
-            "mass": spec.mass,
+            "mass": spec.mass_kind(),
             "dt_s": spec.dt,
+            "stable_step": stepper.stable_step(),
+            "resumed_from_step": (first > 1).then_some(first - 1),
             "steps": steps,
             "steps_done": rows.len() - 1,
             "time_reached_s": state.time,
@@ -371,6 +378,10 @@ pub fn run_dynamics(
         "newton_iterations": newton_total,
         "max_displacement_m": max_u,
         "time_table": rows,
+        "probe": model.probe.as_ref().map(|(name, _)| serde_json::json!({
+            "selection": name,
+            "mean_displacement_m": probe_rows.iter().map(|(t, u)| serde_json::json!({"time_s": t, "u": u})).collect::<Vec<_>>(),
+        })),
         "files": files,
         "wall_time_s": { "stepping": stepping_time },
     });
