@@ -444,3 +444,46 @@ fn central_differences_are_stable_exactly_below_two_over_omega_max() {
     // (1.9 measured), beyond it the highest mode would grow geometrically.
     assert!(largest < 5.0 * start, "grew {}×", largest / start);
 }
+
+/// Each integrator's order in dt, measured: the bar started in its lowest mode, its
+/// state (q, q̇/ω) after one period against the exact (q₀, 0), at 80, 160 and 320 steps per
+/// period: backward Euler first order, Newmark and BDF2 second.
+#[test]
+fn each_integrator_converges_at_its_order_in_dt() {
+    let Modal { asm, dofs, mass, md, omega, phi, .. } = modal();
+    let free = dofs.free_dofs();
+    let period = 2.0 * PI / omega;
+    let amp = 1e-3;
+    let f = vec![0.0; asm.num_dofs()];
+    for (integrator, order) in [(Integrator::BackwardEuler, 1.0), (Integrator::Newmark, 2.0), (Integrator::Bdf2, 2.0)] {
+        let errors: Vec<f64> = [80, 160, 320]
+            .iter()
+            .map(|&steps| {
+                let dt = period / steps as f64;
+                let mut x = asm.rest_positions().to_vec();
+                for (i, &d) in free.iter().enumerate() {
+                    x[d] += amp * phi[i];
+                }
+                let mut state = MotionState::new(0.0, x, vec![0.0; asm.num_dofs()]);
+                let stepper = TimeStepper::new(&asm, &mass, &dofs, integrator, dt, NewtonOptions::default()).unwrap();
+                stepper.start(&mut state, &Loads::dead(&f)).unwrap();
+                let mut solver = tetfem_solve::FactorReuse::new(Box::new(DirectSolver::new(Ordering::Auto)));
+                for _ in 0..steps {
+                    assert!(stepper.step(&mut state, &Loads::dead(&f), &mut solver).unwrap().status.is_converged());
+                }
+                let u = DVector::from_iterator(
+                    free.len(),
+                    free.iter().map(|&d| state.positions[d] - asm.rest_positions()[d]),
+                );
+                let v = DVector::from_iterator(free.len(), free.iter().map(|&d| state.velocities[d]));
+                // After one period the exact motion is back at (q₀, 0): the error of the
+                // state (q, q̇/ω), which a phase error enters at first order.
+                let (q, p) = (project(&u, &phi, &md).0, project(&v, &phi, &md).0 / omega);
+                ((q - amp).powi(2) + p * p).sqrt() / amp
+            })
+            .collect();
+        let rates: Vec<f64> = errors.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+        eprintln!("{integrator:?}: error after one period at T/80, T/160, T/320: {errors:.3?}, rates {rates:.2?}");
+        assert!(rates.iter().all(|r| (r - order).abs() < 0.15), "{integrator:?}: rates {rates:?}, expected {order}");
+    }
+}

@@ -19,6 +19,9 @@
 //!   `rubber_cylinder_twisted_90_degrees`, `cantilever_near_incompressible`: the mixed
 //!   formulations against the displacement one at ν up to 0.4999 (locking, rates, volume
 //!   ratios, Rivlin's torsion, bending), with their cost.
+//! - `cantilever_vibrates_at_its_beam_frequency`, `rayleigh_damping_decays_at_its_damping_ratio`,
+//!   `a_neohookean_bar_released_from_a_large_stretch`: motion against Euler–Bernoulli's
+//!   first frequency, Rayleigh's damping ratio, and the energy of a nonlinear release.
 //!
 //! Every tolerance says why it leaves the room it does. The observed errors and rates are
 //! printed by `cargo test -p tetfem-solve --test tests verification -- --nocapture`; the
@@ -32,6 +35,7 @@ mod manufactured;
 mod mixed;
 mod patch;
 mod snap_through;
+mod vibration;
 
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
