@@ -52,7 +52,7 @@ fn energy(dir: &Path) -> std::collections::HashMap<String, Vec<f64>> {
 
 /// The probe's mean displacement per step, from the summary.
 fn probe(s: &serde_json::Value) -> Vec<(f64, [f64; 3])> {
-    s["analyses"][0]["probe"]["mean_displacement_m"]
+    s["analyses"][0]["probe"]["series"]
         .as_array()
         .unwrap()
         .iter()
@@ -258,4 +258,35 @@ fn a_killed_motion_resumes_from_its_checkpoint_bit_for_bit() {
     // Nothing to resume from now.
     let (_, code, err) = rerun(&dir, &["--resume"]);
     assert_eq!(code, Some(0), "{err}");
+}
+
+/// `tetfem study --dt`: the scene's mesh at each time step, with the time discretization's
+/// error estimates: backward Euler on the ramped, linearized jelly converges at its first
+/// order (observed 1.07), and a list that does not halve is refused with an example.
+#[test]
+fn a_time_step_study_measures_the_integrators_order() {
+    let scene = jelly(&[
+        ("model = \"nonlinear\"", "model = \"linear\""),
+        ("integrator = \"newmark\"", "integrator = \"backward_euler\""),
+        ("output_every = 10", "output_every = 10\nload_ramp = 0.2"),
+    ]);
+    let dir = out_dir("motion", "dt-study");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("scene.toml"), &scene).unwrap();
+    let out = tetfem_in(&["study", "scene.toml", "--dt", "0.004,0.002,0.001", "--out", "st", "--quiet"], &dir);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}{stdout}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("levels are time steps"), "{stdout}");
+    let study: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("st/study.json")).unwrap()).unwrap();
+    let rows = study["rows"].as_array().unwrap();
+    let dts: Vec<f64> = rows.iter().map(|r| f(&r["dt_s"])).collect();
+    assert_eq!(dts, [0.004, 0.002, 0.001]);
+    let order = f(&study["estimates"][0]["observed_order"]);
+    eprintln!("backward Euler's observed order in dt: {order:.2} (expected 1)");
+    assert!((order - 1.0).abs() < 0.3, "{order}");
+    assert_eq!(f(&study["estimates"][0]["expected_order"]), 1.0);
+    let out = tetfem_in(&["study", "scene.toml", "--dt", "0.004,0.003", "--out", "st2", "--quiet"], &dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("half the one before"), "{err}");
 }

@@ -204,6 +204,8 @@ pub fn run_dynamics(
     let mut outcome = Outcome::Converged;
     let mut last = None;
     let mut failure = None;
+    let mut status = tetfem_solve::Status::Converged;
+    let mut timings = tetfem_solve::Timings::default();
     let mut before_loads = at(first - 1);
     for n in first..=steps {
         let _t = progress.stage(&format!("{analysis:?} dynamics: time step {n} of {steps} (t = {:.4e} s)", time(n)));
@@ -223,9 +225,16 @@ pub fn run_dynamics(
                 n - 1
             ));
             failure = Some(format!("{:?}", solution.status));
+            status = solution.status.clone();
             outcome = Outcome::Partial;
             break;
         }
+        let t = &solution.timings;
+        timings.assembly += t.assembly;
+        timings.residual += t.residual;
+        timings.analysis += t.analysis;
+        timings.factorization += t.factorization;
+        timings.solve += t.solve;
         acc.dissipated += stepper.dissipated(&v_before, &state.velocities);
         let (f_before, f_after) = (&before_loads.0, &after_loads.0);
         for i in 0..x_before.len() {
@@ -375,15 +384,31 @@ pub fn run_dynamics(
             "time_reached_s": state.time,
             "failure": failure,
         },
+        "status": status,
+        "free_dofs": setup.dofs.num_free(),
         "newton_iterations": newton_total,
         "max_displacement_m": max_u,
         "time_table": rows,
-        "probe": model.probe.as_ref().map(|(name, _)| serde_json::json!({
-            "selection": name,
-            "mean_displacement_m": probe_rows.iter().map(|(t, u)| serde_json::json!({"time_s": t, "u": u})).collect::<Vec<_>>(),
-        })),
+        "probe": model.probe.as_ref().map(|(name, nodes)| {
+            let (_, u) = probe_rows.last().copied().unwrap_or_default();
+            serde_json::json!({
+                "selection": name,
+                "nodes": nodes.len(),
+                "mean_displacement_m": u,
+                "magnitude_m": (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt(),
+                "series": probe_rows.iter().map(|(t, u)| serde_json::json!({"time_s": t, "u": u})).collect::<Vec<_>>(),
+            })
+        }),
         "files": files,
-        "wall_time_s": { "stepping": stepping_time },
+        "wall_time_s": {
+            "elements": built.build_time,
+            "stepping": stepping_time,
+            "assembly": timings.assembly,
+            "residual": timings.residual,
+            "analysis": timings.analysis,
+            "factorization": timings.factorization,
+            "solve": timings.solve,
+        },
     });
     Ok((summary, outcome))
 }

@@ -19,9 +19,10 @@ use tetfem_study::{analyze, expected_displacement_order, Convergence};
 pub struct StudyArgs {
     /// The scene file (TOML).
     scene: PathBuf,
-    /// Number of refinement levels; each halves the mesh size (8× the elements).
-    #[arg(long, default_value_t = 3)]
-    levels: usize,
+    /// Number of refinement levels; each halves the mesh size (8× the elements). Default 3,
+    /// or 1 with `--dt`.
+    #[arg(long)]
+    levels: Option<usize>,
     /// Analysis models to compare (default: the scene's).
     #[arg(long, value_delimiter = ',', value_enum)]
     models: Vec<ModelArg>,
@@ -47,6 +48,11 @@ pub struct StudyArgs {
     /// exceed this (so `--orders 1,2` can share `--levels` with the cheaper order).
     #[arg(long)]
     max_dofs: Option<usize>,
+    /// Time steps to compare, s, each half the previous, for a scene with `[dynamics]`: the
+    /// study runs the scene's mesh at each, and its estimates are those of the time
+    /// discretization (the integrator's order: 1 for backward Euler, else 2).
+    #[arg(long, value_delimiter = ',')]
+    dt: Vec<f64>,
     /// Output directory (default: the scene's output directory + `/study`).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -81,6 +87,10 @@ struct Row {
     knob: String,
     level: usize,
     relative_h: f64,
+    /// The time step of a `--dt` study's level, s.
+    dt_s: Option<f64>,
+    /// The order the estimates expect: the elements' in space, the integrator's in time.
+    expected_order: f64,
     vertices: usize,
     tets: usize,
     free_dofs: usize,
@@ -278,7 +288,7 @@ fn get(v: &serde_json::Value, path: &[&str]) -> f64 {
 /// The flags that stand in for scene keys, checked as those keys are
 /// ([`crate::validate::problems`] on the scene with the flag's value), before any run.
 fn check_args(args: &StudyArgs, scene: &Scene) -> Result<()> {
-    if args.levels == 0 {
+    if args.levels == Some(0) {
         bail!("--levels 0: must be at least 1 (level 0 is the scene's own mesh; each further level halves its size)");
     }
     let mut lines = Vec::new();
@@ -296,6 +306,28 @@ fn check_args(args: &StudyArgs, scene: &Scene) -> Result<()> {
         let mut s = scene.clone();
         s.analysis.rtol = rtol;
         flagged(&s, "[analysis] rtol", "--rtol");
+    }
+    if !args.dt.is_empty() {
+        if scene.dynamics.is_none() {
+            bail!("--dt compares time steps of a motion: the scene has no [dynamics]");
+        }
+        if let Some(levels) = args.levels.filter(|&l| l > 1) {
+            bail!("--dt and --levels {levels}: a study refines one of space and time; give one of them");
+        }
+        if let Some(bad) = args.dt.iter().find(|dt| !(**dt > 0.0 && dt.is_finite())) {
+            bail!("--dt {bad}: a time step must be positive, in seconds");
+        }
+        if let Some(w) = args.dt.windows(2).find(|w| (w[1] - 0.5 * w[0]).abs() > 1e-9 * w[0]) {
+            bail!(
+                "--dt {}, {}: each time step must be half the one before (the error estimates compare levels that \
+                 halve), e.g. --dt {},{},{}",
+                w[0],
+                w[1],
+                w[0],
+                0.5 * w[0],
+                0.25 * w[0]
+            );
+        }
     }
     match lines.as_slice() {
         [] => Ok(()),
@@ -330,8 +362,9 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
     let mut warnings = Vec::new();
     // Each level's scene is made once, when a knob first reaches it (so a level that
     // --max-dofs skips is never built), and its selections compared with level 0's.
-    let coarse = if args.levels > 1 { Some(mesh_facts(&scene, &base)?) } else { None };
-    let mut level_scenes: Vec<Option<Scene>> = vec![None; args.levels];
+    let levels = args.levels.unwrap_or(if args.dt.is_empty() { 3 } else { 1 });
+    let coarse = if levels > 1 { Some(mesh_facts(&scene, &base)?) } else { None };
+    let mut level_scenes: Vec<Option<Scene>> = vec![None; levels];
     let mut rows: Vec<Row> = Vec::new();
     let solvers: Vec<SolverKind> = if args.solvers.is_empty() {
         vec![scene.analysis.solver]
@@ -401,8 +434,14 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
         }
     }
     {
+        // The levels: the mesh refined, or with --dt the scene's mesh at each time step.
+        let sweep: Vec<(usize, Option<f64>)> = if args.dt.is_empty() {
+            (0..levels).map(|l| (l, None)).collect()
+        } else {
+            args.dt.iter().map(|&dt| (0, Some(dt))).collect()
+        };
         for (knob, model, rtol, solver, order, formulation) in knobs {
-            for level in 0..args.levels {
+            for (level, &(mesh_level, dt)) in sweep.iter().enumerate() {
                 let previous = rows.iter().find(|r| r.knob == knob && r.level + 1 == level).map(|r| r.free_dofs);
                 if let (Some(max), Some(prev)) = (args.max_dofs, previous) {
                     if 8 * prev > max {
@@ -422,17 +461,25 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 let tag = format!("{}-level{level}", knob.replace([' ', '='], "_"));
                 let dir = staging.join(&tag);
                 std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-                if level_scenes[level].is_none() {
-                    let (s, fine) = refined(&scene, &base, level, &staging, coarse.as_ref())?;
+                if level_scenes[mesh_level].is_none() {
+                    let (s, fine) = refined(&scene, &base, mesh_level, &staging, coarse.as_ref())?;
                     if let (Some(coarse), Some(fine)) = (&coarse, fine) {
-                        for w in selection_drift(&coarse.extents, &fine.extents, level, coarse.size) {
+                        for w in selection_drift(&coarse.extents, &fine.extents, mesh_level, coarse.size) {
                             errln!("warning: {w}");
                             warnings.push(w);
                         }
                     }
-                    level_scenes[level] = Some(s);
+                    level_scenes[mesh_level] = Some(s);
                 }
-                let mut s = level_scenes[level].clone().expect("made above");
+                let mut s = level_scenes[mesh_level].clone().expect("made above");
+                let mut expected_order = expected_displacement_order(order);
+                if let (Some(dt), Some(d)) = (dt, s.dynamics.as_mut()) {
+                    d.dt = dt;
+                    // One checkpointless run per step size.
+                    d.checkpoint_every = None;
+                    expected_order =
+                        if d.integrator == crate::scene::IntegratorKind::BackwardEuler { 1.0 } else { 2.0 };
+                }
                 s.analysis.model = OneOrMany::One(model);
                 s.analysis.rtol = rtol;
                 s.analysis.solver = solver;
@@ -487,7 +534,12 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 rows.push(Row {
                     knob: knob.clone(),
                     level,
-                    relative_h: 1.0 / (1usize << level) as f64,
+                    relative_h: match dt {
+                        Some(dt) => dt / args.dt[0],
+                        None => 1.0 / (1usize << level) as f64,
+                    },
+                    dt_s: dt,
+                    expected_order,
                     vertices: v["mesh"]["vertices"].as_u64().unwrap_or(0) as usize,
                     tets: v["mesh"]["tets"].as_u64().unwrap_or(0) as usize,
                     free_dofs: a["free_dofs"].as_u64().unwrap_or(0) as usize,
@@ -586,7 +638,7 @@ fn estimate_errors(rows: &mut [Row]) -> Vec<Estimate> {
     for knob in knobs {
         let idx: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].knob == knob).collect();
         let q: Vec<f64> = idx.iter().map(|&i| rows[i].qoi).collect();
-        let convergence = analyze(&q, expected_displacement_order(rows[idx[0]].element_order));
+        let convergence = analyze(&q, rows[idx[0]].expected_order);
         for (k, &i) in idx.iter().enumerate() {
             rows[i].error_vs_finest = convergence.error_vs_finest[k];
             rows[i].error_richardson = convergence.error_richardson[k];
@@ -626,17 +678,18 @@ fn write_csv(path: &Path, rows: &[Row]) -> Result<()> {
     tetfem_io::write_atomic(path, |w| {
         writeln!(
             w,
-            "knob,level,relative_h,vertices,tets,free_dofs,element_order,formulation,converged,newton_iterations,cg_iterations,time_total_s,time_assembly_s,\
+            "knob,level,relative_h,dt_s,vertices,tets,free_dofs,element_order,formulation,converged,newton_iterations,cg_iterations,time_total_s,time_assembly_s,\
              time_factorization_s,time_solve_s,peak_memory_bytes,qoi_name,qoi,max_displacement_m,max_von_mises_pa,\
              reaction_n,error_vs_finest,error_richardson,observed_order,order_used"
         )?;
         for r in rows {
             writeln!(
                 w,
-                "{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},\"{}\",{:e},{:e},{:e},{:e},{},{},{},{}",
                 r.knob,
                 r.level,
                 r.relative_h,
+                opt(r.dt_s),
                 r.vertices,
                 r.tets,
                 r.free_dofs,
@@ -679,6 +732,14 @@ fn table(rows: &[Row], estimates: &[Estimate]) -> String {
     let mut s = String::new();
     let qoi = rows.first().map(|r| r.qoi_name.clone()).unwrap_or_default();
     s.push_str(&format!("quantity of interest: {qoi}\n"));
+    let steps: Vec<String> = rows
+        .iter()
+        .filter(|r| r.knob == rows[0].knob)
+        .filter_map(|r| r.dt_s.map(|dt| format!("level {}: dt = {dt:e} s", r.level)))
+        .collect();
+    if !steps.is_empty() {
+        s.push_str(&format!("levels are time steps on the scene's mesh: {}\n", steps.join(", ")));
+    }
     // Knob names grow with each axis compared ("nonlinear P1 displacement"): the column fits the longest.
     let width = rows.iter().map(|r| r.knob.chars().count()).max().unwrap_or(0).max(25);
     s.push_str(&format!(
@@ -743,6 +804,8 @@ mod tests {
                 knob: "k".into(),
                 level,
                 relative_h: 1.0 / (1usize << level) as f64,
+                dt_s: None,
+                expected_order: 2.0,
                 vertices: 0,
                 tets: 0,
                 free_dofs: 0,

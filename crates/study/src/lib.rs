@@ -43,7 +43,7 @@ impl Trust {
                                  (a singular QoI, or an unconverged solve)"
                 .into(),
             Trust::Asymptotic => format!(
-                "observed order {p} (expected {expected} for displacements); Richardson extrapolation of \
+                "observed order {p} (expected {expected}); Richardson extrapolation of \
                  the finest three levels"
             ),
             Trust::OrderOutOfRange => format!(
