@@ -884,7 +884,7 @@ fn exact_follower_tangent_with_lu_converges_in_fewer_iterations() {
 /// The swaying jelly (`data/scenes/jelly_sway.toml`): every step converges, the series and
 /// the energy table are written, and the energy balance kinetic + elastic − work holds
 /// to 0.5 % of the energy moved (measured 0.06 %; Newmark conserves it only for linear
-/// systems); linearized, it holds to roundoff, with Rayleigh damping too once the
+/// systems), to 1e-7 with the energy-conserving midpoint; linearized, it holds to roundoff, with Rayleigh damping too once the
 /// dissipated energy is counted, and with the loads ramped up (their work summed step by
 /// step). A static scene writes none of it.
 #[test]
@@ -892,8 +892,10 @@ fn a_motion_writes_its_series_and_keeps_its_energy_balance() {
     let linear = ("model = \"nonlinear\"", "model = \"linear\"");
     let damped = ("output_every = 10", "output_every = 10\nrayleigh = [5.0, 1e-3]");
     let ramped = ("output_every = 10", "output_every = 10\nload_ramp = 0.1");
+    let conserving = ("integrator = \"newmark\"", "integrator = \"energy_conserving\"");
     let cases = [
         ("nonlinear", vec![]),
+        ("conserving", vec![conserving]),
         ("linear", vec![linear]),
         ("damped", vec![linear, damped]),
         ("ramped", vec![linear, ramped]),
@@ -919,7 +921,13 @@ fn a_motion_writes_its_series_and_keeps_its_energy_balance() {
         assert_eq!(rows.len(), 81);
         let moved = rows.iter().map(|r| r[2] + r[3]).fold(0.0, f64::max);
         let worst = rows.iter().map(|r| r[7].abs()).fold(0.0, f64::max);
-        let bound = if tag == "nonlinear" { 5e-3 } else { 1e-9 };
+        let bound = match tag {
+            "nonlinear" => 5e-3,
+            // The discrete gradient makes the work of the elastic forces exact: what is
+            // left is Newton's tolerance.
+            "conserving" => 1e-7,
+            _ => 1e-9,
+        };
         if tag == "damped" {
             // The balance counts what damping dissipated, a good part of the energy moved.
             let dissipated = rows.last().unwrap()[6];

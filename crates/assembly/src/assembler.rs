@@ -86,6 +86,11 @@ impl StiffnessMatrix {
         }
     }
 
+    /// Multiplies every entry by `factor`.
+    pub fn scale(&mut self, factor: f64) {
+        self.matrix.data_mut().iter_mut().for_each(|v| *v *= factor);
+    }
+
     /// Adds `scale · d[n]` to the three diagonal entries of each node n (a lumped mass).
     ///
     /// # Panics

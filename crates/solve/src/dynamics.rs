@@ -19,6 +19,15 @@
 //! - BDF2: x̃ = 4/3 x_n − 1/3 x_{n−1} + 2dt/3 (4/3 v_n − 1/3 v_{n−1}), s = 9/(4dt²);
 //!   v_{n+1} = (3x_{n+1} − 4x_n + x_{n−1})/(2dt). Second order, mildly dissipative; its
 //!   first step is backward Euler's.
+//! - Energy-conserving midpoint: x̃ = x_n + dt v_n, s = 2/dt², the elastic energy taken as
+//!   2E((x + x_n)/2), and Gonzalez's discrete gradient: the midpoint force corrected along
+//!   Δx = x − x_n by −(E(x) − E(x_n) − ∇E(x_mid)·Δx)/|Δx|² · Δx, so that the force's work
+//!   over the step is exactly −ΔE; v_{n+1} = 2Δx/dt − v_n. The kinetic energy then changes
+//!   by exactly the work of the forces: an elastic motion keeps its energy to Newton's
+//!   tolerance, nonlinear too, where Newmark's can grow. Second order. The correction has
+//!   no potential: Newton takes it as a non-conservative force (frozen within its line
+//!   search, left out of the tangent ½K(x_mid) + sM, so it converges linearly in it, at
+//!   the small rate of the correction's slope).
 //! - Central differences (explicit, [`explicit`]): with a lumped mass no system is solved;
 //!   stable only for dt below 2/ω_max, which [`TimeStepper::new`] estimates and enforces.
 //!
@@ -120,6 +129,9 @@ pub enum Integrator {
     /// Explicit central differences (velocity Verlet) with a lumped mass: no system
     /// solved, stable for dt below 2/ω_max (damped: 2/ω_max (√(1 + ξ²) − ξ)).
     CentralDifference,
+    /// The midpoint rule with Gonzalez's discrete gradient: second order, conserves the
+    /// energy of an elastic motion exactly (to Newton's tolerance), nonlinear too.
+    EnergyConserving,
 }
 
 /// Where a motion is: positions, velocities and accelerations at one time (all DOFs),
@@ -177,9 +189,38 @@ struct Step<'a> {
     scratch: Vec<f64>,
     /// C, c and x_v of the damping potential, if damped.
     damping: Option<(&'a StiffnessMatrix, f64, Vec<f64>)>,
+    /// The energy-conserving midpoint's E(x_n): the elastic terms are then taken at
+    /// (x + x_n)/2, with the discrete gradient's correction.
+    midpoint: Option<f64>,
 }
 
 impl Step<'_> {
+    /// Where the elastic terms are evaluated: x, or the midpoint (x + x_n)/2.
+    fn elastic_point<'b>(&self, x: &'b [f64]) -> std::borrow::Cow<'b, [f64]> {
+        match self.midpoint {
+            None => std::borrow::Cow::Borrowed(x),
+            Some(_) => std::borrow::Cow::Owned(x.iter().zip(&self.start).map(|(a, b)| 0.5 * (a + b)).collect()),
+        }
+    }
+
+    /// The discrete gradient's correction force −c Δx added to `out`, with
+    /// c = (E(x) − E(x_n) + f_int(x_mid)·Δx)/|Δx|² and `f_mid` = f_int(x_mid) (nothing
+    /// outside the energy-conserving midpoint, or where Δx = 0).
+    fn add_correction(&self, x: &[f64], t: f64, f_mid: &[f64], out: &mut [f64]) {
+        let Some(e_start) = self.midpoint else { return };
+        let dx: Vec<f64> = x.iter().zip(&self.start).map(|(a, b)| a - b).collect();
+        let norm2 = dx.iter().map(|d| d * d).sum::<f64>();
+        if norm2 == 0.0 {
+            return;
+        }
+        let (e, _) = self.asm.energy_and_roundoff_at(x, t);
+        let work = f_mid.iter().zip(&dx).map(|(f, d)| f * d).sum::<f64>();
+        let c = (e - e_start + work) / norm2;
+        if c.is_finite() {
+            out.iter_mut().zip(&dx).for_each(|(o, d)| *o -= c * d);
+        }
+    }
+
     /// s M (x − x̃) into `out`.
     fn inertia(&self, x: &[f64], out: &mut [f64]) {
         let d: Vec<f64> = x.iter().zip(&self.target).map(|(a, b)| a - b).collect();
@@ -202,7 +243,9 @@ impl Problem for Step<'_> {
     }
 
     fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64) {
-        let (e, e_roundoff) = self.asm.energy_and_roundoff_at(x, t);
+        let (e, e_roundoff) = self.asm.energy_and_roundoff_at(&self.elastic_point(x), t);
+        // 2E(x_mid), whose gradient in x is ∇E(x_mid).
+        let (e, e_roundoff) = if self.midpoint.is_some() { (2.0 * e, 2.0 * e_roundoff) } else { (e, e_roundoff) };
         let w = t * x.iter().zip(&self.start).zip(self.f_ext).fold(0.0, |s, ((x, x0), f)| s + f * (x - x0));
         let d: Vec<f64> = x.iter().zip(&self.target).map(|(a, b)| a - b).collect();
         let mut inertia = self.scale * self.mass.kinetic(&d);
@@ -215,7 +258,11 @@ impl Problem for Step<'_> {
     }
 
     fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {
-        self.asm.force_at(x, t, out)?;
+        self.asm.force_at(&self.elastic_point(x), t, out)?;
+        if self.midpoint.is_some() {
+            let f_mid = out.to_vec();
+            self.add_correction(x, t, &f_mid, out);
+        }
         if let Some(load) = self.follower {
             load.add_force(x, t, out);
         }
@@ -238,7 +285,13 @@ impl Problem for Step<'_> {
         if let Some(load) = self.follower {
             load.add_force(x, t, out);
         }
-        self.follower.is_some()
+        if self.midpoint.is_some() {
+            let mut f_mid = vec![0.0; x.len()];
+            if self.asm.force_at(&self.elastic_point(x), t, &mut f_mid).is_ok() {
+                self.add_correction(x, t, &f_mid, out);
+            }
+        }
+        self.follower.is_some() || self.midpoint.is_some()
     }
 
     fn new_tangent(&self) -> StiffnessMatrix {
@@ -246,7 +299,13 @@ impl Problem for Step<'_> {
     }
 
     fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
-        self.asm.stiffness_at(x, t, k)?;
+        if self.midpoint.is_some() {
+            // ∂/∂x of ∇E((x + x_n)/2) is ½K(x_mid).
+            self.asm.stiffness_at(&self.elastic_point(x), t, k)?;
+            k.scale(0.5);
+        } else {
+            self.asm.stiffness_at(x, t, k)?;
+        }
         if let Some(load) = self.follower {
             load.add_load_stiffness(x, t, k)?;
         }
@@ -261,7 +320,17 @@ impl Problem for Step<'_> {
     }
 
     fn min_jacobian(&self, x: &[f64]) -> (f64, usize) {
-        self.asm.min_jacobian(x)
+        let at_end = self.asm.min_jacobian(x);
+        if self.midpoint.is_none() {
+            return at_end;
+        }
+        // The elastic terms live at the midpoint: both must be admissible.
+        let at_mid = self.asm.min_jacobian(&self.elastic_point(x));
+        if at_mid.0 < at_end.0 || at_mid.0.is_nan() {
+            at_mid
+        } else {
+            at_end
+        }
     }
 }
 
@@ -475,6 +544,7 @@ impl<'a> TimeStepper<'a> {
                     .collect();
                 (target, 9.0 / (4.0 * dt * dt))
             }
+            Integrator::EnergyConserving => ((0..x.len()).map(|i| x[i] + dt * v[i]).collect(), 2.0 / (dt * dt)),
             Integrator::BackwardEuler | Integrator::Bdf2 | Integrator::CentralDifference => {
                 ((0..x.len()).map(|i| x[i] + dt * v[i]).collect(), 1.0 / (dt * dt))
             }
@@ -492,7 +562,11 @@ impl<'a> TimeStepper<'a> {
                     let (xp, _) = state.previous.as_ref().expect("checked");
                     (1.5 / dt, (0..x.len()).map(|i| (4.0 * x[i] - xp[i]) / 3.0).collect())
                 }
-                Integrator::BackwardEuler | Integrator::Bdf2 | Integrator::CentralDifference => (1.0 / dt, x.clone()),
+                // C v_mid with v_mid = (x − x_n)/dt.
+                Integrator::BackwardEuler
+                | Integrator::Bdf2
+                | Integrator::CentralDifference
+                | Integrator::EnergyConserving => (1.0 / dt, x.clone()),
             };
             (c, rate, xv)
         });
@@ -508,6 +582,7 @@ impl<'a> TimeStepper<'a> {
             load_norm: 0.0,
             scratch: vec![0.0; x.len()],
             damping,
+            midpoint: (self.integrator == Integrator::EnergyConserving).then(|| self.asm.energy(x)),
         };
         // Newton's tolerance is relative to the step's own out-of-balance force at its
         // start (inertia included), not the load alone, which may be zero (free vibration).
@@ -535,6 +610,9 @@ impl<'a> TimeStepper<'a> {
             Integrator::Bdf2 if bdf2 => {
                 let (xp, _) = state.previous.as_ref().expect("checked");
                 state.velocities = (0..xn.len()).map(|i| (3.0 * xn[i] - 4.0 * xo[i] + xp[i]) / (2.0 * dt)).collect();
+            }
+            Integrator::EnergyConserving => {
+                state.velocities = (0..xn.len()).map(|i| 2.0 * (xn[i] - xo[i]) / dt - vo[i]).collect();
             }
             Integrator::BackwardEuler | Integrator::Bdf2 | Integrator::CentralDifference => {
                 state.velocities = (0..xn.len()).map(|i| (xn[i] - xo[i]) / dt).collect();

@@ -106,6 +106,12 @@ fn scalar_recurrence(integrator: Integrator, omega: f64, dt: f64, q0: f64, steps
                 a = an;
                 (qn, pn)
             }
+            // The midpoint rule: q' − q = dt/2 (p + p'), p' − p = −dt ω² (q + q')/2.
+            Integrator::EnergyConserving => {
+                let h = 0.5 * dt;
+                let qn = ((1.0 - h * h * w2) * q + 2.0 * h * p) / (1.0 + h * h * w2);
+                (qn, p - h * w2 * (q + qn))
+            }
             // Velocity Verlet: q' = q + dt p + dt²/2 a, a' = −ω² q', p' = p + dt/2 (a + a').
             Integrator::CentralDifference => {
                 let qn = q + dt * p + 0.5 * dt * dt * a;
@@ -135,7 +141,7 @@ fn a_vibration_mode_follows_each_integrators_recurrence() {
     let steps = 40;
     let dt = period / 20.0;
     eprintln!("lowest mode ω = {omega:.6e} rad/s (period {period:.4e} s), dt = T/20, {steps} steps");
-    for integrator in [Integrator::BackwardEuler, Integrator::Newmark, Integrator::Bdf2] {
+    for integrator in [Integrator::BackwardEuler, Integrator::Newmark, Integrator::Bdf2, Integrator::EnergyConserving] {
         let mut x = asm.rest_positions().to_vec();
         for (i, &d) in free.iter().enumerate() {
             x[d] += amp * phi[i];
@@ -162,7 +168,7 @@ fn a_vibration_mode_follows_each_integrators_recurrence() {
             worst = worst.max((q - expected[n]).abs() / amp);
             leak = leak.max(rest / (amp * phi.norm()));
             drift = drift.max((energy(&state) - e0).abs() / e0);
-            if integrator == Integrator::Newmark {
+            if matches!(integrator, Integrator::Newmark | Integrator::EnergyConserving) {
                 let big_omega = 2.0 / dt * (omega * dt / 2.0).atan();
                 let closed = amp * (big_omega * n as f64 * dt).cos();
                 assert!((q - closed).abs() < 1e-9 * amp, "Newmark step {n}: {q:e} vs amp cos(Ω t) {closed:e}");
@@ -176,7 +182,9 @@ fn a_vibration_mode_follows_each_integrators_recurrence() {
         assert!(worst < 1e-9, "{integrator:?}: off the recurrence by {worst:e} of the amplitude");
         assert!(leak < 1e-9, "{integrator:?}: {leak:e} of the amplitude in other modes");
         match integrator {
-            Integrator::Newmark => assert!(drift < 1e-10, "Newmark energy drift {drift:e}"),
+            Integrator::Newmark | Integrator::EnergyConserving => {
+                assert!(drift < 1e-10, "{integrator:?} energy drift {drift:e}")
+            }
             // Backward Euler turns the mode's (ωq, p) by atan(ω dt) and shrinks it by
             // (1 + ω²dt²)^(−1/2) per step: the energy ½(p² + ω²q²) by exactly 1/(1 + ω²dt²).
             Integrator::BackwardEuler => {
@@ -455,7 +463,12 @@ fn each_integrator_converges_at_its_order_in_dt() {
     let period = 2.0 * PI / omega;
     let amp = 1e-3;
     let f = vec![0.0; asm.num_dofs()];
-    for (integrator, order) in [(Integrator::BackwardEuler, 1.0), (Integrator::Newmark, 2.0), (Integrator::Bdf2, 2.0)] {
+    for (integrator, order) in [
+        (Integrator::BackwardEuler, 1.0),
+        (Integrator::Newmark, 2.0),
+        (Integrator::Bdf2, 2.0),
+        (Integrator::EnergyConserving, 2.0),
+    ] {
         let errors: Vec<f64> = [80, 160, 320]
             .iter()
             .map(|&steps| {

@@ -111,6 +111,9 @@ pub enum IntegratorKind {
     Bdf2,
     /// Explicit central differences with a lumped mass: no solve, dt below the stable step.
     CentralDifference,
+    /// The midpoint rule with a discrete gradient: keeps an elastic motion's energy, nonlinear
+    /// too.
+    EnergyConserving,
 }
 
 impl IntegratorKind {
@@ -121,12 +124,14 @@ impl IntegratorKind {
             IntegratorKind::Newmark => tetfem_solve::Integrator::Newmark,
             IntegratorKind::Bdf2 => tetfem_solve::Integrator::Bdf2,
             IntegratorKind::CentralDifference => tetfem_solve::Integrator::CentralDifference,
+            IntegratorKind::EnergyConserving => tetfem_solve::Integrator::EnergyConserving,
         }
     }
 }
 
 impl Choices for IntegratorKind {
-    const CHOICES: &'static str = "\"backward_euler\", \"newmark\", \"bdf2\" or \"central_difference\"";
+    const CHOICES: &'static str =
+        "\"backward_euler\", \"newmark\", \"bdf2\", \"energy_conserving\" or \"central_difference\"";
 }
 
 /// The `mass` key.

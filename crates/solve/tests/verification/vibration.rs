@@ -1,7 +1,7 @@
 //! Motion against closed forms: a cantilever's free vibration against Euler–Bernoulli's
 //! first frequency, its Rayleigh damping against ζ = α/(2ω) + βω/2, and a Neo-Hookean bar
-//! released from a large stretch (Newmark's energy over 1000 steps, backward Euler's
-//! never rising).
+//! released from a large stretch (the energy-conserving midpoint's energy over 1000 steps,
+//! Newmark's drift, backward Euler's never rising).
 
 use super::*;
 use std::f64::consts::PI;
@@ -201,15 +201,15 @@ fn rayleigh_damping_decays_at_its_damping_ratio() {
 }
 
 /// A Neo-Hookean bar (0.1 × 0.02 × 0.02 m, E = 100 kPa, ν = 0.3) clamped at one end and
-/// released from its equilibrium stretched by 10 % and by 40 %, 1000 steps of 1/50 of the
+/// released from its equilibrium stretched by 10 % and by 40 %, steps of 1/50 of the
 /// period of its first longitudinal mode. The release sends a step wave down the bar,
-/// which excites every longitudinal mode, and for a nonlinear material Newmark's average
-/// acceleration keeps the energy only approximately: within 5 % at 10 % stretch over 1000
-/// steps (2.2 % measured), while at 40 % the energy of the unresolved high modes grows
-/// until it dominates (measured: ×29 after 1000 steps; not run here). Backward Euler's
-/// energy never rises from one step to the next and BDF2's, dissipative too, stays below
-/// the start (200 steps each, both stretches): the robust choices for violent nonlinear
-/// motion.
+/// which excites every longitudinal mode. The energy-conserving midpoint keeps the energy
+/// to 1e-8 over 1000 steps at 40 % (measured 1.3e-10, 6.4 Newton iterations a step).
+/// Newmark's average acceleration keeps a nonlinear system's energy only approximately:
+/// within 5 % over 1000 steps at 10 % (2.2 % measured), while at 40 % the energy of the
+/// unresolved high modes grows until it dominates (measured: ×29 after 1000 steps; not
+/// run here). Backward Euler's energy never rises from one step to the next and BDF2's
+/// stays below the start (200 steps each, both stretches).
 #[test]
 fn a_neohookean_bar_released_from_a_large_stretch() {
     let mesh = box_mesh([11, 3, 3], 0.01, BoxSplit::Conforming).unwrap();
@@ -232,9 +232,9 @@ fn a_neohookean_bar_released_from_a_large_stretch() {
         let options = StaticOptions { load_steps: 4, ..StaticOptions::default() };
         let stretched = tetfem_solve::solve_newton(&asm, &pulled, &zero, &options).unwrap().positions;
         let integrators: &[Integrator] = if stretch < 0.2 {
-            &[Integrator::BackwardEuler, Integrator::Bdf2, Integrator::Newmark]
+            &[Integrator::BackwardEuler, Integrator::Bdf2, Integrator::Newmark, Integrator::EnergyConserving]
         } else {
-            &[Integrator::BackwardEuler, Integrator::Bdf2]
+            &[Integrator::BackwardEuler, Integrator::Bdf2, Integrator::EnergyConserving]
         };
         for &integrator in integrators {
             let newton = NewtonOptions { rtol: 1e-12, ..NewtonOptions::default() };
@@ -245,7 +245,13 @@ fn a_neohookean_bar_released_from_a_large_stretch() {
             let e0 = energy(&state);
             let mut solver = DirectSolver::new(Ordering::Auto);
             let (mut worst, mut highest, mut rise, mut last, mut newton_total) = (0.0f64, 1.0f64, 0.0f64, e0, 0);
-            let steps = if integrator == Integrator::Newmark { 1000 } else { 200 };
+            // 1000 steps where the energy is the point: Newmark at 10 %, the
+            // energy-conserving midpoint at 40 %.
+            let steps = match integrator {
+                Integrator::Newmark => 1000,
+                Integrator::EnergyConserving if stretch > 0.2 => 1000,
+                _ => 200,
+            };
             for n in 1..=steps {
                 let sol = stepper.step(&mut state, &Loads::dead(&zero), &mut solver).unwrap();
                 assert!(sol.status.is_converged(), "{integrator:?} step {n}: {:?}", sol.status);
@@ -265,6 +271,7 @@ fn a_neohookean_bar_released_from_a_large_stretch() {
             );
             match integrator {
                 Integrator::Newmark => assert!(worst < 0.05, "Newmark energy off by {worst:e}"),
+                Integrator::EnergyConserving => assert!(worst < 1e-8, "energy-conserving midpoint off by {worst:e}"),
                 Integrator::Bdf2 => assert!(highest <= 1.0 + 1e-12, "BDF2 rose to {highest} of the start"),
                 _ => assert!(rise <= 1e-12, "backward Euler gained {rise:e} of the energy in a step"),
             }
