@@ -45,7 +45,7 @@ pub use explicit::StableStep;
 
 use crate::outcome::StaticSolution;
 use crate::problem::{FollowerLoad, Problem, ENERGY_ROUNDOFF};
-use crate::{newton, Cholesky, NewtonOptions, Ordering, SolveError, SymmetricSolver};
+use crate::{newton, NewtonOptions, SolveError, SymmetricSolver};
 use tetfem_assembly::{Assembler, AssemblyError, DofMap, StiffnessMatrix};
 
 /// What acts on the body at one instant: dead loads, an optional load that follows the
@@ -470,8 +470,8 @@ impl<'a> TimeStepper<'a> {
 
     /// The starting state's accelerations and support forces. Newmark and central
     /// differences start from a₀ = M⁻¹ (f₀ + f_int(x₀) − C v₀) on the free DOFs (zero on
-    /// fixed ones), with the lumped mass directly and the consistent one by a sparse
-    /// Cholesky factorization; the other integrators need no a₀. The support forces are
+    /// fixed ones), with the lumped mass directly and the consistent one by conjugate
+    /// gradients with Jacobi preconditioning (to 1e-13); the other integrators need no a₀. The support forces are
     /// M a₀ − (f₀ + f_int(x₀) − C v₀) on the fixed DOFs.
     ///
     /// # Errors
@@ -485,12 +485,32 @@ impl<'a> TimeStepper<'a> {
             match self.mass {
                 Mass::Lumped(d) => free.iter().for_each(|&i| a[i] = r[i] / d[i / 3]),
                 Mass::Consistent(m) => {
+                    // A consistent mass is spectrally equivalent to its diagonal (κ of
+                    // D⁻¹M is bounded independently of the mesh, below 10 for these
+                    // elements): Jacobi-preconditioned CG solves it in tens of
+                    // iterations where a factorization would cost as much as K's.
                     let reduced = tetfem_assembly::ReducedMatrix::new(m, self.dofs);
-                    let mut rhs: Vec<f64> = free.iter().map(|&i| r[i]).collect();
-                    let mut chol = Cholesky::analyze(reduced.as_csmat(), Ordering::Auto)?;
-                    chol.factor(reduced.as_csmat())?;
-                    chol.solve_in_place(&mut rhs);
-                    free.iter().zip(rhs).for_each(|(&i, v)| a[i] = v);
+                    let rhs: Vec<f64> = free.iter().map(|&i| r[i]).collect();
+                    let options = crate::CgOptions {
+                        rtol: 1e-13,
+                        max_iterations: 1000,
+                        preconditioner: crate::Preconditioner::Jacobi,
+                        ..crate::CgOptions::default()
+                    };
+                    let mut cg = crate::Pcg::new(reduced.as_csmat(), &options)?;
+                    cg.setup(reduced.as_csmat(), 0.0)?;
+                    let mut sol = vec![0.0; rhs.len()];
+                    let report = cg.solve(reduced.as_csmat(), &rhs, &mut sol)?;
+                    if !report.converged {
+                        return Err(SolveError::InvalidMatrix {
+                            reason: format!(
+                                "the mass matrix: conjugate gradients stopped at a relative residual of {:.1e} after \
+                                 {} iterations (is every element's density positive?)",
+                                report.relative_residual, report.iterations
+                            ),
+                        });
+                    }
+                    free.iter().zip(sol).for_each(|(&i, v)| a[i] = v);
                 }
             }
         }
