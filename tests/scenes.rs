@@ -438,7 +438,8 @@ fn study_warns_when_a_selection_changes_with_refinement() {
 }
 
 /// The default scene with conjugate gradients: both models agree with the direct solver to
-/// far better than the discretization error, and the summary says how CG went.
+/// far better than the discretization error (Newton's inexact solves included), and the
+/// summary says how CG went.
 #[test]
 fn conjugate_gradient_scene_matches_the_direct_solver() {
     let text = std::fs::read_to_string(repo().join("data/scenes/beam.toml")).unwrap();
@@ -461,7 +462,10 @@ fn conjugate_gradient_scene_matches_the_direct_solver() {
         let (d, c) = (analysis(&summaries[0], model), analysis(&summaries[1], model));
         assert_eq!(c["solver"], "conjugate_gradient");
         assert!(c["cg_iterations"].as_u64().unwrap() > 0 && d["cg_iterations"].as_u64().unwrap() == 0);
-        assert!(f(&c["cg_max_relative_residual"]) <= 1e-9, "{model}: {}", c["cg_max_relative_residual"]);
+        // Newton's solves stop at its forcing terms (at most 1e-2, tighter as it
+        // converges); the linear solve at cg_rtol.
+        let bound = if model == "linear" { 1e-9 } else { 1e-2 };
+        assert!(f(&c["cg_max_relative_residual"]) <= bound, "{model}: {}", c["cg_max_relative_residual"]);
         let (ud, uc) = (f(&d["max_displacement_m"]), f(&c["max_displacement_m"]));
         assert!((ud - uc).abs() < 1e-9 * ud, "{model}: {ud} vs {uc}");
         assert!(f(&c["load_imbalance_relative"]) < 1e-8);

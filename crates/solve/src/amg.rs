@@ -382,16 +382,21 @@ fn smoothed(tentative: &CsMat<f64>, at: CsMat<f64>, inv_diag: &[f64], omega: f64
     CsMat::new(shape, indptr, indices, data)
 }
 
-fn galerkin(current: &CsMat<f64>, tentative: CsMat<f64>) -> Result<(Level, CsMat<f64>), SolveError> {
-    let n = current.rows();
-    let mut inv_diag = vec![0.0; n];
-    for (i, row) in current.outer_iterator().enumerate() {
+/// 1 / diag(A), or the first unknown whose diagonal entry is not positive.
+fn inverse_diagonal(a: &CsMat<f64>) -> Result<Vec<f64>, SolveError> {
+    let mut inv_diag = vec![0.0; a.rows()];
+    for (i, row) in a.outer_iterator().enumerate() {
         let d = row.get(i).copied().unwrap_or(0.0);
         if !(d > 0.0 && d.is_finite()) {
             return Err(SolveError::NotPositiveDefinite { unknown: i });
         }
         inv_diag[i] = 1.0 / d;
     }
+    Ok(inv_diag)
+}
+
+fn galerkin(current: &CsMat<f64>, tentative: CsMat<f64>) -> Result<(Level, CsMat<f64>), SolveError> {
+    let inv_diag = inverse_diagonal(current)?;
     let rho = spectral_radius(current, &inv_diag);
     let omega = 4.0 / (3.0 * rho);
     let at = spgemm(current, &tentative);
@@ -488,6 +493,26 @@ impl Multigrid {
         }
         self.coarse_nnz = coarsest.nnz();
         self.coarse.as_mut().expect("analyzed").factor(coarsest)
+    }
+
+    /// The finest level's smoother for new values `a` of its matrix (same pattern): its
+    /// diagonal and spectral bound; the coarse levels, made from the matrix the hierarchy
+    /// was built or refreshed for, are kept (they still precondition a nearby matrix).
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidMatrix`] for another size; [`SolveError::NotPositiveDefinite`]
+    /// for a diagonal entry that is not positive.
+    pub fn refresh_finest(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
+        if a.rows() != self.sizes[0] {
+            return Err(SolveError::InvalidMatrix {
+                reason: format!("multigrid: a {}-unknown matrix for a hierarchy of {}", a.rows(), self.sizes[0]),
+            });
+        }
+        let Some(level) = self.levels.first_mut() else { return Ok(()) };
+        let inv_diag = inverse_diagonal(a)?;
+        level.rho = spectral_radius(a, &inv_diag);
+        level.inv_diag = inv_diag;
+        Ok(())
     }
 
     /// Number of levels, the coarsest (factored) one included.

@@ -184,6 +184,11 @@ impl<'p, 's> Driver<'p, 's> {
         result
     }
 
+    /// Newton's forcing term for the next solves ([`SymmetricSolver::set_forcing`]).
+    pub fn set_forcing(&mut self, rtol: Option<f64>) {
+        self.solver.set_forcing(rtol);
+    }
+
     /// Overwrites `rhs` with the solution for the last factored tangent; records the
     /// solver's report, and a solve that stopped short of its tolerance.
     pub fn solve(&mut self, rhs: &mut [f64]) -> Result<(), SolveError> {

@@ -707,6 +707,10 @@ impl SymmetricSolver for FactorReuse {
         self.inner.solve(a, rhs)
     }
 
+    fn set_forcing(&mut self, rtol: Option<f64>) {
+        self.inner.set_forcing(rtol)
+    }
+
     fn factor_indefinite(&mut self, a: &sprs::CsMat<f64>, shift: f64) -> Result<crate::Inertia, SolveError> {
         self.factored = None;
         self.inner.factor_indefinite(a, shift)

@@ -293,6 +293,22 @@ impl Pcg {
         });
     }
 
+    /// For new values `a` of the matrix of the last unshifted multigrid set-up: refreshes
+    /// only the finest level's smoother, keeping the coarse levels. Returns whether it
+    /// could (false: no such hierarchy; call [`setup`](Self::setup)).
+    ///
+    /// # Errors
+    /// [`SolveError::NotPositiveDefinite`] for a non-positive diagonal entry.
+    pub fn refresh_finest(&mut self, a: &CsMat<f64>) -> Result<bool, SolveError> {
+        let Setup::Multigrid { hierarchy, shifted: None } = &mut self.setup else { return Ok(false) };
+        let Some(h) = std::sync::Arc::get_mut(hierarchy) else { return Ok(false) };
+        if self.shift != 0.0 || a.rows() != self.n {
+            return Ok(false);
+        }
+        h.refresh_finest(a)?;
+        Ok(true)
+    }
+
     /// Solves (A + shift·I) x = b from the starting guess in `x`, with the matrix given to
     /// [`setup`](Self::setup). Stops at the tolerance or the iteration limit; the report
     /// says which.
@@ -302,6 +318,15 @@ impl Pcg {
     /// negative curvature (the matrix is not positive definite);
     /// [`SolveError::InvalidMatrix`] before [`setup`](Self::setup) or on wrong lengths.
     pub fn solve(&self, a: &CsMat<f64>, b: &[f64], x: &mut [f64]) -> Result<CgReport, SolveError> {
+        self.solve_to(a, b, x, self.options.rtol)
+    }
+
+    /// As [`solve`](Self::solve), to the relative residual `rtol` instead of the
+    /// options' (Newton's forcing term).
+    ///
+    /// # Errors
+    /// As [`solve`](Self::solve).
+    pub fn solve_to(&self, a: &CsMat<f64>, b: &[f64], x: &mut [f64], rtol: f64) -> Result<CgReport, SolveError> {
         if matches!(self.setup, Setup::None) || b.len() != self.n || x.len() != self.n || a.rows() != self.n {
             return Err(SolveError::InvalidMatrix {
                 reason: "conjugate gradients: setup missing or vector lengths differ from the matrix".into(),
@@ -312,7 +337,7 @@ impl Pcg {
             x.fill(0.0);
             return Ok(CgReport { iterations: 0, relative_residual: 0.0, converged: true });
         }
-        let target = self.options.rtol * b_norm;
+        let target = rtol * b_norm;
         let n = self.n;
         let mut r = vec![0.0; n];
         self.apply(a, x, &mut r);
@@ -352,7 +377,7 @@ impl Pcg {
         self.apply(a, x, &mut q);
         let true_norm = norm(&b.iter().zip(&q).map(|(b, q)| b - q).collect::<Vec<_>>());
         let relative_residual = true_norm / b_norm;
-        Ok(CgReport { iterations, relative_residual, converged: relative_residual <= 10.0 * self.options.rtol })
+        Ok(CgReport { iterations, relative_residual, converged: relative_residual <= 10.0 * rtol })
     }
 }
 

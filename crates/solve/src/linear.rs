@@ -42,6 +42,14 @@ pub trait SymmetricSolver: Send {
     /// non-positive curvature; [`SolveError::InvalidMatrix`] before a factorization.
     fn solve(&mut self, a: &CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError>;
 
+    /// Lets the next solves stop at relative residual `rtol` where that is looser than
+    /// the solver's own tolerance (`None`: the solver's own): Newton's forcing term, which
+    /// asks an iterative solver for no more accuracy than the iteration can use. A direct
+    /// solver ignores it (the default).
+    fn set_forcing(&mut self, rtol: Option<f64>) {
+        let _ = rtol;
+    }
+
     /// As [`factor`](Self::factor), for a caller that needs `a` no more (a one-shot
     /// solve): a solver that keeps what it needs (a factorization) drops `a` as early as
     /// it can, so the peak memory is not the factor's plus the matrix's. Returns `a`
@@ -248,17 +256,51 @@ impl SymmetricSolver for DirectSolver {
 }
 
 /// [`Pcg`] as a [`SymmetricSolver`]: every solve starts from zero.
+///
+/// With multigrid, a new tangent of the same pattern (Newton's next iterate) keeps the
+/// coarse levels of the hierarchy and refreshes only the finest level's smoother (its
+/// diagonal and spectral bound): the coarse levels of a nearby tangent still precondition
+/// it well, and their Galerkin products are most of a setup's cost. The whole hierarchy
+/// is refreshed when a solve needs more than 1.5 times the iterations per decade of
+/// residual reduction of the first solve after the last refresh, and whenever a shift is
+/// applied or removed.
 #[derive(Debug)]
 pub struct CgSolver {
     options: CgOptions,
     pcg: Option<Pcg>,
     near_null: Option<NearNullSpace>,
+    /// Newton's forcing term for the next solves, if looser than `options.rtol`.
+    forcing: Option<f64>,
+    /// Multigrid: iterations per decade of residual reduction of the first solve after
+    /// the last full refresh and of the last solve, and the shift of the last set-up.
+    reference_rate: Option<f64>,
+    last_rate: f64,
+    last_shift: Option<f64>,
+    /// Set-ups that kept the coarse levels, and those that rebuilt or refreshed them all.
+    partial_refreshes: usize,
+    full_refreshes: usize,
 }
 
 impl CgSolver {
     /// A conjugate-gradient solver with these settings.
     pub fn new(options: CgOptions) -> Self {
-        CgSolver { options, pcg: None, near_null: None }
+        CgSolver {
+            options,
+            pcg: None,
+            near_null: None,
+            forcing: None,
+            reference_rate: None,
+            last_rate: 0.0,
+            last_shift: None,
+            partial_refreshes: 0,
+            full_refreshes: 0,
+        }
+    }
+
+    /// Multigrid set-ups that kept the coarse levels (refreshing the finest smoother
+    /// only), and those that built or refreshed the whole hierarchy.
+    pub fn refresh_counts(&self) -> (usize, usize) {
+        (self.partial_refreshes, self.full_refreshes)
     }
 
     /// The multigrid hierarchy of the last set-up, when multigrid preconditions.
@@ -289,10 +331,29 @@ impl SymmetricSolver for CgSolver {
     }
 
     fn factor(&mut self, a: &CsMat<f64>, shift: f64) -> Result<(), SolveError> {
-        match &mut self.pcg {
-            Some(pcg) => pcg.setup(a, shift),
-            None => Err(SolveError::InvalidMatrix { reason: "set-up before analyze".into() }),
+        let Some(pcg) = &mut self.pcg else {
+            return Err(SolveError::InvalidMatrix { reason: "set-up before analyze".into() });
+        };
+        let multigrid = self.options.preconditioner == crate::Preconditioner::Multigrid;
+        let keep_coarse = multigrid
+            && shift == 0.0
+            && self.last_shift == Some(0.0)
+            && self.reference_rate.is_some_and(|first| self.last_rate <= 1.5 * first);
+        self.last_shift = Some(shift);
+        if keep_coarse && pcg.refresh_finest(a)? {
+            self.partial_refreshes += 1;
+            return Ok(());
         }
+        pcg.setup(a, shift)?;
+        if multigrid {
+            self.full_refreshes += 1;
+            self.reference_rate = None;
+        }
+        Ok(())
+    }
+
+    fn set_forcing(&mut self, rtol: Option<f64>) {
+        self.forcing = rtol;
     }
 
     fn solve(&mut self, a: &CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
@@ -300,7 +361,13 @@ impl SymmetricSolver for CgSolver {
             return Err(SolveError::InvalidMatrix { reason: "solve before analyze".into() });
         };
         let mut x = vec![0.0; rhs.len()];
-        let report = pcg.solve(a, rhs, &mut x)?;
+        let rtol = self.forcing.map_or(self.options.rtol, |f| f.max(self.options.rtol));
+        let report = pcg.solve_to(a, rhs, &mut x, rtol)?;
+        // The hierarchy's quality: iterations per decade the residual fell, comparable
+        // between loose and tight solves.
+        let decades = (-report.relative_residual.max(f64::MIN_POSITIVE).log10()).max(1.0);
+        self.last_rate = report.iterations as f64 / decades;
+        self.reference_rate.get_or_insert(self.last_rate);
         rhs.copy_from_slice(&x);
         Ok(SolveReport {
             iterations: report.iterations,

@@ -136,6 +136,10 @@ impl SymmetricSolver for MemoryGuard {
         self.inner.solve(a, rhs)
     }
 
+    fn set_forcing(&mut self, rtol: Option<f64>) {
+        self.inner.set_forcing(rtol)
+    }
+
     // Forwarded, not left to the defaults: a one-shot solve through the guard must still
     // let a direct solver drop the matrix before allocating its factor.
     fn factor_owned(&mut self, a: CsMat<f64>, shift: f64) -> Result<Option<CsMat<f64>>, SolveError> {

@@ -110,6 +110,18 @@ pub fn newton(
     solver: &mut dyn SymmetricSolver,
     options: &NewtonOptions,
 ) -> Result<StaticSolution, SolveError> {
+    let result = load_steps(problem, solver, options);
+    // Later solves with this solver (a linear one, a prediction) get its own tolerance.
+    solver.set_forcing(None);
+    result
+}
+
+/// [`newton`]'s load steps.
+fn load_steps(
+    problem: &mut dyn Problem,
+    solver: &mut dyn SymmetricSolver,
+    options: &NewtonOptions,
+) -> Result<StaticSolution, SolveError> {
     let steps = options.load_steps.max(1);
     let mut p = Driver::new(problem, solver)?;
     let rest = p.problem.rest_positions().to_vec();
@@ -160,6 +172,8 @@ pub fn newton(
         };
         let step = converged_steps + 1;
         let mut x = x_done.clone();
+        // A prediction solves to the solver's own tolerance.
+        p.set_forcing(None);
         let predicted =
             predict(&mut p, options.predictor, &rest, &mut x, t_done, t, previous.as_ref(), moves_prescribed);
         if moves_prescribed {
@@ -346,6 +360,35 @@ fn predict(
     false
 }
 
+/// The largest forcing term: an iterative solve reduces the residual of Newton's linear
+/// system at least a hundredfold.
+const FORCING_MAX: f64 = 1e-2;
+
+/// Eisenstat and Walker's forcing term (their choice 2, γ = 0.9, with its safeguard) for
+/// an iterate of residual norm `residual` after one of `previous` (norm, forcing), capped
+/// at [`FORCING_MAX`], and never tighter than reaching the tolerance `tol` needs (half
+/// of it left over, up to 0.1): an iterative solver then spends its iterations where
+/// Newton can use them, and a direct one ignores it. Far from the solution the linear
+/// system is only a model; near it the term falls as the residual squared, which keeps
+/// Newton's convergence superlinear.
+fn forcing(residual: f64, previous: Option<(f64, f64)>, tol: f64) -> f64 {
+    const GAMMA: f64 = 0.9;
+    let eta = match previous {
+        None => FORCING_MAX,
+        Some((r_prev, eta_prev)) => {
+            let eta = GAMMA * (residual / r_prev).powi(2);
+            let safeguard = GAMMA * eta_prev * eta_prev;
+            if safeguard > 0.1 {
+                eta.max(safeguard)
+            } else {
+                eta
+            }
+        }
+    };
+    let needed = (0.5 * tol / residual).min(0.1);
+    eta.min(FORCING_MAX).max(needed)
+}
+
 /// Newton iterations at load factor `t` from `x` to equilibrium. `None` when converged
 /// (`x` is then the solution), else why not (`x` is the last iterate).
 #[allow(clippy::too_many_arguments)]
@@ -376,6 +419,8 @@ fn equilibrate(
     let tol = (options.rtol * reference).max(run.floor);
     let (mut pi, mut pi_roundoff) = p.potential(x, t);
     let mut iteration = 0;
+    // The last iterate's ‖r‖ and forcing term.
+    let mut previous: Option<(f64, f64)> = None;
     // Iterations whose tangent was not positive definite, and the last shift.
     let mut indefinite = 0;
     let mut last_shift: f64 = 0.0;
@@ -427,6 +472,9 @@ fn equilibrate(
         // solver finds it while factoring.
         let mut shift = 0.0;
         let mut d = r.clone();
+        let eta = forcing(residual, previous, tol);
+        p.set_forcing(Some(eta));
+        previous = Some((residual, eta));
         let mut factored = if std::mem::take(tangent_current) { Ok(()) } else { p.factor(x, t, 0.0) };
         factored = factored.and_then(|()| p.solve(&mut d));
         let mut tries = 0;

@@ -180,3 +180,41 @@ fn refreshed_hierarchy_equals_a_new_one() {
     let diff = z1.iter().zip(&z2).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(diff <= 1e-12 * scale, "refreshed and new cycles differ by {diff:e} of {scale:e}");
 }
+
+/// Multigrid inside Newton: a Neo-Hookean cantilever bent far past the linear range (its
+/// tip moves 0.38 m on a 0.4 m bar) converges to the direct solver's equilibrium (to
+/// 1e-8) in as many Newton iterations, its solves stopping at Newton's forcing terms (112
+/// CG iterations for 11 Newton iterations; bounded here by 20 a solve), and new tangents
+/// keep the coarse levels (refreshing the finest smoother only) more often than not (7 of
+/// 11).
+#[test]
+fn multigrid_inside_newton_reuses_its_coarse_levels_and_solves_inexactly() {
+    let mesh = box_mesh([4 * 6 + 1, 7, 7], 0.1 / 6.0, BoxSplit::Conforming).unwrap();
+    let lame = Lame::from_youngs_poisson(1e6, 0.3).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(tetfem_material::NeoHookean::new(lame)));
+    let (_, dofs, f) = cantilever(6, 0.3);
+    let f: Vec<f64> = f.iter().map(|v| 8.0 * v).collect();
+    let solve = |solver: &mut dyn tetfem_solve::SymmetricSolver| {
+        let mut problem = tetfem_solve::StaticProblem::new(&asm, &dofs, &f).unwrap();
+        tetfem_solve::newton(&mut problem, solver, &tetfem_solve::NewtonOptions::default()).unwrap()
+    };
+    let direct = solve(&mut tetfem_solve::DirectSolver::new(tetfem_solve::Ordering::Auto));
+    assert!(direct.status.is_converged());
+    let options = CgOptions { preconditioner: Preconditioner::Multigrid, ..CgOptions::default() };
+    let mut cg = tetfem_solve::CgSolver::new(options);
+    let sol = solve(&mut cg);
+    assert!(sol.status.is_converged(), "{:?}", sol.status);
+    let tip = |x: &[f64]| x.iter().zip(asm.rest_positions()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let (ud, um) = (tip(&direct.positions), tip(&sol.positions));
+    let (partial, full) = cg.refresh_counts();
+    eprintln!(
+        "Neo-Hookean cantilever, max |u| {ud:.4} m: direct {} Newton iterations; multigrid {} Newton iterations, {} CG \
+         iterations, {partial} set-ups keeping the coarse levels, {full} whole",
+        direct.newton_iterations, sol.newton_iterations, sol.linear.iterations
+    );
+    assert!(ud > 0.05, "{ud}");
+    assert!((ud - um).abs() < 1e-8 * ud, "{ud} vs {um}");
+    assert_eq!(direct.newton_iterations, sol.newton_iterations);
+    assert!(partial > full, "{partial} partial and {full} whole refreshes");
+    assert!(sol.linear.iterations < 20 * sol.newton_iterations, "{} CG iterations", sol.linear.iterations);
+}
