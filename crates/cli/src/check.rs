@@ -11,6 +11,15 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+/// Above this many free DOFs `tetfem check` does not run the symbolic analysis for the
+/// direct estimate unless the scene names the direct solver: METIS alone takes seconds
+/// and the factor would not be chosen.
+const DIRECT_ESTIMATE_MAX_DOFS: usize = 1_000_000;
+
+/// A multigrid run's peak memory per entry of the free-DOF stiffness, measured on the
+/// course beam at 80×32×32 (1.26 GB for nnz(K) = 9.14 M).
+const MULTIGRID_BYTES_PER_ENTRY: f64 = 138.0;
+
 /// Arguments of `tetfem check`.
 #[derive(Debug, Args)]
 pub struct CheckArgs {
@@ -120,21 +129,21 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     asm.stiffness(asm.rest_positions(), &mut k)?;
     let reduced = tetfem_assembly::ReducedMatrix::new(&k, &setup.dofs);
     let resolved = scene.analysis.resolved_solver(setup.dofs.num_free());
-    if scene.analysis.solver == crate::scene::SolverKind::Auto {
-        outln!(
-            "solver auto: {} for {} free DOFs (multigrid from {})",
-            if resolved == crate::scene::SolverKind::Multigrid { "multigrid" } else { "direct" },
-            setup.dofs.num_free(),
-            crate::scene::AUTO_MULTIGRID_MIN_DOFS
-        );
-    }
-    match resolved {
-        crate::scene::SolverKind::Auto | crate::scene::SolverKind::Direct => {
+    // Both estimates where auto chooses between them (and for either named), then the
+    // choice: the factor's size from the symbolic analysis, the hierarchy's from K.
+    let auto = scene.analysis.solver == crate::scene::SolverKind::Auto;
+    let direct_named = resolved == crate::scene::SolverKind::Direct;
+    let multigrid_named = resolved == crate::scene::SolverKind::Multigrid;
+    if auto || direct_named || multigrid_named {
+        let nnz_k = reduced.as_csmat().nnz();
+        if direct_named || setup.dofs.num_free() <= DIRECT_ESTIMATE_MAX_DOFS {
             let chol = tetfem_solve::Cholesky::analyze(reduced.as_csmat(), scene.analysis.ordering)?;
             outln!(
-                "factorization: {:?} ordering, nnz(L) = {}, about {:.2} GB for L (symbolic analysis took {:.2} s)",
+                "direct: {:?} ordering, nnz(L) = {} ({:.1} × nnz(K)), about {:.2} GB for L (assembly and symbolic \
+                 analysis took {:.2} s)",
                 chol.ordering(),
                 chol.factor_len(),
+                chol.factor_len() as f64 / nnz_k as f64,
                 chol.factor_len() as f64 * 8.0 / 1e9,
                 start.elapsed().as_secs_f64()
             );
@@ -142,21 +151,39 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
             if let Some(a) = crate::memory::available()?.filter(|a| needed > a.bytes) {
                 println!(
                     "warning: the factor needs more than the {} of memory available ({}): `tetfem run` would refuse \
-                     it (pass {} to try anyway)",
+                     it with the direct solver (pass {} to try anyway)",
                     tetfem_solve::memory::human_bytes(a.bytes),
                     a.source,
                     crate::memory::IGNORE_FLAG
                 );
             }
-        }
-        crate::scene::SolverKind::Multigrid => {
+        } else {
             outln!(
-                "conjugate gradients with smoothed-aggregation multigrid (rtol {:e}): nnz(K) = {}; the hierarchy \
-                 costs a small multiple of K (its operator complexity is reported after the run)",
-                scene.analysis.cg_rtol,
-                reduced.as_csmat().nnz()
+                "direct: not estimated above {DIRECT_ESTIMATE_MAX_DOFS} free DOFs (its factor grows as n^(4/3): \
+                 `solver = \"direct\"` prints it)"
             );
         }
+        // The whole multigrid run's peak per entry of K, as measured: the course beam at
+        // 80×32×32 (nnz(K) = 9.14 M) peaked at 1.26 GB, 138 bytes an entry (K, its free-DOF
+        // copy, the hierarchy, the mesh and the vectors).
+        outln!(
+            "multigrid: conjugate gradients with smoothed-aggregation multigrid (rtol {:e}): nnz(K) = {nnz_k}, about \
+             {:.2} GB at the run's peak (operator complexity reported after the run)",
+            scene.analysis.cg_rtol,
+            nnz_k as f64 * MULTIGRID_BYTES_PER_ENTRY / 1e9
+        );
+        if auto {
+            outln!(
+                "solver auto: {} for {} free DOFs (direct below {}, where factoring once beats multigrid's \
+                 iterations on the course beam; multigrid wherever stability counts are not asked for above it)",
+                if multigrid_named { "multigrid" } else { "direct" },
+                setup.dofs.num_free(),
+                crate::scene::AUTO_MULTIGRID_MIN_DOFS
+            );
+        }
+    }
+    match resolved {
+        crate::scene::SolverKind::Auto | crate::scene::SolverKind::Direct | crate::scene::SolverKind::Multigrid => {}
         crate::scene::SolverKind::Lu => {
             outln!(
                 "sparse LU with partial pivoting: nnz(K) = {}; the factor's size is known only once factored \
