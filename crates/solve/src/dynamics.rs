@@ -294,6 +294,12 @@ impl Problem for Step<'_> {
         self.follower.is_some() || self.midpoint.is_some()
     }
 
+    fn is_linear(&self) -> bool {
+        // Inertia and damping are quadratic; the midpoint's correction vanishes for a
+        // quadratic energy.
+        self.follower.is_none() && self.asm.is_linear()
+    }
+
     fn new_tangent(&self) -> StiffnessMatrix {
         self.asm.new_stiffness()
     }

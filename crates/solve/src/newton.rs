@@ -472,9 +472,11 @@ fn equilibrate(
         // solver finds it while factoring.
         let mut shift = 0.0;
         let mut d = r.clone();
-        let eta = forcing(residual, previous, tol);
-        p.set_forcing(Some(eta));
-        previous = Some((residual, eta));
+        if !p.problem.is_linear() {
+            let eta = forcing(residual, previous, tol);
+            p.set_forcing(Some(eta));
+            previous = Some((residual, eta));
+        }
         let mut factored = if std::mem::take(tangent_current) { Ok(()) } else { p.factor(x, t, 0.0) };
         factored = factored.and_then(|()| p.solve(&mut d));
         let mut tries = 0;

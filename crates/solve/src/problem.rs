@@ -68,6 +68,13 @@ pub trait Problem {
     /// is positive.
     fn min_jacobian(&self, x: &[f64]) -> (f64, usize);
 
+    /// Whether the residual is affine in x (linear materials, no follower loads): Newton
+    /// then solves each system to the solver's own tolerance, since one exact step is the
+    /// solution, instead of stopping early at a forcing term. The default: not linear.
+    fn is_linear(&self) -> bool {
+        false
+    }
+
     /// Told by Newton whether its linear solver takes non-symmetric matrices: a problem
     /// whose exact tangent is not symmetric then gives it whole instead of its symmetric
     /// part. The default ignores it (a symmetric tangent either way).
@@ -297,6 +304,10 @@ impl Problem for StaticProblem<'_> {
 
     fn set_nonsymmetric_tangent(&mut self, allowed: bool) {
         self.exact_followers = allowed;
+    }
+
+    fn is_linear(&self) -> bool {
+        self.followers.is_empty() && self.asm.is_linear()
     }
 
     fn min_jacobian(&self, x: &[f64]) -> (f64, usize) {
