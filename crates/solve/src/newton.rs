@@ -608,3 +608,24 @@ fn equilibrate(
         run.newton += 1;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{forcing, FORCING_MAX};
+
+    /// The first solve of a step stops at the cap; then the term follows the square of
+    /// the residual's ratio (Eisenstat–Walker, γ = 0.9), keeps its safeguard against a
+    /// sudden drop, and never asks for more than reaching the tolerance needs.
+    #[test]
+    fn forcing_terms_follow_eisenstat_and_walker() {
+        assert_eq!(forcing(1.0, None, 1e-9), FORCING_MAX);
+        // ‖r‖ fell tenfold: 0.9 · 0.01 = 0.009.
+        assert!((forcing(0.1, Some((1.0, FORCING_MAX)), 1e-9) - 0.009).abs() < 1e-15);
+        // Fell a millionfold: 0.9e-12, far below what the tolerance needs (0.5 · 1e-9 / 1e-6).
+        assert!((forcing(1e-6, Some((1.0, 1e-3)), 1e-9) - 5e-4).abs() < 1e-15);
+        // Barely fell: capped.
+        assert_eq!(forcing(0.99, Some((1.0, FORCING_MAX)), 1e-9), FORCING_MAX);
+        // Next to the tolerance: a tenfold reduction is enough.
+        assert_eq!(forcing(2e-9, Some((1e-4, 1e-3)), 1e-9), 0.1);
+    }
+}

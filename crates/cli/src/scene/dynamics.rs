@@ -148,3 +148,24 @@ pub enum MassKind {
 impl Choices for MassKind {
     const CHOICES: &'static str = "\"consistent\" or \"lumped\"";
 }
+
+#[cfg(test)]
+mod tests {
+    use super::time_factor;
+
+    /// A ramp rises linearly and stays; a history interpolates between its points and holds
+    /// its end values outside them; neither is no factor (the default applies).
+    #[test]
+    fn time_factors_interpolate_and_hold() {
+        assert_eq!(time_factor(Some(0.1), None, 0.05), Some(0.5));
+        assert_eq!(time_factor(Some(0.1), None, 0.2), Some(1.0));
+        assert_eq!(time_factor(Some(0.1), None, -1.0), Some(0.0));
+        let h = [[0.1, 0.0], [0.2, 2.0], [0.4, -1.0]];
+        assert_eq!(time_factor(None, Some(&h), 0.0), Some(0.0));
+        assert!((time_factor(None, Some(&h), 0.15).unwrap() - 1.0).abs() < 1e-15);
+        assert!((time_factor(None, Some(&h), 0.3).unwrap() - 0.5).abs() < 1e-15);
+        assert_eq!(time_factor(None, Some(&h), 0.2), Some(2.0));
+        assert_eq!(time_factor(None, Some(&h), 9.0), Some(-1.0));
+        assert_eq!(time_factor(None, None, 0.3), None);
+    }
+}

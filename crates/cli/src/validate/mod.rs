@@ -441,10 +441,13 @@ fn time_function(
         return;
     }
     if scene.dynamics.is_none() {
-        let key = if ramp.is_some() { "ramp" } else { "history" };
+        let (key, value) = match (ramp, history) {
+            (Some(r), _) => ("ramp", num(r)),
+            (None, h) => ("history", format!("{:?}", h.unwrap_or_default())),
+        };
         out.push(Invalid::new(
             &at(prefix, key),
-            "given",
+            value,
             "varies a load in time, which only a motion has: add [dynamics] (a static scene takes its loads in \
              `load_steps`)",
         ));
