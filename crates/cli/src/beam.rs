@@ -40,6 +40,8 @@ pub enum Split {
     Conforming,
     /// The course code's split, the same in every cube (not conforming).
     Legacy5,
+    /// Six tets around each cube's main diagonal (Kuhn's split), conforming.
+    Kuhn,
 }
 
 /// `--solver`.
@@ -196,6 +198,7 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
                 split: match args.split {
                     Split::Conforming => SplitSpec::Conforming,
                     Split::Legacy5 => SplitSpec::Legacy5,
+                    Split::Kuhn => SplitSpec::Kuhn,
                 },
             }),
             file: None,

@@ -52,6 +52,7 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
         let split = match grid.split {
             SplitSpec::Conforming => BoxSplit::Conforming,
             SplitSpec::Legacy5 => BoxSplit::Legacy5,
+            SplitSpec::Kuhn => BoxSplit::Kuhn,
         };
         let (vertices, tets) = tetfem_mesh::memory::box_mesh_counts(grid.vertices);
         crate::memory::ensure_fits(

@@ -94,7 +94,8 @@ pub struct BoxSpec {
     pub vertices: [usize; 3],
     /// Grid spacing, in the mesh unit.
     pub spacing: f64,
-    /// Cube split: `conforming` (default) or `legacy5` (the reference code's, not conforming).
+    /// Cube split: `conforming` (default), `kuhn` (six tets around the main diagonal) or
+    /// `legacy5` (the reference code's, not conforming).
     #[serde(default)]
     pub split: SplitSpec,
 }
@@ -108,6 +109,8 @@ pub enum SplitSpec {
     Conforming,
     /// The reference code's split, the same in every cube.
     Legacy5,
+    /// Six tets around each cube's main diagonal (Kuhn's split), conforming.
+    Kuhn,
 }
 
 /// Mesh file formats.

@@ -21,6 +21,12 @@ pub enum BoxSplit {
     /// reference code's results. Its tets are negatively oriented; they are stored with their
     /// last two vertices swapped (see the crate's orientation convention).
     Legacy5,
+    /// Six tets per cube around its main diagonal from `c0 = (i,j,k)` to
+    /// `c6 = (i+1,j+1,k+1)` (Kuhn's, or Freudenthal's, triangulation): one tet per order
+    /// of stepping along x, y and z, the same in every cube. Conforming, and the split
+    /// many reference results use. Its tets are all congruent, where the five-tet split
+    /// has one larger central tet.
+    Kuhn,
 }
 
 /// The reference code's five tets of a cube, as corner numbers.
@@ -39,6 +45,22 @@ pub(crate) fn cube_template(mirrored: bool) -> [[usize; 4]; 5] {
     };
     LEGACY5.map(|t| {
         let mut t = if mirrored { t.map(|c| MIRROR_X[c]) } else { t };
+        if six_volume(&corner(t[0]), &corner(t[1]), &corner(t[2]), &corner(t[3])) < 0.0 {
+            t.swap(2, 3);
+        }
+        t
+    })
+}
+
+/// Kuhn's six tets of a cube: the paths c0 → c0 + e_a → c0 + e_a + e_b → c6 for each order
+/// (a, b) of the axes, as corner numbers, positively oriented.
+pub(crate) fn kuhn_template() -> [[usize; 4]; 6] {
+    let corner = |c: usize| {
+        let o = CORNERS[c];
+        Vector3::new(o[0] as f64, o[1] as f64, o[2] as f64)
+    };
+    // c1 = +x, c3 = +y, c4 = +z; c2 = +x+y, c5 = +x+z, c7 = +y+z.
+    [[0, 1, 2, 6], [0, 1, 5, 6], [0, 3, 2, 6], [0, 3, 7, 6], [0, 4, 5, 6], [0, 4, 7, 6]].map(|mut t| {
         if six_volume(&corner(t[0]), &corner(t[1]), &corner(t[2]), &corner(t[3])) < 0.0 {
             t.swap(2, 3);
         }
@@ -109,7 +131,8 @@ pub(crate) fn corner_of(c: usize, i: usize, j: usize, k: usize) -> [usize; 3] {
 ///
 /// Vertex `(i, j, k)` sits at `(i·h, j·h, k·h)` and has index `i·ny·nz + j·nz + k`. Cubes
 /// are visited with `i` slowest and `k` fastest, each giving five tets in the order of
-/// [`BoxSplit::Legacy5`] (mirrored for odd `i + j + k` with [`BoxSplit::Conforming`]).
+/// [`BoxSplit::Legacy5`] (mirrored for odd `i + j + k` with [`BoxSplit::Conforming`]), or
+/// six with [`BoxSplit::Kuhn`].
 ///
 /// # Errors
 /// [`MeshError::InvalidGrid`] if a count is below 2, the vertex count overflows, or `h`
@@ -137,13 +160,19 @@ pub fn box_mesh(dims: [usize; 3], h: f64, split: BoxSplit) -> Result<TetMesh, Me
         }
     }
     let templates = [cube_template(false), cube_template(true)];
+    let kuhn = kuhn_template();
     let index = |[i, j, k]: [usize; 3]| i * ny * nz + j * nz + k;
-    let mut tets = Vec::with_capacity(5 * (nx - 1) * (ny - 1) * (nz - 1));
+    let per_cube = if split == BoxSplit::Kuhn { 6 } else { 5 };
+    let mut tets = Vec::with_capacity(per_cube * (nx - 1) * (ny - 1) * (nz - 1));
     for i in 0..nx - 1 {
         for j in 0..ny - 1 {
             for k in 0..nz - 1 {
-                let mirrored = split == BoxSplit::Conforming && (i + j + k) % 2 == 1;
-                for t in &templates[mirrored as usize] {
+                let cube: &[[usize; 4]] = match split {
+                    BoxSplit::Kuhn => &kuhn,
+                    BoxSplit::Conforming if (i + j + k) % 2 == 1 => &templates[1],
+                    BoxSplit::Conforming | BoxSplit::Legacy5 => &templates[0],
+                };
+                for t in cube {
                     tets.push(t.map(|c| index(corner_of(c, i, j, k))));
                 }
             }
@@ -260,10 +289,22 @@ mod tests {
         }
     }
 
+    /// Both conforming splits share every interior face between two tets (the Kuhn split
+    /// with six congruent tets of h³/6 per cube, each holding the cube's main diagonal).
     #[test]
     fn conforming_box_shares_every_interior_face() {
-        for dims in [[2, 2, 2], [3, 4, 5], [6, 3, 3]] {
-            let mesh = box_mesh(dims, 0.1, BoxSplit::Conforming).unwrap();
+        for (dims, split) in
+            [[2, 2, 2], [3, 4, 5], [6, 3, 3]].into_iter().flat_map(|d| [(d, BoxSplit::Conforming), (d, BoxSplit::Kuhn)])
+        {
+            let mesh = box_mesh(dims, 0.1, split).unwrap();
+            let per_cube = if split == BoxSplit::Kuhn { 6 } else { 5 };
+            assert_eq!(mesh.num_tets(), per_cube * dims.iter().map(|n| n - 1).product::<usize>());
+            if split == BoxSplit::Kuhn {
+                assert!((0..mesh.num_tets()).all(|e| (mesh.tet_volume(e) - 1e-3 / 6.0).abs() < 1e-17));
+                // Every tet of the first cube holds its diagonal: vertices 0 and (1,1,1).
+                let far = dims[1] * dims[2] + dims[2] + 1;
+                assert!(mesh.tets()[..6].iter().all(|t| t.contains(&0) && t.contains(&far)));
+            }
             let usage = mesh.face_usage();
             let [nx, ny, nz] = dims.map(|n| n - 1);
             let outer_squares = 2 * (nx * ny + ny * nz + nz * nx);
