@@ -114,7 +114,8 @@ pub fn run_dynamics(
         }
     };
     let checkpointing = spec.checkpoint_every.is_some_and(|k| k > 0);
-    let write_state = |n: usize, s: &MotionState, series: &mut Vec<(f64, String)>| -> Result<()> {
+    // `forces`: the dead loads at step n, for the reactions.
+    let write_state = |n: usize, s: &MotionState, forces: &[f64], series: &mut Vec<(f64, String)>| -> Result<()> {
         if !scene.output.vtu {
             return Ok(());
         }
@@ -122,7 +123,7 @@ pub fn run_dynamics(
         let stresses = tetfem_assembly::element_stresses(asm, &s.positions)?;
         let pressure: Option<Vec<f64>> = asm.pressures(&s.positions)?.map(|p| p.into_iter().map(|(p, _)| p).collect());
         // Support forces of the static balance (without the fixed nodes' inertia).
-        let reactions = tetfem_assembly::reactions(asm, &setup.dofs, &s.positions, &loads.forces(time(n)))?;
+        let reactions = tetfem_assembly::reactions(asm, &setup.dofs, &s.positions, forces)?;
         let fields =
             crate::vtk::ResultFields { stresses: &stresses, reactions: &reactions, pressure: pressure.as_deref() };
         let vtu = crate::vtk::result_vtu(&data.mesh, setup.quadratic.as_ref(), &u, &fields, &setup.material_of);
@@ -179,19 +180,17 @@ pub fn run_dynamics(
                 ));
             }
             let start_loads = at(0);
-            let x0 = match &start_loads.2 {
-                Some(u) => {
-                    (0..rest.len()).map(|d| if setup.dofs.is_fixed(d) { rest[d] + u[d] } else { rest[d] }).collect()
-                }
-                None => setup.dofs.prescribed_positions(&rest),
-            };
+            let prescribed = start_loads.2.as_deref().unwrap_or(setup.dofs.prescribed());
+            let x0 =
+                (0..rest.len()).map(|d| rest[d] + if setup.dofs.is_fixed(d) { prescribed[d] } else { 0.0 }).collect();
             let velocities = initial_velocities(spec, model, rest.len());
             let mut state = MotionState::new(0.0, x0, velocities);
             stepper.start(&mut state, &as_loads(&start_loads)).context("the starting acceleration")?;
             let mut series = Vec::new();
-            write_state(0, &state, &mut series)?;
+            write_state(0, &state, &start_loads.0, &mut series)?;
             let rows = vec![energy_row(0, &state, 0, Accumulated::default())];
-            (state.clone(), rows, vec![(0.0, probe_mean(&state))], series, 1)
+            let probe_rows = vec![(0.0, probe_mean(&state))];
+            (state, rows, probe_rows, series, 1)
         }
     };
     let last_row = rows.last().expect("step 0");
@@ -253,7 +252,7 @@ pub fn run_dynamics(
         rows.push(energy_row(n, &state, solution.newton_iterations, acc));
         probe_rows.push((time(n), probe_mean(&state)));
         if n % spec.output_every.max(1) == 0 || n == steps {
-            write_state(n, &state, &mut series)?;
+            write_state(n, &state, &after_loads.0, &mut series)?;
         }
         if spec.checkpoint_every.is_some_and(|k| k > 0 && (n % k == 0 || n == steps)) {
             let checkpoint = Checkpoint {

@@ -163,24 +163,14 @@ impl TimeStepper<'_> {
             xn[d] = goal[d];
             half[d] = (goal[d] - x[d]) / dt;
         }
-        let not_converged = |failure: Failure, positions: Vec<f64>| StaticSolution {
-            positions,
-            status: Status::NotConverged(failure),
-            iterations: Vec::new(),
-            residual: f64::NAN,
-            timings: Timings::default(),
-            newton_iterations: 0,
-            solver: explicit_info(),
-            linear: LinearSolveStats::default(),
-            load_factor: 0.0,
-            steps: Vec::new(),
-        };
         if xn.iter().any(|p| !p.is_finite()) {
-            return Ok(not_converged(Failure::NonFinite { load_step: 1, iteration: 1 }, xn));
+            let failure = Failure::NonFinite { load_step: 1, iteration: 1 };
+            return Ok(explicit_solution(xn, Status::NotConverged(failure)));
         }
         let (j, element) = self.asm.min_jacobian(&xn);
         if j.is_nan() || j <= 0.0 {
-            return Ok(not_converged(Failure::InadmissibleState { load_step: 1, element, j }, xn));
+            let failure = Failure::InadmissibleState { load_step: 1, element, j };
+            return Ok(explicit_solution(xn, Status::NotConverged(failure)));
         }
         let r = self.net_force(&xn, &half, loads)?;
         let mut an = vec![0.0; n];
@@ -193,19 +183,28 @@ impl TimeStepper<'_> {
         state.velocities = vn;
         state.accelerations = an;
         state.time += dt;
-        let residual = 0.0;
-        Ok(StaticSolution {
-            positions: xn,
-            status: Status::Converged,
-            iterations: Vec::new(),
-            residual,
-            timings: Timings { residual: clock.elapsed().as_secs_f64(), ..Timings::default() },
-            newton_iterations: 0,
-            solver: explicit_info(),
-            linear: LinearSolveStats::default(),
-            load_factor: 1.0,
-            steps: Vec::new(),
-        })
+        let mut solution = explicit_solution(xn, Status::Converged);
+        solution.timings.residual = clock.elapsed().as_secs_f64();
+        Ok(solution)
+    }
+}
+
+/// An explicit step's outcome as a [`StaticSolution`]: `positions` with `status`, no
+/// Newton iterations, a residual of 0 (no equation is left unsolved) or NaN where the step
+/// failed.
+fn explicit_solution(positions: Vec<f64>, status: Status) -> StaticSolution {
+    let converged = status.is_converged();
+    StaticSolution {
+        positions,
+        status,
+        iterations: Vec::new(),
+        residual: if converged { 0.0 } else { f64::NAN },
+        timings: Timings::default(),
+        newton_iterations: 0,
+        solver: explicit_info(),
+        linear: LinearSolveStats::default(),
+        load_factor: if converged { 1.0 } else { 0.0 },
+        steps: Vec::new(),
     }
 }
 
