@@ -119,7 +119,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
             d.dt,
             d.steps(),
             d.steps() as f64 * d.dt,
-            d.mass,
+            d.mass_kind(),
             d.rayleigh.map_or(String::new(), |[a, b]| format!(", Rayleigh damping α = {a:e} 1/s, β = {b:e} s")),
             d.output_every
         );
