@@ -96,22 +96,23 @@ fn run_edited(scene: &str, tag: &str, edit: impl Fn(String) -> String) -> (PathB
     (dir.join("res"), s)
 }
 
-/// The mixed formulation passes the uniaxial patch test with both orders: the displacement
+/// The mixed formulations pass the uniaxial patch test with both orders: the displacement
 /// is the exact linear field, and the pressure written to result.vtu is the same in every
 /// element: the mean stress of a linear material's bulk part λ/2 (tr ε)², λ tr ε =
 /// λ σ (1 − 2ν)/E = 2307.7 Pa (the shear part μ ε:ε adds the rest of σ/3).
 #[test]
 fn mixed_bar_in_tension_is_exact_with_one_pressure_everywhere() {
-    for order in [1, 2] {
-        let (dir, s) = run_edited("verify/bar_traction.toml", &format!("mixed-p{order}"), |t| {
-            t.replace("[analysis]\n", "[analysis]\nformulation = \"mixed\"\n").replacen(
+    for (order, formulation) in [(1, "mixed"), (2, "mixed"), (2, "linear_pressure"), (2, "continuous_pressure")] {
+        let (dir, s) = run_edited("verify/bar_traction.toml", &format!("{formulation}-p{order}"), |t| {
+            t.replace("[analysis]\n", &format!("[analysis]\nformulation = \"{formulation}\"\n")).replacen(
                 "[mesh]\n",
                 &format!("[mesh]\norder = {order}\n"),
                 1,
             )
         });
         let a = analysis(&s, "linear");
-        assert_eq!(a["formulation"], "mixed", "order {order}");
+        assert_eq!(a["formulation"], formulation, "order {order}");
+        let order = format!("{order} {formulation}");
         let m = vtu(&dir);
         let pressure = cell_array(&m, "pressure");
         assert_eq!(pressure.len(), 20 * 2 * 2 * 5, "order {order}: one pressure per tet");

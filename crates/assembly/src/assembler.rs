@@ -154,6 +154,20 @@ pub struct Assembler {
     interior: Vec<Vector3<f64>>,
 }
 
+/// The vertex volumes of `elements` (with the element pattern `pattern`, which becomes
+/// the pattern widened to the volumes' couplings).
+fn with_vertex_volumes<const N: usize>(
+    elements: &[[usize; N]],
+    num_vertices: usize,
+    rest: &[TetRest],
+    material_of: &[u32],
+    pattern: &mut BlockPattern<N>,
+) -> NodalVolumes {
+    let volumes = NodalVolumes::new(elements, num_vertices, rest, material_of, &pattern.inc_ptr, &pattern.incidence);
+    *pattern = BlockPattern::with_extra_neighbours(pattern.num_nodes(), elements, |v, out| volumes.neighbours(v, out));
+    volumes
+}
+
 /// What the mixed formulation adds: each material's split and, for 4-node tets, the
 /// vertex volumes.
 struct MixedData {
@@ -269,36 +283,29 @@ impl Assembler {
     /// The same elements with `formulation`: [`Formulation::Mixed`] replaces each
     /// material's pointwise bulk energy by its patch-averaged form (see
     /// [`Formulation`]); for 4-node tets it widens the stiffness pattern to the mesh's
-    /// two-ring. Matrices from [`new_stiffness`](Self::new_stiffness) made before do not
+    /// two-ring, as [`Formulation::ContinuousPressure`] does for 10-node tets. Matrices from [`new_stiffness`](Self::new_stiffness) made before do not
     /// fit the result.
     ///
     /// # Errors
     /// [`AssemblyError::MaterialAssignment`] if a material has no
-    /// [`volumetric_split`](Material::volumetric_split), or for
-    /// [`Formulation::LinearPressure`] on 4-node tets.
+    /// [`volumetric_split`](Material::volumetric_split), or for a 10-node formulation
+    /// ([`Formulation::LinearPressure`], [`Formulation::ContinuousPressure`]) on 4-node
+    /// tets.
     pub fn with_formulation(mut self, formulation: Formulation) -> Result<Self, AssemblyError> {
         if formulation == self.formulation() {
             return Ok(self);
         }
-        if formulation == Formulation::LinearPressure && self.order() == ElementOrder::Tet4 {
+        if !formulation.on_linear_tets() && self.order() == ElementOrder::Tet4 {
             return Err(AssemblyError::MaterialAssignment {
-                reason: "the linear_pressure formulation needs 10-node tets (a 4-node tet has no room for a \
-                         linear pressure); use mixed for 4-node tets"
-                    .into(),
+                reason: format!(
+                    "the {} formulation needs 10-node tets ([mesh] order = 2); mixed is the locking-free choice \
+                     for 4-node tets",
+                    formulation.name()
+                ),
             });
         }
-        if let (Some(mixed), Topology::Quadratic { .. }) = (&mut self.mixed, &self.topology) {
-            if formulation != Formulation::Displacement {
-                // Between the two 10-node mixed kernels only the kernel changes.
-                mixed.formulation = formulation;
-                return Ok(self);
-            }
-        }
-        if formulation == Formulation::Displacement {
-            self.mixed = None;
-            if let Topology::Linear(_) = self.topology {
-                self.topology = Topology::Linear(BlockPattern::new(self.rest_positions.len() / 3, &self.tets));
-            }
+        let splits = if formulation == Formulation::Displacement {
+            None
         } else {
             let splits = self
                 .materials
@@ -310,25 +317,32 @@ impl Assembler {
                     })
                 })
                 .collect::<Result<Vec<_>, _>>()?;
-            let nodal = match &self.topology {
-                Topology::Linear(pattern) => {
-                    let volumes = NodalVolumes::new(
-                        &self.tets,
-                        &self.rest,
-                        &self.material_of,
-                        &pattern.inc_ptr,
-                        &pattern.incidence,
-                    );
-                    let extended = BlockPattern::with_extra_neighbours(pattern.num_nodes(), &self.tets, |v, out| {
-                        volumes.neighbours(v, out)
-                    });
-                    self.topology = Topology::Linear(extended);
-                    Some(volumes)
+            Some(splits)
+        };
+        // The vertex volumes widen the pattern; any other formulation has the elements'.
+        let nodal = matches!(
+            (&self.topology, formulation),
+            (Topology::Linear(_), Formulation::Mixed) | (Topology::Quadratic { .. }, Formulation::ContinuousPressure)
+        );
+        let had_nodal = self.mixed.as_ref().is_some_and(|m| m.nodal.is_some());
+        let num_vertices = self.rest_positions.len() / 3;
+        let (rest, material_of) = (&self.rest, &self.material_of);
+        let nodal = match &mut self.topology {
+            Topology::Linear(pattern) => {
+                if had_nodal {
+                    *pattern = BlockPattern::new(num_vertices, &self.tets);
                 }
-                Topology::Quadratic { .. } => None,
-            };
-            self.mixed = Some(MixedData { formulation, splits, nodal });
-        }
+                nodal.then(|| with_vertex_volumes(&self.tets, num_vertices, rest, material_of, pattern))
+            }
+            Topology::Quadratic { elements, pattern } => {
+                if had_nodal {
+                    *pattern = BlockPattern::new(pattern.num_nodes(), elements);
+                }
+                let num_vertices = self.tets.iter().flatten().max().map_or(0, |&v| v + 1);
+                nodal.then(|| with_vertex_volumes(elements, num_vertices, rest, material_of, pattern))
+            }
+        };
+        self.mixed = splits.map(|splits| MixedData { formulation, splits, nodal });
         self.pattern_id = NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed);
         Ok(self)
     }

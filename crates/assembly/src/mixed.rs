@@ -13,6 +13,9 @@
 //!   element, which is inf-sup stable with quadratic displacements.
 //! - 10-node tets, [`Formulation::LinearPressure`]: a linear pressure per element with the
 //!   element's bubble (P2⁺–P1disc), in [`crate::linear_pressure`]'s kernels.
+//! - 10-node tets, [`Formulation::ContinuousPressure`] (P2–P1, Taylor–Hood with a lumped
+//!   pressure mass): the vertex volumes below, each tet's share weighted by the vertex's
+//!   linear shape function (see the section of that name further down).
 //! - 4-node tets (the averaged nodal volume tet of Bonet and Burton): each vertex a owns a
 //!   quarter of the rest volume of its tets, S_a/4 with S_a = Σ_{e∋a} V_e, and its
 //!   volume change δ̄_a = Σ_{e∋a} V_e δ(F_e) / S_a; E = Σ_e V_e Ψₛ(F_e) + Σ_a (S_a/4) U(δ̄_a).
@@ -47,6 +50,12 @@ pub enum Formulation {
     /// where `Mixed` is 16 % over), about as accurate from two on, and 5–15 times dearer
     /// per element.
     LinearPressure,
+    /// 10-node tets only: a continuous linear pressure on the vertices (Taylor–Hood
+    /// P2–P1 with its pressure mass lumped), condensed: the averaged nodal volume of
+    /// 4-node tets, weighted by the vertices' linear shape functions. One pressure per
+    /// vertex instead of one (or four) per element; widens the stiffness pattern to the
+    /// nodes of each vertex's patch.
+    ContinuousPressure,
 }
 
 impl Formulation {
@@ -56,11 +65,18 @@ impl Formulation {
             Formulation::Displacement => "displacement",
             Formulation::Mixed => "mixed",
             Formulation::LinearPressure => "linear_pressure",
+            Formulation::ContinuousPressure => "continuous_pressure",
         }
     }
 
     /// Every formulation, in the order of the docs.
-    pub const ALL: [Formulation; 3] = [Formulation::Displacement, Formulation::Mixed, Formulation::LinearPressure];
+    pub const ALL: [Formulation; 4] =
+        [Formulation::Displacement, Formulation::Mixed, Formulation::LinearPressure, Formulation::ContinuousPressure];
+
+    /// Whether the formulation exists for 4-node tets (the 10-node pressures do not).
+    pub fn on_linear_tets(self) -> bool {
+        matches!(self, Formulation::Displacement | Formulation::Mixed)
+    }
 }
 
 /// The vertex volumes of the averaged nodal volume tet: one "volume node" per (vertex,
@@ -79,34 +95,39 @@ pub(crate) struct NodalVolumes {
     of_element: Vec<[u32; 4]>,
     /// CSR offsets of `patch`.
     patch_ptr: Vec<usize>,
-    /// Vertices of each volume node's tets, sorted.
+    /// Nodes of each volume node's elements, sorted.
     patch: Vec<u32>,
-    /// For entry k of `elems` and local corner b: position of that corner's vertex in the
-    /// volume node's patch (relative to `patch_ptr`), at `4k + b`.
+    /// Nodes per element: 4 or 10.
+    stride: usize,
+    /// For entry k of `elems` and local node b: position of that node in the volume
+    /// node's patch (relative to `patch_ptr`), at `stride·k + b`.
     slots: Vec<u32>,
     /// CSR offsets of `touching`.
     touch_ptr: Vec<usize>,
-    /// For each vertex: the volume nodes whose patch contains it, increasing, with the
-    /// position of the vertex in that patch.
+    /// For each node: the volume nodes whose patch contains it, increasing, with the
+    /// position of the node in that patch.
     touching: Vec<(u32, u32)>,
 }
 
 impl NodalVolumes {
-    /// Volume nodes of `tets` (with rest data `rest`, materials `material_of`), given the
-    /// tets incident to each vertex in increasing order (CSR `inc_ptr`, `incidence`).
-    pub fn new(
-        tets: &[[usize; 4]],
+    /// Volume nodes of `elements` (4- or 10-node tets whose first four nodes are the
+    /// corners, numbered `0..num_vertices`; rest data `rest`, materials `material_of`),
+    /// given the elements incident to each node in increasing order (CSR `inc_ptr`,
+    /// `incidence`).
+    pub fn new<const N: usize>(
+        elements: &[[usize; N]],
+        num_vertices: usize,
         rest: &[TetRest],
         material_of: &[u32],
         inc_ptr: &[usize],
         incidence: &[(u32, u8)],
     ) -> Self {
-        let num_vertices = inc_ptr.len() - 1;
+        let num_nodes = inc_ptr.len() - 1;
         let mut rest_sum = Vec::new();
         let mut material = Vec::new();
         let mut elem_ptr = vec![0];
         let mut elems = Vec::new();
-        let mut of_element = vec![[u32::MAX; 4]; tets.len()];
+        let mut of_element = vec![[u32::MAX; 4]; elements.len()];
         let mut mats: Vec<u32> = Vec::new();
         for v in 0..num_vertices {
             let inc = &incidence[inc_ptr[v]..inc_ptr[v + 1]];
@@ -133,7 +154,7 @@ impl NodalVolumes {
             .map(|a| {
                 let mut p: Vec<u32> = elems[elem_ptr[a]..elem_ptr[a + 1]]
                     .iter()
-                    .flat_map(|&e| tets[e as usize].map(|w| w as u32))
+                    .flat_map(|&e| elements[e as usize].map(|w| w as u32))
                     .collect();
                 p.sort_unstable();
                 p.dedup();
@@ -151,15 +172,15 @@ impl NodalVolumes {
             .flat_map_iter(|a| {
                 let p = &patch[patch_ptr[a]..patch_ptr[a + 1]];
                 elems[elem_ptr[a]..elem_ptr[a + 1]].iter().flat_map(move |&e| {
-                    tets[e as usize].map(|w| p.binary_search(&(w as u32)).expect("corner in its patch") as u32)
+                    elements[e as usize].map(|w| p.binary_search(&(w as u32)).expect("node in its patch") as u32)
                 })
             })
             .collect();
-        let mut touch_ptr = vec![0usize; num_vertices + 1];
+        let mut touch_ptr = vec![0usize; num_nodes + 1];
         for &w in &patch {
             touch_ptr[w as usize + 1] += 1;
         }
-        for v in 0..num_vertices {
+        for v in 0..num_nodes {
             touch_ptr[v + 1] += touch_ptr[v];
         }
         let mut fill = touch_ptr.clone();
@@ -170,7 +191,19 @@ impl NodalVolumes {
                 fill[w as usize] += 1;
             }
         }
-        NodalVolumes { rest_sum, material, elem_ptr, elems, of_element, patch_ptr, patch, slots, touch_ptr, touching }
+        NodalVolumes {
+            rest_sum,
+            material,
+            elem_ptr,
+            elems,
+            of_element,
+            patch_ptr,
+            patch,
+            stride: N,
+            slots,
+            touch_ptr,
+            touching,
+        }
     }
 
     /// Number of volume nodes.
@@ -178,8 +211,8 @@ impl NodalVolumes {
         self.material.len()
     }
 
-    /// The vertices that share a volume node with vertex `v` (the pattern's extra
-    /// couplings), pushed onto `out`.
+    /// The nodes that share a volume node with node `v` (the pattern's extra couplings),
+    /// pushed onto `out`.
     pub fn neighbours(&self, v: usize, out: &mut Vec<u32>) {
         for &(a, _) in &self.touching[self.touch_ptr[v]..self.touch_ptr[v + 1]] {
             let a = a as usize;
@@ -202,13 +235,21 @@ impl NodalVolumes {
         self.of_element[e]
     }
 
-    /// δ̄_a = Σ V_e δ_e / S_a for every volume node, from the per-tet V_e δ_e, each summed in
-    /// increasing tet order.
-    pub fn averages(&self, weighted: &[f64]) -> Vec<f64> {
+    /// The local corner (0..4) of element `e` that carries volume node `a`.
+    pub fn corner_of(&self, e: usize, a: usize) -> usize {
+        self.of_element[e].iter().position(|&b| b as usize == a).expect("volume node of the element")
+    }
+
+    /// δ̄_a = Σ_{e∋a} w_ea / S_a for every volume node, from each element's weighted volume
+    /// change `weighted(e, corner)` (V_e δ_e for 4-node tets), each summed in increasing
+    /// element order.
+    pub fn averages(&self, weighted: impl Fn(usize, usize) -> f64 + Sync) -> Vec<f64> {
         (0..self.len())
             .into_par_iter()
             .map(|a| {
-                self.elems[self.elem_ptr[a]..self.elem_ptr[a + 1]].iter().fold(0.0, |s, &e| s + weighted[e as usize])
+                self.elems[self.elem_ptr[a]..self.elem_ptr[a + 1]]
+                    .iter()
+                    .fold(0.0, |s, &e| s + weighted(e as usize, self.corner_of(e as usize, a)))
                     / self.rest_sum[a]
             })
             .collect()
@@ -219,9 +260,14 @@ impl NodalVolumes {
         self.elems[self.elem_ptr[a]] as usize
     }
 
-    /// ĝ_a = Σ_{e∋a} V_e ∂δ_e/∂x over the patch vertices of every volume node, from each
-    /// tet's V_e ∂δ/∂F · ∇N_b (`grad_of(e)` gives the four 3-vectors).
-    pub fn gradients(&self, grad_of: impl Fn(usize) -> [Vector3<f64>; 4] + Sync) -> Vec<Vector3<f64>> {
+    /// ĝ_a = Σ_{e∋a} ∂w_ea/∂x over the patch nodes of every volume node, from each
+    /// element's share `grad_of(e, corner)` (for a 4-node tet V_e ∂δ/∂F · ∇N_b whatever
+    /// the corner: the N 3-vectors).
+    pub fn gradients<const N: usize>(
+        &self,
+        grad_of: impl Fn(usize, usize) -> [Vector3<f64>; N] + Sync,
+    ) -> Vec<Vector3<f64>> {
+        assert_eq!(N, self.stride, "nodes per element");
         let mut out = vec![Vector3::zeros(); self.patch.len()];
         let mut chunks: Vec<&mut [Vector3<f64>]> = Vec::with_capacity(self.len());
         let mut rest: &mut [Vector3<f64>] = &mut out;
@@ -232,9 +278,10 @@ impl NodalVolumes {
         }
         chunks.into_par_iter().enumerate().for_each(|(a, dst)| {
             for k in self.elem_ptr[a]..self.elem_ptr[a + 1] {
-                let g = grad_of(self.elems[k] as usize);
-                for b in 0..4 {
-                    dst[self.slots[4 * k + b] as usize] += g[b];
+                let e = self.elems[k] as usize;
+                let g = grad_of(e, self.corner_of(e, a));
+                for b in 0..N {
+                    dst[self.slots[N * k + b] as usize] += g[b];
                 }
             }
         });
@@ -244,9 +291,9 @@ impl NodalVolumes {
     /// Adds Σ_a c_a ĝ_a ĝ_aᵀ to the CSR `values` of `pattern` (which must hold the volume
     /// nodes' couplings), row vertex by row vertex in parallel; each row sums its volume
     /// nodes in increasing order.
-    pub fn add_rank_one(
+    pub fn add_rank_one<const N: usize>(
         &self,
-        pattern: &BlockPattern<4>,
+        pattern: &BlockPattern<N>,
         coefficient: &[f64],
         gradients: &[Vector3<f64>],
         values: &mut [f64],
@@ -284,7 +331,7 @@ impl NodalVolumes {
 /// Per-tet V_e δ(F_e), V_e Ψₛ(F_e) and the volume nodes' δ̄, p = U'(δ̄) at one state of
 /// the averaged nodal volume tet.
 pub(crate) struct NodalState {
-    /// F per tet.
+    /// F per tet (4-node tets; empty for 10-node tets).
     pub f: Vec<Matrix3<f64>>,
     /// δ̄ per volume node.
     pub delta: Vec<f64>,
@@ -305,7 +352,24 @@ impl NodalState {
             .into_par_iter()
             .map(|e| rest[e].volume * splits[material_of[e] as usize].volumetric.volume_change(&f[e]))
             .collect();
-        NodalState { f, delta: volumes.averages(&weighted) }
+        NodalState { f, delta: volumes.averages(|e, _| weighted[e]) }
+    }
+
+    /// δ̄ of every volume node of 10-node tets at `x` (`positions(e)` gives element e's
+    /// ten node positions); `f` stays empty, the kernels evaluating F at their points.
+    pub fn quadratic(
+        volumes: &NodalVolumes,
+        rest: &[TetRest],
+        splits: &[VolumetricSplit],
+        material_of: &[u32],
+        positions: impl Fn(usize) -> [Vector3<f64>; quadratic::NODES] + Sync,
+    ) -> Self {
+        let weighted: Vec<[f64; 4]> = (0..rest.len())
+            .into_par_iter()
+            .map(|e| corner_volume_changes(&rest[e], &splits[material_of[e] as usize].volumetric, &positions(e)))
+            .collect();
+        // averages divides by S_a, the corners' weights by S_a/4.
+        NodalState { f: Vec::new(), delta: volumes.averages(|e, c| 4.0 * weighted[e][c]) }
     }
 
     /// U'(δ̄_a) per volume node, or the first volume node (lowest index) where U is
@@ -400,12 +464,24 @@ pub(crate) fn mean_dilatation_force(
     out: &mut [f64],
 ) -> Result<(), MaterialError> {
     let pressure = split.volumetric.pressure(mean_volume_change(rest, &split.volumetric, x))?;
+    force_with_point_pressures(rest, split, x, &[pressure; 4], out)
+}
+
+/// Force −Σ_q (V/4) (Pₛ(F_q) + p_q ∂δ/∂F(F_q)) ∇N_a with the pressure p_q at each of the
+/// four points, 30 values.
+fn force_with_point_pressures(
+    rest: &TetRest,
+    split: &VolumetricSplit,
+    x: &[Vector3<f64>; quadratic::NODES],
+    point_pressures: &[f64; 4],
+    out: &mut [f64],
+) -> Result<(), MaterialError> {
     out.fill(0.0);
     let w = rest.volume / 4.0;
-    for l in &quadratic::POINTS {
+    for (l, &pq) in quadratic::POINTS.iter().zip(point_pressures) {
         let g = quadratic::grads(rest, l);
         let f = quadratic::deformation_gradient_at(&g, x);
-        let p = split.shear.first_piola(&f)? + split.volumetric.volume_change_gradient(&f) * pressure;
+        let p = split.shear.first_piola(&f)? + split.volumetric.volume_change_gradient(&f) * pq;
         for a in 0..quadratic::NODES {
             let fa = -w * (p * g[a]);
             for c in 0..3 {
@@ -451,4 +527,95 @@ pub(crate) fn mean_dilatation_stiffness(
         }
     }
     Ok(())
+}
+
+// ---------------------------------------------------------------------------------------
+// 10-node tets: a continuous linear pressure (P2–P1, Taylor–Hood, with a lumped pressure
+// mass)
+// ---------------------------------------------------------------------------------------
+//
+// The vertex volumes of the averaged nodal volume tet, weighted by the linear (vertex)
+// shape functions: w_ea = ∫_e λ_a δ(F) dV = Σ_q (V/4) λ_a(ξ_q) δ(F_q), S_a/4 = Σ_e ∫_e λ_a,
+// δ̄_a = Σ_e w_ea / (S_a/4), E = Σ_e ∫_e Ψₛ + Σ_a (S_a/4) U(δ̄_a). For linear elasticity
+// this is the Taylor–Hood element with its pressure mass matrix lumped, condensed exactly:
+// inf-sup stable, one pressure per vertex. The pressure felt at a point is the vertex
+// pressures interpolated linearly, p̄(ξ) = Σ_a λ_a(ξ) U'(δ̄_a).
+
+/// w_ec = Σ_q (V/4) λ_c(ξ_q) δ(F_q) for the four corners c.
+pub(crate) fn corner_volume_changes(
+    rest: &TetRest,
+    u: &VolumetricEnergy,
+    x: &[Vector3<f64>; quadratic::NODES],
+) -> [f64; 4] {
+    let w = rest.volume / 4.0;
+    let mut out = [0.0; 4];
+    for l in &quadratic::POINTS {
+        let d = w * u.volume_change(&quadratic::deformation_gradient_at(&quadratic::grads(rest, l), x));
+        for c in 0..4 {
+            out[c] += l[c] * d;
+        }
+    }
+    out
+}
+
+/// p̄ at the element's quadrature points from its corners' vertex pressures.
+fn point_pressures(corner_pressures: &[f64; 4]) -> [f64; 4] {
+    quadratic::POINTS.map(|l| (0..4).fold(0.0, |s, c| s + l[c] * corner_pressures[c]))
+}
+
+/// The corner pressures of element `corners` from the volume nodes' `values`.
+pub(crate) fn corner_values(values: &[f64], corners: [u32; 4]) -> [f64; 4] {
+    corners.map(|a| values[a as usize])
+}
+
+/// Force −Σ_q (V/4) (Pₛ(F_q) + p̄_q ∂δ/∂F(F_q)) ∇N_b, 30 values.
+pub(crate) fn continuous_pressure_force(
+    rest: &TetRest,
+    split: &VolumetricSplit,
+    x: &[Vector3<f64>; quadratic::NODES],
+    corner_pressures: &[f64; 4],
+    out: &mut [f64],
+) -> Result<(), MaterialError> {
+    force_with_point_pressures(rest, split, x, &point_pressures(corner_pressures), out)
+}
+
+/// The element's local part of the tangent, Σ_q (V/4) Dᵀ (Cₛ + p̄_q ∂²δ/∂F²) D, 30×30
+/// row-major; the vertex volumes' rank-one terms are added by
+/// [`NodalVolumes::add_rank_one`].
+pub(crate) fn continuous_pressure_stiffness(
+    rest: &TetRest,
+    split: &VolumetricSplit,
+    x: &[Vector3<f64>; quadratic::NODES],
+    corner_pressures: &[f64; 4],
+    out: &mut [f64],
+) -> Result<(), MaterialError> {
+    out.fill(0.0);
+    let w = rest.volume / 4.0;
+    for (l, pq) in quadratic::POINTS.iter().zip(point_pressures(corner_pressures)) {
+        let g = quadratic::grads(rest, l);
+        let f = quadratic::deformation_gradient_at(&g, x);
+        let c = split.shear.first_piola_derivative(&f)? + split.volumetric.volume_change_hessian(&f) * pq;
+        quadratic::add_point_stiffness(&g, &c, w, out);
+    }
+    Ok(())
+}
+
+/// ∂w_ec/∂x_b = Σ_q (V/4) λ_c(ξ_q) ∂δ/∂F(F_q) ∇N_b(ξ_q) for the ten nodes b: the
+/// element's share of corner c's ĝ.
+pub(crate) fn continuous_pressure_gradient(
+    rest: &TetRest,
+    u: &VolumetricEnergy,
+    x: &[Vector3<f64>; quadratic::NODES],
+    corner: usize,
+) -> [Vector3<f64>; quadratic::NODES] {
+    let w = rest.volume / 4.0;
+    let mut out = [Vector3::zeros(); quadratic::NODES];
+    for l in &quadratic::POINTS {
+        let g = quadratic::grads(rest, l);
+        let gd = u.volume_change_gradient(&quadratic::deformation_gradient_at(&g, x)) * (w * l[corner]);
+        for b in 0..quadratic::NODES {
+            out[b] += gd * g[b];
+        }
+    }
+    out
 }

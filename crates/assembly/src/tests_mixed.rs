@@ -44,6 +44,11 @@ fn pairs(mesh: &TetMesh) -> Vec<(String, Assembler, Assembler)> {
             p2(),
             p2().with_formulation(Formulation::LinearPressure).unwrap(),
         ));
+        out.push((
+            format!("{name}, 10-node continuous pressure"),
+            p2(),
+            p2().with_formulation(Formulation::ContinuousPressure).unwrap(),
+        ));
     }
     out
 }

@@ -60,6 +60,10 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
             (tetfem_assembly::Formulation::LinearPressure, _) => {
                 "linear_pressure (P2⁺–P1: a linear pressure and volume change per element, with the element's bubble)"
             }
+            (tetfem_assembly::Formulation::ContinuousPressure, _) => {
+                "continuous_pressure (P2–P1: one volume and pressure per vertex and material, pattern widened to \
+                 each vertex's patch)"
+            }
             (_, true) => "mixed (P2–P0: one mean volume change and pressure per element)",
             (_, false) => "mixed (averaged nodal volume tets: one volume per vertex and material, two-ring pattern)",
         }

@@ -127,7 +127,7 @@ pub fn explain(err: SolveError) -> anyhow::Error {
 /// Bytes each stiffness nonzero costs, as [`SystemEstimate`] counts them: the full matrix
 /// (index and value, 16), the reduced one (index, value and source, 24) and the ordering's
 /// graph (4).
-const BYTES_PER_NONZERO: u64 = 44;
+pub(crate) const BYTES_PER_NONZERO: u64 = 44;
 
 /// The stiffness nonzeros and the bytes of an analysis with mixed 4-node tets (the
 /// averaged nodal volume tet), from `system`, the displacement estimate of the same mesh

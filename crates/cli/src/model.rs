@@ -42,6 +42,10 @@ pub struct MeshData {
     pub first_element_number: Option<usize>,
 }
 
+/// Stiffness nonzeros of 10-node tets under the continuous pressure, per nonzero of the
+/// plain 10-node pattern (an upper estimate; see where it is used).
+const CONTINUOUS_PRESSURE_FILL: u64 = 11;
+
 /// Builds the mesh of a scene; file paths are relative to `base`.
 pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
     let spec = &scene.mesh;
@@ -438,6 +442,13 @@ pub fn build_setup(scene: &Scene, data: &MeshData, base: &Path) -> Result<Setup>
         let couplings = tetfem_mesh::memory::vertex_couplings(mesh);
         let (nonzeros, bytes) = crate::memory::nodal_volume_estimate(&system, vertices, tets, &couplings);
         (nonzeros, bytes, ", the mixed 4-node tets' two-ring pattern")
+    } else if formulation == Formulation::ContinuousPressure {
+        // Every pair of nodes in one vertex's patch couples: measured 7.6, 9.1 and 9.7 times
+        // the 10-node pattern on boxes of 5³, 9³ and 13³ vertices, rising towards the
+        // interior's value as the boundary's share falls.
+        let nonzeros = system.matrix_nonzeros.saturating_mul(CONTINUOUS_PRESSURE_FILL);
+        let extra = (nonzeros - system.matrix_nonzeros).saturating_mul(crate::memory::BYTES_PER_NONZERO);
+        (nonzeros, system.bytes.saturating_add(extra), ", the continuous pressure's patch pattern")
     } else {
         (system.matrix_nonzeros, system.bytes, "")
     };

@@ -73,6 +73,7 @@ enum FormulationArg {
     Displacement,
     Mixed,
     LinearPressure,
+    ContinuousPressure,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -389,6 +390,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 FormulationArg::Displacement => FormulationKind::Displacement,
                 FormulationArg::Mixed => FormulationKind::Mixed,
                 FormulationArg::LinearPressure => FormulationKind::LinearPressure,
+                FormulationArg::ContinuousPressure => FormulationKind::ContinuousPressure,
             })
             .collect()
     };
@@ -402,7 +404,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
             for &solver in &solvers {
                 for &order in &orders {
                     for &formulation in &formulations {
-                        if formulation == FormulationKind::LinearPressure && order == 1 {
+                        if !formulation.to_assembly().on_linear_tets() && order == 1 {
                             // A 10-node formulation only.
                             continue;
                         }

@@ -114,6 +114,9 @@ pub fn solve_linear_using(
     linear_solve(&mut problem, solver, options.rtol)
 }
 
+/// Correction solves after the first, at most, when its residual misses the tolerance.
+const REFINEMENTS: usize = 2;
+
 /// One linear solve of `problem` about its rest state: u_f = K_ff⁻¹ r(X + u_prescribed),
 /// K the tangent at rest. Exact for a linear problem; for a nonlinear one, its
 /// linearization.
@@ -136,10 +139,29 @@ pub fn linear_solve(
     let reference = p.problem.load_norm().max(r0);
     p.solve(&mut u)?;
     p.problem.dofs().add_free(&mut x, &u, 1.0);
-    let r = p.residual(&x, 1.0)?;
-    let residual = norm(&r);
-    let (min_j, _) = p.problem.min_jacobian(&x);
+    let mut r = p.residual(&x, 1.0)?;
+    let mut residual = norm(&r);
     let tol = (rtol * reference).max(p.residual_floor());
+    // Iterative refinement with the same factor: near incompressibility (κ/μ in the
+    // thousands) one triangular solve can leave a residual just above the tolerance; a
+    // correction solve recovers the digits at the cost of a back-substitution.
+    for _ in 0..REFINEMENTS {
+        let accurate = residual.is_nan() || residual <= tol.max(1e-6 * reference);
+        if accurate || p.stopped.is_some() {
+            break;
+        }
+        let mut refined = x.clone();
+        p.solve(&mut r)?;
+        p.problem.dofs().add_free(&mut refined, &r, 1.0);
+        let next = p.residual(&refined, 1.0)?;
+        let next_norm = norm(&next);
+        if next_norm.is_nan() || next_norm >= residual {
+            // No gain (an ill-posed system): keep the first solution and its residual.
+            break;
+        }
+        (x, r, residual) = (refined, next, next_norm);
+    }
+    let (min_j, _) = p.problem.min_jacobian(&x);
     let log = |iteration, residual: f64, min_j, step, note: Note| IterationLog {
         step,
         notes: vec![note],

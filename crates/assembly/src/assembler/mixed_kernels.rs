@@ -4,11 +4,18 @@
 use super::{element_error, fixed_order_sum, Assembler, MixedData, Topology};
 use crate::linear_pressure;
 use crate::mixed::{self, Formulation, NodalState, NodalVolumes};
+use crate::quadratic;
 use crate::AssemblyError;
 use crate::ElementOrder;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use tetfem_material::VolumetricSplit;
+
+/// Zeroes the matrix `values` (no partial tangent survives an error) and returns `err`.
+fn fail(values: &mut [f64], err: AssemblyError) -> Result<(), AssemblyError> {
+    values.par_chunks_mut(1 << 16).for_each(|c| c.fill(0.0));
+    Err(err)
+}
 
 /// The mixed formulation's kernels (see [`Formulation`]).
 impl Assembler {
@@ -18,6 +25,47 @@ impl Assembler {
 
     fn nodal_state(&self, mixed: &MixedData, volumes: &NodalVolumes, x: &[f64]) -> NodalState {
         NodalState::new(volumes, &self.rest, &mixed.splits, &self.material_of, |e| self.element_positions(x, e))
+    }
+
+    fn quadratic_nodal_state(
+        &self,
+        mixed: &MixedData,
+        volumes: &NodalVolumes,
+        elements: &[[usize; quadratic::NODES]],
+        x: &[f64],
+    ) -> NodalState {
+        NodalState::quadratic(volumes, &self.rest, &mixed.splits, &self.material_of, |e| {
+            Self::quadratic_positions(elements, x, e)
+        })
+    }
+
+    /// Σ_a (S_a/4) U(δ̄_a) and its rounding bound.
+    fn bulk_energy(&self, mixed: &MixedData, volumes: &NodalVolumes, delta: &[f64], with_roundoff: bool) -> (f64, f64) {
+        fixed_order_sum(volumes.len(), |a| {
+            let u = &mixed.splits[volumes.material(a)].volumetric;
+            let (share, delta) = (volumes.rest_share(a), delta[a]);
+            let energy = u.energy(delta);
+            (share * energy, if with_roundoff { share * u.energy_roundoff(delta, energy) } else { 0.0 })
+        })
+    }
+
+    /// U''(δ̄_a) · `scale` / (S_a/4) per volume node: the rank-one terms' coefficients.
+    fn rank_one_coefficients(
+        &self,
+        mixed: &MixedData,
+        volumes: &NodalVolumes,
+        delta: &[f64],
+        scale: f64,
+    ) -> Result<Vec<f64>, AssemblyError> {
+        (0..volumes.len())
+            .into_par_iter()
+            .map(|a| {
+                let u = &mixed.splits[volumes.material(a)].volumetric;
+                u.stiffness(delta[a])
+                    .map(|k| k * scale / volumes.rest_share(a))
+                    .map_err(|err| element_error((volumes.first_element(a), err)))
+            })
+            .collect()
     }
 
     /// The volume nodes' pressures, or the error naming a tet of the first volume node
@@ -45,12 +93,19 @@ impl Assembler {
                     let psi = m.energy_density(f);
                     (v * psi, if with_roundoff { v * m.energy_density_roundoff(f, psi) } else { 0.0 })
                 });
-                let bulk = fixed_order_sum(volumes.len(), |a| {
-                    let u = &mixed.splits[volumes.material(a)].volumetric;
-                    let (share, delta) = (volumes.rest_share(a), state.delta[a]);
-                    let energy = u.energy(delta);
-                    (share * energy, if with_roundoff { share * u.energy_roundoff(delta, energy) } else { 0.0 })
+                let bulk = self.bulk_energy(mixed, volumes, &state.delta, with_roundoff);
+                (shear.0 + bulk.0, shear.1 + bulk.1)
+            }
+            (Topology::Quadratic { elements, .. }, Some(volumes)) => {
+                let state = self.quadratic_nodal_state(mixed, volumes, elements, x);
+                let shear = fixed_order_sum(self.tets.len(), |e| {
+                    let xe = Self::quadratic_positions(elements, x, e);
+                    quadratic::element_energy(&self.rest[e], self.split(mixed, e).shear.as_ref(), &xe, |m, f| {
+                        let psi = m.energy_density(f);
+                        (psi, if with_roundoff { m.energy_density_roundoff(f, psi) } else { 0.0 })
+                    })
                 });
+                let bulk = self.bulk_energy(mixed, volumes, &state.delta, with_roundoff);
                 (shear.0 + bulk.0, shear.1 + bulk.1)
             }
             (Topology::Quadratic { elements, .. }, _) => fixed_order_sum(self.tets.len(), |e| {
@@ -83,6 +138,15 @@ impl Assembler {
                     mixed::nodal_element_force(&self.rest[e], self.split(mixed, e), &state.f[e], pe, fe)
                 })
             }
+            (Topology::Quadratic { elements, pattern }, Some(volumes)) => {
+                let state = self.quadratic_nodal_state(mixed, volumes, elements, x);
+                let p = self.nodal_pressures(mixed, volumes, &state).inspect_err(|_| out.fill(0.0))?;
+                pattern.assemble_vector(elements, out, |e, fe| {
+                    let xe = Self::quadratic_positions(elements, x, e);
+                    let pe = mixed::corner_values(&p, volumes.of_element(e));
+                    mixed::continuous_pressure_force(&self.rest[e], self.split(mixed, e), &xe, &pe, fe)
+                })
+            }
             (Topology::Quadratic { elements, pattern }, _) => pattern.assemble_vector(elements, out, |e, fe| {
                 let xe = Self::quadratic_positions(elements, x, e);
                 let (rest, split) = (&self.rest[e], self.split(mixed, e));
@@ -108,24 +172,12 @@ impl Assembler {
         match (&self.topology, &mixed.nodal) {
             (Topology::Linear(pattern), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
-                let fail = |values: &mut [f64], err| {
-                    values.par_chunks_mut(1 << 16).for_each(|c| c.fill(0.0));
-                    Err(err)
-                };
                 let p = match self.nodal_pressures(mixed, volumes, &state) {
                     Ok(p) => p,
                     Err(err) => return fail(values, err),
                 };
-                let coefficient: Result<Vec<f64>, AssemblyError> = (0..volumes.len())
-                    .into_par_iter()
-                    .map(|a| {
-                        let u = &mixed.splits[volumes.material(a)].volumetric;
-                        u.stiffness(state.delta[a])
-                            .map(|k| k / (16.0 * volumes.rest_share(a)))
-                            .map_err(|err| element_error((volumes.first_element(a), err)))
-                    })
-                    .collect();
-                let coefficient = match coefficient {
+                // The 4-node tets' ĝ omit the corner weight ¼ of each tet's share.
+                let coefficient = match self.rank_one_coefficients(mixed, volumes, &state.delta, 1.0 / 16.0) {
                     Ok(c) => c,
                     Err(err) => return fail(values, err),
                 };
@@ -135,8 +187,32 @@ impl Assembler {
                         mixed::nodal_element_stiffness(&self.rest[e], self.split(mixed, e), &state.f[e], pe, ke)
                     })
                     .map_err(element_error)?;
-                let gradients = volumes.gradients(|e| {
+                let gradients = volumes.gradients(|e, _| {
                     mixed::volume_gradient(&self.rest[e], &self.split(mixed, e).volumetric, &state.f[e])
+                });
+                volumes.add_rank_one(pattern, &coefficient, &gradients, values);
+                Ok(())
+            }
+            (Topology::Quadratic { elements, pattern }, Some(volumes)) => {
+                let state = self.quadratic_nodal_state(mixed, volumes, elements, x);
+                let p = match self.nodal_pressures(mixed, volumes, &state) {
+                    Ok(p) => p,
+                    Err(err) => return fail(values, err),
+                };
+                let coefficient = match self.rank_one_coefficients(mixed, volumes, &state.delta, 1.0) {
+                    Ok(c) => c,
+                    Err(err) => return fail(values, err),
+                };
+                pattern
+                    .assemble_matrix(elements, values, |e, ke| {
+                        let xe = Self::quadratic_positions(elements, x, e);
+                        let pe = mixed::corner_values(&p, volumes.of_element(e));
+                        mixed::continuous_pressure_stiffness(&self.rest[e], self.split(mixed, e), &xe, &pe, ke)
+                    })
+                    .map_err(element_error)?;
+                let gradients = volumes.gradients(|e, corner| {
+                    let xe = Self::quadratic_positions(elements, x, e);
+                    mixed::continuous_pressure_gradient(&self.rest[e], &self.split(mixed, e).volumetric, &xe, corner)
                 });
                 volumes.add_rank_one(pattern, &coefficient, &gradients, values);
                 Ok(())
@@ -187,8 +263,11 @@ impl Assembler {
         assert_eq!(x.len(), self.num_dofs(), "position vector length");
         let Some(mixed) = &self.mixed else { return Ok(None) };
         let per_element = match (&self.topology, &mixed.nodal) {
-            (Topology::Linear(_), Some(volumes)) => {
-                let state = self.nodal_state(mixed, volumes, x);
+            (topology, Some(volumes)) => {
+                let state = match topology {
+                    Topology::Linear(_) => self.nodal_state(mixed, volumes, x),
+                    Topology::Quadratic { elements, .. } => self.quadratic_nodal_state(mixed, volumes, elements, x),
+                };
                 let p = self.nodal_pressures(mixed, volumes, &state)?;
                 let u: Vec<f64> = (0..volumes.len())
                     .into_par_iter()

@@ -209,9 +209,11 @@ pub enum FormulationKind {
     /// No volumetric locking: a volume change averaged per vertex (4-node tets) or per
     /// element (10-node tets).
     Mixed,
-    /// 10-node tets only: a linear pressure per element with the element's bubble, for
-    /// one element through the depth of a bent part.
+    /// 10-node tets only: a linear pressure per element with the element's bubble.
     LinearPressure,
+    /// 10-node tets only: a continuous linear pressure on the vertices, for one element
+    /// through the depth of a bent part.
+    ContinuousPressure,
 }
 
 impl FormulationKind {
@@ -221,6 +223,7 @@ impl FormulationKind {
             FormulationKind::Displacement => tetfem_assembly::Formulation::Displacement,
             FormulationKind::Mixed => tetfem_assembly::Formulation::Mixed,
             FormulationKind::LinearPressure => tetfem_assembly::Formulation::LinearPressure,
+            FormulationKind::ContinuousPressure => tetfem_assembly::Formulation::ContinuousPressure,
         }
     }
 }
@@ -294,7 +297,7 @@ impl Choices for AnalysisModel {
 }
 
 impl Choices for FormulationKind {
-    const CHOICES: &'static str = "\"displacement\", \"mixed\" or \"linear_pressure\"";
+    const CHOICES: &'static str = "\"displacement\", \"mixed\", \"linear_pressure\" or \"continuous_pressure\"";
 }
 
 impl Choices for PredictorKind {

@@ -501,10 +501,10 @@ fn analysis(scene: &Scene, out: &mut Vec<Invalid>) {
             "must name \"linear\", \"nonlinear\" or both, each once",
         ));
     }
-    if a.formulation == crate::scene::FormulationKind::LinearPressure && scene.mesh.order == 1 {
+    if !a.formulation.to_assembly().on_linear_tets() && scene.mesh.order == 1 {
         out.push(Invalid::new(
             &p("formulation"),
-            "\"linear_pressure\"",
+            format!("\"{}\"", a.formulation.to_assembly().name()),
             "needs 10-node tets ([mesh] order = 2); \"mixed\" is the locking-free choice for 4-node tets",
         ));
     }

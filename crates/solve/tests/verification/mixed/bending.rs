@@ -23,7 +23,7 @@ fn cantilever_near_incompressible() {
     let mut runs = Vec::new();
     for (order, ms) in [(ElementOrder::Tet10, vec![1, 2, 4]), (ElementOrder::Tet4, vec![1, 2, 4, 8])] {
         for formulation in Formulation::ALL {
-            if formulation == Formulation::LinearPressure && order == ElementOrder::Tet4 {
+            if !formulation.on_linear_tets() && order == ElementOrder::Tet4 {
                 continue;
             }
             for &m in &ms {
@@ -73,6 +73,25 @@ fn cantilever_near_incompressible() {
             (formulation, d.to_vec())
         })
         .collect();
+    // 4-node tets at ν = 0.3: how far linear tets are from the converged beam in shear
+    // alone, the floor any volumetric treatment of them stays above.
+    let p1_at_03: Vec<f64> = [1, 2, 4, 8]
+        .map(|m| {
+            tip_deflection(ElementOrder::Tet4, Formulation::Displacement, (length, depth), m, compressible.clone(), p).0
+        })
+        .to_vec();
+    let converged_03 = {
+        let d = [1, 2, 4].map(|m| {
+            tip_deflection(ElementOrder::Tet10, Formulation::Displacement, (length, depth), m, compressible.clone(), p)
+                .0
+        });
+        let rho = (d[1] - d[0]) / (d[2] - d[1]);
+        d[2] + (d[2] - d[1]) / (rho - 1.0)
+    };
+    eprintln!(
+        "ν = 0.3, 4-node displacement: m = 1, 2, 4, 8 ÷ converged (10-node, extrapolated): {:.4?}",
+        p1_at_03.iter().map(|v| v / converged_03).collect::<Vec<_>>()
+    );
     for (formulation, d) in &at_03 {
         eprintln!(
             "ν = 0.3, 10-node {:>12}: m = 1, 2, 4 ÷ m = 4: {:.4?}",
@@ -91,11 +110,19 @@ fn cantilever_near_incompressible() {
     // The converged value against beam theory: within the 3 % a clamped 3D beam may differ.
     assert!((reference - beam).abs() < 0.03 * beam, "reference {reference:e}, Timoshenko {beam:e}");
     // Issue 11's target for 10-node mixed tets is 5 % at one element through the depth.
-    // Missed by both: the linear pressure with its bubble is 6.5 % stiff at m = 1 (`mixed`,
-    // the mean dilatation, 16 % soft, the displacement formulation 11 % stiff), 2.4 % at m = 2. At
-    // ν = 0.3, where nothing locks, 10-node tets are 1.5 % short at m = 1: the rest is the
-    // four pressure constraints per element on a mesh this coarse. Asserted: m = 1 within
-    // 8 % and better than both other formulations, m = 2 within 3 %.
+    // The continuous pressure (one per vertex) meets it: 4.1 % short at m = 1, 1.4 % at
+    // m = 2, 0.6 % at m = 4, from below (at ν = 0.3, where nothing locks, 10-node tets are
+    // 1.5 % short at m = 1). Asserted: within 5 %, 2 % and 1 %, increasing.
+    let continuous = |m| deflection(ElementOrder::Tet10, Formulation::ContinuousPressure, m);
+    let continuous_error = |m| error(ElementOrder::Tet10, Formulation::ContinuousPressure, m);
+    assert!(continuous_error(1) < 0.05, "10-node continuous pressure, m = 1: {:.4}", continuous_error(1));
+    assert!(continuous_error(2) < 0.02 && continuous_error(4) < 0.01, "10-node continuous pressure, m = 2, 4");
+    assert!(continuous(1) < continuous(2) && continuous(2) < continuous(4) && continuous(4) < reference);
+    // The two discontinuous pressures miss it: the linear pressure with its bubble is
+    // 6.5 % stiff at m = 1 (`mixed`, the mean dilatation, 16 % soft, the displacement
+    // formulation 11 % stiff), 2.4 % at m = 2: four pressure constraints per element on a
+    // mesh this coarse, against about one per element for the vertex pressure. Asserted:
+    // m = 1 within 8 % and better than the other two, m = 2 within 3 %.
     let linear = |m| error(ElementOrder::Tet10, Formulation::LinearPressure, m);
     let mixed = |m| error(ElementOrder::Tet10, Formulation::Mixed, m);
     assert!(linear(1) < 0.08, "10-node linear pressure, m = 1: {:.3}", linear(1));

@@ -150,6 +150,32 @@ fn volume_ratios(mesh: &TetMesh, asm: &Assembler, x: &[f64], pressure: impl Fn(f
             }
             (constrained, quadrature, corner_j, own)
         }
+        ElementOrder::Tet10 if asm.formulation() == Formulation::ContinuousPressure => {
+            // J̄ per vertex: ∫ λ_a J / ∫ λ_a over the vertex's tets, on the 4-point rule;
+            // the element's pressure is the mean of its corners' U'(J̄).
+            let n = mesh.num_vertices();
+            let (mut deformed, mut rest) = (vec![0.0; n], vec![0.0; n]);
+            let (mut quadrature, mut corner_j) = (Vec::new(), Vec::new());
+            for (e, tet) in mesh.tets().iter().enumerate() {
+                let w = mesh.tet_volume(e) / 4.0;
+                for l in &four_point_rule() {
+                    let j = f_at(e, l).determinant();
+                    quadrature.push(j);
+                    for (c, &v) in tet.iter().enumerate() {
+                        deformed[v] += w * l[c] * j;
+                        rest[v] += w * l[c];
+                    }
+                }
+                for c in 0..4 {
+                    let mut l = [0.0; 4];
+                    l[c] = 1.0;
+                    corner_j.push(f_at(e, &l).determinant());
+                }
+            }
+            let vertex_j: Vec<f64> = deformed.iter().zip(&rest).map(|(d, r)| d / r).collect();
+            let own = mesh.tets().iter().map(|t| t.iter().map(|&v| pressure(vertex_j[v])).sum::<f64>() / 4.0).collect();
+            (mesh.vertices().iter().copied().zip(vertex_j).collect(), quadrature, corner_j, own)
+        }
         ElementOrder::Tet10 => {
             let (mut constrained, mut quadrature, mut corner_j) = (Vec::new(), Vec::new(), Vec::new());
             for e in 0..mesh.num_tets() {
@@ -299,7 +325,7 @@ fn neohookean_block_compressed_30_percent() {
     for ends in [Ends::Frictionless, Ends::Bonded] {
         for (order, n) in [(ElementOrder::Tet4, 6), (ElementOrder::Tet10, 4)] {
             for formulation in Formulation::ALL {
-                if formulation == Formulation::LinearPressure && order == ElementOrder::Tet4 {
+                if !formulation.on_linear_tets() && order == ElementOrder::Tet4 {
                     continue;
                 }
                 let c = Compression::run(n, order, formulation, ends, lame, 1.0 - stretch, steps);

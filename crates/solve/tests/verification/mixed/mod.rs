@@ -196,7 +196,7 @@ fn run_studies(
     for &poisson in poissons {
         let lame = lame(1.0, poisson);
         for formulation in Formulation::ALL {
-            if formulation == Formulation::LinearPressure && order == ElementOrder::Tet4 {
+            if !formulation.on_linear_tets() && order == ElementOrder::Tet4 {
                 continue;
             }
             cases.push(Case { formulation, material: Arc::new(LinearElastic::new(lame)), load_scale: lame.mu });
@@ -382,14 +382,16 @@ fn divergence_free_manufactured_solution_quadratic_elements() {
     print_cost(ElementOrder::Tet10, &studies, "clamped");
     let mixed = locking_ratios(&studies, "clamped", Formulation::Mixed);
     let linear = locking_ratios(&studies, "clamped", Formulation::LinearPressure);
+    let continuous = locking_ratios(&studies, "clamped", Formulation::ContinuousPressure);
     let displacement = locking_ratios(&studies, "clamped", Formulation::Displacement);
     eprintln!(
         "H1 error at ν = 0.4999 ÷ at ν = 0.3, n = 3, 5, 9: displacement {displacement:.3?}, mixed {mixed:.3?}, \
-         linear pressure {linear:.3?}"
+         linear pressure {linear:.3?}, continuous pressure {continuous:.3?}"
     );
     // The issue's target, on every mesh, for both locking-free 10-node formulations.
     assert!(mixed.iter().all(|&r| r <= 1.5), "mixed 10-node tets lock: {mixed:?}");
     assert!(linear.iter().all(|&r| r <= 1.5), "linear-pressure 10-node tets lock: {linear:?}");
+    assert!(continuous.iter().all(|&r| r <= 1.5), "continuous-pressure 10-node tets lock: {continuous:?}");
     // Plain 10-node tets lock mildly (the issue's words): about 2.7× on the finest mesh;
     // 2× leaves room below that.
     assert!(*displacement.last().unwrap() > 2.0, "displacement 10-node tets: {displacement:?}");
@@ -398,7 +400,7 @@ fn divergence_free_manufactured_solution_quadratic_elements() {
     // measured once, too slow for the suite). P2 rates 3 and 2, thresholds 0.9×.
     // The linear pressure's rates need the bubbles' share of the body force: without it
     // they fell to 2.5 and 1.4 here.
-    for formulation in [Formulation::Mixed, Formulation::LinearPressure] {
+    for formulation in [Formulation::Mixed, Formulation::LinearPressure, Formulation::ContinuousPressure] {
         let (l2_rate, h1_rate) = last_rates(study(&studies, "sliding", 0.4999, formulation));
         assert!(l2_rate >= 2.7, "{formulation:?}: L2 rate {l2_rate}");
         assert!(h1_rate >= 1.8, "{formulation:?}: H1 rate {h1_rate}");
