@@ -459,6 +459,32 @@ impl Assembler {
         }
     }
 
+    /// Deformation gradient of element `e` at positions `x` and barycentric point `l`
+    /// (the same everywhere in a 4-node tet).
+    ///
+    /// # Panics
+    /// If `x` has the wrong length or `e` is out of range.
+    #[track_caller]
+    pub fn deformation_gradient_at(&self, x: &[f64], e: usize, l: &[f64; 4]) -> Matrix3<f64> {
+        assert_eq!(x.len(), self.num_dofs());
+        match &self.topology {
+            Topology::Linear(_) => deformation_gradient(&self.rest[e], self.element_positions(x, e)),
+            Topology::Quadratic { elements, .. } => quadratic::deformation_gradient_at(
+                &quadratic::grads(&self.rest[e], l),
+                &Self::quadratic_positions(elements, x, e),
+            ),
+        }
+    }
+
+    /// The material of element `e`.
+    ///
+    /// # Panics
+    /// If `e` is out of range.
+    #[track_caller]
+    pub fn element_material(&self, e: usize) -> &dyn Material {
+        self.material(e)
+    }
+
     /// J = det F of element `e`: its value for linear elements, the smallest over the
     /// quadrature points for quadratic ones (where the energy is evaluated).
     fn element_min_j(&self, x: &[f64], e: usize) -> f64 {

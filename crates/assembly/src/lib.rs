@@ -11,6 +11,7 @@ mod pattern;
 mod postprocess;
 mod pressure;
 mod quadratic;
+mod recovery;
 
 pub use assembler::{Assembler, ElementOrder, StiffnessMatrix};
 pub use dofs::{DofMap, ReducedMatrix};
@@ -23,6 +24,7 @@ pub use loads::{
 pub use mixed::Formulation;
 pub use postprocess::{element_stresses, ElementStress};
 pub use pressure::{FollowerPressure, PressureFaces};
+pub use recovery::{nodal_average_stresses, recover_stresses, RecoveredStress};
 
 use tetfem_material::MaterialError;
 
@@ -92,3 +94,5 @@ mod tests_mass;
 mod tests_mixed;
 #[cfg(test)]
 mod tests_quadratic;
+#[cfg(test)]
+mod tests_recovery;

@@ -47,23 +47,33 @@ pub fn element_stresses(asm: &Assembler, positions: &[f64]) -> Result<Vec<Elemen
     // Under the mixed formulation the bulk part of the stress is the averaged pressure's,
     // p ∂δ/∂F, not the pointwise one the material would give.
     let mixed = asm.pressures(positions)?;
-    asm.map_elements(positions, |element, f, material| {
-        let stress = match (&mixed, asm.mixed_split(element)) {
-            (Some(pressures), Some(split)) => {
-                let (pressure, bulk_energy) = pressures[element];
-                mixed_stress(f, split, pressure, bulk_energy)
-            }
-            _ => element_stress(f, material),
-        };
-        stress.map_err(|err| match err {
-            StressError::Material(MaterialError::Inverted { j }) => AssemblyError::Inverted { element, j },
-            StressError::Material(source) => AssemblyError::Material { element, source },
-            StressError::NonFinite => AssemblyError::NonFiniteStress { element },
-        })
+    asm.map_elements(positions, |element, f, material| stress_at(asm, element, f, material, mixed.as_deref()))
+        .into_iter()
+        // collect stops at the first error in element order: the lowest failing element.
+        .collect()
+}
+
+/// The stress measures of `element` at deformation gradient `f`, with the mixed
+/// formulation's element pressures (and bulk energies) where it has them.
+pub(crate) fn stress_at(
+    asm: &Assembler,
+    element: usize,
+    f: &Matrix3<f64>,
+    material: &dyn Material,
+    mixed: Option<&[(f64, f64)]>,
+) -> Result<ElementStress, AssemblyError> {
+    let stress = match (mixed, asm.mixed_split(element)) {
+        (Some(pressures), Some(split)) => {
+            let (pressure, bulk_energy) = pressures[element];
+            mixed_stress(f, split, pressure, bulk_energy)
+        }
+        _ => element_stress(f, material),
+    };
+    stress.map_err(|err| match err {
+        StressError::Material(MaterialError::Inverted { j }) => AssemblyError::Inverted { element, j },
+        StressError::Material(source) => AssemblyError::Material { element, source },
+        StressError::NonFinite => AssemblyError::NonFiniteStress { element },
     })
-    .into_iter()
-    // collect stops at the first error in element order: the lowest failing element.
-    .collect()
 }
 
 enum StressError {
