@@ -34,6 +34,7 @@ mod linear_vs_neohookean;
 mod manufactured;
 mod mixed;
 mod patch;
+mod recovery;
 mod snap_through;
 mod vibration;
 

@@ -1,0 +1,216 @@
+//! Recovered stresses against Lamé's thick-walled cylinder under internal pressure: the
+//! hoop stress at the inner wall (the critical point), the L2 error of the raw and the
+//! recovered field with their rates, and the effectivity of the Zienkiewicz–Zhu estimate.
+
+use super::*;
+use std::f64::consts::FRAC_PI_2;
+use tetfem_assembly::{pressure_load, quadratic_pressure_load, recover_stresses};
+use tetfem_material::LinearElastic;
+use tetfem_mesh::{box_mesh, BoxSplit};
+use tetfem_solve::{solve_linear, StaticOptions};
+
+/// Inner and outer radius, pressure, Young's modulus, Poisson's ratio.
+const INNER: f64 = 1.0;
+const OUTER: f64 = 2.0;
+const PRESSURE: f64 = 1e5;
+const YOUNGS: f64 = 1e7;
+const POISSON: f64 = 0.3;
+
+/// Lamé's plane-strain stress at `x`: σ_r = A − B/r², σ_θ = A + B/r², σ_z = ν(σ_r + σ_θ).
+fn exact_stress(x: &Vector3<f64>) -> Matrix3<f64> {
+    let (a2, b2) = (INNER * INNER, OUTER * OUTER);
+    let (a, b) = (PRESSURE * a2 / (b2 - a2), PRESSURE * a2 * b2 / (b2 - a2));
+    let r2 = x.x * x.x + x.y * x.y;
+    let (radial, hoop) = (a - b / r2, a + b / r2);
+    let er = Vector3::new(x.x, x.y, 0.0) / r2.sqrt();
+    let et = Vector3::new(-er.y, er.x, 0.0);
+    er * er.transpose() * radial
+        + et * et.transpose() * hoop
+        + Vector3::z() * Vector3::z().transpose() * 2.0 * POISSON * a
+}
+
+/// The hoop stress at the inner wall: p (a² + b²)/(b² − a²).
+fn exact_inner_hoop() -> f64 {
+    PRESSURE * (INNER * INNER + OUTER * OUTER) / (OUTER * OUTER - INNER * INNER)
+}
+
+/// A quarter of the wall, `n` cells through it, `around_factor` times as many cells
+/// around as square cells would need (the straight-sided facets of the walls are the
+/// geometry's error, which 10-node tets would otherwise see first), two layers of depth h
+/// each: a box of cells mapped to (r, θ, z).
+fn quarter_ring(n: usize, around_factor: usize) -> TetMesh {
+    let around = 2 * around_factor * (1.2 * n as f64).ceil() as usize;
+    let h = (OUTER - INNER) / n as f64;
+    let cells = box_mesh([n + 1, around + 1, 3], 1.0, BoxSplit::Conforming).unwrap();
+    let vertices = cells
+        .vertices()
+        .iter()
+        .map(|p| {
+            let (r, theta) = (INNER + (OUTER - INNER) * p.x / n as f64, FRAC_PI_2 * p.y / around as f64);
+            Vector3::new(r * theta.cos(), r * theta.sin(), h * p.z)
+        })
+        .collect();
+    TetMesh::new(vertices, cells.tets().to_vec()).unwrap().0
+}
+
+/// One level: the errors of the raw and the recovered stress.
+struct Level {
+    n: usize,
+    dofs: usize,
+    raw_hoop: f64,
+    recovered_hoop: f64,
+    raw_l2: f64,
+    recovered_l2: f64,
+    exact_energy: f64,
+    estimate: f64,
+}
+
+fn solve_level(order: ElementOrder, n: usize) -> Level {
+    let mesh = quarter_ring(n, if order == ElementOrder::Tet10 { 4 } else { 1 });
+    let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame(YOUNGS, POISSON)));
+    let (asm, quadratic) = match order {
+        ElementOrder::Tet4 => (Assembler::new(&mesh, material), None),
+        ElementOrder::Tet10 => {
+            let (q, asm, _) = quadratic_model(&mesh, material);
+            (asm, Some(q))
+        }
+    };
+    let rest = asm.rest_positions().to_vec();
+    let inner: Vec<[usize; 3]> = mesh
+        .boundary_faces()
+        .into_iter()
+        .filter(|f| f.iter().all(|&v| (mesh.vertices()[v].xy().norm() - INNER).abs() < 1e-9))
+        .collect();
+    let mut f = vec![0.0; asm.num_dofs()];
+    match &quadratic {
+        None => pressure_load(&rest, &inner, PRESSURE, &mut f),
+        Some(q) => {
+            let faces: Vec<[usize; 6]> = inner.iter().map(|&face| q.face_nodes(face).unwrap()).collect();
+            quadratic_pressure_load(&rest, &faces, PRESSURE, &mut f);
+        }
+    }
+    // Symmetry on the planes x = 0 and y = 0, plane strain between z = 0 and the top.
+    let top = 2.0 * (OUTER - INNER) / n as f64;
+    let mut fixed = Vec::new();
+    for node in 0..asm.num_nodes() {
+        let x = vertex(&rest, node);
+        for (c, on) in
+            [x.x.abs() < 1e-9, x.y.abs() < 1e-9, x.z.abs() < 1e-9 || (x.z - top).abs() < 1e-9].into_iter().enumerate()
+        {
+            if on {
+                fixed.push((3 * node + c, 0.0));
+            }
+        }
+    }
+    let dofs = DofMap::new(asm.num_dofs(), fixed).unwrap();
+    let sol = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+    assert!(sol.status.is_converged(), "{:?}", sol.status);
+    let recovered = recover_stresses(&asm, &mesh, &sol.positions).unwrap();
+    // The critical point: the inner wall at 45°, mid-depth (a vertex of every level).
+    let critical = Vector3::new(INNER * (FRAC_PI_2 * 0.5).cos(), INNER * (FRAC_PI_2 * 0.5).sin(), top / 2.0);
+    let v = (0..mesh.num_vertices()).find(|&v| (mesh.vertices()[v] - critical).norm() < 1e-9).expect("critical vertex");
+    let hoop_dir = Vector3::new(-critical.y, critical.x, 0.0).normalize();
+    let hoop = |s: &Matrix3<f64>| (hoop_dir.transpose() * s * hoop_dir)[(0, 0)];
+    let raw_stress = |e: usize, l: &[f64; 4]| {
+        asm.element_material(e).first_piola(&asm.deformation_gradient_at(&sol.positions, e, l)).unwrap()
+    };
+    let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| mesh.vertices()[w]).sum::<Vector3<f64>>() / 4.0;
+    let nearest = (0..mesh.num_tets())
+        .min_by(|&a, &b| (centroid(a) - critical).norm().total_cmp(&(centroid(b) - critical).norm()))
+        .unwrap();
+    let lame = lame(YOUNGS, POISSON);
+    let compliance = |s: &Matrix3<f64>| {
+        (s.norm_squared() - lame.lambda / (3.0 * lame.lambda + 2.0 * lame.mu) * s.trace().powi(2)) / (2.0 * lame.mu)
+    };
+    let (mut raw_l2, mut recovered_l2, mut exact_energy, mut scale) = (0.0, 0.0, 0.0, 0.0);
+    for e in 0..mesh.num_tets() {
+        let xs = mesh.tets()[e].map(|w| mesh.vertices()[w]);
+        let volume = mesh.tet_volume(e);
+        for (l, w) in keast11() {
+            let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
+            let (exact, raw, star) = (exact_stress(&x), raw_stress(e, &l), recovered.at(&asm, e, &l));
+            raw_l2 += w * volume * (raw - exact).norm_squared();
+            recovered_l2 += w * volume * (star - exact).norm_squared();
+            exact_energy += w * volume * compliance(&(raw - exact));
+            scale += w * volume * exact.norm_squared();
+        }
+    }
+    Level {
+        n,
+        dofs: dofs.num_free(),
+        raw_hoop: hoop(&raw_stress(nearest, &[0.25; 4])),
+        recovered_hoop: hoop(&recovered.nodal[v]),
+        raw_l2: (raw_l2 / scale).sqrt(),
+        recovered_l2: (recovered_l2 / scale).sqrt(),
+        exact_energy: exact_energy.sqrt(),
+        estimate: recovered.estimate,
+    }
+}
+
+/// Reference problem: Lamé's thick-walled cylinder (a = 1, b = 2, plane strain, E = 1e7,
+/// ν = 0.3) under internal pressure 1e5 Pa, a quarter with symmetry planes, n cells
+/// through the wall; straight-sided elements on the curved walls.
+#[test]
+fn thick_cylinder_recovered_stress() {
+    let hoop = exact_inner_hoop();
+    eprintln!("Lamé cylinder a = 1, b = 2, p = 1e5: hoop stress at the inner wall {hoop:.1} Pa");
+    eprintln!(
+        "{:>8} {:>3} {:>6} {:>12} {:>12} {:>10} {:>6} {:>10} {:>6} {:>11}",
+        "order", "n", "free", "raw σθ err", "rec. σθ err", "raw L2", "rate", "rec. L2", "rate", "effectivity"
+    );
+    let mut results = Vec::new();
+    for (order, sides) in [(ElementOrder::Tet4, [2usize, 4, 8]), (ElementOrder::Tet10, [1, 2, 4])] {
+        let levels: Vec<Level> = sides.iter().map(|&n| solve_level(order, n)).collect();
+        for (i, l) in levels.iter().enumerate() {
+            let rates = (i > 0).then(|| {
+                let p = &levels[i - 1];
+                let hr = p.n as f64 / l.n as f64;
+                ((p.raw_l2 / l.raw_l2).ln() / hr.recip().ln(), (p.recovered_l2 / l.recovered_l2).ln() / hr.recip().ln())
+            });
+            eprintln!(
+                "{:>8} {:>3} {:>6} {:>12.4} {:>12.4} {:>10.3e} {:>6} {:>10.3e} {:>6} {:>11.3}",
+                if order == ElementOrder::Tet4 { "4-node" } else { "10-node" },
+                l.n,
+                l.dofs,
+                (l.raw_hoop - hoop) / hoop,
+                (l.recovered_hoop - hoop) / hoop,
+                l.raw_l2,
+                rates.map_or("-".into(), |r| format!("{:.2}", r.0)),
+                l.recovered_l2,
+                rates.map_or("-".into(), |r| format!("{:.2}", r.1)),
+                l.estimate / l.exact_energy
+            );
+        }
+        results.push((order, levels));
+    }
+    // Measured (P1 n = 2, 4, 8; P2 n = 1, 2, 4): hoop stress at the critical point,
+    // recovered −19.3, −5.2, +1.7 % and −0.16 % (n = 2), +0.19 % (n = 4) for P2, where the
+    // raw stress of the element nearest it is +3.7 % (P1, n = 8), −13.6 % and −8.1 %
+    // (P2: its centroid lies inside the wall, where σθ is lower); L2 rates of the recovered
+    // field 1.58, 1.80 (P1; raw 0.92, 0.98) and 3.07, 2.04 (P2; raw 1.62, 1.85);
+    // effectivity 1.13, 1.04, 1.00 (P1) and 1.08, 1.05, 1.06 (P2).
+    let error = |value: f64| (value - hoop).abs() / hoop;
+    let rate = |levels: &[Level], f: &dyn Fn(&Level) -> f64| {
+        let (p, l) = (&levels[levels.len() - 2], &levels[levels.len() - 1]);
+        (f(p) / f(l)).ln() / (l.n as f64 / p.n as f64).ln()
+    };
+    for (order, levels) in &results {
+        let finest = levels.last().unwrap();
+        assert!(error(finest.recovered_hoop) < error(finest.raw_hoop), "{order:?}: σθ recovered vs raw");
+        // From two cells through the wall on (one 10-node cell has no interior vertex).
+        assert!(levels.iter().skip(1).all(|l| l.recovered_l2 < l.raw_l2), "{order:?}: L2");
+        for l in &levels[1..] {
+            let effectivity = l.estimate / l.exact_energy;
+            assert!((0.9..1.2).contains(&effectivity), "{order:?} n = {}: effectivity {effectivity}", l.n);
+        }
+        let (raw_rate, recovered_rate) = (rate(levels, &|l| l.raw_l2), rate(levels, &|l| l.recovered_l2));
+        assert!(recovered_rate > raw_rate, "{order:?}: rates {recovered_rate} vs {raw_rate}");
+    }
+    let (p1, p2) = (&results[0].1, &results[1].1);
+    // The target: within 2 % at the critical point with 10-node tets at a modest
+    // mesh (two cells through the wall, 24 around the quarter, two layers: 480 tets).
+    assert!(error(p2[1].recovered_hoop) < 0.02 && error(p2[2].recovered_hoop) < 0.02);
+    assert!(error(p2[1].raw_hoop) > 0.05, "the nearest element's own stress is what misleads");
+    assert!(error(p1[2].recovered_hoop) < 0.02);
+    assert!(rate(p1, &|l| l.recovered_l2) > rate(p1, &|l| l.raw_l2) + 0.5, "P1 superconvergence");
+}
