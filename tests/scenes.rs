@@ -217,6 +217,42 @@ fn prescribed_stretch_gives_the_analytical_stress() {
     assert!((ratio - 1.0).abs() < 2e-3 && ratio != 1.0, "{ratio}");
 }
 
+/// The recovered stress of the uniaxial bar (σ_xx = 10 kPa everywhere, as exact for
+/// both orders) is that stress at every node, the error indicator and estimate are zero to
+/// roundoff, and `recovered_stress = false` leaves all of it out.
+#[test]
+fn recovered_stress_of_a_uniform_bar_is_exact() {
+    for order in [1, 2] {
+        let (dir, s) = run_edited("verify/bar_traction.toml", &format!("recovered-p{order}"), |t| {
+            t.replacen("[mesh]\n", &format!("[mesh]\norder = {order}\n"), 1)
+        });
+        let m = vtu(&dir);
+        let stress = point_array(&m, "stress_recovered");
+        assert_eq!(stress.len(), 9 * m.points.len(), "order {order}");
+        for (n, s) in stress.chunks(9).enumerate() {
+            let expected = [1e4, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+            assert!(s.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-6), "order {order}, node {n}: {s:?}");
+        }
+        let vm = point_array(&m, "von_mises_recovered");
+        assert!(vm.iter().all(|v| (v - 1e4).abs() < 1e-6), "order {order}");
+        assert_eq!(point_array(&m, "principal_stress_recovered").len(), 3 * m.points.len());
+        assert!(cell_array(&m, "error_indicator").iter().all(|&e| e < 1e-9), "order {order}");
+        let estimate = &analysis(&s, "linear")["error_estimate"];
+        assert!(f(&estimate["relative"]) < 1e-9, "order {order}: {estimate}");
+        assert_eq!(estimate["fallback_nodes"], 0, "order {order}");
+        assert!((f(&estimate["max_von_mises_recovered_pa"]) - 1e4).abs() < 1e-6);
+        // 10-node tets also get the raw stress averaged at the nodes.
+        assert_eq!(m.point_data.iter().any(|a| a.name == "stress_nodal_average"), order == 2);
+    }
+    let (dir, s) = run_edited("verify/bar_traction.toml", "recovered-off", |t| {
+        t.replacen("[output]\n", "[output]\nrecovered_stress = false\n", 1)
+    });
+    let m = vtu(&dir);
+    assert!(!m.point_data.iter().any(|a| a.name.contains("recovered")));
+    assert!(!m.cell_data.iter().any(|a| a.name == "error_indicator"));
+    assert!(analysis(&s, "linear").get("error_estimate").is_none());
+}
+
 #[test]
 fn vtu_holds_what_was_computed() {
     let (dir, s) = run_scene("bracket.toml");

@@ -264,6 +264,8 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
             tetgen: true,
             picture: true,
             probe: None,
+            // The beam writes no result.vtu, and its timings are the solver's.
+            recovered_stress: false,
         },
         dynamics: None,
     }

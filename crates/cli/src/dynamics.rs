@@ -125,7 +125,14 @@ pub fn run_dynamics(
         // Support forces of the static balance (without the fixed nodes' inertia).
         let reactions = tetfem_assembly::reactions(asm, &setup.dofs, &s.positions, forces)?;
         let fields =
-            crate::vtk::ResultFields { stresses: &stresses, reactions: &reactions, pressure: pressure.as_deref() };
+            // Recovery is a static result's: a motion's frames keep the element stresses.
+            crate::vtk::ResultFields {
+                stresses: &stresses,
+                reactions: &reactions,
+                pressure: pressure.as_deref(),
+                recovered: None,
+                nodal_average: None,
+            };
         let vtu = crate::vtk::result_vtu(&data.mesh, setup.quadratic.as_ref(), &u, &fields, &setup.material_of);
         let name = format!("result_{n:05}.vtu");
         tetfem_io::write_atomic(dir.join(&name), |w| {

@@ -109,6 +109,10 @@ struct AnalysisSummary<'a> {
     /// tension); absent for displacement.
     #[serde(skip_serializing_if = "Option::is_none")]
     pressure_range_pa: Option<[f64; 2]>,
+    /// What the recovered stresses say of the error (absent with `recovered_stress =
+    /// false`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error_estimate: Option<ErrorEstimate>,
     status: &'a Status,
     /// The load factor the result is in equilibrium with: 1, or less for a partial
     /// result.
@@ -145,6 +149,30 @@ struct AnalysisSummary<'a> {
     /// states: limit points and bifurcations on the way (only where they were counted).
     stability_changes: Vec<StabilityChange>,
     files: Vec<String>,
+}
+
+/// The Zienkiewicz–Zhu estimate from the recovered stresses, as `summary.json` gives it.
+#[derive(Debug, Clone, Serialize)]
+struct ErrorEstimate {
+    /// η = (Σ η_e²)^½, the estimated energy norm of the stress error, in √J.
+    energy_norm: f64,
+    /// η / (‖σ_h‖² + η²)^½: the estimated error relative to the solution's energy norm.
+    relative: f64,
+    /// The largest element indicator η_e (√J) and its element, where to refine first.
+    largest_indicator: f64,
+    largest_indicator_element: usize,
+    /// The largest von Mises stress of the recovered nodal field, its node and where.
+    max_von_mises_recovered_pa: f64,
+    max_von_mises_recovered_node: usize,
+    max_von_mises_recovered_at_m: [f64; 3],
+    /// Nodes whose patch could not fit the element's polynomial (see the docs).
+    fallback_nodes: usize,
+}
+
+/// Von Mises stress √(3/2 s:s) of a symmetric stress.
+fn von_mises_of(s: &nalgebra::Matrix3<f64>) -> f64 {
+    let deviator = s - nalgebra::Matrix3::identity() * (s.trace() / 3.0);
+    (1.5 * deviator.norm_squared()).sqrt()
 }
 
 /// One converged point of an arc-length path, as `path.csv` and the summary give it.
@@ -663,6 +691,15 @@ fn run_analysis(
         .pressures(x)
         .with_context(|| format!("the pressures of the {analysis:?} analysis' result"))?
         .map(|p| p.into_iter().map(|(p, _)| p).collect());
+    let recovered = scene
+        .output
+        .recovered_stress
+        .then(|| tetfem_assembly::recover_stresses(asm, &data.mesh, x))
+        .transpose()
+        .with_context(|| format!("recovering the stresses of the {analysis:?} analysis' result"))?;
+    let nodal_average = (scene.output.vtu && scene.output.recovered_stress && setup.quadratic.is_some())
+        .then(|| tetfem_assembly::nodal_average_stresses(asm, x))
+        .transpose()?;
     let post_time = t.elapsed().as_secs_f64();
     let t = progress.stage("writing results");
     let u = solution.displacement(asm.rest_positions());
@@ -672,6 +709,8 @@ fn run_analysis(
         stresses: &stresses,
         reactions: &reactions,
         pressure: pressure.as_deref(),
+        recovered: recovered.as_ref(),
+        nodal_average: nodal_average.as_deref(),
     });
     let mut files =
         write_results(scene, data, &solution.positions, &u, &magnitude, fields, setup, dir, outcome, &picture)?;
@@ -743,11 +782,28 @@ fn run_analysis(
     let pressure_range_pa = pressure
         .as_ref()
         .map(|p| p.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &x| [lo.min(x), hi.max(x)]));
+    let error_estimate = recovered.as_ref().map(|r| {
+        let (element, largest) = argmax(&r.indicator);
+        let nodal_von_mises: Vec<f64> = r.nodal.iter().map(von_mises_of).collect();
+        let (node, max_von_mises) = argmax(&nodal_von_mises);
+        let rest = asm.rest_positions();
+        ErrorEstimate {
+            energy_norm: r.estimate,
+            relative: r.relative_estimate(),
+            largest_indicator: largest,
+            largest_indicator_element: element,
+            max_von_mises_recovered_pa: max_von_mises,
+            max_von_mises_recovered_node: node,
+            max_von_mises_recovered_at_m: [rest[3 * node], rest[3 * node + 1], rest[3 * node + 2]],
+            fallback_nodes: r.fallback_nodes,
+        }
+    });
     let summary = AnalysisSummary {
         probe,
         analysis,
         formulation: asm.formulation().name(),
         pressure_range_pa,
+        error_estimate,
         status: &solution.status,
         load_factor_reached: solution.load_factor,
         load_steps_attempted: &solution.steps,

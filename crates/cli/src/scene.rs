@@ -560,6 +560,10 @@ pub struct OutputSpec {
     /// A node selection whose mean displacement the summary reports (`probe`), the
     /// quantity `tetfem study` follows first.
     pub probe: Option<String>,
+    /// Recovered nodal stresses (superconvergent patch recovery) in `result.vtu` and the
+    /// error estimate they give in `summary.json`.
+    #[serde(default = "yes")]
+    pub recovered_stress: bool,
 }
 
 fn yes() -> bool {
@@ -580,6 +584,7 @@ impl Default for OutputSpec {
             tetgen: false,
             picture: true,
             probe: None,
+            recovered_stress: true,
         }
     }
 }
