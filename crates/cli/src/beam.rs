@@ -263,6 +263,8 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
             course_stl: true,
             tetgen: true,
             picture: true,
+            picture_field: crate::scene::PictureField::Displacement,
+            picture_views: 1,
             probe: None,
             // The beam writes no result.vtu, and its timings are the solver's.
             recovered_stress: false,
@@ -365,6 +367,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
             args.node_force,
             outcome.title_suffix(solution.load_factor)
         ),
+        colouring: None,
     };
     let u = solution.displacement(elements.asm.rest_positions());
     let magnitude = magnitudes(&u);

@@ -353,6 +353,7 @@ pub fn run_dynamics(
         let picture = Picture {
             name: "picture",
             title: format!("{} at t = {:.4e} s{}", data.source, state.time, outcome.title_suffix(1.0)),
+            colouring: None,
         };
         let mut final_scene = scene.clone();
         final_scene.output.vtu = false;

@@ -8,6 +8,7 @@ mod dynamics;
 mod memory;
 mod meshfile;
 mod model;
+mod picture;
 mod plot;
 mod report;
 mod run;

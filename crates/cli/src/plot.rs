@@ -22,7 +22,7 @@ const PNG_SCALE: f64 = 1.5;
 static FONT: Once = Once::new();
 
 /// Makes the embedded font plotters' "sans-serif", once per process.
-fn register_font() {
+pub fn register_font() {
     FONT.call_once(|| {
         let bytes: &'static [u8] = include_bytes!("../assets/DejaVuSans-subset.ttf");
         // The file is compiled in and parsed in a test, so failure here is a build defect.

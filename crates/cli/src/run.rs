@@ -170,7 +170,7 @@ struct ErrorEstimate {
 }
 
 /// Von Mises stress √(3/2 s:s) of a symmetric stress.
-fn von_mises_of(s: &nalgebra::Matrix3<f64>) -> f64 {
+pub fn von_mises_of(s: &nalgebra::Matrix3<f64>) -> f64 {
     let deviator = s - nalgebra::Matrix3::identity() * (s.trace() / 3.0);
     (1.5 * deviator.norm_squared()).sqrt()
 }
@@ -341,14 +341,19 @@ pub fn commit_outputs(set: tetfem_io::OutputSet) -> Result<()> {
 /// new run replaces whole, so that no file of an earlier run with other outputs or another
 /// outcome stays beside the new ones.
 pub fn is_result_entry(name: &str) -> bool {
-    const FILES: [(&str, &str); 8] = [
+    const FILES: [(&str, &str); 13] = [
         ("summary", "json"),
         ("result", "vtu"),
         ("surface", "stl"),
         ("deformed", "stl"),
         ("deformed", "node"),
         ("picture", "svg"),
+        ("picture", "png"),
         ("beam", "svg"),
+        ("beam", "png"),
+        ("path", "csv"),
+        ("path", "svg"),
+        ("path", "png"),
         ("mesh", "ele"),
     ];
     if name == "linear" || name == "nonlinear" {
@@ -704,7 +709,21 @@ fn run_analysis(
     let t = progress.stage("writing results");
     let u = solution.displacement(asm.rest_positions());
     let magnitude = magnitudes(&u);
-    let picture = Picture { name: "picture", title: format!("{}{}", data.source, outcome.title_suffix(load_factor)) };
+    let colouring = scene
+        .output
+        .picture
+        .then(|| {
+            let fields = crate::picture::Fields {
+                magnitude: &magnitude,
+                recovered: recovered.as_ref(),
+                pressure: pressure.as_deref(),
+            };
+            crate::picture::colouring(scene.output.picture_field, &data.mesh, &fields)
+        })
+        .transpose()?;
+    let model = format!("{analysis:?}").to_lowercase();
+    let title = format!("{}, {model} analysis{}", data.source, outcome.title_suffix(load_factor));
+    let picture = Picture { name: "picture", title, colouring };
     let fields = scene.output.vtu.then_some(crate::vtk::ResultFields {
         stresses: &stresses,
         reactions: &reactions,
@@ -861,12 +880,16 @@ fn run_analysis(
     Ok((serde_json::to_value(&summary)?, outcome))
 }
 
-/// The picture of the deformed surface: its file's base name and its title.
+/// The picture of the deformed surface: its files' base name, its title and what it is
+/// coloured by.
 pub struct Picture {
     /// File name without extension.
     pub name: &'static str,
     /// The title drawn above it.
     pub title: String,
+    /// The value per vertex the surface is coloured by; `None`: the displacement's
+    /// magnitude.
+    pub colouring: Option<crate::picture::Colouring>,
 }
 
 /// Writes the result files the scene's `[output]` asks for into `dir` (names marked as
@@ -926,12 +949,17 @@ pub fn write_results(
         files.push("mesh.ele".into());
     }
     if out.picture {
+        let colouring = picture.colouring.clone().unwrap_or_else(|| crate::picture::Colouring::displacement(magnitude));
         let f = name(picture.name, "svg");
         let view =
-            tetfem_io::SvgView { title: picture.title.clone(), quantity: "|u| [m]".into(), ..Default::default() };
+            tetfem_io::SvgView { title: picture.title.clone(), quantity: colouring.quantity(), ..Default::default() };
         tetfem_io::write_atomic(dir.join(&f), |w| {
-            tetfem_io::write_svg_surface(w, &positions, &faces, magnitude, &view)
+            tetfem_io::write_svg_surface(w, &positions, &faces, &colouring.values, &view)
         })?;
+        files.push(f);
+        let f = name(picture.name, "png");
+        let (rest, title) = (mesh.vertices(), &picture.title);
+        crate::picture::write_png(&dir.join(&f), &positions, rest, &faces, &colouring, title, out.picture_views)?;
         files.push(f);
     }
     Ok(files)

@@ -554,9 +554,19 @@ pub struct OutputSpec {
     /// `deformed.node` and `mesh.ele` (TetGen).
     #[serde(default)]
     pub tetgen: bool,
-    /// `picture.svg`: the deformed surface coloured by displacement.
+    /// `picture.svg` and `picture.png`: the deformed surface, coloured by
+    /// `picture_field`, over the rest shape's outline.
     #[serde(default = "yes")]
     pub picture: bool,
+    /// What the picture colours the surface by: `displacement` (its magnitude, the
+    /// default), `von_mises` (of the recovered nodal stresses), `pressure` (of a mixed
+    /// formulation) or `error_indicator` (the recovered stresses' Zienkiewicz–Zhu
+    /// indicator); the per-element ones averaged at the vertices, weighted by volume.
+    #[serde(default, deserialize_with = "one_choice")]
+    pub picture_field: PictureField,
+    /// Views in `picture.png`: 1 (oblique, the default) or 3 (oblique, front and top).
+    #[serde(default = "one_u8")]
+    pub picture_views: u8,
     /// A node selection whose mean displacement the summary reports (`probe`), the
     /// quantity `tetfem study` follows first.
     pub probe: Option<String>,
@@ -583,10 +593,43 @@ impl Default for OutputSpec {
             course_stl: false,
             tetgen: false,
             picture: true,
+            picture_field: PictureField::default(),
+            picture_views: 1,
             probe: None,
             recovered_stress: true,
         }
     }
+}
+
+/// The `picture_field` key of a scene's `[output]` table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PictureField {
+    /// The displacement's magnitude at the vertices, in metres.
+    #[default]
+    Displacement,
+    /// The von Mises stress of the recovered nodal stresses, in pascals.
+    VonMises,
+    /// The mixed formulation's pressure (positive in compression), in pascals.
+    Pressure,
+    /// The Zienkiewicz–Zhu error indicator of the elements, in √J.
+    ErrorIndicator,
+}
+
+impl PictureField {
+    /// The key's value as a scene spells it.
+    pub fn key(self) -> &'static str {
+        match self {
+            PictureField::Displacement => "displacement",
+            PictureField::VonMises => "von_mises",
+            PictureField::Pressure => "pressure",
+            PictureField::ErrorIndicator => "error_indicator",
+        }
+    }
+}
+
+impl Choices for PictureField {
+    const CHOICES: &'static str = "\"displacement\", \"von_mises\", \"pressure\" or \"error_indicator\"";
 }
 
 impl Scene {

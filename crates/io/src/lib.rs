@@ -6,6 +6,7 @@ mod error;
 mod gmsh;
 mod medit;
 mod output_set;
+mod raster;
 mod stl;
 mod svg;
 mod tagged;
@@ -19,6 +20,9 @@ pub use error::IoError;
 pub use gmsh::{parse_gmsh, read_gmsh, write_gmsh41};
 pub use medit::{parse_medit, read_medit, write_medit};
 pub use output_set::{OutputSet, LOCK_FILE};
+pub use raster::{
+    draw_surface, viridis, Align, ColourBar, Label, Picture, PictureLayout, RasterError, RgbImage, Surface, View,
+};
 pub use stl::{parse_stl, read_stl, write_course_stl, write_stl_ascii, write_stl_binary, StlMesh};
 pub use svg::{write_svg_surface, SvgView};
 pub use tagged::{TaggedMesh, TenNodeTets};

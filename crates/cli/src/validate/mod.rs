@@ -197,7 +197,46 @@ pub fn problems(scene: &Scene) -> Vec<Invalid> {
     if let Some(probe) = &o.probe {
         defined(&path(&["output", "probe"]), probe, &mut out);
     }
+    picture(scene, &mut out);
     out
+}
+
+/// `[output] picture_field` needs what it shows to be computed; `picture_views` is 1 or 3.
+fn picture(scene: &Scene, out: &mut Vec<Invalid>) {
+    use crate::scene::{FormulationKind, PictureField};
+    let o = &scene.output;
+    if !matches!(o.picture_views, 1 | 3) {
+        out.push(Invalid::new(
+            &path(&["output", "picture_views"]),
+            o.picture_views.to_string(),
+            "must be 1 (an oblique view) or 3 (oblique, front and top)",
+        ));
+    }
+    let field = o.picture_field;
+    let p = path(&["output", "picture_field"]);
+    let value = quoted(field.key());
+    if field != PictureField::Displacement && scene.dynamics.is_some() {
+        out.push(Invalid::new(
+            &p,
+            value,
+            "must be \"displacement\" for a motion ([dynamics]): its pictures show the displacement of the final state",
+        ));
+    } else if matches!(field, PictureField::VonMises | PictureField::ErrorIndicator) && !o.recovered_stress {
+        out.push(Invalid::new(
+            &p,
+            value,
+            "needs the recovered stresses: set [output] recovered_stress = true (the default), or picture the \
+             \"displacement\"",
+        ));
+    } else if field == PictureField::Pressure && scene.analysis.formulation == FormulationKind::Displacement {
+        out.push(Invalid::new(
+            &p,
+            value,
+            "needs a pressure of the elements' own: [analysis] formulation = \"mixed\", \"linear_pressure\" or \
+             \"continuous_pressure\" (displacement elements have no pressure unknown; their mean stress is in \
+             result.vtu)",
+        ));
+    }
 }
 
 fn mesh(scene: &Scene, out: &mut Vec<Invalid>) {
@@ -772,6 +811,29 @@ mod tests {
         assert!(lines[4].starts_with("  line 15: [analysis] rtol = 0: must lie strictly between 0 and 1"), "{message}");
         // Without the text (a scene built by `tetfem beam`), no line.
         assert_eq!(located(&found[3..], "beam", None), format!("beam: {}", found[3]));
+    }
+
+    /// A picture field that the run does not compute is refused at its key, with what
+    /// would compute it; one that it does is accepted.
+    #[test]
+    fn picture_fields_need_what_they_show() {
+        let refused = |extra: &str| -> Vec<String> {
+            problems(&scene(&format!("{BASE}{extra}"))).iter().map(|p| format!("{}: {}", p.key(), p.allowed)).collect()
+        };
+        let pressure = refused("[output]\npicture_field = \"pressure\"\n");
+        assert!(
+            pressure.len() == 1 && pressure[0].starts_with("[output] picture_field: needs a pressure"),
+            "{pressure:?}"
+        );
+        assert!(refused("[analysis]\nformulation = \"mixed\"\n[output]\npicture_field = \"pressure\"\n").is_empty());
+        let stress = refused("[output]\npicture_field = \"von_mises\"\nrecovered_stress = false\n");
+        assert!(stress.len() == 1 && stress[0].contains("recovered_stress = true"), "{stress:?}");
+        assert!(refused("[output]\npicture_field = \"error_indicator\"\npicture_views = 3\n").is_empty());
+        let views = refused("[output]\npicture_views = 2\n");
+        assert!(views.len() == 1 && views[0].starts_with("[output] picture_views: must be 1"), "{views:?}");
+        let text = format!("{BASE}[output]\npicture_field = \"wrong\"\n");
+        let e = toml::from_str::<Scene>(&text).unwrap_err().to_string();
+        assert!(e.contains("wrong") && e.contains("von_mises") && e.contains("error_indicator"), "{e}");
     }
 
     #[test]
