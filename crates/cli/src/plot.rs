@@ -205,7 +205,9 @@ impl Chart for LoadPath<'_> {
             .draw_series(self.points.iter().filter(|p| p.0.is_finite() && p.1.is_finite()).map(marker))
             .map_err(err)?;
         let legend = [("stable", blue), ("unstable (negative eigenvalue)", red)];
-        for (i, (name, color)) in legend.iter().enumerate() {
+        // Load steps without stability counts have no unstable points to explain.
+        let shown = if self.points.iter().any(|p| p.2) { 2 } else { 1 };
+        for (i, (name, color)) in legend.iter().take(shown).enumerate() {
             // Top right, under the title: the path starts at the origin, bottom left or
             // right, and rises.
             let y = px(55.0 + 20.0 * i as f64) as i32;

@@ -13,8 +13,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 use tetfem_assembly::Assembler;
 use tetfem_solve::{
-    solve_arc_length_using, solve_linear_using, solve_newton_using, unrestrained_parts, FollowerLoad, PathPoint,
-    StaticOptions, StaticSolution, Status,
+    solve_arc_length_using, solve_linear_using, unrestrained_parts, FollowerLoad, PathPoint, StaticOptions,
+    StaticSolution, Status,
 };
 
 /// Arguments of `tetfem run`.
@@ -562,7 +562,22 @@ pub fn solve(
             let _t = progress.stage("Newton iterations");
             let follower: Option<&dyn FollowerLoad> =
                 if setup.pressures.is_empty() { None } else { Some(&setup.pressures) };
-            solve_newton_using(asm, &setup.dofs, f_dead, follower, &options, solver.as_mut())
+            let (rest, probe) = (asm.rest_positions(), model.probe.as_ref().map(|(_, nodes)| nodes.as_slice()));
+            let mut observe = |point: &PathPoint, x: &[f64]| path.push(path_row(point, x, rest, probe));
+            let solution = tetfem_solve::solve_newton_observed_using(
+                asm,
+                &setup.dofs,
+                f_dead,
+                follower,
+                &options,
+                solver.as_mut(),
+                &mut observe,
+            );
+            // A path needs two load steps at least (the rest state is the first row).
+            if path.len() < 3 {
+                path.clear();
+            }
+            solution
         }
     }
     .map_err(crate::memory::explain)
@@ -598,14 +613,16 @@ fn path_row(point: &PathPoint, x: &[f64], rest: &[f64], probe: Option<&[usize]>)
     }
 }
 
-/// Writes an arc-length path as `path.csv` and its curve as `path.svg` and `path.png`
-/// (named as `outcome` says); returns the file names.
+/// Writes a load path (an arc-length path, or the load steps under `control = "load"`) as
+/// `path.csv` and its curve as `path.svg` and `path.png` (named as `outcome` says);
+/// returns the file names.
 fn write_path(
     dir: &Path,
     source: &str,
     path: &[PathRow],
     probe: Option<&str>,
     outcome: Outcome,
+    control: crate::scene::ControlKind,
 ) -> Result<Vec<String>> {
     let csv = outcome.file_name("path", "csv");
     tetfem_io::write_atomic(dir.join(&csv), |w| {
@@ -639,8 +656,12 @@ fn write_path(
     let samples: Vec<crate::plot::PathSample> =
         path.iter().zip(&xs).map(|(r, &x)| (x, r.load_factor, r.negative_eigenvalues.is_some_and(|n| n > 0))).collect();
     let (svg, png) = (outcome.file_name("path", "svg"), outcome.file_name("path", "png"));
+    let how = match control {
+        crate::scene::ControlKind::ArcLength => "arc-length",
+        crate::scene::ControlKind::Load => "load steps",
+    };
     let title =
-        format!("{source}: load path, arc-length{}", outcome.title_suffix(path.last().map_or(0.0, |r| r.load_factor)));
+        format!("{source}: load path, {how}{}", outcome.title_suffix(path.last().map_or(0.0, |r| r.load_factor)));
     crate::plot::load_path(&dir.join(&svg), &dir.join(&png), &title, &label, &samples)?;
     Ok(vec![csv, svg, png])
 }
@@ -734,7 +755,8 @@ fn run_analysis(
     let mut files =
         write_results(scene, data, &solution.positions, &u, &magnitude, fields, setup, dir, outcome, &picture)?;
     if !path.is_empty() {
-        files.extend(write_path(dir, &data.source, &path, probe.map(|(name, _)| name.as_str()), outcome)?);
+        let probe = probe.map(|(name, _)| name.as_str());
+        files.extend(write_path(dir, &data.source, &path, probe, outcome, scene.analysis.control)?);
     }
     let changes = stability_changes(&solution.steps);
     for c in &changes {
@@ -860,7 +882,8 @@ fn run_analysis(
         cg_iterations: solution.linear.iterations,
         cg_max_relative_residual: solution.linear.max_relative_residual.unwrap_or(0.0),
         newton_log: crate::report::log_entries(&solution.iterations),
-        arc_length_path: (!path.is_empty()).then_some(path.as_slice()),
+        arc_length_path: (scene.analysis.control == crate::scene::ControlKind::ArcLength && !path.is_empty())
+            .then_some(path.as_slice()),
         stability_changes: changes,
         files,
     };

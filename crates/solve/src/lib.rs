@@ -23,13 +23,13 @@ pub use dynamics::{FactorReuse, Integrator, Loads, Mass, MotionState, StableStep
 pub use iterative::{CgOptions, CgReport, Pcg, Preconditioner};
 pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, SymmetricSolver};
 pub use lu::LuSolver;
-pub use newton::{newton, NewtonOptions, Predictor};
+pub use newton::{newton, newton_observed, NewtonOptions, Predictor};
 pub use outcome::{Failure, IterationLog, LinearSolveStats, Note, StaticSolution, Status, StepRecord, Timings};
 pub use problem::{FollowerLoad, Problem, StaticProblem};
 pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};
 pub use statics::{
-    linear_solve, solve_arc_length_using, solve_linear, solve_linear_using, solve_newton, solve_newton_using,
-    solve_newton_with, StaticOptions,
+    linear_solve, solve_arc_length_using, solve_linear, solve_linear_using, solve_newton, solve_newton_observed_using,
+    solve_newton_using, solve_newton_with, StaticOptions,
 };
 
 use tetfem_assembly::AssemblyError;

@@ -6,7 +6,7 @@ use crate::driver::{dot, norm, Driver};
 use crate::linear::SymmetricSolver;
 use crate::outcome::{Failure, IterationLog, Note, StaticSolution, Status, StepRecord};
 use crate::problem::Problem;
-use crate::SolveError;
+use crate::{PathPoint, SolveError};
 use tetfem_assembly::AssemblyError;
 
 /// Settings of Newton's method.
@@ -110,7 +110,22 @@ pub fn newton(
     solver: &mut dyn SymmetricSolver,
     options: &NewtonOptions,
 ) -> Result<StaticSolution, SolveError> {
-    let result = load_steps(problem, solver, options);
+    newton_observed(problem, solver, options, &mut |_, _| {})
+}
+
+/// [`newton`], calling `observe` with the rest state (step 0, load factor 0) and then
+/// with every converged load step and its positions (all DOFs), in order: the
+/// load–displacement path under load control. Failed attempts are not observed.
+///
+/// # Errors
+/// As [`newton`].
+pub fn newton_observed(
+    problem: &mut dyn Problem,
+    solver: &mut dyn SymmetricSolver,
+    options: &NewtonOptions,
+    observe: &mut dyn FnMut(&PathPoint, &[f64]),
+) -> Result<StaticSolution, SolveError> {
+    let result = load_steps(problem, solver, options, observe);
     // Later solves with this solver (a linear one, a prediction) get its own tolerance.
     solver.set_forcing(None);
     result
@@ -121,6 +136,7 @@ fn load_steps(
     problem: &mut dyn Problem,
     solver: &mut dyn SymmetricSolver,
     options: &NewtonOptions,
+    observe: &mut dyn FnMut(&PathPoint, &[f64]),
 ) -> Result<StaticSolution, SolveError> {
     let steps = options.load_steps.max(1);
     let mut p = Driver::new(problem, solver)?;
@@ -154,6 +170,8 @@ fn load_steps(
     let mut increment = first;
     let mut converged_steps = 0;
     let mut negative_before = Some(0);
+    // Unloaded, a held body is stable (the count at rest that `negative_before` assumes).
+    observe(&PathPoint { step: 0, load_factor: 0.0, negative_eigenvalues: options.stability.then_some(0) }, &rest);
     while t_done < 1.0 {
         // The last step lands exactly on 1, and a remainder below the smallest increment
         // is merged into the step before it.
@@ -203,6 +221,7 @@ fn load_steps(
                 });
                 previous = Some((t - t_done, x.iter().zip(&x_done).map(|(a, b)| a - b).collect()));
                 converged_steps += 1;
+                observe(&PathPoint { step: converged_steps, load_factor: t, negative_eigenvalues }, &x);
                 let taken = t - t_done;
                 t_done = t;
                 x_done = x;

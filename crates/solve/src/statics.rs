@@ -6,7 +6,7 @@ use crate::cholesky::Ordering;
 use crate::driver::{norm, Driver};
 use crate::iterative::CgOptions;
 use crate::linear::{LinearSolver, SymmetricSolver};
-use crate::newton::{newton, NewtonOptions, Predictor};
+use crate::newton::{NewtonOptions, Predictor};
 use crate::outcome::{Failure, IterationLog, Note, StaticSolution, Status};
 use crate::problem::{FollowerLoad, Problem, StaticProblem};
 use crate::SolveError;
@@ -193,7 +193,7 @@ pub fn linear_solve(
 /// - Converged when ‖r‖ ≤ max(rtol·max(‖f_ext‖, ‖r₀‖), floor), with a roundoff floor
 ///   relative to K·L: the same scene converges the same way in any units.
 ///
-/// See [`newton`] for the safeguards. A run that stops early returns `Ok` with [`Status::NotConverged`] and its last iterate.
+/// See [`newton`](crate::newton) for the safeguards. A run that stops early returns `Ok` with [`Status::NotConverged`] and its last iterate.
 ///
 /// # Errors
 /// [`SolveError::NotPositiveDefinite`] if K is singular at the rest state (the body can
@@ -208,7 +208,7 @@ pub fn solve_newton(
 }
 
 /// [`solve_newton`] with an additional follower load (see [`StaticProblem`] for its
-/// tangent and [`newton`] for its line search). A load without a Jacobian leaves the
+/// tangent and [`newton`](crate::newton) for its line search). A load without a Jacobian leaves the
 /// tangent elastic: Newton then converges linearly, at a rate set by the load's stiffness
 /// relative to the body's, and may stall where that ratio nears 1.
 ///
@@ -238,11 +238,28 @@ pub fn solve_newton_using(
     options: &StaticOptions,
     solver: &mut dyn SymmetricSolver,
 ) -> Result<StaticSolution, SolveError> {
+    solve_newton_observed_using(asm, dofs, f_ext, follower, options, solver, &mut |_, _| {})
+}
+
+/// [`solve_newton_using`], calling `observe` with the rest state and every converged load
+/// step (see [`newton_observed`](crate::newton_observed)).
+///
+/// # Errors
+/// As [`solve_newton`], and the solver's own.
+pub fn solve_newton_observed_using(
+    asm: &Assembler,
+    dofs: &DofMap,
+    f_ext: &[f64],
+    follower: Option<&dyn FollowerLoad>,
+    options: &StaticOptions,
+    solver: &mut dyn SymmetricSolver,
+    observe: &mut dyn FnMut(&crate::PathPoint, &[f64]),
+) -> Result<StaticSolution, SolveError> {
     let mut problem = StaticProblem::new(asm, dofs, f_ext)?;
     if let Some(load) = follower {
         problem = problem.with_follower(load);
     }
-    newton(&mut problem, solver, &options.newton())
+    crate::newton_observed(&mut problem, solver, &options.newton(), observe)
 }
 
 /// Arc-length continuation ([`arc_length`](crate::arc_length)) of static elasticity: the

@@ -106,6 +106,30 @@ fn neohookean_uniaxial_stretch_matches_analytical() {
     assert!(n >= 3 && last[n - 1] < 1e-9 && last[n - 1] < last[n - 2] * last[n - 2] * 1e3, "{last:?}");
 }
 
+/// The observed load path: the rest state, then each converged step with its load factor
+/// and positions, the last being the solution's.
+#[test]
+fn load_steps_are_observed_in_order() {
+    let mesh = box_mesh([6, 3, 3], 0.1, BoxSplit::Conforming).unwrap();
+    let asm = Assembler::new(&mesh, Arc::new(NeoHookean::new(lame())));
+    let dofs = stretched_bar(&mesh, 1.5);
+    let f = vec![0.0; asm.num_dofs()];
+    let options = StaticOptions { load_steps: 4, ..Default::default() };
+    let mut seen: Vec<(usize, f64, Vec<f64>)> = Vec::new();
+    let mut observe = |p: &tetfem_solve::PathPoint, x: &[f64]| seen.push((p.step, p.load_factor, x.to_vec()));
+    let mut solver = options.solver.build();
+    let sol = tetfem_solve::solve_newton_observed_using(&asm, &dofs, &f, None, &options, solver.as_mut(), &mut observe)
+        .unwrap();
+    assert!(sol.status.is_converged());
+    let steps: Vec<(usize, f64)> = seen.iter().map(|s| (s.0, s.1)).collect();
+    assert_eq!(steps, [(0, 0.0), (1, 0.25), (2, 0.5), (3, 0.75), (4, 1.0)]);
+    assert_eq!(seen[0].2, asm.rest_positions());
+    assert_eq!(seen[4].2, sol.positions);
+    // The stretch grows with the load: the bar's far end moves further at every step.
+    let far_end = |x: &[f64]| (0..x.len() / 3).map(|v| x[3 * v]).fold(f64::NEG_INFINITY, f64::max);
+    assert!(seen.windows(2).all(|w| far_end(&w[1].2) > far_end(&w[0].2)));
+}
+
 /// Newton on a linear material is one linear solve: without a predictor it takes one
 /// iteration; the tangent predictor is that solve, so Newton starts converged.
 #[test]
