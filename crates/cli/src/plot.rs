@@ -12,8 +12,13 @@ use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
 
-/// One curve: its label and its `(wall time [s], relative error)` points.
+mod study_chart;
+
+/// One curve: its label and its `(x, y)` points.
 pub type Series = (String, Vec<(f64, f64)>);
+
+/// One knob of a study: its label and its `(wall time [s], relative error, level)` points.
+pub type LevelSeries = (String, Vec<(f64, f64, usize)>);
 
 /// Size of the SVG in its own units; the PNG is drawn at `PNG_SCALE` times this in pixels.
 const SIZE: (u32, u32) = (800, 520);
@@ -70,8 +75,8 @@ fn write_chart(svg: &Path, png: &Path, chart: &impl Chart) -> Result<()> {
     Ok(())
 }
 
-/// Writes the plot of `series` as SVG to `svg` and as PNG to `png` (each atomically).
-pub fn error_vs_time(svg: &Path, png: &Path, series: &[Series]) -> Result<()> {
+/// Writes the study's plot of `series` as SVG to `svg` and as PNG to `png` (each atomically).
+pub fn error_vs_time(svg: &Path, png: &Path, series: &[LevelSeries]) -> Result<()> {
     write_chart(svg, png, &ErrorVsTime(series))
 }
 
@@ -166,14 +171,14 @@ where
     Ok(chart)
 }
 
-struct ErrorVsTime<'a>(&'a [Series]);
+struct ErrorVsTime<'a>(&'a [LevelSeries]);
 
 impl Chart for ErrorVsTime<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, k: f64) -> Result<()>
     where
         DB::ErrorType: 'static,
     {
-        draw(root, self.0, k)
+        study_chart::draw(root, self.0, k)
     }
 }
 
@@ -220,63 +225,6 @@ impl Chart for LoadPath<'_> {
     }
 }
 
-/// Draws the chart on any backend; `k` scales fonts, margins and strokes.
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, series: &[Series], k: f64) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    let px = |v: f64| (v * k).round() as u32;
-    let font = |v: f64| ("sans-serif", v * k);
-    let points: Vec<(f64, f64)> =
-        series.iter().flat_map(|s| s.1.iter().copied()).filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
-    root.fill(&WHITE).map_err(|e| anyhow!("plot: {e}"))?;
-    if points.is_empty() {
-        root.titled("no error estimates yet: run at least 3 levels", font(20.0)).map_err(|e| anyhow!("plot: {e}"))?;
-        return Ok(());
-    }
-    let (tmin, tmax) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (emin, emax) = points.iter().fold((f64::INFINITY, 0.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
-    let mut chart = ChartBuilder::on(root)
-        .caption("tetfem study: estimated error against wall time", font(22.0))
-        .margin(px(15.0))
-        .x_label_area_size(px(45.0))
-        .y_label_area_size(px(70.0))
-        .build_cartesian_2d((tmin / 2.0..tmax * 2.0).log_scale(), (emin / 2.0..emax * 2.0).log_scale())
-        .map_err(|e| anyhow!("plot: {e}"))?;
-    chart
-        .configure_mesh()
-        .label_style(font(12.0))
-        .axis_desc_style(font(14.0))
-        .x_desc("wall time of the run [s]")
-        .y_desc("relative error of the quantity of interest")
-        .x_label_formatter(&|v| tick(*v))
-        .y_label_formatter(&|v| tick(*v))
-        .draw()
-        .map_err(|e| anyhow!("plot: {e}"))?;
-    for (i, (name, pts)) in series.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
-        let pts: Vec<(f64, f64)> = pts.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
-        let stroke = px(2.0);
-        let legend_len = px(20.0) as i32;
-        chart
-            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(stroke)))
-            .map_err(|e| anyhow!("plot: {e}"))?
-            .label(name.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + legend_len, y)], color.stroke_width(stroke)));
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, px(4.0), color.filled())))
-            .map_err(|e| anyhow!("plot: {e}"))?;
-    }
-    chart
-        .configure_series_labels()
-        .label_font(font(13.0))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| anyhow!("plot: {e}"))?;
-    Ok(())
-}
-
 /// A log-axis tick label: plain decimals from 0.001 to 10⁴ (0.01, 0.5, 20), else `1e-5`.
 fn tick(v: f64) -> String {
     if (1e-3..1e4).contains(&v.abs()) {
@@ -290,6 +238,13 @@ fn tick(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn decades_hold_the_values_with_room() {
+        assert_eq!(study_chart::decades(0.04, 55.0), (-2.0, 2.0));
+        assert_eq!(study_chart::decades(0.1, 0.1), (-2.0, 0.0));
+        assert_eq!(study_chart::decades(0.3, 0.5), (-1.0, 0.0));
+    }
 
     #[test]
     fn tick_labels() {
@@ -309,12 +264,32 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let (svg, png_path) = (dir.join("p.svg"), dir.join("p.png"));
         let series = vec![
-            ("linear".to_string(), vec![(0.04, 3.7e-2), (0.55, 6.2e-4)]),
-            ("nonlinear".to_string(), vec![(0.22, 2.7e-2), (3.1, 9.0e-3), (55.0, 1.8e-3)]),
+            ("linear".to_string(), vec![(0.04, 3.7e-2, 0), (0.55, 6.2e-4, 1)]),
+            ("nonlinear".to_string(), vec![(0.22, 2.7e-2, 0), (3.1, 9.0e-3, 1), (55.0, 1.8e-5, 2)]),
         ];
         error_vs_time(&svg, &png_path, &series).unwrap();
         let text = std::fs::read_to_string(&svg).unwrap();
         assert!(text.contains("nonlinear") && text.contains("wall time"));
+        let texts = |attribute: &str| -> Vec<String> {
+            text.split("<text")
+                .skip(1)
+                .filter(|t| t.contains(attribute))
+                .map(|t| {
+                    let inner = &t[t.find('>').unwrap() + 1..t.find("</text>").unwrap()];
+                    inner.trim().to_string()
+                })
+                .collect()
+        };
+        // The y axis (its labels right-aligned): every decade from 1e-5 to 0.1 (the
+        // points and both targets), each once, and nothing else.
+        let mut y = texts("text-anchor=\"end\"");
+        y.sort();
+        assert_eq!(y, ["0.001", "0.01", "0.1", "1e-4", "1e-5"]);
+        // The x axis: the decades of time from 0.01 s to 100 s; the targets; the levels.
+        let all = texts("");
+        for label in ["0.01", "0.1", "1", "10", "100", "1 %", "0.1 %", "2"] {
+            assert!(all.iter().any(|t| t == label), "{label} in {all:?}");
+        }
         let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png_path).unwrap()));
         let mut reader = decoder.read_info().unwrap();
         let mut buf = vec![0; reader.output_buffer_size()];

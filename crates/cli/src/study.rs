@@ -654,8 +654,8 @@ fn estimate_errors(rows: &mut [Row]) -> Vec<Estimate> {
 
 /// The plot's curves: Richardson errors where the knob has them, else (labelled so) the
 /// difference to the finest level, which is only a lower bound.
-fn rows_for_plot(rows: &[Row]) -> Vec<(String, Vec<(f64, f64)>)> {
-    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+fn rows_for_plot(rows: &[Row]) -> Vec<crate::plot::LevelSeries> {
+    let mut series: Vec<crate::plot::LevelSeries> = Vec::new();
     for r in rows {
         let richardson = rows.iter().any(|o| o.knob == r.knob && o.error_richardson.is_some());
         let (err, label) = if richardson {
@@ -668,8 +668,8 @@ fn rows_for_plot(rows: &[Row]) -> Vec<(String, Vec<(f64, f64)>)> {
             continue;
         }
         match series.iter_mut().find(|s| s.0 == label) {
-            Some(s) => s.1.push((r.time_total_s, err)),
-            None => series.push((label, vec![(r.time_total_s, err)])),
+            Some(s) => s.1.push((r.time_total_s, err, r.level)),
+            None => series.push((label, vec![(r.time_total_s, err, r.level)])),
         }
     }
     series
