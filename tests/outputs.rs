@@ -98,10 +98,12 @@ fn hidden(dir: &Path) -> Vec<String> {
 }
 
 /// What a complete run of [`scene`] leaves in `res/`.
-const RESULT_SET: [&str; 7] = [
+const RESULT_SET: [&str; 9] = [
+    "linear/picture.png",
     "linear/picture.svg",
     "linear/result.vtu",
     "linear/surface.stl",
+    "nonlinear/picture.png",
     "nonlinear/picture.svg",
     "nonlinear/result.vtu",
     "nonlinear/surface.stl",

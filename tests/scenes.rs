@@ -82,7 +82,7 @@ fn uniform_traction_gives_uniaxial_solution() {
 
 /// A scene from data/scenes edited by `edit` (its mesh paths made absolute), run in a
 /// fresh directory; returns the results' directory and the summary.
-fn run_edited(scene: &str, tag: &str, edit: impl Fn(String) -> String) -> (PathBuf, serde_json::Value) {
+pub(crate) fn run_edited(scene: &str, tag: &str, edit: impl Fn(String) -> String) -> (PathBuf, serde_json::Value) {
     let text = std::fs::read_to_string(repo().join("data/scenes").join(scene)).unwrap();
     let meshes = repo().join("data/meshes");
     let text = edit(text.replace("file = \"../meshes/", &format!("file = \"{}/", meshes.display())));
