@@ -97,12 +97,28 @@ fn hidden(dir: &Path) -> Vec<String> {
     out
 }
 
-/// What a complete run of [`scene`] leaves in `res/`.
+/// What a complete run of [`scene`] in one load step leaves in `res/`.
 const RESULT_SET: [&str; 9] = [
     "linear/picture.png",
     "linear/picture.svg",
     "linear/result.vtu",
     "linear/surface.stl",
+    "nonlinear/picture.png",
+    "nonlinear/picture.svg",
+    "nonlinear/result.vtu",
+    "nonlinear/surface.stl",
+    "summary.json",
+];
+
+/// What a complete run of [`scene`] in two load steps or more leaves: the load path too.
+const RESULT_SET_STEPPED: [&str; 12] = [
+    "linear/picture.png",
+    "linear/picture.svg",
+    "linear/result.vtu",
+    "linear/surface.stl",
+    "nonlinear/path.csv",
+    "nonlinear/path.png",
+    "nonlinear/path.svg",
     "nonlinear/picture.png",
     "nonlinear/picture.svg",
     "nonlinear/result.vtu",
@@ -257,13 +273,13 @@ fn a_run_killed_mid_way_leaves_the_old_set_whole() {
         assert!(hidden(&res).iter().any(|h| h.starts_with(".tetfem-staging-")), "{:?}", hidden(&res));
     } else {
         // It finished first after all: then the new set, whole.
-        assert_eq!(names(&left), RESULT_SET);
+        assert_eq!(names(&left), RESULT_SET_STEPPED);
         assert_eq!(load_steps_of(&res), 40);
     }
 
     let out = run(&dir, &scene(&dir, "next.toml", 2, -0.6));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(names(&snapshot(&res)), RESULT_SET);
+    assert_eq!(names(&snapshot(&res)), RESULT_SET_STEPPED);
     assert_eq!(load_steps_of(&res), 2);
     assert_eq!(hidden(&res), Vec::<String>::new(), "the killed run's staging folder is gone");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -298,7 +314,7 @@ fn a_second_run_into_a_held_folder_fails_naming_the_holder() {
     signal(&first, libc::SIGCONT);
     let out = first.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(names(&snapshot(&res)), RESULT_SET);
+    assert_eq!(names(&snapshot(&res)), RESULT_SET_STEPPED);
     assert_eq!(load_steps_of(&res), 40);
     assert_eq!(hidden(&res), Vec::<String>::new());
     std::fs::remove_dir_all(&dir).unwrap();
@@ -324,9 +340,10 @@ fn with_file_size_limit(dir: &Path, args: &[&str], limit: u64) -> Output {
     command.output().expect("tetfem runs")
 }
 
-/// A disk that fills up while results are written (here: the summary, 70 kB with the
-/// Newton log of 40 load steps, after every other file fit; once that left `linear/` and
-/// `nonlinear/` new beside the old summary) leaves the previous set whole and nothing else.
+/// A disk that fills up while results are written (here: the load path's plot, about
+/// 470 kB for 40 load steps, written after both analyses' pictures and surfaces fit; once
+/// a failure that late left `linear/` and `nonlinear/` new beside the old summary) leaves
+/// the previous set whole and nothing else.
 #[test]
 fn a_full_disk_leaves_the_previous_results_whole() {
     let dir = out_dir("full");
@@ -334,13 +351,13 @@ fn a_full_disk_leaves_the_previous_results_whole() {
     let out = run(&dir, &write_scene(&dir, "old.toml", [8, 3, 3], 1, -0.5, false));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let old = snapshot(&res);
-    assert_eq!(old.len(), 5, "{:?}", names(&old));
-    assert!(old.iter().all(|(_, bytes)| bytes.len() < 30_000), "the old set fits under the limit");
+    assert_eq!(old.len(), 7, "{:?}", names(&old));
+    assert!(old.iter().all(|(_, bytes)| bytes.len() < 200_000), "the old set fits under the limit");
     let new = write_scene(&dir, "new.toml", [8, 3, 3], 40, -0.6, false);
-    let out = with_file_size_limit(&dir, &["run", "--quiet", new.to_str().unwrap()], 30_000);
+    let out = with_file_size_limit(&dir, &["run", "--quiet", new.to_str().unwrap()], 200_000);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("summary.json") && err.contains("File too large"), "{err}");
+    assert!(err.contains("path.png") && err.contains("File too large"), "{err}");
     assert!(snapshot(&res) == old, "the failed run changed the results");
     assert_eq!(hidden(&res), Vec::<String>::new());
     std::fs::remove_dir_all(&dir).unwrap();
