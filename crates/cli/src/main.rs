@@ -8,6 +8,7 @@ mod dynamics;
 mod memory;
 mod meshfile;
 mod model;
+mod path;
 mod picture;
 mod plot;
 mod report;

@@ -133,9 +133,6 @@ pub fn write_png(
             let h = match label.align {
                 Align::Left => HPos::Left,
                 Align::Centre => HPos::Center,
-                // `Align` may grow; anything else starts at the anchor.
-                #[allow(unreachable_patterns)]
-                _ => HPos::Left,
             };
             let style = ("sans-serif", label.size).into_text_style(&root).pos(Pos::new(h, VPos::Center));
             root.draw_text(&label.text, &style, (label.x.round() as i32, label.y.round() as i32)).map_err(err)?;

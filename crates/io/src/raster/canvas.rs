@@ -33,8 +33,8 @@ impl Canvas {
     }
 
     /// Fills the rest shape's silhouette with `fill` and draws its outline (feature and
-    /// silhouette edges, where the shape itself does not hide them) in `edge`. Draws over
-    /// nothing of the depth buffer: the deformed shape covers it wherever they overlap.
+    /// silhouette edges, where the shape itself does not hide them) in `edge`. It leaves
+    /// the depth buffer empty, so the deformed shape covers it wherever the two overlap.
     pub(super) fn draw_rest(
         &mut self,
         camera: &Camera,
