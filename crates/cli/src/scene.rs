@@ -610,7 +610,7 @@ pub enum PictureField {
     Displacement,
     /// The von Mises stress of the recovered nodal stresses, in pascals.
     VonMises,
-    /// The mixed formulation's pressure (positive in compression), in pascals.
+    /// The mixed formulation's pressure (positive in tension, as summary.json gives it), in pascals.
     Pressure,
     /// The Zienkiewicz–Zhu error indicator of the elements, in √J.
     ErrorIndicator,
