@@ -4,13 +4,13 @@
 //! code's summary.
 
 use crate::console::errln;
-use crate::model::Selections;
 use crate::report::{argmax, magnitudes, peak_memory_bytes, Progress};
 use crate::run::Picture;
 use crate::scene::{
     AnalysisModel, AnalysisSpec, BoxRegionSpec, BoxSpec, Component, FixSpec, LengthUnit, LoadSpec, MaterialModel,
     MaterialSpec, MeshSpec, OneOrMany, OutputSpec, Scene, SelectionSpec, SolverKind, SplitSpec,
 };
+use crate::selection::Selections;
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use serde::Serialize;

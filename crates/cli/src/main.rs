@@ -14,6 +14,7 @@ mod run;
 mod scene;
 #[cfg(test)]
 mod scene_fuzz;
+mod selection;
 mod study;
 mod validate;
 mod vtk;

@@ -1,9 +1,10 @@
 //! `tetfem run` and `tetfem check`: a scene file in, results and a report out.
 
 use crate::console::errln;
-use crate::model::{assembler_for, build_mesh, build_setup, MeshData, Selections, Setup};
+use crate::model::{assembler_for, build_mesh, build_setup, MeshData, Setup};
 use crate::report::{argmax, magnitudes, newton_table, peak_memory_bytes, Progress};
 use crate::scene::{AnalysisModel, Scene, DEFAULT_SCENE};
+use crate::selection::Selections;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use nalgebra::Vector3;

@@ -188,6 +188,26 @@ pub struct SelectionSpec {
     pub region: Option<f64>,
     /// `all = true`: everything.
     pub all: Option<bool>,
+    /// `face_normal = { direction = [0, 0, 1], angle = 30 }`: the boundary faces whose
+    /// outward normal (at rest) is within `angle` degrees of `direction`, with their nodes
+    /// and the elements they bound.
+    pub face_normal: Option<FaceNormalSpec>,
+    /// `all_of = ["a", "b"]`: what every named selection holds (their intersection).
+    pub all_of: Option<Vec<String>>,
+    /// `any_of = ["a", "b"]`: what any named selection holds (their union).
+    pub any_of: Option<Vec<String>>,
+    /// `not = "a"`: what the named selection does not hold (its complement).
+    pub not: Option<String>,
+}
+
+/// Boundary faces facing a direction.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaceNormalSpec {
+    /// The direction (any length).
+    pub direction: [f64; 3],
+    /// Largest angle between it and a face's outward normal, in degrees (0 to 180).
+    pub angle: f64,
 }
 
 /// A bounding-box side.
@@ -634,7 +654,7 @@ impl SelectionSpec {
     /// The shape keys that are set.
     pub fn shape_keys(&self) -> Vec<&'static str> {
         let mut k = Vec::new();
-        let pairs: [(&'static str, bool); 11] = [
+        let pairs: [(&'static str, bool); 15] = [
             ("side", self.side.is_some()),
             ("box", self.aabb.is_some()),
             ("relative_box", self.relative_box.is_some()),
@@ -646,6 +666,10 @@ impl SelectionSpec {
             ("marker", self.marker.is_some()),
             ("region", self.region.is_some()),
             ("all", self.all.is_some()),
+            ("face_normal", self.face_normal.is_some()),
+            ("all_of", self.all_of.is_some()),
+            ("any_of", self.any_of.is_some()),
+            ("not", self.not.is_some()),
         ];
         for (name, set) in pairs {
             if set {

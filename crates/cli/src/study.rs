@@ -212,7 +212,7 @@ struct MeshFacts {
 
 fn mesh_facts(scene: &Scene, base: &Path) -> Result<MeshFacts> {
     let data = crate::model::build_mesh(scene, base)?;
-    let sel = crate::model::Selections::new(scene, &data, base);
+    let sel = crate::selection::Selections::new(scene, &data, base);
     let mut extents = Vec::new();
     for name in scene.selection.keys() {
         let Ok(nodes) = sel.nodes(name, "tetfem study") else { continue };

@@ -142,6 +142,30 @@ pub fn problems(scene: &Scene) -> Vec<Invalid> {
             ));
         }
     };
+    for (name, s) in &scene.selection {
+        let p = [Step::Key("selection".into()), Step::Key(name.clone())];
+        for (key, names) in [("all_of", &s.all_of), ("any_of", &s.any_of)] {
+            let Some(names) = names else { continue };
+            if names.is_empty() {
+                out.push(Invalid::new(&at(&p, key), "[]", "names no selection: list one or more [selection.NAME]s"));
+            }
+            for (i, n) in names.iter().enumerate() {
+                let mut q = at(&p, key);
+                q.push(Step::Index(i));
+                defined(&q, n, &mut out);
+            }
+        }
+        if let Some(n) = &s.not {
+            defined(&at(&p, "not"), n, &mut out);
+        }
+        if let Some(cycle) = selection_cycle(scene, name) {
+            out.push(Invalid::new(
+                &p,
+                quoted(name),
+                format!("refers back to itself through {}: a combined selection must be built from others", cycle),
+            ));
+        }
+    }
     for (i, m) in scene.material.iter().enumerate() {
         let p = [Step::Key("material".into()), Step::Index(i)];
         material_spec(&p, m, &mut out);
@@ -288,7 +312,43 @@ fn mesh(scene: &Scene, out: &mut Vec<Invalid>) {
     }
 }
 
+/// The chain of names by which selection `start` (through `all_of`, `any_of`, `not`)
+/// reaches itself, if it does.
+fn selection_cycle(scene: &Scene, start: &str) -> Option<String> {
+    fn refs(s: &SelectionSpec) -> Vec<&String> {
+        s.all_of.iter().chain(&s.any_of).flatten().chain(&s.not).collect()
+    }
+    // Depth-first from start; a path that comes back to start is the cycle.
+    let mut stack: Vec<(String, Vec<String>)> = vec![(start.to_string(), vec![start.to_string()])];
+    let mut seen = std::collections::BTreeSet::new();
+    while let Some((name, path)) = stack.pop() {
+        let Some(s) = scene.selection.get(&name) else { continue };
+        for next in refs(s) {
+            if next == start {
+                let mut path = path.clone();
+                path.push(next.clone());
+                return Some(path.iter().map(|n| quoted(n)).collect::<Vec<_>>().join(" → "));
+            }
+            if seen.insert(next.clone()) {
+                let mut path = path.clone();
+                path.push(next.clone());
+                stack.push((next.clone(), path));
+            }
+        }
+    }
+    None
+}
+
 fn selection(p: &[Step], s: &SelectionSpec, out: &mut Vec<Invalid>) {
+    if let Some(f) = &s.face_normal {
+        let key = at(p, "face_normal.direction");
+        if f.direction.iter().any(|x| !x.is_finite()) || f.direction.iter().all(|&x| x == 0.0) {
+            out.push(Invalid::new(&key, vec3(&f.direction), "must be three finite numbers, not all zero"));
+        }
+        if !(f.angle.is_finite() && (0.0..=180.0).contains(&f.angle)) {
+            out.push(Invalid::new(&at(p, "face_normal.angle"), num(f.angle), "must be an angle from 0 to 180 degrees"));
+        }
+    }
     let finite3 = |key: &str, v: &[f64; 3], out: &mut Vec<Invalid>| {
         if v.iter().any(|x| !x.is_finite()) {
             out.push(Invalid::new(&at(p, key), vec3(v), "must be three finite numbers, in metres"));
@@ -626,7 +686,7 @@ pub fn shape(scene: &Scene) -> Result<(), String> {
         if keys.len() != 1 {
             return Err(format!(
                 "[selection.{name}] needs exactly one shape key (side, box, relative_box, plane, half_space, \
-                 sphere, nodes, nodes_file, marker, region, all), found {}",
+                 sphere, nodes, nodes_file, marker, region, all, face_normal, all_of, any_of, not), found {}",
                 if keys.is_empty() { "none".to_string() } else { keys.join(", ") }
             ));
         }
