@@ -253,6 +253,48 @@ fn recovered_stress_of_a_uniform_bar_is_exact() {
     assert!(analysis(&s, "linear").get("error_estimate").is_none());
 }
 
+/// Probes on the uniaxial bar, whose exact field is u = ε (x, −ν y, −ν z), ε = 0.01,
+/// σ_xx = 10 kPa: at a point (by both orders' shape functions) and over the loaded end;
+/// a point outside the mesh is refused with its distance to the boundary.
+#[test]
+fn probes_report_the_exact_field_at_a_point_and_over_a_selection() {
+    let probes = "[probe.inside]\npoint = [0.5, 0.03, 0.07]\n[probe.end]\nselection = \"end1\"\n";
+    for order in [1, 2] {
+        let (_, s) = run_edited("verify/bar_traction.toml", &format!("probes-p{order}"), |t| {
+            format!("{}{probes}", t.replacen("[mesh]\n", &format!("[mesh]\norder = {order}\n"), 1))
+        });
+        let a = analysis(&s, "linear");
+        let inside = &a["probes"]["inside"];
+        let u: Vec<f64> = (0..3).map(|c| f(&inside["displacement_m"][c])).collect();
+        let exact = [5e-3, -0.3 * 0.01 * 0.03, -0.3 * 0.01 * 0.07];
+        for c in 0..3 {
+            assert!((u[c] - exact[c]).abs() < 1e-12, "order {order}, component {c}: {u:?}");
+        }
+        for field in ["stress_recovered", "stress_element"] {
+            let vm = f(&inside[field]["von_mises_pa"]);
+            assert!((vm - 1e4).abs() < 1e-6, "order {order}: {field} {vm}");
+            assert!((f(&inside[field]["cauchy_pa"][0]) - 1e4).abs() < 1e-6);
+        }
+        let end = &a["probes"]["end"];
+        assert_eq!(end["selection"], "end1");
+        for key in ["min", "mean", "max"] {
+            assert!((f(&end["ux_m"][key]) - 0.01).abs() < 1e-12, "order {order}: {end}");
+        }
+        assert!((f(&end["von_mises_recovered_pa"]["max"]) - 1e4).abs() < 1e-6);
+        // 3 × 3 vertices on the end, and 5 × 5 nodes with 10-node tets.
+        assert_eq!(end["nodes"], if order == 1 { 9 } else { 25 });
+    }
+    let dir = out_dir("probe-outside");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo().join("data/scenes/verify/bar_traction.toml")).unwrap();
+    std::fs::write(dir.join("scene.toml"), format!("{text}[probe.far]\npoint = [2, 0.05, 0.05]\n")).unwrap();
+    let out = tetfem(&["run", "--quiet", "scene.toml", "--out", "res"], &dir);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("[probe.far] point = [2, 0.05, 0.05] m is outside the mesh"), "{err}");
+    assert!(err.contains("1.000e0 m away"), "{err}");
+}
+
 #[test]
 fn vtu_holds_what_was_computed() {
     let (dir, s) = run_scene("bracket.toml");

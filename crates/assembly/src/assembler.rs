@@ -476,6 +476,22 @@ impl Assembler {
         }
     }
 
+    /// A field of three values per node (flat, `3·node + component`: displacements,
+    /// positions) in element `e` at barycentric point `l`, interpolated with the element's
+    /// shape functions (linear or quadratic).
+    ///
+    /// # Panics
+    /// If `values` does not have [`num_dofs`](Self::num_dofs) entries or `e` is out of
+    /// range.
+    #[track_caller]
+    pub fn interpolate(&self, values: &[f64], e: usize, l: &[f64; 4]) -> Vector3<f64> {
+        assert_eq!(values.len(), self.num_dofs(), "one value per DOF");
+        let shape = crate::recovery::shape_values(self.order(), l);
+        self.element_nodes(e).iter().zip(&shape).fold(Vector3::zeros(), |s, (&n, &w)| {
+            s + Vector3::new(values[3 * n], values[3 * n + 1], values[3 * n + 2]) * w
+        })
+    }
+
     /// The material of element `e`.
     ///
     /// # Panics

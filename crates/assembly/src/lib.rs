@@ -22,7 +22,7 @@ pub use loads::{
     surface_area, surface_traction_load,
 };
 pub use mixed::Formulation;
-pub use postprocess::{element_stresses, ElementStress};
+pub use postprocess::{element_stresses, stress_at_point, ElementStress};
 pub use pressure::{FollowerPressure, PressureFaces};
 pub use recovery::{nodal_average_stresses, recover_stresses, RecoveredStress};
 

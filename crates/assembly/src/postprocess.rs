@@ -53,6 +53,22 @@ pub fn element_stresses(asm: &Assembler, positions: &[f64]) -> Result<Vec<Elemen
         .collect()
 }
 
+/// The Cauchy stress of `element` at deformation gradient `f` (from
+/// [`Assembler::deformation_gradient_at`], say), with the mixed formulation's element
+/// pressures `mixed` (from [`Assembler::pressures`]) where it has them: the element's own
+/// stress at a point, as [`element_stresses`] gives it at the centroid.
+///
+/// # Errors
+/// As [`element_stresses`].
+pub fn stress_at_point(
+    asm: &Assembler,
+    element: usize,
+    f: &Matrix3<f64>,
+    mixed: Option<&[(f64, f64)]>,
+) -> Result<Matrix3<f64>, AssemblyError> {
+    stress_at(asm, element, f, asm.element_material(element), mixed).map(|s| s.cauchy)
+}
+
 /// The stress measures of `element` at deformation gradient `f`, with the mixed
 /// formulation's element pressures (and bulk energies) where it has them.
 pub(crate) fn stress_at(

@@ -85,7 +85,7 @@ impl RecoveredStress {
 }
 
 /// The element's shape functions at `l`: the barycentric coordinates for 4-node tets.
-fn shape_values(order: ElementOrder, l: &[f64; 4]) -> Vec<f64> {
+pub(crate) fn shape_values(order: ElementOrder, l: &[f64; 4]) -> Vec<f64> {
     match order {
         ElementOrder::Tet4 => l.to_vec(),
         ElementOrder::Tet10 => quadratic::shape_functions(l).to_vec(),

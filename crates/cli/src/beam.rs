@@ -268,6 +268,7 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
             recovered_stress: false,
         },
         dynamics: None,
+        probe: Default::default(),
     }
 }
 

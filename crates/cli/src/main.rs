@@ -9,6 +9,7 @@ mod memory;
 mod meshfile;
 mod model;
 mod plot;
+mod probe;
 mod report;
 mod run;
 mod scene;

@@ -110,6 +110,9 @@ struct AnalysisSummary<'a> {
     /// tension); absent for displacement.
     #[serde(skip_serializing_if = "Option::is_none")]
     pressure_range_pa: Option<[f64; 2]>,
+    /// The `[probe.NAME]` values (absent where the scene has none).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    probes: std::collections::BTreeMap<String, crate::probe::ProbeResult>,
     /// What the recovered stresses say of the error (absent with `recovered_stress =
     /// false`).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -168,12 +171,6 @@ struct ErrorEstimate {
     max_von_mises_recovered_at_m: [f64; 3],
     /// Nodes whose patch could not fit the element's polynomial (see the docs).
     fallback_nodes: usize,
-}
-
-/// Von Mises stress √(3/2 s:s) of a symmetric stress.
-fn von_mises_of(s: &nalgebra::Matrix3<f64>) -> f64 {
-    let deviator = s - nalgebra::Matrix3::identity() * (s.trace() / 3.0);
-    (1.5 * deviator.norm_squared()).sqrt()
 }
 
 /// One converged point of an arc-length path, as `path.csv` and the summary give it.
@@ -437,6 +434,8 @@ pub struct Model {
     pub setup_time: f64,
     /// The `[output] probe` selection's name and nodes.
     pub probe: Option<(String, Vec<usize>)>,
+    /// The `[probe.NAME]` tables, resolved.
+    pub probes: crate::probe::Probes,
     /// `[dynamics] initial_velocity` per selection: each entry's nodes (with 10-node tets'
     /// edge nodes) and velocity.
     pub initial_velocity: Vec<(Vec<usize>, [f64; 3])>,
@@ -455,6 +454,7 @@ pub fn prepare(scene: &Scene, base: &Path, progress: &Progress) -> Result<Model>
         Some(name) => Some((name.clone(), Selections::new(scene, &data, base).nodes(name, "[output] probe")?)),
         None => None,
     };
+    let probes = crate::probe::Probes::resolve(scene, &data, base, setup.quadratic.as_ref())?;
     let mut initial_velocity = Vec::new();
     if let Some(crate::scene::InitialVelocity::PerSelection(list)) =
         scene.dynamics.as_ref().and_then(|d| d.initial_velocity.as_ref())
@@ -465,7 +465,7 @@ pub fn prepare(scene: &Scene, base: &Path, progress: &Progress) -> Result<Model>
             initial_velocity.push((sel.dof_nodes(&entry.selection, &user, setup.quadratic.as_ref())?, entry.velocity));
         }
     }
-    Ok(Model { data, setup, mesh_time, setup_time: t.elapsed().as_secs_f64(), probe, initial_velocity })
+    Ok(Model { data, setup, mesh_time, setup_time: t.elapsed().as_secs_f64(), probe, probes, initial_velocity })
 }
 
 /// The elements of one analysis and its dead load.
@@ -785,7 +785,7 @@ fn run_analysis(
         .map(|p| p.iter().fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], &x| [lo.min(x), hi.max(x)]));
     let error_estimate = recovered.as_ref().map(|r| {
         let (element, largest) = argmax(&r.indicator);
-        let nodal_von_mises: Vec<f64> = r.nodal.iter().map(von_mises_of).collect();
+        let nodal_von_mises: Vec<f64> = r.nodal.iter().map(|s| crate::vtk::invariants(s).0).collect();
         let (node, max_von_mises) = argmax(&nodal_von_mises);
         let rest = asm.rest_positions();
         ErrorEstimate {
@@ -799,11 +799,13 @@ fn run_analysis(
             fallback_nodes: r.fallback_nodes,
         }
     });
+    let probes = model.probes.evaluate(asm, &u, x, recovered.as_ref())?;
     let summary = AnalysisSummary {
         probe,
         analysis,
         formulation: asm.formulation().name(),
         pressure_range_pa,
+        probes,
         error_estimate,
         status: &solution.status,
         load_factor_reached: solution.load_factor,

@@ -42,6 +42,19 @@ pub struct Scene {
     /// A motion instead of an equilibrium, when present.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dynamics: Option<DynamicsSpec>,
+    /// Named probes: values at a point or over a selection, in `summary.json`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub probe: BTreeMap<String, ProbeSpec>,
+}
+
+/// `[probe.NAME]`: exactly one of `point` and `selection`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    /// A point inside the mesh, in metres: displacement and stress there.
+    pub point: Option<[f64; 3]>,
+    /// A node selection: mean, least and greatest displacement and stress over it.
+    pub selection: Option<String>,
 }
 
 /// `[mesh]`: exactly one of `box`, `file` or `stl`.

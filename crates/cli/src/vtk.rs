@@ -25,7 +25,7 @@ pub struct ResultFields<'a> {
 }
 
 /// Von Mises stress and the principal stresses (descending) of a symmetric stress.
-fn invariants(s: &Matrix3<f64>) -> (f64, [f64; 3]) {
+pub fn invariants(s: &Matrix3<f64>) -> (f64, [f64; 3]) {
     let deviator = s - Matrix3::identity() * (s.trace() / 3.0);
     let mut principal: [f64; 3] = SymmetricEigen::new(*s).eigenvalues.into();
     principal.sort_by(|a, b| b.total_cmp(a));

@@ -4,6 +4,7 @@
 mod boundary;
 mod boxmesh;
 mod components;
+mod locate;
 pub mod memory;
 mod quadratic;
 mod quality;
@@ -19,6 +20,7 @@ mod voxelize;
 pub use boundary::FaceUsage;
 pub use boxmesh::{box_mesh, check_grid_geometry, circular_arch, BoxSplit, MIN_RELATIVE_SPACING};
 pub use components::Components;
+pub use locate::PointLocation;
 pub use nalgebra::Vector3;
 pub use quadratic::{NotATetFace, QuadraticNodes, TET_EDGES};
 pub use quality::QualityStats;

@@ -70,7 +70,9 @@ pub fn key_name(path: &[Step]) -> String {
     };
     let (table, rest) = match path {
         [Step::Key(t), Step::Index(i), rest @ ..] => (format!("[[{t}]] number {}", i + 1), rest),
-        [Step::Key(t), Step::Key(name), rest @ ..] if t == "selection" => (format!("[selection.{name}]"), rest),
+        [Step::Key(t), Step::Key(name), rest @ ..] if t == "selection" || t == "probe" => {
+            (format!("[{t}.{name}]"), rest)
+        }
         [Step::Key(t), rest @ ..] => (format!("[{t}]"), rest),
         _ => return "the scene".into(),
     };
@@ -164,6 +166,17 @@ pub fn problems(scene: &Scene) -> Vec<Invalid> {
                 quoted(name),
                 format!("refers back to itself through {}: a combined selection must be built from others", cycle),
             ));
+        }
+    }
+    for (name, probe) in &scene.probe {
+        let p = [Step::Key("probe".into()), Step::Key(name.clone())];
+        if let Some(point) = &probe.point {
+            if point.iter().any(|x| !x.is_finite()) {
+                out.push(Invalid::new(&at(&p, "point"), vec3(point), "must be three finite numbers, in metres"));
+            }
+        }
+        if let Some(s) = &probe.selection {
+            defined(&at(&p, "selection"), s, &mut out);
         }
     }
     for (i, m) in scene.material.iter().enumerate() {
@@ -693,6 +706,15 @@ pub fn shape(scene: &Scene) -> Result<(), String> {
     }
     if scene.material.is_empty() {
         return Err("the scene has no [[material]]".into());
+    }
+    for (name, p) in &scene.probe {
+        if p.point.is_some() == p.selection.is_some() {
+            return Err(format!(
+                "[probe.{name}] needs exactly one of `point` (a point inside the mesh) and `selection` (a node \
+                 selection), found {}",
+                if p.point.is_some() { "both" } else { "neither" }
+            ));
+        }
     }
     for (i, l) in scene.load.iter().enumerate() {
         let kinds = l.kinds();
