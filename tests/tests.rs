@@ -7,6 +7,7 @@
 mod common;
 mod end_to_end;
 mod extremes;
+mod fit;
 mod inputs;
 mod meshing;
 mod motion;

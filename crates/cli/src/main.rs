@@ -5,6 +5,7 @@ mod beam;
 mod check;
 mod console;
 mod dynamics;
+mod fit;
 mod memory;
 mod meshfile;
 mod model;
@@ -50,6 +51,9 @@ enum Command {
     Study(study::StudyArgs),
     /// Describe a tet mesh: counts, volume, quality, regions, markers, problems.
     Info(meshfile::InfoArgs),
+    /// Calibrate hyperelastic constants from uniaxial, equibiaxial and pure-shear test
+    /// data (CSV), with their standard errors, stability and a scene `[[material]]` table.
+    Fit(fit::FitArgs),
     /// The course's cantilever experiment: a box clamped at x = 0, loaded on the bottom of
     /// its right half.
     Beam(beam::BeamArgs),
@@ -80,6 +84,7 @@ fn main() -> ExitCode {
         Command::Info(args) => meshfile::info_command(&args),
         Command::Study(args) => study::study(&args),
         Command::Beam(args) => beam::run(&args),
+        Command::Fit(args) => fit::fit_command(&args),
     };
     console::flush();
     match result {

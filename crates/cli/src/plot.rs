@@ -91,6 +91,98 @@ pub fn over_time(svg: &Path, png: &Path, title: &str, y_label: &str, curves: &[S
     write_chart(svg, png, &OverTime { title, y_label, curves })
 }
 
+/// One curve of a fit's chart: its legend label, points `(stretch, stress)`, colour
+/// index, and whether it is drawn as data markers, a solid (fitted) or a dashed
+/// (predicted) line.
+pub struct FitCurve {
+    /// Legend label.
+    pub label: String,
+    /// `(stretch, stress in the chart's unit)`.
+    pub points: Vec<(f64, f64)>,
+    /// Index into the palette (one colour per test mode).
+    pub color: usize,
+    /// How it is drawn.
+    pub style: FitCurveStyle,
+}
+
+/// How a [`FitCurve`] is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FitCurveStyle {
+    /// Measured points: markers.
+    Data,
+    /// The model in a mode it was fitted to: a solid line.
+    Fitted,
+    /// The model in a mode without data: a dashed line.
+    Predicted,
+}
+
+/// Writes a fit's chart, nominal stress against stretch for every mode, as SVG and PNG.
+pub fn fit_curves(svg: &Path, png: &Path, title: &str, y_label: &str, curves: &[FitCurve]) -> Result<()> {
+    write_chart(svg, png, &FitChart { title, y_label, curves })
+}
+
+struct FitChart<'a> {
+    title: &'a str,
+    y_label: &'a str,
+    curves: &'a [FitCurve],
+}
+
+impl Chart for FitChart<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, k: f64) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let px = |v: f64| (v * k).round() as u32;
+        let font = |v: f64| ("sans-serif", v * k);
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plot: {e}");
+        let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
+        let all: Vec<(f64, f64)> = self.curves.iter().flat_map(|c| c.points.iter().filter(finite).copied()).collect();
+        let mut chart = linear_axes(root, self.title, ("stretch", self.y_label), &all, k)?;
+        for c in self.curves {
+            let color = Palette99::pick(c.color).to_rgba();
+            let pts: Vec<(f64, f64)> = c.points.iter().filter(finite).copied().collect();
+            let stroke = px(2.0);
+            let legend_len = px(20.0) as i32;
+            match c.style {
+                FitCurveStyle::Data => {
+                    chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, px(3.5), color.filled())))
+                        .map_err(err)?
+                        .label(c.label.as_str())
+                        .legend(move |(x, y)| Circle::new((x + legend_len / 2, y), 4, color.filled()));
+                }
+                FitCurveStyle::Fitted => {
+                    chart
+                        .draw_series(LineSeries::new(pts, color.stroke_width(stroke)))
+                        .map_err(err)?
+                        .label(c.label.as_str())
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + legend_len, y)], color.stroke_width(2))
+                        });
+                }
+                FitCurveStyle::Predicted => {
+                    chart
+                        .draw_series(DashedLineSeries::new(pts, px(8.0), px(5.0), color.stroke_width(stroke)))
+                        .map_err(err)?
+                        .label(c.label.as_str())
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + legend_len / 3, y)], color.stroke_width(2))
+                        });
+                }
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font(font(13.0))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
+        Ok(())
+    }
+}
+
 struct OverTime<'a> {
     title: &'a str,
     y_label: &'a str,

@@ -291,12 +291,14 @@ pub fn fit(data: &[TestData], model: Model, options: &FitOptions) -> Result<FitR
     for single in &single_mode {
         for e in &single.errors {
             if e.mode != single.fitted_on && e.max_relative_error > MISPREDICTION_WARNING {
+                let by = if e.max_relative_error > 10.0 {
+                    "more than 1000 %".to_string()
+                } else {
+                    format!("up to {:.1} %", 100.0 * e.max_relative_error)
+                };
                 warnings.push(format!(
-                    "fitted to {} alone, {kind} mispredicts {} by up to {:.1} % (at λ = {:.3}): fit all modes together",
-                    single.fitted_on,
-                    e.mode,
-                    100.0 * e.max_relative_error,
-                    e.worst_stretch
+                    "fitted to {} alone, {kind} mispredicts {} by {by} (at λ = {:.3}): fit all modes together",
+                    single.fitted_on, e.mode, e.worst_stretch
                 ));
             }
         }

@@ -18,38 +18,40 @@ impl FitReport {
     /// `model`, `c10` …, `mu` and `alpha` arrays for Ogden, `youngs` for Neo-Hookean, and
     /// `poisson`), as a JSON object.
     pub fn scene_parameters(&self) -> Map<String, Value> {
+        self.scene_entries().into_iter().map(|(k, v)| (k.to_string(), v)).collect()
+    }
+
+    /// The scene keys in the order the scene docs list them.
+    fn scene_entries(&self) -> Vec<(&'static str, Value)> {
         let p = self.values();
         let nu = self.scene_poisson();
-        let mut m = Map::new();
         let kind = self.model.kind;
-        let scene_model = match kind {
-            ModelKind::Neohookean => "neohookean",
-            ModelKind::MooneyRivlin => "mooney_rivlin",
-            ModelKind::Yeoh => "yeoh",
-            ModelKind::Ogden2 | ModelKind::Ogden3 => "ogden",
-        };
-        m.insert("model".into(), json!(scene_model));
+        let mut m = Vec::new();
         match kind {
             // The scene's Neo-Hookean takes E and ν; E = 2μ(1 + ν) keeps the fitted μ.
             ModelKind::Neohookean => {
-                m.insert("youngs".into(), json!(2.0 * p[0] * (1.0 + nu)));
+                m.push(("model", json!("neohookean")));
+                m.push(("youngs", json!(2.0 * p[0] * (1.0 + nu))));
             }
             ModelKind::MooneyRivlin => {
-                m.insert("c10".into(), json!(p[0]));
-                m.insert("c01".into(), json!(p[1]));
+                m.push(("model", json!("mooney_rivlin")));
+                m.push(("c10", json!(p[0])));
+                m.push(("c01", json!(p[1])));
             }
             ModelKind::Yeoh => {
-                m.insert("c10".into(), json!(p[0]));
-                m.insert("c20".into(), json!(p[1]));
-                m.insert("c30".into(), json!(p[2]));
+                m.push(("model", json!("yeoh")));
+                m.push(("c10", json!(p[0])));
+                m.push(("c20", json!(p[1])));
+                m.push(("c30", json!(p[2])));
             }
             ModelKind::Ogden2 | ModelKind::Ogden3 => {
                 let n = kind.ogden_terms();
-                m.insert("mu".into(), json!(p[..n]));
-                m.insert("alpha".into(), json!(p[n..]));
+                m.push(("model", json!("ogden")));
+                m.push(("mu", json!(p[..n])));
+                m.push(("alpha", json!(p[n..])));
             }
         }
-        m.insert("poisson".into(), json!(nu));
+        m.push(("poisson", json!(nu)));
         m
     }
 
@@ -75,13 +77,8 @@ impl FitReport {
         }
         let _ = writeln!(s, "[[material]]");
         let _ = writeln!(s, "name = \"{} fit\"", self.model.kind);
-        let params = self.scene_parameters();
-        // The model first and the volume last, as the scene docs list them.
-        let middle = params.keys().map(String::as_str).filter(|k| *k != "model" && *k != "poisson");
-        let keys: Vec<&str> = std::iter::once("model").chain(middle).chain(std::iter::once("poisson")).collect();
-        for key in keys {
-            let v = &params[key];
-            let text = match v {
+        for (key, v) in self.scene_entries() {
+            let text = match &v {
                 Value::String(t) => format!("\"{t}\""),
                 Value::Array(a) => {
                     let items: Vec<String> = a.iter().map(|x| toml_float(x.as_f64().unwrap_or(f64::NAN))).collect();
@@ -179,11 +176,11 @@ impl FitReport {
         for e in &self.modes {
             let _ = writeln!(
                 s,
-                "  {:<12} {:>6} {:>10.6} {:>13.2} % {:>8.3}",
+                "  {:<12} {:>6} {:>10.6} {:>15} {:>8.3}",
                 e.mode.key(),
                 e.points,
                 e.r_squared,
-                100.0 * e.max_relative_error,
+                percent(e.max_relative_error),
                 e.worst_stretch
             );
         }
@@ -196,7 +193,7 @@ impl FitReport {
             let _ = writeln!(s);
             let _ = write!(s, "  {:<14}", "all modes");
             for e in &self.modes {
-                let _ = write!(s, " {:>10.2} %", 100.0 * e.max_relative_error);
+                let _ = write!(s, " {:>12}", percent(e.max_relative_error));
             }
             let _ = writeln!(s);
             for single in &self.single_mode {
@@ -209,7 +206,7 @@ impl FitReport {
                         for m in &modes {
                             match single.errors.iter().find(|e| e.mode == *m) {
                                 Some(e) => {
-                                    let _ = write!(s, " {:>10.2} %", 100.0 * e.max_relative_error);
+                                    let _ = write!(s, " {:>12}", percent(e.max_relative_error));
                                 }
                                 None => {
                                     let _ = write!(s, " {:>12}", "-");
@@ -277,8 +274,7 @@ pub fn comparison_table(fits: &[(ModelKind, Result<FitReport, FitError>)]) -> St
                 for m in &modes {
                     match r.modes.iter().find(|e| e.mode == *m) {
                         Some(ModeError { r_squared, max_relative_error, .. }) => {
-                            let _ =
-                                write!(s, " {:>24}", format!("{r_squared:.5} / {:.2} %", 100.0 * max_relative_error));
+                            let _ = write!(s, " {:>24}", format!("{r_squared:.5} / {}", percent(*max_relative_error)));
                         }
                         None => {
                             let _ = write!(s, " {:>24}", "-");
@@ -302,6 +298,15 @@ pub fn comparison_table(fits: &[(ModelKind, Result<FitReport, FitError>)]) -> St
 /// always has a `.` or an exponent, which TOML requires of a float).
 fn toml_float(v: f64) -> String {
     format!("{v:?}")
+}
+
+/// A relative error as a percentage for the tables; beyond 1000 % the digits say nothing.
+fn percent(v: f64) -> String {
+    if v > 10.0 {
+        "> 1000 %".into()
+    } else {
+        format!("{:.2} %", 100.0 * v)
+    }
 }
 
 fn finite_or_null(v: f64) -> Value {
