@@ -532,6 +532,25 @@ fn fit_constants(data: &[TestData], model: Model, weighting: Weighting) -> Resul
             }
         }
     }
+    let mut searched = 0;
+    if kind.ogden_terms() > 0 && model.volume != Volume::Incompressible {
+        // A compressible response costs a root find per point and evaluation: search the
+        // starts on the closed forms, and refine only the two best on the model itself
+        // (a nearly incompressible rubber's optimum lies close to the incompressible one).
+        let closed = Residuals { model: Model { kind, volume: Volume::Incompressible }, points: problem.points.clone() };
+        let mut ranked: Vec<(f64, Vec<f64>)> = starts
+            .iter()
+            .filter(|s| closed.evaluate(s, false).is_ok())
+            .filter_map(|s| lm::minimize(&closed, s).ok())
+            .map(|o| (o.residuals.norm_squared(), o.params))
+            .collect();
+        ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+        searched = ranked.len();
+        let mut refined: Vec<Vec<f64>> = ranked.into_iter().take(2).map(|r| r.1).collect();
+        // The raw starts stay as a fallback if the closed-form optima are refused.
+        refined.extend(starts.into_iter().take(2));
+        starts = refined;
+    }
     let mut best: Option<(f64, Vec<f64>, lm::Outcome)> = None;
     let mut tried = 0;
     let mut last_error = None;
@@ -566,5 +585,5 @@ fn fit_constants(data: &[TestData], model: Model, weighting: Weighting) -> Resul
         let jac = &outcome.jacobian;
         outcome.jacobian = DMatrix::from_fn(jac.nrows(), jac.ncols(), |r, c| jac[(r, perm[c])]);
     }
-    Ok(Best { params, outcome, starts: tried })
+    Ok(Best { params, outcome, starts: tried.max(searched) })
 }

@@ -186,37 +186,33 @@ impl FitReport {
         }
         if !self.single_mode.is_empty() {
             let modes: Vec<Mode> = self.modes.iter().map(|m| m.mode).collect();
-            let _ = write!(s, "\n  single-mode fits, max rel. error in each mode:\n  {:<14}", "fitted on");
+            let cell = |e: &ModeError| format!("{:.4} / {}", e.r_squared.max(-9.9999), percent(e.max_relative_error));
+            let _ = write!(s, "\n  single-mode fits, R² / max rel. error in each mode:\n  {:<12}", "fitted on");
             for m in &modes {
-                let _ = write!(s, " {:>12}", m.key());
+                let _ = write!(s, " {:>20}", m.key());
             }
             let _ = writeln!(s);
-            let _ = write!(s, "  {:<14}", "all modes");
+            let _ = write!(s, "  {:<12}", "all modes");
             for e in &self.modes {
-                let _ = write!(s, " {:>12}", percent(e.max_relative_error));
+                let _ = write!(s, " {:>20}", cell(e));
             }
             let _ = writeln!(s);
             for single in &self.single_mode {
-                let _ = write!(s, "  {:<14}", single.fitted_on.key());
+                let _ = write!(s, "  {:<12}", single.fitted_on.key());
                 match &single.failure {
                     Some(f) => {
                         let _ = write!(s, " failed: {f}");
                     }
                     None => {
                         for m in &modes {
-                            match single.errors.iter().find(|e| e.mode == *m) {
-                                Some(e) => {
-                                    let _ = write!(s, " {:>12}", percent(e.max_relative_error));
-                                }
-                                None => {
-                                    let _ = write!(s, " {:>12}", "-");
-                                }
-                            }
+                            let text = single.errors.iter().find(|e| e.mode == *m).map_or("-".to_string(), cell);
+                            let _ = write!(s, " {:>20}", text);
                         }
                     }
                 }
                 let _ = writeln!(s);
             }
+            let _ = writeln!(s, "  (R² below -9.9999 is shown as -9.9999)");
         }
         let st = &self.stability;
         let _ = writeln!(
