@@ -57,7 +57,9 @@ fn data(model: Model, p: &[f64], noise: f64, seed: u64) -> Vec<TestData> {
 
 fn main() {
     let opts = FitOptions { single_mode_fits: false, ..FitOptions::default() };
-    println!("| model | volume | noise-free: worst rel. error | 1 % noise: worst |error|/SE (10 seeds) | time per fit |");
+    println!(
+        "| model | volume | noise-free: worst rel. error | 1 % noise: worst |error|/SE (10 seeds) | time per fit |"
+    );
     println!("|---|---|---|---|---|");
     for volume in [Volume::Incompressible, Volume::Poisson(0.45)] {
         for kind in ModelKind::ALL {

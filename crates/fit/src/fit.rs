@@ -537,7 +537,8 @@ fn fit_constants(data: &[TestData], model: Model, weighting: Weighting) -> Resul
         // A compressible response costs a root find per point and evaluation: search the
         // starts on the closed forms, and refine only the two best on the model itself
         // (a nearly incompressible rubber's optimum lies close to the incompressible one).
-        let closed = Residuals { model: Model { kind, volume: Volume::Incompressible }, points: problem.points.clone() };
+        let closed =
+            Residuals { model: Model { kind, volume: Volume::Incompressible }, points: problem.points.clone() };
         let mut ranked: Vec<(f64, Vec<f64>)> = starts
             .iter()
             .filter(|s| closed.evaluate(s, false).is_ok())
