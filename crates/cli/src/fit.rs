@@ -34,7 +34,7 @@ pub struct FitArgs {
     #[arg(long, value_enum, default_value = "relative")]
     pub weighting: WeightingArg,
     /// The stretches of the Drucker stability check, `MIN,MAX` (MIN ≤ 1 ≤ MAX).
-    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [0.3, 5.0])]
+    #[arg(long, value_delimiter = ',', default_values_t = [0.3, 5.0])]
     pub stability_range: Vec<f64>,
     /// Output folder: fit.json, material.toml, fit.png and fit.svg (compare.json with
     /// `--compare`).

@@ -201,10 +201,10 @@ pub fn fit(data: &[TestData], model: Model, options: &FitOptions) -> Result<FitR
         });
     }
     let s2 = if dof > 0 { ssr / dof as f64 } else { f64::NAN };
-    let parameters: Vec<crate::Parameter> = (0..k)
+    let parameters: Vec<Parameter> = (0..k)
         .map(|i| {
             let se = (s2 * inv[(i, i)]).sqrt();
-            crate::Parameter { name: names[i].clone(), value: p[i], standard_error: se.is_finite().then_some(se) }
+            Parameter { name: names[i].clone(), value: p[i], standard_error: se.is_finite().then_some(se) }
         })
         .collect();
     let correlation: Vec<Vec<f64>> =
@@ -470,8 +470,7 @@ fn linear_start(kind: ModelKind, points: &[WeightedPoint], alpha: &[f64]) -> Vec
     let mut probe: Vec<f64> = vec![1.0; n_lin];
     probe.extend_from_slice(alpha);
     let mut g = vec![0.0; probe.len()];
-    let a = DMatrix::from_fn(points.len(), n_lin, |_, _| 0.0);
-    let mut a = a;
+    let mut a = DMatrix::zeros(points.len(), n_lin);
     let mut b = DVector::zeros(points.len());
     for (i, &(mode, l, y, w)) in points.iter().enumerate() {
         incompressible_stress(kind, &probe, mode, l, Some(&mut g));
@@ -495,6 +494,17 @@ fn fit_constants(data: &[TestData], model: Model, weighting: Weighting) -> Resul
     if let Volume::Poisson(nu) = model.volume {
         if !(nu.is_finite() && nu > -1.0 && nu < 0.5) {
             return Err(FitError::InvalidInput(format!("Poisson's ratio {nu}: it must satisfy -1 < nu < 0.5")));
+        }
+    }
+    for d in data {
+        if let Some(q) = d.points.iter().find(|q| !(q.stretch.is_finite() && q.stretch > 0.0 && q.stress.is_finite())) {
+            return Err(FitError::InvalidInput(format!(
+                "{}: the point (stretch {}, stress {}) is not a positive finite stretch with a finite stress",
+                d.source, q.stretch, q.stress
+            )));
+        }
+        if d.points.iter().all(|q| q.stress == 0.0) {
+            return Err(FitError::InvalidInput(format!("{}: every stress is zero; there is nothing to fit", d.source)));
         }
     }
     let points = weighted_points(data, weighting);

@@ -225,6 +225,15 @@ fn bad_requests_are_refused() {
     assert!(fit(&[], model, &FitOptions::default()).is_err());
     let bad = Model { kind: ModelKind::Yeoh, volume: Volume::Poisson(0.5) };
     assert!(fit(&data, bad, &FitOptions::default()).unwrap_err().to_string().contains("Poisson"));
+    let mut zero = data.clone();
+    zero[0].points.iter_mut().for_each(|q| q.stress = 0.0);
+    assert!(fit(&zero, model, &FitOptions::default()).unwrap_err().to_string().contains("every stress is zero"));
+    let mut nan = data.clone();
+    nan[0].points[3].stretch = f64::NAN;
+    assert!(fit(&nan, model, &FitOptions::default())
+        .unwrap_err()
+        .to_string()
+        .contains("not a positive finite stretch"));
     let opts = FitOptions { stability_range: [2.0, 5.0], ..FitOptions::default() };
     assert!(fit(&data, Model { kind: ModelKind::Yeoh, volume: Volume::Incompressible }, &opts).is_err());
 }
