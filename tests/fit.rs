@@ -143,3 +143,25 @@ fn bad_data_names_file_and_line() {
     let out = tetfem_in(&["fit", "bad.csv", "--model", "ogden4"], &dir);
     assert_ne!(out.status.code(), Some(0));
 }
+
+/// A compressible fit through the command line: `--poisson` reaches the fit and the
+/// snippet, `--stability-range MIN,MAX` the stability check, and Neo-Hookean's scene
+/// table carries `youngs` = 2μ(1 + ν).
+#[test]
+fn compressible_fit_and_stability_range_reach_the_outputs() {
+    let (dir, out) = fit_in(
+        "poisson",
+        &["--model", "neohookean", "--poisson", "0.45", "--stability-range", "0.5,4", "--out", "res", "--quiet"],
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("warning: "), "--quiet still prints the warnings");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("res/fit.json")).unwrap()).unwrap();
+    assert_eq!(json["volume"]["poisson"].as_f64(), Some(0.45));
+    assert_eq!(json["stability"]["range"], serde_json::json!([0.5, 4.0]));
+    let mu = json["statistics"]["values"][0].as_f64().unwrap();
+    let youngs = json["parameters"]["youngs"].as_f64().unwrap();
+    assert!((youngs / (2.0 * mu * 1.45) - 1.0).abs() < 1e-12, "E {youngs}, μ {mu}");
+    let toml = std::fs::read_to_string(dir.join("res/material.toml")).unwrap();
+    assert!(toml.contains("model = \"neohookean\"") && toml.contains("poisson = 0.45"), "{toml}");
+}
