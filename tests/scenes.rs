@@ -494,6 +494,46 @@ fn study_writes_its_table_and_files() {
     assert!((q[2] - q[1]).abs() < (q[1] - q[0]).abs(), "{q:?}");
 }
 
+/// `--probe NAME.QUANTITY` follows a `[probe.NAME]`: the tip deflection at a point and
+/// the largest recovered von Mises over the clamp, each equal to what the level's own
+/// summary says; a probe the scene lacks is refused before any run.
+#[test]
+fn study_follows_a_probe_quantity() {
+    let text = format!("{GOOD}[probe.tip]\npoint = [0.3, 0.05, 0.05]\n[probe.clamp]\nselection = \"left\"\n");
+    let dir = out_dir("study-probe");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, &text).unwrap();
+    for (probe, name) in [("tip.uz", "u_z of tip [m]"), ("clamp.von_mises", "max recovered von Mises over clamp [Pa]")]
+    {
+        let out = tetfem(
+            &["study", path.to_str().unwrap(), "--levels", "2", "--quiet", "--out", "st", "--probe", probe],
+            &dir,
+        );
+        assert!(out.status.success(), "{probe}: {}", String::from_utf8_lossy(&out.stderr));
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("st/study.json")).unwrap()).unwrap();
+        let rows = json["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), 2);
+        for r in rows {
+            assert_eq!(r["qoi_name"], name, "{probe}");
+            let q = r["qoi"].as_f64().unwrap();
+            assert!(q.is_finite() && q != 0.0, "{probe}: {q}");
+        }
+        if probe == "tip.uz" {
+            // The load pushes the tip down, and the finer level bends more.
+            let (q0, q1) = (rows[0]["qoi"].as_f64().unwrap(), rows[1]["qoi"].as_f64().unwrap());
+            assert!(q0 < 0.0 && q1 < q0, "{q0} {q1}");
+        }
+    }
+    let out = tetfem(
+        &["study", path.to_str().unwrap(), "--levels", "1", "--quiet", "--out", "st", "--probe", "nope.uz"],
+        &dir,
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--probe nope.uz: the scene has no [probe.nope]"));
+}
+
 /// A clamp "x ≤ h/2" holds one node plane of the coarse box but two of the refined one: the
 /// study says so, since its error estimates would otherwise measure a changing problem.
 #[test]

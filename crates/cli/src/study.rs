@@ -40,8 +40,11 @@ pub struct StudyArgs {
     /// the scene's).
     #[arg(long, value_delimiter = ',', value_enum)]
     formulations: Vec<FormulationArg>,
-    /// A node selection whose mean displacement is the quantity of interest (default: the
-    /// scene's `[output] probe`, else the largest displacement).
+    /// The quantity of interest: a node selection whose mean displacement it is, or a
+    /// quantity of a `[probe.NAME]` of the scene as NAME.QUANTITY, QUANTITY one of ux, uy,
+    /// uz, u (the length), von_mises (recovered; over a selection its largest),
+    /// von_mises_element (at a point: the element's own) (default: the scene's `[output]
+    /// probe`, else the largest displacement).
     #[arg(long)]
     probe: Option<String>,
     /// Skip the levels of a knob whose unknowns, estimated as 8× the previous level's,
@@ -282,6 +285,40 @@ fn scale_max_volume(switches: &str, factor: f64) -> Result<String> {
     Ok(format!("{}a{:e}{}", &switches[..pos], value * factor, &rest[end..]))
 }
 
+/// What `--probe NAME.QUANTITY` can follow.
+const PROBE_QUANTITIES: [&str; 6] = ["ux", "uy", "uz", "u", "von_mises", "von_mises_element"];
+
+/// A `[probe.NAME]` quantity from an analysis's summary, with its name for the table.
+fn probe_quantity(a: &serde_json::Value, name: &str, quantity: &str) -> (String, f64) {
+    let p = &a["probes"][name];
+    let point = p.get("point_m").is_some();
+    let component = |c: usize| {
+        if point { p["displacement_m"][c].as_f64() } else { p["mean_displacement_m"][c].as_f64() }.unwrap_or(f64::NAN)
+    };
+    let axis = |c: usize| ["x", "y", "z"][c];
+    match quantity {
+        "ux" | "uy" | "uz" => {
+            let c = usize::from(quantity.as_bytes()[1] - b'x');
+            let what = if point { "" } else { "mean " };
+            (format!("{what}u_{} of {name} [m]", axis(c)), component(c))
+        }
+        "u" if point => (format!("|u| at {name} [m]"), get(p, &["displacement_magnitude_m"])),
+        "u" => (format!("mean |u| of {name} [m]"), get(p, &["displacement_magnitude_m", "mean"])),
+        "von_mises" if point => {
+            let recovered = get(p, &["stress_recovered", "von_mises_pa"]);
+            if recovered.is_nan() {
+                (format!("element von Mises at {name} [Pa]"), get(p, &["stress_element", "von_mises_pa"]))
+            } else {
+                (format!("recovered von Mises at {name} [Pa]"), recovered)
+            }
+        }
+        "von_mises" => {
+            (format!("max recovered von Mises over {name} [Pa]"), get(p, &["von_mises_recovered_pa", "max"]))
+        }
+        _ => (format!("element von Mises at {name} [Pa]"), get(p, &["stress_element", "von_mises_pa"])),
+    }
+}
+
 fn get(v: &serde_json::Value, path: &[&str]) -> f64 {
     path.iter().fold(v, |v, k| &v[*k]).as_f64().unwrap_or(f64::NAN)
 }
@@ -293,15 +330,30 @@ fn check_args(args: &StudyArgs, scene: &Scene) -> Result<()> {
         bail!("--levels 0: must be at least 1 (level 0 is the scene's own mesh; each further level halves its size)");
     }
     let mut lines = Vec::new();
+    let mut probe_lines = Vec::new();
     let mut flagged = |s: &Scene, key: &str, flag: &str| {
         for p in crate::validate::problems(s).into_iter().filter(|p| p.key() == key) {
             lines.push(format!("{flag} {}: {}", p.value, p.allowed));
         }
     };
     if let Some(probe) = &args.probe {
-        let mut s = scene.clone();
-        s.output.probe = Some(probe.clone());
-        flagged(&s, "[output] probe", "--probe");
+        if let Some((name, quantity)) = probe.split_once('.') {
+            if !scene.probe.contains_key(name) {
+                let known: Vec<&String> = scene.probe.keys().collect();
+                probe_lines.push(format!("--probe {probe}: the scene has no [probe.{name}] (its probes: {known:?})"));
+            } else if !PROBE_QUANTITIES.contains(&quantity) {
+                probe_lines
+                    .push(format!("--probe {probe}: the quantity must be one of {}", PROBE_QUANTITIES.join(", ")));
+            } else if quantity == "von_mises_element" && scene.probe[name].point.is_none() {
+                probe_lines.push(format!(
+                    "--probe {probe}: von_mises_element is a point probe's; [probe.{name}] is a selection"
+                ));
+            }
+        } else {
+            let mut s = scene.clone();
+            s.output.probe = Some(probe.clone());
+            flagged(&s, "[output] probe", "--probe");
+        }
     }
     for &rtol in &args.rtol {
         let mut s = scene.clone();
@@ -330,6 +382,7 @@ fn check_args(args: &StudyArgs, scene: &Scene) -> Result<()> {
             );
         }
     }
+    lines.extend(probe_lines);
     match lines.as_slice() {
         [] => Ok(()),
         [one] => bail!("{one}"),
@@ -501,7 +554,9 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 s.output.picture = false;
                 s.output.course_stl = false;
                 s.output.tetgen = false;
-                s.output.probe = probe.clone();
+                if !probe.as_deref().is_some_and(|p| p.contains('.')) {
+                    s.output.probe = probe.clone();
+                }
                 let scene_path = dir.join("scene.toml");
                 let text = toml::to_string(&s).context("writing a study scene")?;
                 tetfem_io::write_atomic(&scene_path, |w| w.write_all(text.as_bytes()))?;
@@ -529,6 +584,10 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                 let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary_file)?)?;
                 let a = &v["analyses"][0];
                 let (qoi_name, qoi) = match &probe {
+                    Some(p) if p.contains('.') => {
+                        let (name, quantity) = p.split_once('.').expect("a dot");
+                        probe_quantity(a, name, quantity)
+                    }
                     Some(name) => (format!("|mean u| of {name} [m]"), get(a, &["probe", "magnitude_m"])),
                     None => ("max |u| [m]".to_string(), get(a, &["max_displacement_m"])),
                 };
