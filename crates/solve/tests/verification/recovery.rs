@@ -214,3 +214,89 @@ fn thick_cylinder_recovered_stress() {
     assert!(error(p1[2].recovered_hoop) < 0.02);
     assert!(rate(p1, &|l| l.recovered_l2) > rate(p1, &|l| l.raw_l2) + 0.5, "P1 superconvergence");
 }
+
+/// Pure bending of a bar (L = 1, 0.1 × 0.1, E = 1e7, ν = 0.3, curvature κ about y, exact
+/// displacement prescribed on both ends, lateral faces free): σ_xx = E κ ζ with ζ the
+/// height above the mid-plane, every other component zero. 10-node tets hold the exact
+/// (quadratic) displacement, so raw and recovered stresses are exact; 4-node tets do not,
+/// and the recovered stress at the critical point (the top fibre at mid-span) is compared
+/// with the raw stress of the element nearest it.
+#[test]
+fn pure_bending_recovered_stress() {
+    let (length, depth, youngs, nu, kappa) = (1.0, 0.1, 1e7, 0.3, 0.1);
+    let exact_u = |p: &Vector3<f64>| {
+        let (eta, zeta) = (p.y - depth / 2.0, p.z - depth / 2.0);
+        Vector3::new(
+            kappa * p.x * zeta,
+            -nu * kappa * eta * zeta,
+            -kappa / 2.0 * (p.x * p.x + nu * (zeta * zeta - eta * eta)),
+        )
+    };
+    let top = youngs * kappa * depth / 2.0;
+    let critical = Vector3::new(length / 2.0, depth / 2.0, depth);
+    eprintln!("pure bending, σ_xx at the top fibre {top:.1} Pa");
+    eprintln!("{:>8} {:>3} {:>6} {:>14} {:>14}", "order", "m", "free", "raw (nearest)", "recovered");
+    let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame(youngs, nu)));
+    let mut p1 = Vec::new();
+    for (order, ms) in [(ElementOrder::Tet4, vec![2usize, 4, 8]), (ElementOrder::Tet10, vec![2])] {
+        for m in ms {
+            let h = depth / m as f64;
+            let mesh = box_mesh([(length / h).round() as usize + 1, m + 1, m + 1], h, BoxSplit::Conforming).unwrap();
+            let (asm, positions) = match order {
+                ElementOrder::Tet4 => (Assembler::new(&mesh, material.clone()), mesh.vertices().to_vec()),
+                ElementOrder::Tet10 => {
+                    let (_, asm, positions) = quadratic_model(&mesh, material.clone());
+                    (asm, positions)
+                }
+            };
+            let ends = |n: usize| positions[n].x < 1e-9 || positions[n].x > length - 1e-9;
+            let dofs = prescribe_nodes(&positions, ends, exact_u);
+            let f = vec![0.0; asm.num_dofs()];
+            let sol = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+            assert!(sol.status.is_converged());
+            let recovered = recover_stresses(&asm, &mesh, &sol.positions).unwrap();
+            let v = (0..mesh.num_vertices()).find(|&v| (mesh.vertices()[v] - critical).norm() < 1e-9).unwrap();
+            let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| mesh.vertices()[w]).sum::<Vector3<f64>>() / 4.0;
+            let nearest = (0..mesh.num_tets())
+                .min_by(|&a, &b| (centroid(a) - critical).norm().total_cmp(&(centroid(b) - critical).norm()))
+                .unwrap();
+            let raw = asm
+                .element_material(nearest)
+                .first_piola(&asm.deformation_gradient_at(&sol.positions, nearest, &[0.25; 4]))
+                .unwrap()[(0, 0)];
+            let rec = recovered.nodal[v][(0, 0)];
+            let averaged = tetfem_assembly::nodal_average_stresses(&asm, &sol.positions).unwrap()[v][(0, 0)];
+            eprintln!(
+                "{:>8} {m:>3} {:>6} {:>14.4} {:>14.4} {:>14.4}",
+                if order == ElementOrder::Tet4 { "4-node" } else { "10-node" },
+                dofs.num_free(),
+                (raw - top) / top,
+                (rec - top) / top,
+                (averaged - top) / top
+            );
+            match order {
+                // Exact: every stress component at every node.
+                ElementOrder::Tet10 => {
+                    let rest = asm.rest_positions();
+                    for (n, s) in recovered.nodal.iter().enumerate() {
+                        let zeta = rest[3 * n + 2] - depth / 2.0;
+                        let mut exact = Matrix3::zeros();
+                        exact[(0, 0)] = youngs * kappa * zeta;
+                        assert!((s - exact).norm() < 1e-8 * top, "node {n}: {s}");
+                    }
+                    assert!(recovered.estimate < 1e-8 * recovered.stress_norm);
+                }
+                ElementOrder::Tet4 => p1.push(((rec - top) / top, (averaged - top) / top)),
+            }
+        }
+    }
+    // Measured (4-node, m = 2, 4, 8 through the depth), σ_xx at the critical vertex:
+    // recovered +17.6, +8.3, +4.0 %; the raw stress averaged at the vertex +0.2, −18.4,
+    // −9.3 %; the raw stress of the nearest element +0.2, +0.4, 0.0 % (with this split the
+    // element at the top fibre has an edge along it, whose strain is the fibre's). A
+    // boundary vertex's fit reaches past the samples below it, so 4-node tets recover the
+    // top fibre only to first order; 10-node tets are exact. Asserted: the recovered error
+    // halves with h and is below the averaged one from m = 4 on.
+    assert!(p1.windows(2).all(|w| w[1].0.abs() < 0.6 * w[0].0.abs()), "4-node recovered: {p1:?}");
+    assert!(p1[1..].iter().all(|(rec, avg)| rec.abs() < avg.abs()), "4-node: {p1:?}");
+}
