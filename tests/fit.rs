@@ -24,8 +24,8 @@ fn fit_in(name: &str, extra: &[&str]) -> (PathBuf, std::process::Output) {
 }
 
 /// The Yeoh fit of Treloar's three tests: fit.json, material.toml and fit.png are written;
-/// the snippet, pasted into a scene of a cube stretched uniaxially (mixed formulation,
-/// traction-free sides), gives the fitted model's nominal stress at three stretches
+/// the snippet, pasted into a scene of a cube stretched uniaxially (10-node tets, mixed
+/// formulation, traction-free sides), gives the fitted model's nominal stress at three stretches
 /// within 0.1 % (the solver's ν = 0.4999 against the incompressible fit) and the data's
 /// within the fit's own error there.
 #[test]
@@ -73,12 +73,15 @@ fn treloar_yeoh_fit_runs_in_a_scene() {
     }
 }
 
-/// A cube of side 0.1 m (27 vertices) stretched along x by `dx`, symmetry planes on
-/// y_min and z_min, the other sides free: homogeneous uniaxial tension.
+/// A cube of side 0.1 m (27 vertices, 10-node tets) stretched along x by `dx`, symmetry
+/// planes on y_min and z_min, the other sides free: homogeneous uniaxial tension, the
+/// state a cylinder between frictionless plates holds too (a box is what a scene meshes
+/// itself, without a faceted cross-section to correct the area for).
 fn cube_scene(material: &str, dx: f64) -> String {
     format!(
         r#"[mesh]
 box = {{ vertices = [3, 3, 3], spacing = 0.05 }}
+order = 2
 [selection.x0]
 side = "x_min"
 [selection.x1]
