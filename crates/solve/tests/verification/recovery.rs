@@ -300,3 +300,127 @@ fn pure_bending_recovered_stress() {
     assert!(p1.windows(2).all(|w| w[1].0.abs() < 0.6 * w[0].0.abs()), "4-node recovered: {p1:?}");
     assert!(p1[1..].iter().all(|(rec, avg)| rec.abs() < avg.abs()), "4-node: {p1:?}");
 }
+
+/// Kirsch's stress around a circular hole of radius a in an infinite plate under remote
+/// uniaxial tension σ along x (plane strain: σ_zz = ν(σ_rr + σ_θθ)).
+fn kirsch_stress(x: &Vector3<f64>, a: f64, sigma: f64, nu: f64) -> Matrix3<f64> {
+    let r2 = x.x * x.x + x.y * x.y;
+    let (q2, q4) = (a * a / r2, (a * a / r2).powi(2));
+    let theta = x.y.atan2(x.x);
+    let (c, s) = ((2.0 * theta).cos(), (2.0 * theta).sin());
+    let rr = sigma / 2.0 * (1.0 - q2) + sigma / 2.0 * (1.0 - 4.0 * q2 + 3.0 * q4) * c;
+    let tt = sigma / 2.0 * (1.0 + q2) - sigma / 2.0 * (1.0 + 3.0 * q4) * c;
+    let rt = -sigma / 2.0 * (1.0 + 2.0 * q2 - 3.0 * q4) * s;
+    let er = Vector3::new(x.x, x.y, 0.0) / r2.sqrt();
+    let et = Vector3::new(-er.y, er.x, 0.0);
+    er * er.transpose() * rr
+        + et * et.transpose() * tt
+        + (er * et.transpose() + et * er.transpose()) * rt
+        + Vector3::z() * Vector3::z().transpose() * nu * (rr + tt)
+}
+
+/// Reference problem: Kirsch's plate, a quarter of a square plate (half-width W = 10 a)
+/// with a hole of radius a = 1, symmetry planes x = 0 and y = 0, plane strain, the exact
+/// infinite-plate traction σ·n on the outer edges (evaluated at each face's centroid), so
+/// that the exact solution is Kirsch's in this finite domain: σ_xx = 3σ at the hole's edge
+/// on the y axis. Meshed in (ρ, θ), ρ from the hole to the square, graded towards the
+/// hole (ρ ∝ s^2.5, so the first cells are about square); straight-sided elements on
+/// the hole.
+#[test]
+fn kirsch_plate_stress_concentration() {
+    let (a, half_width, sigma, youngs, nu) = (1.0, 10.0, 1e5, 1e7, 0.3);
+    let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame(youngs, nu)));
+    eprintln!("Kirsch plate, W = 10 a: σ_xx at (0, a) = 3σ = {:.1} Pa", 3.0 * sigma);
+    eprintln!("{:>8} {:>4} {:>5} {:>6} {:>14} {:>14}", "order", "out", "around", "free", "raw (nearest)", "recovered");
+    let mut results = Vec::new();
+    for (order, levels) in
+        [(ElementOrder::Tet4, [(8usize, 16usize), (16, 32)]), (ElementOrder::Tet10, [(4, 16), (8, 32)])]
+    {
+        for (radial, around) in levels {
+            let thickness = 0.25;
+            let cells = box_mesh([radial + 1, around + 1, 3], 1.0, BoxSplit::Conforming).unwrap();
+            let vertices = cells
+                .vertices()
+                .iter()
+                .map(|p| {
+                    let s = (p.x / radial as f64).powf(2.5);
+                    let theta = FRAC_PI_2 * p.y / around as f64;
+                    let inner = Vector3::new(a * theta.cos(), a * theta.sin(), 0.0);
+                    let outer = if theta <= FRAC_PI_2 / 2.0 {
+                        Vector3::new(half_width, half_width * theta.tan(), 0.0)
+                    } else {
+                        Vector3::new(half_width / theta.tan(), half_width, 0.0)
+                    };
+                    let q = inner * (1.0 - s) + outer * s;
+                    Vector3::new(q.x.max(0.0), q.y.max(0.0), thickness / 2.0 * p.z)
+                })
+                .collect();
+            let mesh = TetMesh::new(vertices, cells.tets().to_vec()).unwrap().0;
+            let (asm, quadratic) = match order {
+                ElementOrder::Tet4 => (Assembler::new(&mesh, material.clone()), None),
+                ElementOrder::Tet10 => {
+                    let (q, asm, _) = quadratic_model(&mesh, material.clone());
+                    (asm, Some(q))
+                }
+            };
+            let rest = asm.rest_positions().to_vec();
+            let mut f = vec![0.0; asm.num_dofs()];
+            let v = mesh.vertices();
+            for face in mesh.boundary_faces() {
+                let outer_x = face.iter().all(|&i| (v[i].x - half_width).abs() < 1e-9);
+                let outer_y = face.iter().all(|&i| (v[i].y - half_width).abs() < 1e-9);
+                if !(outer_x || outer_y) {
+                    continue;
+                }
+                let centroid = face.iter().map(|&i| v[i]).sum::<Vector3<f64>>() / 3.0;
+                let normal = if outer_x { Vector3::x() } else { Vector3::y() };
+                let traction = kirsch_stress(&centroid, a, sigma, nu) * normal;
+                match &quadratic {
+                    None => tetfem_assembly::surface_traction_load(&rest, &[face], traction, &mut f),
+                    Some(q) => tetfem_assembly::quadratic_surface_traction_load(
+                        &rest,
+                        &[q.face_nodes(face).unwrap()],
+                        traction,
+                        &mut f,
+                    ),
+                }
+            }
+            let mut fixed = Vec::new();
+            for node in 0..asm.num_nodes() {
+                let x = vertex(&rest, node);
+                let on = [x.x.abs() < 1e-9, x.y.abs() < 1e-9, x.z.abs() < 1e-9 || (x.z - thickness).abs() < 1e-9];
+                fixed.extend((0..3).filter(|&c| on[c]).map(|c| (3 * node + c, 0.0)));
+            }
+            let dofs = DofMap::new(asm.num_dofs(), fixed).unwrap();
+            let sol = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+            assert!(sol.status.is_converged());
+            let recovered = recover_stresses(&asm, &mesh, &sol.positions).unwrap();
+            let critical = Vector3::new(0.0, a, thickness / 2.0);
+            let node = (0..mesh.num_vertices()).find(|&w| (v[w] - critical).norm() < 1e-9).expect("critical vertex");
+            let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| v[w]).sum::<Vector3<f64>>() / 4.0;
+            let nearest = (0..mesh.num_tets())
+                .min_by(|&p, &q| (centroid(p) - critical).norm().total_cmp(&(centroid(q) - critical).norm()))
+                .unwrap();
+            let raw = asm
+                .element_material(nearest)
+                .first_piola(&asm.deformation_gradient_at(&sol.positions, nearest, &[0.25; 4]))
+                .unwrap()[(0, 0)];
+            let (raw_error, recovered_error) =
+                ((raw - 3.0 * sigma) / (3.0 * sigma), (recovered.nodal[node][(0, 0)] - 3.0 * sigma) / (3.0 * sigma));
+            eprintln!(
+                "{:>8} {radial:>4} {around:>5} {:>6} {raw_error:>14.4} {recovered_error:>14.4}",
+                if order == ElementOrder::Tet4 { "4-node" } else { "10-node" },
+                dofs.num_free()
+            );
+            results.push((order, raw_error, recovered_error));
+        }
+    }
+    // Measured, σ_xx at (0, a) against 3σ (radial × around cells, two layers):
+    // 4-node 8 × 16: raw (nearest element) −9.4 %, recovered −7.2 %; 16 × 32: −1.7 %,
+    // −0.41 %; 10-node 4 × 16: −13.7 %, −9.1 %; 8 × 32 (2,560 tets): −2.8 %, −0.23 %.
+    for (order, raw, recovered) in &results {
+        assert!(recovered.abs() < raw.abs(), "{order:?}: recovered {recovered} vs raw {raw}");
+    }
+    // The 2 % with 10-node tets at a modest mesh, with room: within 1 %.
+    assert!(results[3].2.abs() < 0.01 && results[1].2.abs() < 0.01, "{results:?}");
+}
