@@ -1,6 +1,7 @@
-//! Recovered stresses against Lamé's thick-walled cylinder under internal pressure: the
-//! hoop stress at the inner wall (the critical point), the L2 error of the raw and the
-//! recovered field with their rates, and the effectivity of the Zienkiewicz–Zhu estimate.
+//! Recovered stresses against closed forms: Lamé's thick-walled cylinder and sphere under
+//! internal pressure (the hoop stress at the inner wall, the L2 error of the raw and the
+//! recovered field with their rates, the effectivity of the Zienkiewicz–Zhu estimate),
+//! Kirsch's plate with a hole and pure bending.
 
 use super::*;
 use std::f64::consts::FRAC_PI_2;
@@ -423,4 +424,140 @@ fn kirsch_plate_stress_concentration() {
     }
     // The 2 % with 10-node tets at a modest mesh, with room: within 1 %.
     assert!(results[3].2.abs() < 0.01 && results[1].2.abs() < 0.01, "{results:?}");
+}
+
+/// An octant of the spherical shell a ≤ r ≤ b, `n` cells through the wall and `m` along
+/// each edge of the cube faces it is mapped from: the cells of the box [0, m + n]³ outside
+/// the cube [0, m]³ (one box mesh, so conforming), each vertex p moved along p to radius
+/// a + (b − a)(|p|∞ − m)/n (the cubed-sphere map).
+fn shell_octant(n: usize, m: usize, a: f64, b: f64) -> TetMesh {
+    let grid = box_mesh([m + n + 1; 3], 1.0, BoxSplit::Conforming).unwrap();
+    let v = grid.vertices();
+    let outside = |p: &Vector3<f64>| p.x.max(p.y).max(p.z) >= m as f64 - 1e-9;
+    let tets: Vec<[usize; 4]> = grid.tets().iter().filter(|t| t.iter().all(|&i| outside(&v[i]))).copied().collect();
+    let mut index = vec![usize::MAX; v.len()];
+    let mut vertices = Vec::new();
+    for t in &tets {
+        for &i in t {
+            if index[i] == usize::MAX {
+                index[i] = vertices.len();
+                let p = v[i];
+                let r = a + (b - a) * (p.x.max(p.y).max(p.z) - m as f64) / n as f64;
+                vertices.push(p / p.norm() * r);
+            }
+        }
+    }
+    let tets = tets.iter().map(|t| t.map(|i| index[i])).collect();
+    TetMesh::new(vertices, tets).unwrap().0
+}
+
+/// Reference problem: Lamé's thick-walled sphere (a = 1, b = 2, E = 1e7, ν = 0.3) under
+/// internal pressure 1e5 Pa, an octant with three symmetry planes: σ_θ at the inner wall
+/// = p (2a³ + b³)/(2(b³ − a³)), compared at the inner wall in the direction (2, 1, 1),
+/// away from the symmetry planes and the corners of the cubed-sphere map.
+#[test]
+fn thick_sphere_recovered_stress() {
+    let (a, b, p, youngs, nu) = (1.0, 2.0, 1e5, 1e7, 0.3);
+    let hoop = p * (2.0 * a * a * a + b * b * b) / (2.0 * (b * b * b - a * a * a));
+    let material: Arc<dyn Material> = Arc::new(LinearElastic::new(lame(youngs, nu)));
+    eprintln!("Lamé sphere a = 1, b = 2, p = 1e5: hoop stress at the inner wall {hoop:.1} Pa");
+    eprintln!(
+        "{:>8} {:>3} {:>3} {:>6} {:>14} {:>14} {:>11}",
+        "order", "n", "m", "free", "raw (nearest)", "recovered", "effectivity"
+    );
+    let mut results = Vec::new();
+    for (order, ns) in
+        [(ElementOrder::Tet4, [(2usize, 4usize), (4, 8), (8, 16)]), (ElementOrder::Tet10, [(1, 4), (2, 8), (3, 12)])]
+    {
+        for (n, m) in ns {
+            let mesh = shell_octant(n, m, a, b);
+            let (asm, quadratic) = match order {
+                ElementOrder::Tet4 => (Assembler::new(&mesh, material.clone()), None),
+                ElementOrder::Tet10 => {
+                    let (q, asm, _) = quadratic_model(&mesh, material.clone());
+                    (asm, Some(q))
+                }
+            };
+            let rest = asm.rest_positions().to_vec();
+            let v = mesh.vertices();
+            let inner: Vec<[usize; 3]> = mesh
+                .boundary_faces()
+                .into_iter()
+                .filter(|f| f.iter().all(|&i| (v[i].norm() - a).abs() < 1e-9))
+                .collect();
+            let mut f = vec![0.0; asm.num_dofs()];
+            match &quadratic {
+                None => pressure_load(&rest, &inner, p, &mut f),
+                Some(q) => {
+                    let faces: Vec<[usize; 6]> = inner.iter().map(|&face| q.face_nodes(face).unwrap()).collect();
+                    quadratic_pressure_load(&rest, &faces, p, &mut f);
+                }
+            }
+            let mut fixed = Vec::new();
+            for node in 0..asm.num_nodes() {
+                let x = vertex(&rest, node);
+                fixed.extend((0..3).filter(|&c| x[c].abs() < 1e-9).map(|c| (3 * node + c, 0.0)));
+            }
+            let dofs = DofMap::new(asm.num_dofs(), fixed).unwrap();
+            let sol = solve_linear(&asm, &dofs, &f, &StaticOptions::default()).unwrap();
+            assert!(sol.status.is_converged());
+            let recovered = recover_stresses(&asm, &mesh, &sol.positions).unwrap();
+            let critical = Vector3::new(2.0, 1.0, 1.0).normalize() * a;
+            let node = (0..mesh.num_vertices()).find(|&w| (v[w] - critical).norm() < 1e-9).expect("critical vertex");
+            let er = critical.normalize();
+            let hoop_of = |s: &Matrix3<f64>| (s.trace() - (er.transpose() * s * er)[(0, 0)]) / 2.0;
+            let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| v[w]).sum::<Vector3<f64>>() / 4.0;
+            let nearest = (0..mesh.num_tets())
+                .min_by(|&x, &y| (centroid(x) - critical).norm().total_cmp(&(centroid(y) - critical).norm()))
+                .unwrap();
+            let raw_stress = |e: usize, l: &[f64; 4]| {
+                asm.element_material(e).first_piola(&asm.deformation_gradient_at(&sol.positions, e, l)).unwrap()
+            };
+            // The exact error's energy norm, for the effectivity of the estimate.
+            let lame = lame(youngs, nu);
+            let compliance = |s: &Matrix3<f64>| {
+                (s.norm_squared() - lame.lambda / (3.0 * lame.lambda + 2.0 * lame.mu) * s.trace().powi(2))
+                    / (2.0 * lame.mu)
+            };
+            let exact = |x: &Vector3<f64>| {
+                let (r, c) = (x.norm(), p * a.powi(3) / (b.powi(3) - a.powi(3)));
+                let radial = c * (1.0 - b.powi(3) / r.powi(3));
+                let tangential = c * (1.0 + b.powi(3) / (2.0 * r.powi(3)));
+                let e = x / r;
+                Matrix3::identity() * tangential + e * e.transpose() * (radial - tangential)
+            };
+            let mut energy = 0.0;
+            for e in 0..mesh.num_tets() {
+                let xs = mesh.tets()[e].map(|w| v[w]);
+                for (l, w) in keast11() {
+                    let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
+                    energy += w * mesh.tet_volume(e) * compliance(&(raw_stress(e, &l) - exact(&x)));
+                }
+            }
+            let raw_error = (hoop_of(&raw_stress(nearest, &[0.25; 4])) - hoop) / hoop;
+            let recovered_error = (hoop_of(&recovered.nodal[node]) - hoop) / hoop;
+            let effectivity = recovered.estimate / energy.sqrt();
+            eprintln!(
+                "{:>8} {n:>3} {m:>3} {:>6} {raw_error:>14.4} {recovered_error:>14.4} {effectivity:>11.3}",
+                if order == ElementOrder::Tet4 { "4-node" } else { "10-node" },
+                dofs.num_free()
+            );
+            results.push((order, n, raw_error, recovered_error, effectivity));
+        }
+    }
+    // Measured, σθ at the inner wall in the direction (2, 1, 1) (n through the wall, m
+    // along each cube-face edge): 4-node (2, 4), (4, 8), (8, 16): nearest element +18.4,
+    // +21.1, +14.4 %, recovered −19.0, +7.2, +8.2 %; 10-node (1, 4), (2, 8), (3, 12):
+    // −19.2, −14.7, −12.2 % and −8.4, −0.71, +0.23 %; effectivity 0.88–1.02. The 4-node
+    // recovery stalls near 8 % at this boundary point of the mapped mesh (its raw stresses
+    // scatter by ±15 % between neighbouring tets there): first order at best, as in
+    // bending; 10-node tets are the ones to read a surface stress from.
+    for (order, n, raw, recovered, effectivity) in &results {
+        assert!((0.85..1.25).contains(effectivity), "{order:?} n = {n}: effectivity {effectivity}");
+        if *order == ElementOrder::Tet10 || *n > 2 {
+            assert!(recovered.abs() < raw.abs(), "{order:?} n = {n}: recovered {recovered} vs raw {raw}");
+        }
+    }
+    // The 2 % with 10-node tets at a modest mesh: two cells through the wall.
+    assert!(results[4].3.abs() < 0.02 && results[5].3.abs() < 0.02, "{results:?}");
 }
