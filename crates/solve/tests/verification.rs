@@ -19,6 +19,10 @@
 //!   `rubber_cylinder_twisted_90_degrees`, `cantilever_near_incompressible`: the mixed
 //!   formulations against the displacement one at ν up to 0.4999 (locking, rates, volume
 //!   ratios, Rivlin's torsion, bending), with their cost.
+//! - `thick_cylinder_recovered_stress`, `thick_sphere_recovered_stress`,
+//!   `kirsch_plate_stress_concentration`, `pure_bending_recovered_stress`: recovered
+//!   nodal stresses and the error estimate against Lamé's cylinder and sphere, Kirsch's
+//!   hole and pure bending (the stress at the critical point, rates, effectivity).
 //! - `cantilever_vibrates_at_its_beam_frequency`, `rayleigh_damping_decays_at_its_damping_ratio`,
 //!   `a_neohookean_bar_released_from_a_large_stretch`: motion against Euler–Bernoulli's
 //!   first frequency, Rayleigh's damping ratio, and the energy of a nonlinear release.
