@@ -31,7 +31,7 @@ pub struct CheckArgs {
 pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
     crate::validate::output_dir_writable(&scene.output.directory, "[output] directory")?;
-    let Model { data, setup, probe, .. } = prepare(&scene, &base, &Progress::new(true))?;
+    let Model { data, setup, probe, probes, .. } = prepare(&scene, &base, &Progress::new(true))?;
     let q = data.mesh.quality();
     outln!("scene: {origin}");
     outln!("mesh: {}", data.source);
@@ -212,15 +212,19 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     for n in &data.notes {
         println!("note: {n}");
     }
+    for line in probes.describe() {
+        outln!("{line}");
+    }
     let o = &scene.output;
     outln!(
-        "outputs in {}: vtu {}, surface_stl {}, course_stl {}, tetgen {}, picture {}",
+        "outputs in {}: vtu {}, surface_stl {}, course_stl {}, tetgen {}, picture {}, recovered_stress {}",
         o.directory.display(),
         o.vtu,
         o.surface_stl,
         o.course_stl,
         o.tetgen,
-        o.picture
+        o.picture,
+        o.recovered_stress
     );
     Ok(ExitCode::SUCCESS)
 }

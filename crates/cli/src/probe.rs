@@ -150,6 +150,22 @@ impl Probes {
         Ok(Probes(out))
     }
 
+    /// One line per probe for `tetfem check`: where it looks.
+    pub fn describe(&self) -> Vec<String> {
+        self.0
+            .iter()
+            .map(|(name, target)| match target {
+                Target::Point { point, tet, barycentric } => format!(
+                    "probe \"{name}\": point ({}, {}, {}) m, in element {tet} (barycentric {:.3}, {:.3}, {:.3}, {:.3})",
+                    point[0], point[1], point[2], barycentric[0], barycentric[1], barycentric[2], barycentric[3]
+                ),
+                Target::Nodes { selection, nodes } => {
+                    format!("probe \"{name}\": selection \"{selection}\", {} nodes", nodes.len())
+                }
+            })
+            .collect()
+    }
+
     /// Every probe's values for the displacement `u` (per DOF) of the state `positions`.
     ///
     /// # Errors
