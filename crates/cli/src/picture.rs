@@ -69,7 +69,7 @@ pub fn colouring(field: PictureField, mesh: &TetMesh, fields: &Fields) -> Result
         PictureField::VonMises => {
             let r = fields.recovered.ok_or_else(|| missing("recovered stresses"))?;
             Colouring {
-                values: r.nodal[..nv].iter().map(crate::run::von_mises_of).collect(),
+                values: r.nodal[..nv].iter().map(|s| crate::vtk::invariants(s).0).collect(),
                 bar: stress("von Mises (recovered)"),
             }
         }

@@ -42,6 +42,19 @@ pub struct Scene {
     /// A motion instead of an equilibrium, when present.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dynamics: Option<DynamicsSpec>,
+    /// Named probes: values at a point or over a selection, in `summary.json`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub probe: BTreeMap<String, ProbeSpec>,
+}
+
+/// `[probe.NAME]`: exactly one of `point` and `selection`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    /// A point inside the mesh, in metres: displacement and stress there.
+    pub point: Option<[f64; 3]>,
+    /// A node selection: mean, least and greatest displacement and stress over it.
+    pub selection: Option<String>,
 }
 
 /// `[mesh]`: exactly one of `box`, `file` or `stl`.
@@ -188,6 +201,26 @@ pub struct SelectionSpec {
     pub region: Option<f64>,
     /// `all = true`: everything.
     pub all: Option<bool>,
+    /// `face_normal = { direction = [0, 0, 1], angle = 30 }`: the boundary faces whose
+    /// outward normal (at rest) is within `angle` degrees of `direction`, with their nodes
+    /// and the elements they bound.
+    pub face_normal: Option<FaceNormalSpec>,
+    /// `all_of = ["a", "b"]`: what every named selection holds (their intersection).
+    pub all_of: Option<Vec<String>>,
+    /// `any_of = ["a", "b"]`: what any named selection holds (their union).
+    pub any_of: Option<Vec<String>>,
+    /// `not = "a"`: what the named selection does not hold (its complement).
+    pub not: Option<String>,
+}
+
+/// Boundary faces facing a direction.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaceNormalSpec {
+    /// The direction (any length).
+    pub direction: [f64; 3],
+    /// Largest angle between it and a face's outward normal, in degrees (0 to 180).
+    pub angle: f64,
 }
 
 /// A bounding-box side.
@@ -677,7 +710,7 @@ impl SelectionSpec {
     /// The shape keys that are set.
     pub fn shape_keys(&self) -> Vec<&'static str> {
         let mut k = Vec::new();
-        let pairs: [(&'static str, bool); 11] = [
+        let pairs: [(&'static str, bool); 15] = [
             ("side", self.side.is_some()),
             ("box", self.aabb.is_some()),
             ("relative_box", self.relative_box.is_some()),
@@ -689,6 +722,10 @@ impl SelectionSpec {
             ("marker", self.marker.is_some()),
             ("region", self.region.is_some()),
             ("all", self.all.is_some()),
+            ("face_normal", self.face_normal.is_some()),
+            ("all_of", self.all_of.is_some()),
+            ("any_of", self.any_of.is_some()),
+            ("not", self.not.is_some()),
         ];
         for (name, set) in pairs {
             if set {
