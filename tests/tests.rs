@@ -1,6 +1,6 @@
 //! End-to-end tests of the `tetfem` binary, linked into one test binary of tetfem-cli: the
 //! reference beam of `tetfem beam` (`end_to_end`), scenes (`scenes`), meshing and mesh
-//! formats (`meshing`), what tetfem guarantees about its outputs (`outputs`), the pictures and plots a run draws (`pictures`), the refusal
+//! formats (`meshing`), what tetfem guarantees about its outputs (`outputs`), the pictures and plots a run draws (`pictures`), recovered stresses and probes (`probes`), the refusal
 //! of bad scene values and flags (`validation`), and inputs that must be refused or read in
 //! full (`inputs`).
 
@@ -14,6 +14,7 @@ mod motion;
 #[cfg(unix)]
 mod outputs;
 mod pictures;
+mod probes;
 mod scale_invariance;
 mod scenes;
 mod slivers;
