@@ -380,8 +380,11 @@ fn predict(
 }
 
 /// The largest forcing term: an iterative solve reduces the residual of Newton's linear
-/// system at least a hundredfold.
-const FORCING_MAX: f64 = 1e-2;
+/// system at least tenfold. Measured against a hundredfold on the Neo-Hookean beam with
+/// multigrid: at 80×32×32 the same 7 Newton iterations with 94 CG iterations instead of
+/// 113 (16.6 s against 18.3 s, medians of two), at 40×16×16 7 instead of 8 with 89
+/// instead of 116 (1.70 s against 1.87 s, one run); the converged states agree to 3e-12.
+const FORCING_MAX: f64 = 1e-1;
 
 /// Eisenstat and Walker's forcing term (their choice 2, γ = 0.9, with its safeguard) for
 /// an iterate of residual norm `residual` after one of `previous` (norm, forcing), capped
@@ -638,7 +641,7 @@ mod tests {
     #[test]
     fn forcing_terms_follow_eisenstat_and_walker() {
         assert_eq!(forcing(1.0, None, 1e-9), FORCING_MAX);
-        // ‖r‖ fell tenfold: 0.9 · 0.01 = 0.009.
+        // ‖r‖ fell tenfold: 0.9 · 0.01 = 0.009 (the safeguard, 0.9 · 0.1², is below 0.1).
         assert!((forcing(0.1, Some((1.0, FORCING_MAX)), 1e-9) - 0.009).abs() < 1e-15);
         // Fell a millionfold: 0.9e-12, far below what the tolerance needs (0.5 · 1e-9 / 1e-6).
         assert!((forcing(1e-6, Some((1.0, 1e-3)), 1e-9) - 5e-4).abs() < 1e-15);
