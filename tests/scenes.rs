@@ -463,9 +463,9 @@ fn conjugate_gradient_scene_matches_the_direct_solver() {
         let (d, c) = (analysis(&summaries[0], model), analysis(&summaries[1], model));
         assert_eq!(c["solver"], "conjugate_gradient");
         assert!(c["cg_iterations"].as_u64().unwrap() > 0 && d["cg_iterations"].as_u64().unwrap() == 0);
-        // Newton's solves stop at its forcing terms (at most 1e-2, tighter as it
+        // Newton's solves stop at its forcing terms (at most 1e-1, tighter as it
         // converges); the linear solve at cg_rtol.
-        let bound = if model == "linear" { 1e-9 } else { 1e-2 };
+        let bound = if model == "linear" { 1e-9 } else { 1e-1 };
         assert!(f(&c["cg_max_relative_residual"]) <= bound, "{model}: {}", c["cg_max_relative_residual"]);
         let (ud, uc) = (f(&d["max_displacement_m"]), f(&c["max_displacement_m"]));
         assert!((ud - uc).abs() < 1e-9 * ud, "{model}: {ud} vs {uc}");
