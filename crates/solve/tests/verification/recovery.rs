@@ -54,6 +54,25 @@ fn quarter_ring(n: usize, around_factor: usize) -> TetMesh {
     TetMesh::new(vertices, cells.tets().to_vec()).unwrap().0
 }
 
+/// The element whose centroid is nearest `point`: the one whose own stress a user would
+/// read there.
+fn nearest_element(mesh: &TetMesh, point: &Vector3<f64>) -> usize {
+    let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| mesh.vertices()[w]).sum::<Vector3<f64>>() / 4.0;
+    (0..mesh.num_tets())
+        .min_by(|&a, &b| (centroid(a) - point).norm().total_cmp(&(centroid(b) - point).norm()))
+        .expect("a mesh with elements")
+}
+
+/// Element `e`'s own (small-strain, linear material) stress at barycentric point `l`.
+fn raw_stress(asm: &Assembler, positions: &[f64], e: usize, l: &[f64; 4]) -> Matrix3<f64> {
+    asm.element_material(e).first_piola(&asm.deformation_gradient_at(positions, e, l)).unwrap()
+}
+
+/// s : C⁻¹ : s for isotropic linear elasticity with `lame`.
+fn compliance(lame: Lame, s: &Matrix3<f64>) -> f64 {
+    (s.norm_squared() - lame.lambda / (3.0 * lame.lambda + 2.0 * lame.mu) * s.trace().powi(2)) / (2.0 * lame.mu)
+}
+
 /// One level: the errors of the raw and the recovered stress.
 struct Level {
     n: usize,
@@ -112,17 +131,10 @@ fn solve_level(order: ElementOrder, n: usize) -> Level {
     let v = (0..mesh.num_vertices()).find(|&v| (mesh.vertices()[v] - critical).norm() < 1e-9).expect("critical vertex");
     let hoop_dir = Vector3::new(-critical.y, critical.x, 0.0).normalize();
     let hoop = |s: &Matrix3<f64>| (hoop_dir.transpose() * s * hoop_dir)[(0, 0)];
-    let raw_stress = |e: usize, l: &[f64; 4]| {
-        asm.element_material(e).first_piola(&asm.deformation_gradient_at(&sol.positions, e, l)).unwrap()
-    };
-    let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| mesh.vertices()[w]).sum::<Vector3<f64>>() / 4.0;
-    let nearest = (0..mesh.num_tets())
-        .min_by(|&a, &b| (centroid(a) - critical).norm().total_cmp(&(centroid(b) - critical).norm()))
-        .unwrap();
+    let raw_stress = |e: usize, l: &[f64; 4]| raw_stress(&asm, &sol.positions, e, l);
+    let nearest = nearest_element(&mesh, &critical);
     let lame = lame(YOUNGS, POISSON);
-    let compliance = |s: &Matrix3<f64>| {
-        (s.norm_squared() - lame.lambda / (3.0 * lame.lambda + 2.0 * lame.mu) * s.trace().powi(2)) / (2.0 * lame.mu)
-    };
+    let compliance = |s: &Matrix3<f64>| compliance(lame, s);
     let (mut raw_l2, mut recovered_l2, mut exact_energy, mut scale) = (0.0, 0.0, 0.0, 0.0);
     for e in 0..mesh.num_tets() {
         let xs = mesh.tets()[e].map(|w| mesh.vertices()[w]);
@@ -257,14 +269,8 @@ fn pure_bending_recovered_stress() {
             assert!(sol.status.is_converged());
             let recovered = recover_stresses(&asm, &mesh, &sol.positions).unwrap();
             let v = (0..mesh.num_vertices()).find(|&v| (mesh.vertices()[v] - critical).norm() < 1e-9).unwrap();
-            let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| mesh.vertices()[w]).sum::<Vector3<f64>>() / 4.0;
-            let nearest = (0..mesh.num_tets())
-                .min_by(|&a, &b| (centroid(a) - critical).norm().total_cmp(&(centroid(b) - critical).norm()))
-                .unwrap();
-            let raw = asm
-                .element_material(nearest)
-                .first_piola(&asm.deformation_gradient_at(&sol.positions, nearest, &[0.25; 4]))
-                .unwrap()[(0, 0)];
+            let nearest = nearest_element(&mesh, &critical);
+            let raw = raw_stress(&asm, &sol.positions, nearest, &[0.25; 4])[(0, 0)];
             let rec = recovered.nodal[v][(0, 0)];
             let averaged = tetfem_assembly::nodal_average_stresses(&asm, &sol.positions).unwrap()[v][(0, 0)];
             eprintln!(
@@ -398,14 +404,8 @@ fn kirsch_plate_stress_concentration() {
             let recovered = recover_stresses(&asm, &mesh, &sol.positions).unwrap();
             let critical = Vector3::new(0.0, a, thickness / 2.0);
             let node = (0..mesh.num_vertices()).find(|&w| (v[w] - critical).norm() < 1e-9).expect("critical vertex");
-            let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| v[w]).sum::<Vector3<f64>>() / 4.0;
-            let nearest = (0..mesh.num_tets())
-                .min_by(|&p, &q| (centroid(p) - critical).norm().total_cmp(&(centroid(q) - critical).norm()))
-                .unwrap();
-            let raw = asm
-                .element_material(nearest)
-                .first_piola(&asm.deformation_gradient_at(&sol.positions, nearest, &[0.25; 4]))
-                .unwrap()[(0, 0)];
+            let nearest = nearest_element(&mesh, &critical);
+            let raw = raw_stress(&asm, &sol.positions, nearest, &[0.25; 4])[(0, 0)];
             let (raw_error, recovered_error) =
                 ((raw - 3.0 * sigma) / (3.0 * sigma), (recovered.nodal[node][(0, 0)] - 3.0 * sigma) / (3.0 * sigma));
             eprintln!(
@@ -506,19 +506,10 @@ fn thick_sphere_recovered_stress() {
             let node = (0..mesh.num_vertices()).find(|&w| (v[w] - critical).norm() < 1e-9).expect("critical vertex");
             let er = critical.normalize();
             let hoop_of = |s: &Matrix3<f64>| (s.trace() - (er.transpose() * s * er)[(0, 0)]) / 2.0;
-            let centroid = |e: usize| mesh.tets()[e].iter().map(|&w| v[w]).sum::<Vector3<f64>>() / 4.0;
-            let nearest = (0..mesh.num_tets())
-                .min_by(|&x, &y| (centroid(x) - critical).norm().total_cmp(&(centroid(y) - critical).norm()))
-                .unwrap();
-            let raw_stress = |e: usize, l: &[f64; 4]| {
-                asm.element_material(e).first_piola(&asm.deformation_gradient_at(&sol.positions, e, l)).unwrap()
-            };
+            let nearest = nearest_element(&mesh, &critical);
+            let raw_stress = |e: usize, l: &[f64; 4]| raw_stress(&asm, &sol.positions, e, l);
             // The exact error's energy norm, for the effectivity of the estimate.
             let lame = lame(youngs, nu);
-            let compliance = |s: &Matrix3<f64>| {
-                (s.norm_squared() - lame.lambda / (3.0 * lame.lambda + 2.0 * lame.mu) * s.trace().powi(2))
-                    / (2.0 * lame.mu)
-            };
             let exact = |x: &Vector3<f64>| {
                 let (r, c) = (x.norm(), p * a.powi(3) / (b.powi(3) - a.powi(3)));
                 let radial = c * (1.0 - b.powi(3) / r.powi(3));
@@ -531,7 +522,7 @@ fn thick_sphere_recovered_stress() {
                 let xs = mesh.tets()[e].map(|w| v[w]);
                 for (l, w) in keast11() {
                     let x = xs[0] * l[0] + xs[1] * l[1] + xs[2] * l[2] + xs[3] * l[3];
-                    energy += w * mesh.tet_volume(e) * compliance(&(raw_stress(e, &l) - exact(&x)));
+                    energy += w * mesh.tet_volume(e) * compliance(lame, &(raw_stress(e, &l) - exact(&x)));
                 }
             }
             let raw_error = (hoop_of(&raw_stress(nearest, &[0.25; 4])) - hoop) / hoop;
