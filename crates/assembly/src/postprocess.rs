@@ -66,7 +66,7 @@ pub fn stress_at_point(
     f: &Matrix3<f64>,
     mixed: Option<&[(f64, f64)]>,
 ) -> Result<Matrix3<f64>, AssemblyError> {
-    stress_at(asm, element, f, asm.element_material(element), mixed).map(|s| s.cauchy)
+    cauchy_at(asm, element, f, asm.element_material(element), mixed)
 }
 
 /// The stress measures of `element` at deformation gradient `f`, with the mixed
@@ -78,18 +78,51 @@ pub(crate) fn stress_at(
     material: &dyn Material,
     mixed: Option<&[(f64, f64)]>,
 ) -> Result<ElementStress, AssemblyError> {
-    let stress = match (mixed, asm.mixed_split(element)) {
-        (Some(pressures), Some(split)) => {
-            let (pressure, bulk_energy) = pressures[element];
-            mixed_stress(f, split, pressure, bulk_energy)
-        }
-        _ => element_stress(f, material),
-    };
-    stress.map_err(|err| match err {
+    let bulk = bulk_of(asm, element, mixed);
+    let stress = piola(f, material, bulk).and_then(|(p, linear)| {
+        let energy_density = match bulk {
+            Some((split, (_, bulk_energy))) => split.shear.energy_density(f) + bulk_energy,
+            None => material.energy_density(f),
+        };
+        stress_measures(f, cauchy_of(f, p, linear)?, energy_density)
+    });
+    stress.map_err(|err| located(element, err))
+}
+
+/// The Cauchy stress alone of [`stress_at`] (what recovery and probes need: no energy,
+/// no eigen decomposition).
+pub(crate) fn cauchy_at(
+    asm: &Assembler,
+    element: usize,
+    f: &Matrix3<f64>,
+    material: &dyn Material,
+    mixed: Option<&[(f64, f64)]>,
+) -> Result<Matrix3<f64>, AssemblyError> {
+    piola(f, material, bulk_of(asm, element, mixed))
+        .and_then(|(p, linear)| cauchy_of(f, p, linear))
+        .map_err(|err| located(element, err))
+}
+
+/// The mixed formulation's split of `element` with its (pressure, bulk energy), where it
+/// has them.
+fn bulk_of<'a>(
+    asm: &'a Assembler,
+    element: usize,
+    mixed: Option<&[(f64, f64)]>,
+) -> Option<(&'a VolumetricSplit, (f64, f64))> {
+    match (mixed, asm.mixed_split(element)) {
+        (Some(pressures), Some(split)) => Some((split, pressures[element])),
+        _ => None,
+    }
+}
+
+/// The error of `element` for a failed stress.
+fn located(element: usize, err: StressError) -> AssemblyError {
+    match err {
         StressError::Material(MaterialError::Inverted { j }) => AssemblyError::Inverted { element, j },
         StressError::Material(source) => AssemblyError::Material { element, source },
         StressError::NonFinite => AssemblyError::NonFiniteStress { element },
-    })
+    }
 }
 
 enum StressError {
@@ -103,23 +136,24 @@ impl From<MaterialError> for StressError {
     }
 }
 
-fn element_stress(f: &Matrix3<f64>, material: &dyn Material) -> Result<ElementStress, StressError> {
-    admissible(f, material)?;
-    let p = material.first_piola(f)?;
-    stress_measures(f, p, material.is_linear(), material.energy_density(f))
-}
-
-/// The mixed formulation's stress: the shear part's at F plus the averaged pressure's.
-fn mixed_stress(
+/// P at F, and whether the model is linear: the material's, or under the mixed
+/// formulation the shear part's at F plus the averaged pressure's.
+fn piola(
     f: &Matrix3<f64>,
-    split: &VolumetricSplit,
-    pressure: f64,
-    bulk_energy: f64,
-) -> Result<ElementStress, StressError> {
-    let shear = split.shear.as_ref();
-    admissible(f, shear)?;
-    let p = shear.first_piola(f)? + split.volumetric.volume_change_gradient(f) * pressure;
-    stress_measures(f, p, shear.is_linear(), shear.energy_density(f) + bulk_energy)
+    material: &dyn Material,
+    bulk: Option<(&VolumetricSplit, (f64, f64))>,
+) -> Result<(Matrix3<f64>, bool), StressError> {
+    match bulk {
+        Some((split, (pressure, _))) => {
+            let shear = split.shear.as_ref();
+            admissible(f, shear)?;
+            Ok((shear.first_piola(f)? + split.volumetric.volume_change_gradient(f) * pressure, shear.is_linear()))
+        }
+        None => {
+            admissible(f, material)?;
+            Ok((material.first_piola(f)?, material.is_linear()))
+        }
+    }
 }
 
 /// The small-strain model is defined for any F (its stress does not need J), so a huge
@@ -132,28 +166,26 @@ fn admissible(f: &Matrix3<f64>, material: &dyn Material) -> Result<(), StressErr
     Ok(())
 }
 
-fn stress_measures(
-    f: &Matrix3<f64>,
-    p: Matrix3<f64>,
-    linear: bool,
-    energy_density: f64,
-) -> Result<ElementStress, StressError> {
-    let j = f.determinant();
-    let material_is_linear = linear;
+/// The symmetrized Cauchy stress from P.
+fn cauchy_of(f: &Matrix3<f64>, p: Matrix3<f64>, linear: bool) -> Result<Matrix3<f64>, StressError> {
     // Small-strain theory does not tell the reference from the current configuration: its
     // P is the stress itself, and mixing in F would report O(ε) stresses that the model
     // does not have.
-    let sigma = if material_is_linear { p } else { p * f.transpose() / j };
+    let sigma = if linear { p } else { p * f.transpose() / f.determinant() };
     let cauchy = (sigma + sigma.transpose()) * 0.5;
     if !cauchy.iter().all(|s| s.is_finite()) {
         return Err(StressError::NonFinite);
     }
+    Ok(cauchy)
+}
+
+fn stress_measures(f: &Matrix3<f64>, cauchy: Matrix3<f64>, energy_density: f64) -> Result<ElementStress, StressError> {
     let deviator = cauchy - Matrix3::identity() * (cauchy.trace() / 3.0);
     let von_mises = (1.5 * deviator.norm_squared()).sqrt();
     let eigen = SymmetricEigen::try_new(cauchy, f64::EPSILON, EIGEN_MAX_ITERATIONS).ok_or(StressError::NonFinite)?;
     let mut principal = [eigen.eigenvalues[0], eigen.eigenvalues[1], eigen.eigenvalues[2]];
     principal.sort_by(|a, b| b.total_cmp(a));
-    Ok(ElementStress { j, cauchy, von_mises, principal, energy_density })
+    Ok(ElementStress { j: f.determinant(), cauchy, von_mises, principal, energy_density })
 }
 
 #[cfg(test)]

@@ -28,7 +28,7 @@
 //! mixed formulations the bulk part of each sample is the element's pressure (its mean,
 //! for the linear and continuous pressures).
 
-use crate::postprocess::stress_at;
+use crate::postprocess::cauchy_at;
 use crate::{linear_pressure, quadratic, Assembler, AssemblyError, ElementOrder};
 use nalgebra::{Matrix3, SMatrix, SymmetricEigen, Vector3};
 use rayon::prelude::*;
@@ -241,7 +241,7 @@ pub fn recover_stresses(asm: &Assembler, mesh: &TetMesh, positions: &[f64]) -> R
     };
     let stress = |e: usize, l: &[f64; 4]| {
         let f = asm.deformation_gradient_at(positions, e, l);
-        stress_at(asm, e, &f, asm.element_material(e), mixed.as_deref()).map(|s| s.cauchy)
+        cauchy_at(asm, e, &f, asm.element_material(e), mixed.as_deref())
     };
     // The raw stress at every sampling point, element by element.
     let samples: Vec<(Vector3<f64>, [f64; COMPONENTS])> = (0..asm.num_elements())
@@ -397,7 +397,7 @@ pub fn nodal_average_stresses(asm: &Assembler, positions: &[f64]) -> Result<Vec<
                 let local = asm.element_nodes(e).iter().position(|&m| m == n).expect("node of the element");
                 let l = node_barycentric(local);
                 let f = asm.deformation_gradient_at(positions, e, &l);
-                sum += stress_at(asm, e, &f, asm.element_material(e), mixed.as_deref())?.cauchy;
+                sum += cauchy_at(asm, e, &f, asm.element_material(e), mixed.as_deref())?;
             }
             Ok(sum / (ptr[n + 1] - ptr[n]).max(1) as f64)
         })
