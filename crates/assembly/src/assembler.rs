@@ -86,6 +86,19 @@ impl StiffnessMatrix {
         }
     }
 
+    /// Zeroes the values of every row for which `keep(row)` is false: a part of a
+    /// distributed solve keeps the rows it owns, complete, and leaves the rest to the
+    /// processes that own them.
+    pub fn keep_rows(&mut self, keep: impl Fn(usize) -> bool) {
+        let indptr = self.matrix.indptr().to_proper().into_owned();
+        let data = self.matrix.data_mut();
+        for (row, window) in indptr.windows(2).enumerate() {
+            if !keep(row) {
+                data[window[0]..window[1]].iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+    }
+
     /// Multiplies every entry by `factor`.
     pub fn scale(&mut self, factor: f64) {
         self.matrix.data_mut().iter_mut().for_each(|v| *v *= factor);
@@ -152,6 +165,10 @@ pub struct Assembler {
     mixed: Option<MixedData>,
     /// Per element, the load on its interior DOFs at load factor 1 (empty: none).
     interior: Vec<Vector3<f64>>,
+    /// The elements `0..counted` sum into the energy; the rest are copies a
+    /// [part](Self::part) holds for its nodes' forces and stiffness only, whose energy
+    /// another part counts.
+    counted: usize,
 }
 
 /// The vertex volumes of `elements` (with the element pattern `pattern`, which becomes
@@ -216,6 +233,7 @@ impl Assembler {
             rest_positions: mesh.vertices().iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
             mixed: None,
             interior: Vec::new(),
+            counted: mesh.num_tets(),
         })
     }
 
@@ -252,6 +270,7 @@ impl Assembler {
             rest_positions: nodes.positions(mesh).iter().flat_map(|p| [p.x, p.y, p.z]).collect(),
             mixed: None,
             interior: Vec::new(),
+            counted: mesh.num_tets(),
         })
     }
 
@@ -345,6 +364,73 @@ impl Assembler {
         self.mixed = splits.map(|splits| MixedData { formulation, splits, nodal });
         self.pattern_id = NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed);
         Ok(self)
+    }
+
+    /// The part of these elements that one process of a distributed solve assembles:
+    /// `elements` (indices into this assembler's, in increasing order within each of the
+    /// two groups), of which the first `counted` sum into the [energy](Self::energy) and
+    /// the rest only into forces and stiffness. Node numbering, DOFs and rest positions
+    /// stay the whole mesh's; nodes no kept element touches have empty rows. Element
+    /// `i` of the part is `elements[i]` here (errors name part indices).
+    ///
+    /// The forces and stiffness rows of a node are this assembler's, to roundoff (the
+    /// element colouring, hence the order of the sums, is the part's), when every
+    /// element around the node is kept.
+    ///
+    /// # Errors
+    /// [`AssemblyError::MaterialAssignment`] for a formulation that couples elements
+    /// through patch-averaged volumes ([`Formulation::Mixed`] on 4-node tets,
+    /// [`Formulation::ContinuousPressure`]): a part would miss the neighbours' volumes; or
+    /// for an element index out of range or `counted` beyond `elements`.
+    pub fn part(&self, elements: &[usize], counted: usize) -> Result<Assembler, AssemblyError> {
+        if self.mixed.as_ref().is_some_and(|m| m.nodal.is_some()) {
+            return Err(AssemblyError::MaterialAssignment {
+                reason: format!(
+                    "the {} formulation averages volumes over patches of elements, which a part of the mesh \
+                     cannot split; use the displacement formulation, or 10-node tets with mixed or linear_pressure",
+                    self.formulation().name()
+                ),
+            });
+        }
+        if let Some(&e) = elements.iter().find(|&&e| e >= self.tets.len()) {
+            return Err(AssemblyError::MaterialAssignment {
+                reason: format!("element {e} of a part, but only {} elements exist", self.tets.len()),
+            });
+        }
+        if counted > elements.len() {
+            return Err(AssemblyError::MaterialAssignment {
+                reason: format!("{counted} counted elements of a part of {}", elements.len()),
+            });
+        }
+        let tets: Vec<[usize; 4]> = elements.iter().map(|&e| self.tets[e]).collect();
+        let topology = match &self.topology {
+            Topology::Linear(p) => Topology::Linear(BlockPattern::new(p.num_nodes(), &tets)),
+            Topology::Quadratic { elements: all, pattern } => {
+                let kept: Vec<[usize; quadratic::NODES]> = elements.iter().map(|&e| all[e]).collect();
+                let pattern = BlockPattern::new(pattern.num_nodes(), &kept);
+                Topology::Quadratic { elements: kept, pattern }
+            }
+        };
+        Ok(Assembler {
+            tets,
+            rest: elements.iter().map(|&e| self.rest[e]).collect(),
+            material_of: elements.iter().map(|&e| self.material_of[e]).collect(),
+            materials: self.materials.clone(),
+            topology,
+            pattern_id: NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed),
+            rest_positions: self.rest_positions.clone(),
+            mixed: self.mixed.as_ref().map(|m| MixedData {
+                formulation: m.formulation,
+                splits: m.splits.clone(),
+                nodal: None,
+            }),
+            interior: if self.interior.is_empty() {
+                Vec::new()
+            } else {
+                elements.iter().map(|&e| self.interior[e]).collect()
+            },
+            counted,
+        })
     }
 
     /// How the elements treat volume change.
@@ -566,11 +652,11 @@ impl Assembler {
             let psi = m.energy_density(f);
             (psi, if with_roundoff { m.energy_density_roundoff(f, psi) } else { 0.0 })
         };
-        let chunks: Vec<(f64, f64)> = (0..self.tets.len())
+        let chunks: Vec<(f64, f64)> = (0..self.counted)
             .into_par_iter()
             .step_by(ENERGY_CHUNK)
             .map(|start| {
-                let end = (start + ENERGY_CHUNK).min(self.tets.len());
+                let end = (start + ENERGY_CHUNK).min(self.counted);
                 (start..end)
                     .map(|e| match &self.topology {
                         Topology::Linear(_) => {

@@ -55,6 +55,9 @@ pub enum SolverArg {
     CgJacobi,
     /// Conjugate gradients with smoothed-aggregation multigrid.
     Amg,
+    /// PETSc's CG with GAMG over MPI (`mpirun -n N tetfem beam --solver petsc`; a tetfem
+    /// built with `--features petsc`).
+    Petsc,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -157,6 +160,9 @@ struct Summary<'a> {
     ordering: Option<Ordering>,
     factor_nonzeros: usize,
     solver: &'a str,
+    /// `--solver petsc`: the MPI processes and the partition of the mesh among them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    distributed: Option<serde_json::Value>,
     cg_iterations: usize,
     iterations: usize,
     final_residual_n: f64,
@@ -245,6 +251,7 @@ fn beam_scene(args: &BeamArgs, [nx, ny, nz]: [usize; 3]) -> Scene {
             solver: match args.solver {
                 SolverArg::Direct => SolverKind::Direct,
                 SolverArg::Amg => SolverKind::Multigrid,
+                SolverArg::Petsc => SolverKind::Petsc,
                 SolverArg::Cg | SolverArg::CgJacobi => SolverKind::ConjugateGradient,
             },
             cg_rtol: args.cg_rtol,
@@ -331,6 +338,13 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     crate::validate::output_dir_writable(&args.out, "--out")?;
     let lame =
         Lame::from_youngs_poisson(args.youngs, args.poisson).context("material parameters (--youngs, --poisson)")?;
+    // Every process of `mpirun` runs this; rank 0 alone writes.
+    if let Some(ranks) = crate::distributed::start(&scene)? {
+        if ranks.rank > 0 {
+            return crate::distributed::work(&scene, Path::new(""));
+        }
+        progress.println(format!("solver petsc: {} MPI processes", ranks.size));
+    }
     // Taken before any work, so a second run into the same folder fails at once.
     let set = crate::run::begin_outputs(&args.out)?;
     let model = crate::run::prepare(&scene, Path::new(""), &progress).context("building the beam")?;
@@ -408,6 +422,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         ordering: solution.solver.ordering,
         factor_nonzeros: solution.solver.stored_values,
         solver: &solution.solver.name,
+        distributed: crate::distributed::summary(),
         cg_iterations: solution.linear.iterations,
         iterations: solution.newton_iterations,
         final_residual_n: solution.residual,
@@ -434,6 +449,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
         w.write_all(b"\n")
     })?;
     crate::run::commit_outputs(set)?;
+    crate::distributed::finish();
     progress.finish();
     if !args.quiet {
         errln!(

@@ -195,6 +195,20 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                 reduced.as_csmat().nnz()
             );
         }
+        crate::scene::SolverKind::Petsc => {
+            outln!(
+                "PETSc ({}): nnz(K) = {}; run with `mpirun -n N tetfem run`: each process assembles its part of \
+                 the mesh (METIS) and holds its rows of K, KSP solves to rtol {:e}{}",
+                if cfg!(feature = "petsc") { "built in" } else { "not built in: rebuild with --features petsc" },
+                reduced.as_csmat().nnz(),
+                scene.analysis.cg_rtol,
+                if scene.analysis.petsc_options.is_empty() {
+                    " with CG and GAMG".to_string()
+                } else {
+                    format!(" with CG and GAMG, then the options `{}`", scene.analysis.petsc_options)
+                }
+            );
+        }
         crate::scene::SolverKind::ConjugateGradient => {
             let nnz = reduced.as_csmat().nnz();
             outln!(

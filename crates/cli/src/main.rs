@@ -4,6 +4,7 @@
 mod beam;
 mod check;
 mod console;
+mod distributed;
 mod dynamics;
 mod fit;
 mod memory;

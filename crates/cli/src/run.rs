@@ -143,6 +143,9 @@ struct AnalysisSummary<'a> {
     ordering: Option<tetfem_solve::Ordering>,
     factor_nonzeros: usize,
     solver: &'a str,
+    /// `solver = "petsc"`: the MPI processes and the partition of the mesh among them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    distributed: Option<serde_json::Value>,
     cg_iterations: usize,
     cg_max_relative_residual: f64,
     newton_log: Vec<crate::report::LogEntry<'a>>,
@@ -207,6 +210,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let total = Instant::now();
     let progress = Progress::new(args.quiet);
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
+    // Every process of `mpirun` runs this; MPI starts first, so each knows its rank before
+    // it takes the output folder (rank 0's alone).
+    if let Some(ranks) = crate::distributed::start(&scene)? {
+        if ranks.rank > 0 {
+            return crate::distributed::work(&scene, &base);
+        }
+        progress.println(format!("solver petsc: {} MPI processes", ranks.size));
+    }
     let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
     crate::validate::output_dir_writable(&out_root, if args.out.is_some() { "--out" } else { "[output] directory" })?;
     // Taken before any work, so a second run into the same folder fails at once.
@@ -293,6 +304,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         w.write_all(b"\n")
     })?;
     commit_outputs(set)?;
+    crate::distributed::finish();
     // The results are in place: nothing is left to resume.
     if scene.dynamics.is_some() {
         crate::dynamics::Checkpoints { dir: out_root.join(CHECKPOINT_DIR), hash, resume: false }.remove()?;
@@ -528,9 +540,23 @@ pub fn solve(
     if let Some(n) = &note {
         progress.println(format!("note: {n}"));
     }
+    let mut path = Vec::new();
+    if scene.analysis.solver == crate::scene::SolverKind::Petsc {
+        let _t = progress.stage(match analysis {
+            AnalysisModel::Linear => "linear solve (PETSc)",
+            AnalysisModel::Nonlinear => "Newton iterations (PETSc)",
+        });
+        let (rest, probe) = (asm.rest_positions(), model.probe.as_ref().map(|(_, nodes)| nodes.as_slice()));
+        let mut observe = |point: &PathPoint, x: &[f64]| path.push(crate::path::row(point, x, rest, probe));
+        let solution = crate::distributed::solve(scene, model, elements, analysis, &options, &mut observe)
+            .with_context(|| format!("{analysis:?} analysis"))?;
+        if path.len() < 3 {
+            path.clear();
+        }
+        return Ok(report_solution(solution, note, path, analysis, progress));
+    }
     // The solver refuses, after its symbolic analysis, a factor that would not fit.
     let mut solver = crate::memory::guarded(options.solver.build());
-    let mut path = Vec::new();
     let solution = match analysis {
         AnalysisModel::Linear => {
             let _t = progress.stage("linear solve");
@@ -583,6 +609,17 @@ pub fn solve(
     }
     .map_err(crate::memory::explain)
     .with_context(|| format!("{analysis:?} analysis"))?;
+    Ok(report_solution(solution, note, path, analysis, progress))
+}
+
+/// Prints Newton's table and a failure to converge; the solution with its note and path.
+fn report_solution(
+    solution: StaticSolution,
+    note: Option<String>,
+    path: Vec<PathRow>,
+    analysis: AnalysisModel,
+    progress: &Progress,
+) -> (StaticSolution, Option<String>, Vec<PathRow>) {
     if analysis == AnalysisModel::Nonlinear {
         progress.println(newton_table(&solution.iterations));
     }
@@ -593,7 +630,7 @@ pub fn solve(
         };
         progress.println(format!("{analysis:?} analysis {what}: {reason}"));
     }
-    Ok((solution, note, path))
+    (solution, note, path)
 }
 
 /// Where the negative eigenvalue count changes along the converged steps.
@@ -811,6 +848,7 @@ fn run_analysis(
         ordering: solution.solver.ordering,
         factor_nonzeros: solution.solver.stored_values,
         solver: &solution.solver.name,
+        distributed: crate::distributed::summary(),
         cg_iterations: solution.linear.iterations,
         cg_max_relative_residual: solution.linear.max_relative_residual.unwrap_or(0.0),
         newton_log: crate::report::log_entries(&solution.iterations),

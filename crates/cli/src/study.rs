@@ -473,6 +473,7 @@ pub fn study(args: &StudyArgs) -> Result<ExitCode> {
                                 SolverKind::Multigrid => " amg",
                                 SolverKind::Lu => " lu",
                                 SolverKind::ConjugateGradient => " cg",
+                                SolverKind::Petsc => " petsc",
                             });
                         }
                         if orders.len() > 1 {

@@ -131,8 +131,10 @@ impl<'p, 's> Driver<'p, 's> {
             self.k_full = None;
         }
         let k = self.k_red.as_ref().expect("assembled above").as_csmat();
-        let s: f64 = k.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).sum();
-        self.mean_diag = s / k.rows() as f64;
+        let mut s = [k.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).sum::<f64>()];
+        let rows = k.rows() as f64;
+        self.problem.sum_across_parts(&mut s);
+        self.mean_diag = s[0] / rows;
         self.timings.assembly += start.elapsed().as_secs_f64();
         Ok(())
     }
@@ -267,6 +269,7 @@ impl<'p, 's> Driver<'p, 's> {
                 -row.iter().filter(|&(c, _)| dofs.is_fixed(c)).map(|(c, v)| v * delta[c]).sum::<f64>()
             })
             .collect();
+        self.problem.sum_across_parts(&mut rhs);
         self.solve(&mut rhs)?;
         Ok(rhs)
     }

@@ -25,7 +25,7 @@ pub use linear::{CgSolver, DirectSolver, LinearSolver, SolveReport, SolverInfo, 
 pub use lu::LuSolver;
 pub use newton::{newton, newton_observed, NewtonOptions, Predictor};
 pub use outcome::{Failure, IterationLog, LinearSolveStats, Note, StaticSolution, Status, StepRecord, Timings};
-pub use problem::{FollowerLoad, Problem, StaticProblem};
+pub use problem::{residual_difference, FollowerLoad, Problem, StaticLoads, StaticProblem};
 pub use rigid::{unrestrained_parts, RigidMotion, Unrestrained};
 pub use statics::{
     linear_solve, solve_arc_length_using, solve_linear, solve_linear_using, solve_newton, solve_newton_observed_using,
@@ -68,6 +68,14 @@ pub enum SolveError {
     #[error("invalid matrix: {reason}")]
     InvalidMatrix {
         /// What is wrong, in words.
+        reason: String,
+    },
+    /// An external solver library (PETSc) reported a failure.
+    #[error("the {library} solver failed: {reason}")]
+    External {
+        /// The library.
+        library: String,
+        /// Its message, with where it failed.
         reason: String,
     },
     /// The fill-reducing ordering failed.

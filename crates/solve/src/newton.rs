@@ -34,6 +34,12 @@ pub struct NewtonOptions {
     /// along the load path is reported ([`StepRecord::negative_eigenvalues`],
     /// [`Note::StabilityChanged`]).
     pub stability: bool,
+    /// Inexact Newton: an iterative linear solver stops each system at Eisenstat and
+    /// Walker's forcing term, looser than its own tolerance while the residual is large
+    /// (fewer linear iterations, often a few more Newton iterations). `false` solves every
+    /// system to the solver's tolerance: Newton then takes the direct solver's iterations.
+    /// A direct solver is exact either way.
+    pub inexact: bool,
 }
 
 impl Default for NewtonOptions {
@@ -47,6 +53,7 @@ impl Default for NewtonOptions {
             armijo: 1e-4,
             max_halvings: 40,
             stability: false,
+            inexact: true,
         }
     }
 }
@@ -494,7 +501,7 @@ fn equilibrate(
         // solver finds it while factoring.
         let mut shift = 0.0;
         let mut d = r.clone();
-        if !p.problem.is_linear() {
+        if !p.problem.is_linear() && options.inexact {
             let eta = forcing(residual, previous, tol);
             p.set_forcing(Some(eta));
             previous = Some((residual, eta));

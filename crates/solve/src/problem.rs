@@ -75,6 +75,15 @@ pub trait Problem {
         false
     }
 
+    /// Sums `values` over the processes a problem is split across, in place: a problem
+    /// whose elements are divided among processes (a distributed solve) gives each process
+    /// only its own rows of the tangent, and what Newton reads off the tangent itself (its
+    /// mean diagonal, the response to prescribed motion) is each process's partial sum.
+    /// The default, one process holding every row, leaves `values` as they are.
+    fn sum_across_parts(&self, values: &mut [f64]) {
+        let _ = values;
+    }
+
     /// Told by Newton whether its linear solver takes non-symmetric matrices: a problem
     /// whose exact tangent is not symmetric then gives it whole instead of its symmetric
     /// part. The default ignores it (a symmetric tangent either way).
@@ -83,8 +92,12 @@ pub trait Problem {
     }
 }
 
-/// r(x, 1) − r(x, 0) into `out`: the load vector of a residual affine in t.
-fn residual_difference<P: Problem + ?Sized>(p: &mut P, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
+/// r(x, 1) − r(x, 0) into `out`: the load vector of a residual affine in t
+/// ([`Problem::load_vector`]'s default).
+///
+/// # Errors
+/// The assembly's error for an inadmissible state.
+pub fn residual_difference<P: Problem + ?Sized>(p: &mut P, x: &[f64], out: &mut [f64]) -> Result<(), AssemblyError> {
     let mut at_zero = vec![0.0; out.len()];
     p.residual(x, 0.0, &mut at_zero)?;
     p.residual(x, 1.0, out)?;
@@ -145,6 +158,93 @@ impl FollowerLoad for FollowerPressure {
     }
 }
 
+/// The loads of a static problem, and what its potential, residual and load vector take
+/// from them: dead loads f_ext scaled by the load factor t, and follower loads.
+///
+/// [`StaticProblem`] holds one; a problem that assembles its elements another way (one
+/// process's part of a distributed solve) holds one too and so treats loads the same way.
+pub struct StaticLoads<'a> {
+    f_ext: &'a [f64],
+    followers: Vec<&'a dyn FollowerLoad>,
+    scratch: Vec<f64>,
+}
+
+impl<'a> StaticLoads<'a> {
+    /// Dead loads `f_ext` (all DOFs), no follower loads.
+    pub fn new(f_ext: &'a [f64]) -> Self {
+        StaticLoads { f_ext, followers: Vec::new(), scratch: Vec::new() }
+    }
+
+    /// Adds a follower load (applied with the same load factor as the dead load).
+    pub fn with_follower(mut self, load: &'a dyn FollowerLoad) -> Self {
+        self.followers.push(load);
+        self
+    }
+
+    /// The dead loads at t = 1.
+    pub fn dead(&self) -> &'a [f64] {
+        self.f_ext
+    }
+
+    /// The follower loads.
+    pub fn followers(&self) -> &[&'a dyn FollowerLoad] {
+        &self.followers
+    }
+
+    /// ‖f_ext‖ on the free DOFs of `dofs`.
+    pub fn norm(&self, dofs: &DofMap) -> f64 {
+        dofs.free_dofs().iter().map(|&d| self.f_ext[d] * self.f_ext[d]).sum::<f64>().sqrt()
+    }
+
+    /// The potential Π = E − t·f_ext·(x − X) and its roundoff, from the elastic energy
+    /// `e` and its roundoff.
+    pub fn potential(&self, (e, e_roundoff): (f64, f64), x: &[f64], rest: &[f64], t: f64) -> (f64, f64) {
+        // x − X is rounded to ε·|x|, which a small load's work can fall below.
+        let (w, w_roundoff) = x
+            .iter()
+            .zip(rest)
+            .zip(self.f_ext)
+            .fold((0.0, 0.0), |(w, r), ((x, x0), f)| (w + f * (x - x0), r + (f * x).abs()));
+        let (w, w_roundoff) = (t * w, t * f64::EPSILON * w_roundoff);
+        (e - w, e_roundoff + w_roundoff + ENERGY_ROUNDOFF * (e.abs() + w.abs()))
+    }
+
+    /// Turns the elastic force `force` (all DOFs) into the residual at `x` and load factor
+    /// `t`: t·f_ext + force + the follower loads.
+    pub fn residual_from(&mut self, x: &[f64], t: f64, force: &mut [f64]) {
+        if !self.followers.is_empty() {
+            self.scratch.clear();
+            self.scratch.resize(x.len(), 0.0);
+            for load in &self.followers {
+                load.add_force(x, t, &mut self.scratch);
+            }
+            for (s, f) in force.iter_mut().zip(&self.scratch) {
+                *s += f;
+            }
+        }
+        for (s, f) in force.iter_mut().zip(self.f_ext) {
+            *s += t * f;
+        }
+    }
+
+    /// ∂r/∂t at `x` for loads affine in t: f_ext and the follower loads at t = 1.
+    pub fn load_vector(&self, x: &[f64], out: &mut [f64]) {
+        out.copy_from_slice(self.f_ext);
+        for load in &self.followers {
+            load.add_force(x, 1.0, out);
+        }
+    }
+
+    /// Adds the follower loads at `x`, `t` to `out`; whether there are any
+    /// ([`Problem::add_nonconservative`]).
+    pub fn add_nonconservative(&self, x: &[f64], t: f64, out: &mut [f64]) -> bool {
+        for load in &self.followers {
+            load.add_force(x, t, out);
+        }
+        !self.followers.is_empty()
+    }
+}
+
 /// Static elasticity: elastic energy of the assembler's elements, dead loads f_ext scaled
 /// by the load factor, prescribed displacements, and optional follower loads.
 ///
@@ -154,10 +254,8 @@ impl FollowerLoad for FollowerPressure {
 pub struct StaticProblem<'a> {
     asm: &'a Assembler,
     dofs: &'a DofMap,
-    f_ext: &'a [f64],
-    followers: Vec<&'a dyn FollowerLoad>,
+    loads: StaticLoads<'a>,
     scratch: Vec<f64>,
-    follower_scratch: Vec<f64>,
     load_norm: f64,
     /// Whether the tangent takes the follower loads' whole Jacobian (a non-symmetric
     /// solver) or its symmetric part.
@@ -169,7 +267,7 @@ impl std::fmt::Debug for StaticProblem<'_> {
         f.debug_struct("StaticProblem")
             .field("dofs", &self.dofs.num_dofs())
             .field("free", &self.dofs.num_free())
-            .field("followers", &self.followers.len())
+            .field("followers", &self.loads.followers().len())
             .finish()
     }
 }
@@ -197,22 +295,14 @@ impl<'a> StaticProblem<'a> {
         if dofs.num_free() == 0 {
             return Err(crate::SolveError::NothingFree);
         }
-        let load_norm = dofs.free_dofs().iter().map(|&d| f_ext[d] * f_ext[d]).sum::<f64>().sqrt();
-        Ok(StaticProblem {
-            asm,
-            dofs,
-            f_ext,
-            followers: Vec::new(),
-            scratch: vec![0.0; n],
-            follower_scratch: Vec::new(),
-            load_norm,
-            exact_followers: false,
-        })
+        let loads = StaticLoads::new(f_ext);
+        let load_norm = loads.norm(dofs);
+        Ok(StaticProblem { asm, dofs, loads, scratch: vec![0.0; n], load_norm, exact_followers: false })
     }
 
     /// Adds a follower load (applied with the same load factor as the dead load).
     pub fn with_follower(mut self, load: &'a dyn FollowerLoad) -> Self {
-        self.followers.push(load);
+        self.loads = self.loads.with_follower(load);
         self
     }
 
@@ -236,32 +326,14 @@ impl Problem for StaticProblem<'_> {
     }
 
     fn potential(&mut self, x: &[f64], t: f64) -> (f64, f64) {
-        let (e, e_roundoff) = self.asm.energy_and_roundoff_at(x, t);
-        // x − X is rounded to ε·|x|, which a small load's work can fall below.
-        let (w, w_roundoff) = x
-            .iter()
-            .zip(self.asm.rest_positions())
-            .zip(self.f_ext)
-            .fold((0.0, 0.0), |(w, r), ((x, x0), f)| (w + f * (x - x0), r + (f * x).abs()));
-        let (w, w_roundoff) = (t * w, t * f64::EPSILON * w_roundoff);
-        (e - w, e_roundoff + w_roundoff + ENERGY_ROUNDOFF * (e.abs() + w.abs()))
+        let e = self.asm.energy_and_roundoff_at(x, t);
+        self.loads.potential(e, x, self.asm.rest_positions(), t)
     }
 
     fn residual(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> Result<(), AssemblyError> {
         self.asm.force_at(x, t, &mut self.scratch)?;
-        if !self.followers.is_empty() {
-            self.follower_scratch.clear();
-            self.follower_scratch.resize(x.len(), 0.0);
-            for load in &self.followers {
-                load.add_force(x, t, &mut self.follower_scratch);
-            }
-            for (s, f) in self.scratch.iter_mut().zip(&self.follower_scratch) {
-                *s += f;
-            }
-        }
-        for ((o, f), s) in out.iter_mut().zip(self.f_ext).zip(&self.scratch) {
-            *o = t * f + s;
-        }
+        self.loads.residual_from(x, t, &mut self.scratch);
+        out.copy_from_slice(&self.scratch);
         Ok(())
     }
 
@@ -272,18 +344,12 @@ impl Problem for StaticProblem<'_> {
             // t = 0 (exact for linear elasticity).
             return residual_difference(self, x, out);
         }
-        out.copy_from_slice(self.f_ext);
-        for load in &self.followers {
-            load.add_force(x, 1.0, out);
-        }
+        self.loads.load_vector(x, out);
         Ok(())
     }
 
     fn add_nonconservative(&mut self, x: &[f64], t: f64, out: &mut [f64]) -> bool {
-        for load in &self.followers {
-            load.add_force(x, t, out);
-        }
-        !self.followers.is_empty()
+        self.loads.add_nonconservative(x, t, out)
     }
 
     fn new_tangent(&self) -> StiffnessMatrix {
@@ -292,7 +358,7 @@ impl Problem for StaticProblem<'_> {
 
     fn tangent(&mut self, x: &[f64], t: f64, k: &mut StiffnessMatrix) -> Result<(), AssemblyError> {
         self.asm.stiffness_at(x, t, k)?;
-        for load in &self.followers {
+        for load in self.loads.followers() {
             if self.exact_followers {
                 load.add_exact_load_stiffness(x, t, k)?;
             } else {
@@ -307,7 +373,7 @@ impl Problem for StaticProblem<'_> {
     }
 
     fn is_linear(&self) -> bool {
-        self.followers.is_empty() && self.asm.is_linear()
+        self.loads.followers().is_empty() && self.asm.is_linear()
     }
 
     fn min_jacobian(&self, x: &[f64]) -> (f64, usize) {

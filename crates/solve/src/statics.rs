@@ -35,6 +35,8 @@ pub struct StaticOptions {
     /// Count the negative eigenvalues of the tangent at each converged state (one LDLᵀ
     /// factorization per load step, direct solver only).
     pub stability: bool,
+    /// Inexact Newton ([`NewtonOptions::inexact`]).
+    pub inexact: bool,
     /// How each linear system (K u = r) is solved, with that solver's settings.
     pub solver: LinearSolver,
 }
@@ -51,6 +53,7 @@ impl Default for StaticOptions {
             armijo: n.armijo,
             max_halvings: n.max_halvings,
             stability: n.stability,
+            inexact: n.inexact,
             solver: LinearSolver::default(),
         }
     }
@@ -68,6 +71,7 @@ impl StaticOptions {
             armijo: self.armijo,
             max_halvings: self.max_halvings,
             stability: self.stability,
+            inexact: self.inexact,
         }
     }
 

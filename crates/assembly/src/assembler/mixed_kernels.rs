@@ -88,7 +88,7 @@ impl Assembler {
         match (&self.topology, &mixed.nodal) {
             (Topology::Linear(_), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
-                let shear = fixed_order_sum(self.tets.len(), |e| {
+                let shear = fixed_order_sum(self.counted, |e| {
                     let (m, f, v) = (self.split(mixed, e).shear.as_ref(), &state.f[e], self.rest[e].volume);
                     let psi = m.energy_density(f);
                     (v * psi, if with_roundoff { v * m.energy_density_roundoff(f, psi) } else { 0.0 })
@@ -98,7 +98,7 @@ impl Assembler {
             }
             (Topology::Quadratic { elements, .. }, Some(volumes)) => {
                 let state = self.quadratic_nodal_state(mixed, volumes, elements, x);
-                let shear = fixed_order_sum(self.tets.len(), |e| {
+                let shear = fixed_order_sum(self.counted, |e| {
                     let xe = Self::quadratic_positions(elements, x, e);
                     quadratic::element_energy(&self.rest[e], self.split(mixed, e).shear.as_ref(), &xe, |m, f| {
                         let psi = m.energy_density(f);
@@ -108,7 +108,7 @@ impl Assembler {
                 let bulk = self.bulk_energy(mixed, volumes, &state.delta, with_roundoff);
                 (shear.0 + bulk.0, shear.1 + bulk.1)
             }
-            (Topology::Quadratic { elements, .. }, _) => fixed_order_sum(self.tets.len(), |e| {
+            (Topology::Quadratic { elements, .. }, _) => fixed_order_sum(self.counted, |e| {
                 let xe = Self::quadratic_positions(elements, x, e);
                 let (rest, split) = (&self.rest[e], self.split(mixed, e));
                 match mixed.formulation {

@@ -54,8 +54,9 @@ pub struct AnalysisSpec {
     #[serde(default)]
     pub ordering: tetfem_solve::Ordering,
     /// Linear solver: `auto` (direct, or multigrid for large problems), `direct` (sparse
-    /// Cholesky), `conjugate_gradient`, `multigrid` or `lu` (sparse LU, for the exact
-    /// tangent of follower pressure on an open surface).
+    /// Cholesky), `conjugate_gradient`, `multigrid`, `lu` (sparse LU, for the exact
+    /// tangent of follower pressure on an open surface) or `petsc` (PETSc's CG with GAMG
+    /// over MPI: `mpirun -n N tetfem run`; a tetfem built with `--features petsc`).
     #[serde(default)]
     pub solver: SolverKind,
     /// Conjugate gradients: relative residual tolerance of each linear solve.
@@ -71,6 +72,20 @@ pub struct AnalysisSpec {
     /// incompressibility).
     #[serde(default, deserialize_with = "one_choice")]
     pub formulation: FormulationKind,
+    /// Inexact Newton: iterative solvers stop each Newton system at Eisenstat and Walker's
+    /// forcing term (fewer linear iterations, sometimes a Newton iteration more); `false`
+    /// solves each to `cg_rtol`, so Newton takes the direct solver's iterations.
+    #[serde(default = "default_inexact_newton")]
+    pub inexact_newton: bool,
+    /// `solver = "petsc"`: PETSc options as on its command line (`-ksp_type gmres
+    /// -pc_type hypre -ksp_monitor`), applied after tetfem's defaults (CG, GAMG, `cg_rtol`,
+    /// `cg_max_iterations`) and after `PETSC_OPTIONS` from the environment.
+    #[serde(default)]
+    pub petsc_options: String,
+}
+
+fn default_inexact_newton() -> bool {
+    true
 }
 
 fn default_cg_rtol() -> f64 {
@@ -95,7 +110,10 @@ impl AnalysisSpec {
     /// The solver settings this table asks for, `auto` resolved for `free_dofs` unknowns.
     pub fn static_options_for(&self, free_dofs: usize) -> tetfem_solve::StaticOptions {
         let solver = match self.resolved_solver(free_dofs) {
-            SolverKind::Auto | SolverKind::Direct => tetfem_solve::LinearSolver::Direct { ordering: self.ordering },
+            // PETSc's solver is built by the distributed run itself (crate::distributed).
+            SolverKind::Auto | SolverKind::Direct | SolverKind::Petsc => {
+                tetfem_solve::LinearSolver::Direct { ordering: self.ordering }
+            }
             SolverKind::Lu => tetfem_solve::LinearSolver::Lu,
             SolverKind::Multigrid => tetfem_solve::LinearSolver::ConjugateGradient(tetfem_solve::CgOptions {
                 rtol: self.cg_rtol,
@@ -117,6 +135,7 @@ impl AnalysisSpec {
             min_load_increment: self.min_load_increment,
             predictor: self.predictor.to_solve(),
             stability: self.stability,
+            inexact: self.inexact_newton,
             solver,
             ..tetfem_solve::StaticOptions::default()
         }
@@ -167,6 +186,10 @@ pub enum SolverKind {
     /// Conjugate gradients preconditioned by smoothed-aggregation multigrid over the
     /// rigid-body modes (`cg_rtol`, `cg_max_iterations` apply).
     Multigrid,
+    /// PETSc over MPI: each process assembles its part of the mesh, KSP (CG with GAMG
+    /// and the rigid-body modes by default) solves (`cg_rtol`, `cg_max_iterations` and
+    /// `petsc_options` apply).
+    Petsc,
 }
 
 /// From this many free DOFs, `solver = "auto"` takes multigrid: measured on the course
@@ -248,6 +271,8 @@ impl Default for AnalysisSpec {
             cg_max_iterations: default_cg_max_iterations(),
             preconditioner: tetfem_solve::Preconditioner::IncompleteCholesky,
             formulation: FormulationKind::Displacement,
+            inexact_newton: true,
+            petsc_options: String::new(),
         }
     }
 }
