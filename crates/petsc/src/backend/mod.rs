@@ -48,13 +48,22 @@ fn check(call: &'static str, code: c_int) -> Result<(), PetscError> {
     Err(PetscError { call, code, message })
 }
 
-/// The PETSc options tetfem sets unless the user has (in `PETSC_OPTIONS`):
-/// - `-matptap_via allatonce`: GAMG's Galerkin products P^T A P by the all-at-once
-///   algorithm. PETSc's default product adds the contributions of several processes to a
-///   coarse entry in the order their messages arrive, so that on three processes or more
-///   two runs differ in the last bits (seen: three runs on 3 processes, three different
-///   results); all-at-once gave the same bits every time.
-const DEFAULTS: [(&str, &str); 1] = [("-matptap_via", "allatonce")];
+/// The PETSc options tetfem sets unless the user has (in `PETSC_OPTIONS`), with the
+/// least number of processes each applies from:
+/// - `-pc_gamg_agg_nsmooths 0`: GAMG's plain (unsmoothed) aggregation. With PETSc's
+///   default smoothed prolongator, GAMG's first coarse level of tetfem's elasticity
+///   matrices has about 500 nonzeros per row (operator complexity 8 on the 40×16×16
+///   course beam), and its Galerkin product took 70 s of a 102 s solve at 80×32×32 on
+///   one process; unsmoothed, the set-up took 1.9 s and the whole run 13.8 s (115 CG
+///   iterations instead of 70).
+/// - `-matptap_via allatonce` (3 processes and more): PETSc's default Galerkin product
+///   P^T A P adds several processes' contributions to an entry in the order their
+///   messages arrive, so that two runs differ in the last bits (seen: three runs of the
+///   course beam on 3 processes, three different results); all-at-once gave the same bits
+///   every time. On 2 processes an entry has one remote contribution at most and the
+///   default product repeats its bits (three runs, the same result), at a quarter of
+///   all-at-once's cost.
+const DEFAULTS: [(&str, &str, usize); 2] = [("-pc_gamg_agg_nsmooths", "0", 1), ("-matptap_via", "allatonce", 3)];
 
 /// PETSc (and MPI) initialized for the life of this value, finalized when it is dropped.
 ///
@@ -86,8 +95,7 @@ impl PetscSession {
         check("PetscInitializeNoArguments", unsafe { ffi::PetscInitializeNoArguments() })?;
         let world = MpiWorld::new()?;
         let session = PetscSession { world };
-        // One process has no parallel products (and SeqAIJ knows other algorithms).
-        for (name, value) in DEFAULTS.iter().filter(|_| session.world.size() > 1) {
+        for (name, value, _) in DEFAULTS.iter().filter(|(_, _, from)| session.world.size() >= *from) {
             if !session.has_option(name)? {
                 session.insert_options(&format!("{name} {value}"))?;
             }
