@@ -73,7 +73,7 @@ fn run(scene: &Path, out: &Path, ranks: Option<usize>) {
 }
 
 fn summary(out: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    summary_of(&out.join("summary.json"))
 }
 
 /// max |u − u_ref| / max |u_ref|.
@@ -144,4 +144,40 @@ fn a_formulation_that_cannot_be_split_is_refused_with_the_reason() {
     assert!(!output.status.success());
     let err = String::from_utf8_lossy(&output.stderr);
     assert!(err.contains("averages volumes over patches"), "{err}");
+}
+
+#[test]
+fn petsc_options_win_and_a_stopped_solve_is_kept_as_unconverged_on_every_process() {
+    let dir = out_dir("petsc", "stopped");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("stopped.toml");
+    let text = beam_scene("petsc")
+        .replace("model = [\"linear\", \"nonlinear\"]", "model = \"linear\"")
+        .replace("cg_rtol = 1e-10", "cg_rtol = 1e-10\npetsc_options = \"-ksp_max_it 3\"");
+    std::fs::write(&scene, text).unwrap();
+    let output = Command::new("mpirun")
+        .args([
+            "--allow-run-as-root",
+            "--oversubscribe",
+            "-n",
+            "2",
+            env!("CARGO_BIN_EXE_tetfem"),
+            "run",
+            "--quiet",
+            "--out",
+        ])
+        .arg(dir.join("out"))
+        .arg(&scene)
+        .output()
+        .unwrap();
+    // tetfem's exit code for "computed but not converged", passed on by mpirun.
+    assert_eq!(output.status.code(), Some(2), "{}", String::from_utf8_lossy(&output.stderr));
+    let s = summary_of(&dir.join("out").join("summary.unconverged.json"));
+    let a = &s["analyses"][0];
+    assert_eq!(a["cg_iterations"], 3, "-ksp_max_it 3 limits KSP: {a}");
+    assert!(dir.join("out/result.unconverged.vtu").exists());
+}
+
+fn summary_of(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }

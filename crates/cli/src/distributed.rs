@@ -5,6 +5,11 @@
 //! that every process knows its rank from the start), [`solve`] uses it, [`finish`]
 //! finalizes it. Rank 0 runs the whole pipeline and writes every file; the other ranks
 //! build the same model quietly, take their part in the solve, and write nothing.
+//!
+//! Only a run that reaches its end finalizes (every process gets there together). A
+//! process that fails returns its error without finalizing, on purpose: it exits
+//! non-zero, and `mpirun` then ends the others, which would otherwise wait forever in
+//! their next collective.
 
 use crate::scene::{Scene, SolverKind};
 use anyhow::Result;

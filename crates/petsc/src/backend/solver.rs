@@ -33,6 +33,9 @@ impl Default for PetscOptions {
 
 /// The PETSc objects, made at the symbolic analysis.
 struct Objects {
+    /// KSP's tolerance and iteration limit after the user's options.
+    rtol: f64,
+    max_iterations: ffi::PetscInt,
     mat: ffi::Mat,
     ksp: ffi::KSP,
     b: ffi::Vec,
@@ -180,6 +183,8 @@ impl<'a> PetscSolver<'a> {
         let (aij, standard) = (cstr("aij"), cstr("standard"));
         let (ksp_type, pc_type) = (cstr(&self.options.ksp_type), cstr(&self.options.pc_type));
         let mut o = Objects {
+            rtol: self.options.rtol,
+            max_iterations: self.max_iterations(),
             mat: null_mut(),
             ksp: null_mut(),
             b: null_mut(),
@@ -225,15 +230,24 @@ impl<'a> PetscSolver<'a> {
             // A new tangent of the same mesh keeps GAMG's aggregates and prolongator.
             check("PCGAMGSetReuseInterpolation", ffi::PCGAMGSetReuseInterpolation(pc, ffi::PETSC_TRUE))?;
             check("KSPSetNormType", ffi::KSPSetNormType(o.ksp, ffi::KSP_NORM_UNPRECONDITIONED))?;
-            self.tolerances(o.ksp, self.options.rtol)?;
+            self.tolerances(o.ksp, self.options.rtol, self.max_iterations())?;
             check("KSPSetFromOptions", ffi::KSPSetFromOptions(o.ksp))?;
+            // The user's -ksp_rtol and -ksp_max_it win over tetfem's settings: read back
+            // what the options made of them, for every later solve.
+            let (mut rtol, mut abstol, mut dtol, mut max_it) = (0.0, 0.0, 0.0, 0);
+            check("KSPGetTolerances", ffi::KSPGetTolerances(o.ksp, &mut rtol, &mut abstol, &mut dtol, &mut max_it))?;
+            o.rtol = rtol;
+            o.max_iterations = max_it;
             check("VecScatterCreateToAll", ffi::VecScatterCreateToAll(o.x, &mut o.scatter, &mut o.all))?;
         }
         Ok(o)
     }
 
-    fn tolerances(&self, ksp: ffi::KSP, rtol: f64) -> Result<(), PetscError> {
-        let max_it = ffi::PetscInt::try_from(self.options.max_iterations).unwrap_or(ffi::PetscInt::MAX);
+    fn max_iterations(&self) -> ffi::PetscInt {
+        ffi::PetscInt::try_from(self.options.max_iterations).unwrap_or(ffi::PetscInt::MAX)
+    }
+
+    fn tolerances(&self, ksp: ffi::KSP, rtol: f64, max_it: ffi::PetscInt) -> Result<(), PetscError> {
         let default = f64::from(ffi::PETSC_DEFAULT);
         // SAFETY: a valid KSP.
         check("KSPSetTolerances", unsafe { ffi::KSPSetTolerances(ksp, rtol, default, default, max_it) })
@@ -311,8 +325,8 @@ impl<'a> PetscSolver<'a> {
     /// The solve's report and KSP's converged reason.
     fn solve_distributed(&mut self, rhs: &mut [f64]) -> Result<(SolveReport, i32), PetscError> {
         let o = self.objects.as_ref().expect("created at analysis");
-        let rtol = self.forcing.map_or(self.options.rtol, |f| f.max(self.options.rtol));
-        self.tolerances(o.ksp, rtol)?;
+        let rtol = self.forcing.map_or(o.rtol, |f| f.max(o.rtol));
+        self.tolerances(o.ksp, rtol, o.max_iterations)?;
         let (mut reason, mut iterations, mut residual, mut b_norm) = (0, 0, 0.0, 0.0);
         // SAFETY: the vectors have this process's rows as local size; the arrays are
         // restored before the next PETSc call on the same vector.
