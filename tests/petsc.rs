@@ -1,6 +1,7 @@
-//! `solver = "petsc"` under `mpirun` (built with `--features petsc`): the course beam and
-//! a 10-node scene on 1, 2 and 3 processes against the serial direct solve, and the same
-//! bits from two runs on the same number of processes.
+//! `solver = "petsc"` under `mpirun` (built with `--features petsc`): the course beam, a
+//! 10-node block and the bracket under follower pressure on 1, 2 and 3 processes against
+//! the serial direct solve, and the same bits from two runs on the same number of
+//! processes.
 
 use crate::common::{out_dir, repo};
 use crate::scenes::{point_array, vtu};
@@ -127,6 +128,23 @@ fn the_course_beam_over_one_two_and_three_processes_is_the_direct_solve() {
 #[test]
 fn a_ten_node_block_over_two_processes_is_the_direct_solve() {
     compare("block", block_scene, &[""], &[Some(2)]);
+}
+
+/// The bracket (a TetGen mesh) under follower pressure on its open top face, whose load
+/// stiffness each process adds for its own rows only.
+fn bracket_scene(solver: &str) -> String {
+    let scenes = repo().join("data/scenes");
+    let text = std::fs::read_to_string(scenes.join("bracket.toml")).unwrap();
+    let mesh = scenes.join("../meshes/bracket.1.node");
+    text.replace("\"../meshes/bracket.1.node\"", &format!("{:?}", mesh.display().to_string())).replace(
+        "model = [\"linear\", \"nonlinear\"]",
+        &format!("model = [\"linear\", \"nonlinear\"]\nsolver = \"{solver}\"\ninexact_newton = false\ncg_rtol = 1e-11"),
+    )
+}
+
+#[test]
+fn the_bracket_under_follower_pressure_over_three_processes_is_the_direct_solve() {
+    compare("bracket", bracket_scene, &["linear", "nonlinear"], &[Some(3)]);
 }
 
 #[test]
