@@ -256,7 +256,10 @@ proptest! {
         for rubber in rubbers() {
             let m = rubber.build(10.0 * rubber.mu0());
             let psi = m.energy_density(&f);
-            prop_assert!((m.energy_density(&turned) - psi).abs() <= 1e-12 * psi.abs().max(rubber.mu0() * 1e-3));
+            // The principal stretches come from an eigen decomposition accurate to a few ε;
+            // an Ogden term λ^α multiplies their relative error by α (up to 12 here): the
+            // 6-term Ogden model was measured 1.1e-12 off at a state of the regression file.
+            prop_assert!((m.energy_density(&turned) - psi).abs() <= 1e-11 * psi.abs().max(rubber.mu0() * 1e-3));
             let (p, c) = m.stress_and_tangent(&f).unwrap();
             let (pt, ct) = m.stress_and_tangent(&turned).unwrap();
             prop_assert!((pt - r * p * q.transpose()).norm() <= 1e-11 * p.norm().max(rubber.mu0()));
