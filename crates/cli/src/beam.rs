@@ -339,11 +339,8 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     let lame =
         Lame::from_youngs_poisson(args.youngs, args.poisson).context("material parameters (--youngs, --poisson)")?;
     // Every process of `mpirun` runs this; rank 0 alone writes.
-    if let Some(ranks) = crate::distributed::start(&scene)? {
-        if ranks.rank > 0 {
-            return crate::distributed::work(&scene, Path::new(""));
-        }
-        progress.println(format!("solver petsc: {} MPI processes", ranks.size));
+    if let Some(code) = crate::distributed::enter(&scene, Path::new(""), &progress)? {
+        return Ok(code);
     }
     // Taken before any work, so a second run into the same folder fails at once.
     let set = crate::run::begin_outputs(&args.out)?;

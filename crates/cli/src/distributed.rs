@@ -140,9 +140,7 @@ mod with_petsc {
         let mut solver = PetscSolver::new(world, &partition, &setup.dofs, asm.rest_positions(), petsc)?;
         let solution = match analysis {
             AnalysisModel::Linear => {
-                // Pressure in a linear analysis acts on the reference faces.
-                let mut f = f_dead.clone();
-                setup.pressures.add_force(asm.rest_positions(), 1.0, &mut f);
+                let f = crate::run::linear_load(elements, setup);
                 let mut part = PartProblem::new(asm, &partition, world, &setup.dofs, &f)?;
                 tetfem_solve::linear_solve(&mut part, &mut solver, options.rtol)
             }
@@ -179,9 +177,27 @@ mod with_petsc {
     }
 }
 
+/// Starts MPI when `scene` asks for PETSc, before the run takes its output folder. On a
+/// rank other than 0 runs the whole [`work`] and gives its exit code; on rank 0 (and
+/// without PETSc) `None`: the caller runs the scene.
+pub fn enter(
+    scene: &Scene,
+    base: &std::path::Path,
+    progress: &crate::report::Progress,
+) -> Result<Option<std::process::ExitCode>> {
+    match start(scene)? {
+        Some(ranks) if ranks.rank > 0 => work(scene, base).map(Some),
+        Some(ranks) => {
+            progress.println(format!("solver petsc: {} MPI processes", ranks.size));
+            Ok(None)
+        }
+        None => Ok(None),
+    }
+}
+
 /// Runs `scene` as a rank other than 0: builds the same model without a word, takes part
 /// in every solve, writes nothing; the exit code of rank 0's run.
-pub fn work(scene: &Scene, base: &std::path::Path) -> Result<std::process::ExitCode> {
+fn work(scene: &Scene, base: &std::path::Path) -> Result<std::process::ExitCode> {
     let progress = crate::report::Progress::new(true);
     let model = crate::run::prepare(scene, base, &progress)?;
     let mut worst = crate::run::Outcome::Converged;

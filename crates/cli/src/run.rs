@@ -212,11 +212,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
     // Every process of `mpirun` runs this; MPI starts first, so each knows its rank before
     // it takes the output folder (rank 0's alone).
-    if let Some(ranks) = crate::distributed::start(&scene)? {
-        if ranks.rank > 0 {
-            return crate::distributed::work(&scene, &base);
-        }
-        progress.println(format!("solver petsc: {} MPI processes", ranks.size));
+    if let Some(code) = crate::distributed::enter(&scene, &base, &progress)? {
+        return Ok(code);
     }
     let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
     crate::validate::output_dir_writable(&out_root, if args.out.is_some() { "--out" } else { "[output] directory" })?;
@@ -503,6 +500,13 @@ pub fn elements(model: &Model, analysis: AnalysisModel, progress: &Progress) -> 
     Ok(Elements { asm, f_dead, build_time: t.elapsed().as_secs_f64() })
 }
 
+/// The load of a linear analysis: the dead load and the pressure on the reference faces.
+pub fn linear_load(elements: &Elements, setup: &Setup) -> Vec<f64> {
+    let mut f = elements.f_dead.clone();
+    setup.pressures.add_force(elements.asm.rest_positions(), 1.0, &mut f);
+    f
+}
+
 /// Solves `analysis` with the scene's solver settings, and what the reader should know
 /// about the pairing of analysis and materials.
 pub fn solve(
@@ -560,9 +564,7 @@ pub fn solve(
     let solution = match analysis {
         AnalysisModel::Linear => {
             let _t = progress.stage("linear solve");
-            // Pressure in a linear analysis acts on the reference faces.
-            let mut f = f_dead.clone();
-            setup.pressures.add_force(asm.rest_positions(), 1.0, &mut f);
+            let f = linear_load(elements, setup);
             solve_linear_using(asm, &setup.dofs, &f, &options, solver.as_mut())
         }
         AnalysisModel::Nonlinear if scene.analysis.control == crate::scene::ControlKind::ArcLength => {
