@@ -8,8 +8,8 @@ use tetfem_material::{Lame, LinearElastic, Material, NeoHookean};
 use tetfem_mesh::{box_mesh, BoxSplit, QuadraticNodes, TetMesh};
 use tetfem_petsc::{Exchange, OneProcess, PartProblem, Partition};
 use tetfem_solve::{
-    linear_solve, newton, Cholesky, Inertia, NewtonOptions, Ordering, Problem, SolveError, SolveReport, SolverInfo,
-    StaticProblem, SymmetricSolver,
+    linear_solve, newton, CgOptions, LinearSolver, NewtonOptions, Preconditioner, Problem, SolveError, SolveReport,
+    SolverInfo, StaticProblem, SymmetricSolver,
 };
 
 fn bar() -> TetMesh {
@@ -163,15 +163,16 @@ impl Exchange for Threads {
     }
 }
 
-/// A direct solver over the processes' rows: each factors the whole matrix, gathered
-/// from every process's own rows (the rows no process owns here are zero).
-struct GatheredDirect<'a> {
+/// A solver over the processes' rows: each process solves the whole matrix, gathered from
+/// every process's own rows (the rows no process owns here are zero), by IC(0)-CG to
+/// 1e-13. Not faer's Cholesky: its parallel factorization, run by three threads on one
+/// thread pool at once, gave two runs that differed in the last bits.
+struct Gathered<'a> {
     exchange: &'a dyn Exchange,
-    whole: Option<sprs::CsMat<f64>>,
-    factor: Option<Cholesky>,
+    inner: Option<(sprs::CsMat<f64>, Box<dyn SymmetricSolver>)>,
 }
 
-impl GatheredDirect<'_> {
+impl Gathered<'_> {
     fn gather(&self, a: &sprs::CsMat<f64>) -> sprs::CsMat<f64> {
         let mut local = Vec::new();
         // A process's rows are those not zeroed; each is sent whole, zeros included, so
@@ -198,30 +199,28 @@ impl GatheredDirect<'_> {
     }
 }
 
-impl SymmetricSolver for GatheredDirect<'_> {
+impl SymmetricSolver for Gathered<'_> {
     fn analyze(&mut self, _a: &sprs::CsMat<f64>) -> Result<(), SolveError> {
         Ok(())
     }
 
     fn factor(&mut self, a: &sprs::CsMat<f64>, shift: f64) -> Result<(), SolveError> {
         let whole = self.gather(a);
-        let mut factor = Cholesky::analyze(&whole, Ordering::Auto)?;
-        factor.factor_shifted(&whole, shift)?;
-        (self.whole, self.factor) = (Some(whole), Some(factor));
+        let cg = CgOptions { rtol: 1e-13, preconditioner: Preconditioner::IncompleteCholesky, ..CgOptions::default() };
+        let mut solver = LinearSolver::ConjugateGradient(cg).build();
+        solver.analyze(&whole)?;
+        solver.factor(&whole, shift)?;
+        self.inner = Some((whole, solver));
         Ok(())
     }
 
     fn solve(&mut self, _a: &sprs::CsMat<f64>, rhs: &mut [f64]) -> Result<SolveReport, SolveError> {
-        self.factor.as_ref().unwrap().solve_in_place(rhs);
-        Ok(SolveReport::exact())
-    }
-
-    fn factor_indefinite(&mut self, _a: &sprs::CsMat<f64>, _shift: f64) -> Result<Inertia, SolveError> {
-        unimplemented!("not used by Newton")
+        let (whole, solver) = self.inner.as_mut().unwrap();
+        solver.solve(whole, rhs)
     }
 
     fn info(&self) -> SolverInfo {
-        SolverInfo { name: "gathered direct".into(), ordering: None, stored_values: 0 }
+        SolverInfo { name: "gathered IC(0)-CG".into(), ordering: None, stored_values: 0 }
     }
 }
 
@@ -237,7 +236,7 @@ fn distributed_newton(asm: &Assembler, dofs: &DofMap, f: &[f64], parts: usize) -
                 let partition = &partition;
                 s.spawn(move || {
                     let mut part = PartProblem::new(asm, partition, &exchange, dofs, f).unwrap();
-                    let mut solver = GatheredDirect { exchange: &exchange, whole: None, factor: None };
+                    let mut solver = Gathered { exchange: &exchange, inner: None };
                     let options = NewtonOptions { load_steps: 2, ..NewtonOptions::default() };
                     let solution = newton(&mut part, &mut solver, &options).unwrap();
                     assert!(solution.status.is_converged(), "rank {rank}: {:?}", solution.status);
@@ -256,7 +255,7 @@ fn newton_over_three_parts_matches_the_serial_solve_and_repeats_bit_for_bit() {
         let serial = {
             let mut p = StaticProblem::new(&asm, &dofs, &f).unwrap();
             let options = NewtonOptions { load_steps: 2, ..NewtonOptions::default() };
-            newton(&mut p, tetfem_solve::LinearSolver::default().build().as_mut(), &options).unwrap()
+            newton(&mut p, LinearSolver::default().build().as_mut(), &options).unwrap()
         };
         assert!(serial.status.is_converged());
         let first = distributed_newton(&asm, &dofs, &f, 3);
@@ -284,7 +283,7 @@ fn one_process_is_the_serial_linear_solve() {
     let (dofs, f) = loads(&asm, 300.0);
     let partition = Partition::new(&asm, 1).unwrap();
     let mut part = PartProblem::new(&asm, &partition, &OneProcess, &dofs, &f).unwrap();
-    let solver = tetfem_solve::LinearSolver::default();
+    let solver = LinearSolver::default();
     let parted = linear_solve(&mut part, solver.build().as_mut(), 1e-10).unwrap();
     let mut whole = StaticProblem::new(&asm, &dofs, &f).unwrap();
     let serial = linear_solve(&mut whole, solver.build().as_mut(), 1e-10).unwrap();
