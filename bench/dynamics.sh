@@ -8,19 +8,30 @@
 #   bench/dynamics.sh [GRID:MODEL:SOLVER:STEPS ...]
 #   e.g. bench/dynamics.sh 20x8x8:linear:direct:50 80x32x32:nonlinear:auto:3
 #
+# SOLVER is a scene's solver, or petscN: solver = "petsc" on N MPI processes (builds
+# with `--features petsc`, which needs PETSc and Open MPI: apt-get install petsc-dev).
 # Each case runs once in a fresh process. Needs only cargo and a POSIX shell.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cases=("$@")
 [ ${#cases[@]} -gt 0 ] || cases=(20x8x8:linear:direct:50 20x8x8:nonlinear:direct:50 \
   80x32x32:linear:direct:5 80x32x32:linear:auto:5 80x32x32:nonlinear:auto:3)
-cargo build --release -q -p tetfem-cli
+features=()
+case " ${cases[*]}" in *:petsc*) features=(--features petsc) ;; esac
+cargo build --release -q -p tetfem-cli "${features[@]}"
 bin=$PWD/target/release/tetfem
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 printf '%-10s %-10s %-8s %9s %6s %12s %10s %9s %8s\n' grid model solver "free DOFs" steps "Newton/step" "s/step" "total s" peak
 for c in "${cases[@]}"; do
   IFS=: read -r grid model solver steps <<<"$c"
+  launch=()
+  scene_solver=$solver
+  if [[ $solver == petsc* ]]; then
+    scene_solver=petsc
+    launch=(mpirun -n "${solver#petsc}")
+    [ "$(id -u)" != 0 ] || launch=(mpirun --allow-run-as-root --oversubscribe -n "${solver#petsc}")
+  fi
   IFS=x read -r nx ny nz <<<"$grid"
   spacing=$(python3 -c "print(0.475 / ($nx - 1))")
   force=$(python3 -c "print(50 * (19 / ($nx - 1)) ** 2)")
@@ -46,7 +57,7 @@ selection = "bottom_right"
 node_force = [0, 0, -$force]
 [analysis]
 model = "$model"
-solver = "$solver"
+solver = "$scene_solver"
 [dynamics]
 integrator = "newmark"
 dt = 0.002
@@ -59,7 +70,7 @@ surface_stl = false
 picture = false
 TOML
   dir="$out/$grid-$model-$solver"
-  /usr/bin/time -f %e -o "$dir.time" "$bin" run --quiet "$out/$grid-$model-$solver.toml" --out "$dir" >/dev/null
+  /usr/bin/time -f %e -o "$dir.time" "${launch[@]}" "$bin" run --quiet "$out/$grid-$model-$solver.toml" --out "$dir" >/dev/null
   python3 - "$dir/summary.json" "$(cat "$dir.time")" "$grid" "$model" "$solver" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1])); a = s["analyses"][0]; d = a["dynamics"]

@@ -40,3 +40,12 @@ selection = "left"
 selection = "right"
 node_force = [0, 0, -1]
 "#;
+
+/// A motion's energy table (`energy.csv` at `path`), column by column.
+pub fn energy_table(path: &Path) -> std::collections::HashMap<String, Vec<f64>> {
+    let csv = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = csv.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    header.iter().enumerate().map(|(i, h)| (h.clone(), rows.iter().map(|r| r[i]).collect())).collect()
+}

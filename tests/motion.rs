@@ -43,11 +43,7 @@ fn f(v: &serde_json::Value) -> f64 {
 
 /// The energy table's columns by name, each a vector over the steps.
 fn energy(dir: &Path) -> std::collections::HashMap<String, Vec<f64>> {
-    let csv = std::fs::read_to_string(dir.join("res/energy.csv")).unwrap();
-    let mut lines = csv.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
-    header.iter().enumerate().map(|(i, h)| (h.clone(), rows.iter().map(|r| r[i]).collect())).collect()
+    crate::common::energy_table(&dir.join("res/energy.csv"))
 }
 
 /// The probe's mean displacement per step, from the summary.

@@ -339,7 +339,12 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     let lame =
         Lame::from_youngs_poisson(args.youngs, args.poisson).context("material parameters (--youngs, --poisson)")?;
     // Every process of `mpirun` runs this; rank 0 alone writes.
-    if let Some(code) = crate::distributed::enter(&scene, Path::new(""), &progress)? {
+    if let Some(code) = crate::distributed::enter(
+        &scene,
+        Path::new(""),
+        crate::distributed::Outputs { root: &args.out, resume: false },
+        &progress,
+    )? {
         return Ok(code);
     }
     // Taken before any work, so a second run into the same folder fails at once.

@@ -6,6 +6,12 @@
 //! finalizes it. Rank 0 runs the whole pipeline and writes every file; the other ranks
 //! build the same model quietly, take their part in the solve, and write nothing.
 //!
+//! A static solve is distributed through and through: each process assembles its own
+//! elements (and the ghosts that complete its rows). A motion (`[dynamics]`) steps on
+//! every process at once, each assembling the whole mesh, and only its linear solves are
+//! distributed ([`motion_solver`]); [`agree`] checks after every step that the processes
+//! still hold the same state.
+//!
 //! Only a run that reaches its end finalizes (every process gets there together). A
 //! process that fails returns its error without finalizing, on purpose: it exits
 //! non-zero, and `mpirun` then ends the others, which would otherwise wait forever in
@@ -29,10 +35,10 @@ pub fn wanted(scene: &Scene) -> bool {
 }
 
 #[cfg(feature = "petsc")]
-pub use with_petsc::{finish, solve, start, summary};
+pub use with_petsc::{agree, finish, motion_solver, ranks, solve, start, summary};
 
 #[cfg(not(feature = "petsc"))]
-pub use without_petsc::{finish, solve, start, summary};
+pub use without_petsc::{agree, finish, motion_solver, ranks, solve, start, summary};
 
 #[cfg(not(feature = "petsc"))]
 mod without_petsc {
@@ -63,6 +69,25 @@ mod without_petsc {
         bail!("{REBUILD}")
     }
 
+    /// Never reached: [`start`] refused the scene.
+    pub fn motion_solver(
+        _: &Scene,
+        _: &crate::run::Model,
+        _: &tetfem_assembly::Assembler,
+    ) -> Result<Box<dyn tetfem_solve::SymmetricSolver>> {
+        bail!("{REBUILD}")
+    }
+
+    /// No distributed run: one process.
+    pub fn ranks() -> Option<Ranks> {
+        None
+    }
+
+    /// One process agrees with itself.
+    pub fn agree(_: &[f64]) -> Result<()> {
+        Ok(())
+    }
+
     /// No distributed run: nothing to report.
     pub fn summary() -> Option<serde_json::Value> {
         None
@@ -79,13 +104,23 @@ mod with_petsc {
     use crate::scene::{AnalysisModel, ControlKind, Scene};
     use anyhow::{bail, Context, Result};
     use std::sync::Mutex;
+    use tetfem_assembly::Assembler;
     use tetfem_petsc::{Exchange, PartProblem, Partition, PetscOptions, PetscSession, PetscSolver};
-    use tetfem_solve::{FollowerLoad, PathPoint, StaticOptions, StaticSolution};
+    use tetfem_solve::{FollowerLoad, PathPoint, StaticOptions, StaticSolution, SymmetricSolver};
 
     /// The session, and what the last solve's partition looked like.
     struct State {
         session: PetscSession,
         summary: Option<serde_json::Value>,
+    }
+
+    /// The KSP settings the scene asks for (PETSc options override them).
+    fn petsc_options(scene: &Scene) -> PetscOptions {
+        PetscOptions {
+            rtol: scene.analysis.cg_rtol,
+            max_iterations: scene.analysis.cg_max_iterations,
+            ..PetscOptions::default()
+        }
     }
 
     static STATE: Mutex<Option<State>> = Mutex::new(None);
@@ -94,9 +129,6 @@ mod with_petsc {
     pub fn start(scene: &Scene) -> Result<Option<Ranks>> {
         if !super::wanted(scene) {
             return Ok(None);
-        }
-        if scene.dynamics.is_some() {
-            bail!("solver = \"petsc\" solves static scenes; time stepping over PETSc is not built yet (use the direct or multigrid solver)");
         }
         if scene.analysis.control == ControlKind::ArcLength || scene.analysis.stability {
             bail!(
@@ -132,12 +164,7 @@ mod with_petsc {
         let partition = Partition::new(asm, world.size())?;
         let stats = partition.stats(asm);
         let partition_time = start.elapsed().as_secs_f64();
-        let petsc = PetscOptions {
-            rtol: scene.analysis.cg_rtol,
-            max_iterations: scene.analysis.cg_max_iterations,
-            ..PetscOptions::default()
-        };
-        let mut solver = PetscSolver::new(world, &partition, &setup.dofs, asm.rest_positions(), petsc)?;
+        let mut solver = PetscSolver::new(world, &partition, &setup.dofs, asm.rest_positions(), petsc_options(scene))?;
         let solution = match analysis {
             AnalysisModel::Linear => {
                 let f = crate::run::linear_load(elements, setup);
@@ -154,6 +181,7 @@ mod with_petsc {
         }?;
         *summary = Some(serde_json::json!({
             "ranks": world.size(),
+            "assembly": "distributed: each rank assembles its own elements and the ghosts that complete its rows",
             "partition_s": partition_time,
             "elements_per_rank": stats.elements,
             "ghost_elements_per_rank": stats.ghost_elements,
@@ -162,6 +190,64 @@ mod with_petsc {
             "note": "times are rank 0's; the mesh, the model and the output are replicated on every rank",
         }));
         Ok(solution)
+    }
+
+    /// A linear solver for a motion's step matrices over every process: each process
+    /// assembles the whole step matrix (the stepping is replicated) and inserts its own
+    /// rows into PETSc's, whose KSP solves. The solver keeps PETSc alive while it lives.
+    pub fn motion_solver(scene: &Scene, model: &Model, asm: &Assembler) -> Result<Box<dyn SymmetricSolver>> {
+        let mut state = STATE.lock().expect("no panic holds the PETSc state");
+        let Some(State { session, summary }) = state.as_mut() else {
+            bail!("solver = \"petsc\" runs through `tetfem run` (or `mpirun -n N tetfem run`)");
+        };
+        let world = session.world();
+        let start = std::time::Instant::now();
+        let partition = Partition::new(asm, world.size())?;
+        let stats = partition.stats(asm);
+        let partition_time = start.elapsed().as_secs_f64();
+        let solver =
+            PetscSolver::new(world, &partition, &model.setup.dofs, asm.rest_positions(), petsc_options(scene))?;
+        *summary = Some(serde_json::json!({
+            "ranks": world.size(),
+            "assembly": "replicated: every rank steps the whole motion and assembles the whole step matrix; \
+                         each inserts its own rows, and only the linear solves are distributed",
+            "partition_s": partition_time,
+            "nodes_per_rank": stats.nodes,
+            "petsc_options": scene.analysis.petsc_options,
+            "note": "times are rank 0's; the mesh, the model and the output are replicated on every rank",
+        }));
+        Ok(Box::new(solver))
+    }
+
+    /// This process's rank and the number of processes, when the run is distributed.
+    pub fn ranks() -> Option<Ranks> {
+        let state = STATE.lock().ok()?;
+        let world = state.as_ref()?.session.world();
+        Some(Ranks { rank: world.rank(), size: world.size() })
+    }
+
+    /// Fails unless every process holds the same `values`, bit for bit (a collective:
+    /// every process calls it at the same point). Replicated stepping takes Newton's
+    /// decisions on each process from its own copy of the state; this catches copies
+    /// that drifted apart (another binary, or a CPU that rounds otherwise, on one rank).
+    pub fn agree(values: &[f64]) -> Result<()> {
+        let state = STATE.lock().expect("no panic holds the PETSc state");
+        let Some(State { session, .. }) = state.as_ref() else { return Ok(()) };
+        let world = session.world();
+        // FNV-1a over the bits, sent as two exact 32-bit halves.
+        let hash = values.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, v| {
+            v.to_bits().to_le_bytes().iter().fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
+        });
+        let mine = [(hash >> 32) as f64, (hash & 0xffff_ffff) as f64];
+        let all = world.all_gather(&mine, &vec![2; world.size()]);
+        if let Some(rank) = all.chunks(2).position(|c| c != mine) {
+            bail!(
+                "process {rank}'s state differs from process {}'s: replicated time stepping needs every process to \
+                 compute the same bits (the same tetfem binary on the same kind of CPU)",
+                world.rank()
+            );
+        }
+        Ok(())
     }
 
     /// The last distributed solve's ranks and partition, for `summary.json`.
@@ -177,16 +263,28 @@ mod with_petsc {
     }
 }
 
+/// Where a run's outputs go, as the processes other than rank 0 need to know it: the
+/// output folder (its checkpoints, which every process reads to resume a motion) and
+/// whether to resume.
+#[derive(Debug, Clone, Copy)]
+pub struct Outputs<'a> {
+    /// The output folder (`--out` or `[output] directory`).
+    pub root: &'a std::path::Path,
+    /// `tetfem run --resume`.
+    pub resume: bool,
+}
+
 /// Starts MPI when `scene` asks for PETSc, before the run takes its output folder. On a
 /// rank other than 0 runs the whole [`work`] and gives its exit code; on rank 0 (and
 /// without PETSc) `None`: the caller runs the scene.
 pub fn enter(
     scene: &Scene,
     base: &std::path::Path,
+    outputs: Outputs,
     progress: &crate::report::Progress,
 ) -> Result<Option<std::process::ExitCode>> {
     match start(scene)? {
-        Some(ranks) if ranks.rank > 0 => work(scene, base).map(Some),
+        Some(ranks) if ranks.rank > 0 => work(scene, base, outputs).map(Some),
         Some(ranks) => {
             progress.println(format!("solver petsc: {} MPI processes", ranks.size));
             Ok(None)
@@ -196,15 +294,31 @@ pub fn enter(
 }
 
 /// Runs `scene` as a rank other than 0: builds the same model without a word, takes part
-/// in every solve, writes nothing; the exit code of rank 0's run.
-fn work(scene: &Scene, base: &std::path::Path) -> Result<std::process::ExitCode> {
+/// in every solve (a motion: steps it whole, reading the checkpoint to resume from as
+/// rank 0 does), writes nothing; the exit code of rank 0's run.
+fn work(scene: &Scene, base: &std::path::Path, outputs: Outputs) -> Result<std::process::ExitCode> {
     let progress = crate::report::Progress::new(true);
     let model = crate::run::prepare(scene, base, &progress)?;
     let mut worst = crate::run::Outcome::Converged;
-    for &analysis in &scene.analysis.model.to_vec() {
-        let built = crate::run::elements(&model, analysis, &progress)?;
-        let (solution, _, _) = crate::run::solve(scene, &model, &built, analysis, &progress)?;
-        worst = worst.max(crate::run::Outcome::of(&solution));
+    let analyses = scene.analysis.model.to_vec();
+    for &analysis in &analyses {
+        let outcome = match &scene.dynamics {
+            Some(spec) => {
+                let checkpoints = crate::dynamics::Checkpoints {
+                    dir: crate::run::checkpoint_dir(outputs.root, &analyses, analysis),
+                    hash: crate::dynamics::scene_hash(scene, &model.data),
+                    resume: outputs.resume,
+                };
+                let dynamics = crate::dynamics::run_dynamics;
+                dynamics(scene, spec, &model, analysis, outputs.root, &progress, &checkpoints)?.1
+            }
+            None => {
+                let built = crate::run::elements(&model, analysis, &progress)?;
+                let (solution, _, _) = crate::run::solve(scene, &model, &built, analysis, &progress)?;
+                crate::run::Outcome::of(&solution)
+            }
+        };
+        worst = worst.max(outcome);
     }
     finish();
     Ok(match worst {

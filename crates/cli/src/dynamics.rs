@@ -13,7 +13,7 @@ use crate::scene::{AnalysisModel, DynamicsSpec, InitialVelocity, MassKind, Scene
 use anyhow::{Context, Result};
 use checkpoint::Checkpoint;
 use std::path::Path;
-use tetfem_solve::{Loads, Mass, MotionState, TimeStepper};
+use tetfem_solve::{Loads, Mass, MotionState, SymmetricSolver, TimeStepper};
 
 /// One row of the energy table.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -46,6 +46,10 @@ struct Accumulated {
 /// Runs the motion of `analysis` (linear: every material linearized) into `dir`, saving
 /// and resuming checkpoints with `checkpoints`; returns the analysis' summary and how it
 /// ended (partial: a step failed, the states before it are written).
+///
+/// In a distributed run every process steps the whole motion (each assembles the whole
+/// mesh, and PETSc solves the step systems over all of them); rank 0 alone writes files
+/// and checkpoints, and every process reads the checkpoint it resumes from.
 pub fn run_dynamics(
     scene: &Scene,
     spec: &DynamicsSpec,
@@ -86,14 +90,24 @@ pub fn run_dynamics(
             100.0 * spec.dt / stable.dt
         ));
     }
-    // A linear scene's step matrix K + sM is the same at every step: factored once.
-    let mut solver = tetfem_solve::FactorReuse::new(crate::memory::guarded(options.solver.build()));
+    // Rank 0 of a distributed run (or the only process) writes the files.
+    let writes = crate::distributed::ranks().is_none_or(|r| r.rank == 0);
+    let inner = if scene.analysis.solver == crate::scene::SolverKind::Petsc {
+        crate::distributed::motion_solver(scene, model, asm)?
+    } else {
+        crate::memory::guarded(options.solver.build())
+    };
+    // A linear scene's step matrix K + sM is the same at every step: factored once (every
+    // process of a distributed run holds the same matrix, so all skip together).
+    let mut solver = tetfem_solve::FactorReuse::new(inner);
     let rest = asm.rest_positions().to_vec();
     let loads = loads::TimeLoads::new(scene, spec, setup, asm, analysis);
     let time = |n: usize| n as f64 * spec.dt;
     // The loads at step n: dead loads, followers and the fixes' displacements.
     let at = |n: usize| -> InstantLoads { (loads.forces(time(n)), loads.follower(time(n)), loads.prescribed(time(n))) };
-    std::fs::create_dir_all(dir).with_context(|| format!("creating the output directory {}", dir.display()))?;
+    if writes {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating the output directory {}", dir.display()))?;
+    }
     let steps = spec.steps();
     // The loads' and supports' work, summed step by step with the trapezoidal rule (exact
     // for Newmark, whose equation holds at both ends of a step).
@@ -116,7 +130,7 @@ pub fn run_dynamics(
     let checkpointing = spec.checkpoint_every.is_some_and(|k| k > 0);
     // `forces`: the dead loads at step n, for the reactions.
     let write_state = |n: usize, s: &MotionState, forces: &[f64], series: &mut Vec<(f64, String)>| -> Result<()> {
-        if !scene.output.vtu {
+        if !scene.output.vtu || !writes {
             return Ok(());
         }
         let u: Vec<f64> = s.positions.iter().zip(&rest).map(|(x, x0)| x - x0).collect();
@@ -165,7 +179,7 @@ pub fn run_dynamics(
                     c.step
                 );
             }
-            for (_, name) in &c.series {
+            for (_, name) in c.series.iter().filter(|_| writes) {
                 checkpoints.restore_file(dir, name)?;
             }
             progress.println(format!(
@@ -222,6 +236,7 @@ pub fn run_dynamics(
             .step(&mut state, &as_loads(&after_loads), &mut solver)
             .map_err(crate::memory::explain)
             .with_context(|| format!("time step {n} (t = {:.6e} s)", time(n)))?;
+        crate::distributed::agree(&state.positions).with_context(|| format!("time step {n}"))?;
         if !solution.status.is_converged() {
             progress.println(format!(
                 "{analysis:?} dynamics: time step {n} (t = {:.6e} s) did not converge: {:?}; the {} steps before it \
@@ -261,7 +276,7 @@ pub fn run_dynamics(
         if n % spec.output_every.max(1) == 0 || n == steps {
             write_state(n, &state, &after_loads.0, &mut series)?;
         }
-        if spec.checkpoint_every.is_some_and(|k| k > 0 && (n % k == 0 || n == steps)) {
+        if writes && spec.checkpoint_every.is_some_and(|k| k > 0 && (n % k == 0 || n == steps)) {
             let checkpoint = Checkpoint {
                 tetfem_version: env!("CARGO_PKG_VERSION").into(),
                 step: n,
@@ -278,97 +293,100 @@ pub fn run_dynamics(
     // Resumed from the last step, the final state is the checkpoint's.
     let any_state = last.is_some() || first > steps;
     let stepping_time = clock.elapsed().as_secs_f64();
+    // The files of the motion (rank 0's alone in a distributed run).
     let mut files: Vec<String> = series.iter().map(|(_, f)| f.clone()).collect();
-    if !series.is_empty() {
-        let name = outcome.file_name("result", "pvd");
+    if writes {
+        if !series.is_empty() {
+            let name = outcome.file_name("result", "pvd");
+            tetfem_io::write_atomic(dir.join(&name), |w| {
+                writeln!(w, "<?xml version=\"1.0\"?>")?;
+                writeln!(w, "<VTKFile type=\"Collection\" version=\"0.1\">")?;
+                writeln!(w, "  <Collection>")?;
+                for (t, f) in &series {
+                    writeln!(w, "    <DataSet timestep=\"{t:e}\" part=\"0\" file=\"{f}\"/>")?;
+                }
+                writeln!(w, "  </Collection>")?;
+                writeln!(w, "</VTKFile>")
+            })?;
+            files.push(name);
+        }
+        let name = outcome.file_name("energy", "csv");
         tetfem_io::write_atomic(dir.join(&name), |w| {
-            writeln!(w, "<?xml version=\"1.0\"?>")?;
-            writeln!(w, "<VTKFile type=\"Collection\" version=\"0.1\">")?;
-            writeln!(w, "  <Collection>")?;
-            for (t, f) in &series {
-                writeln!(w, "    <DataSet timestep=\"{t:e}\" part=\"0\" file=\"{f}\"/>")?;
-            }
-            writeln!(w, "  </Collection>")?;
-            writeln!(w, "</VTKFile>")
-        })?;
-        files.push(name);
-    }
-    let name = outcome.file_name("energy", "csv");
-    tetfem_io::write_atomic(dir.join(&name), |w| {
-        writeln!(
-            w,
-            "step,time_s,kinetic_j,elastic_j,external_work_j,support_work_j,damping_j,total_j,newton_iterations"
-        )?;
-        for r in &rows {
             writeln!(
                 w,
-                "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}",
-                r.step,
-                r.time_s,
-                r.kinetic_j,
-                r.elastic_j,
-                r.external_work_j,
-                r.support_work_j,
-                r.damping_j,
-                r.total_j,
-                r.newton_iterations
+                "step,time_s,kinetic_j,elastic_j,external_work_j,support_work_j,damping_j,total_j,newton_iterations"
             )?;
-        }
-        Ok(())
-    })?;
-    files.push(name);
-    // The energies over time, and the probe's mean displacement if the scene names one.
-    let curve = |f: fn(&EnergyRow) -> f64| rows.iter().map(|r| (r.time_s, f(r))).collect::<Vec<_>>();
-    let energies = [
-        ("kinetic".to_string(), curve(|r| r.kinetic_j)),
-        ("elastic".to_string(), curve(|r| r.elastic_j)),
-        ("work of the loads".to_string(), curve(|r| r.external_work_j)),
-        ("work of the supports".to_string(), curve(|r| r.support_work_j)),
-        ("dissipated by damping".to_string(), curve(|r| r.damping_j)),
-        ("kinetic + elastic − work + dissipated".to_string(), curve(|r| r.total_j)),
-    ];
-    let (svg, png) = (outcome.file_name("energy", "svg"), outcome.file_name("energy", "png"));
-    crate::plot::over_time(
-        &dir.join(&svg),
-        &dir.join(&png),
-        &format!("{}: energy", data.source),
-        "energy [J]",
-        &energies,
-    )?;
-    files.extend([svg, png]);
-    if let Some((name, _)) = &model.probe {
-        let (svg, png) = (outcome.file_name("probe", "svg"), outcome.file_name("probe", "png"));
-        let title = format!("{}: mean displacement of \"{name}\"", data.source);
-        let labels = ["u_x", "u_y", "u_z"];
-        let curves: Vec<(String, Vec<(f64, f64)>)> = (0..3)
-            .map(|c| (labels[c].to_string(), probe_rows.iter().map(|p: &(f64, [f64; 3])| (p.0, p.1[c])).collect()))
-            .collect();
-        crate::plot::over_time(&dir.join(&svg), &dir.join(&png), &title, "displacement [m]", &curves)?;
+            for r in &rows {
+                writeln!(
+                    w,
+                    "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}",
+                    r.step,
+                    r.time_s,
+                    r.kinetic_j,
+                    r.elastic_j,
+                    r.external_work_j,
+                    r.support_work_j,
+                    r.damping_j,
+                    r.total_j,
+                    r.newton_iterations
+                )?;
+            }
+            Ok(())
+        })?;
+        files.push(name);
+        // The energies over time, and the probe's mean displacement if the scene names one.
+        let curve = |f: fn(&EnergyRow) -> f64| rows.iter().map(|r| (r.time_s, f(r))).collect::<Vec<_>>();
+        let energies = [
+            ("kinetic".to_string(), curve(|r| r.kinetic_j)),
+            ("elastic".to_string(), curve(|r| r.elastic_j)),
+            ("work of the loads".to_string(), curve(|r| r.external_work_j)),
+            ("work of the supports".to_string(), curve(|r| r.support_work_j)),
+            ("dissipated by damping".to_string(), curve(|r| r.damping_j)),
+            ("kinetic + elastic − work + dissipated".to_string(), curve(|r| r.total_j)),
+        ];
+        let (svg, png) = (outcome.file_name("energy", "svg"), outcome.file_name("energy", "png"));
+        crate::plot::over_time(
+            &dir.join(&svg),
+            &dir.join(&png),
+            &format!("{}: energy", data.source),
+            "energy [J]",
+            &energies,
+        )?;
         files.extend([svg, png]);
-    }
-    // The final state's surface files and picture, as a static run writes them.
-    if any_state {
-        let u: Vec<f64> = state.positions.iter().zip(&rest).map(|(x, x0)| x - x0).collect();
-        let magnitude: Vec<f64> = u.chunks(3).map(|c| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()).collect();
-        let picture = Picture {
-            name: "picture",
-            title: format!("{} at t = {:.4e} s{}", data.source, state.time, outcome.title_suffix(1.0)),
-            colouring: None,
-        };
-        let mut final_scene = scene.clone();
-        final_scene.output.vtu = false;
-        files.extend(write_results(
-            &final_scene,
-            data,
-            &state.positions,
-            &u,
-            &magnitude,
-            None,
-            setup,
-            dir,
-            outcome,
-            &picture,
-        )?);
+        if let Some((name, _)) = &model.probe {
+            let (svg, png) = (outcome.file_name("probe", "svg"), outcome.file_name("probe", "png"));
+            let title = format!("{}: mean displacement of \"{name}\"", data.source);
+            let labels = ["u_x", "u_y", "u_z"];
+            let curves: Vec<(String, Vec<(f64, f64)>)> = (0..3)
+                .map(|c| (labels[c].to_string(), probe_rows.iter().map(|p: &(f64, [f64; 3])| (p.0, p.1[c])).collect()))
+                .collect();
+            crate::plot::over_time(&dir.join(&svg), &dir.join(&png), &title, "displacement [m]", &curves)?;
+            files.extend([svg, png]);
+        }
+        // The final state's surface files and picture, as a static run writes them.
+        if any_state {
+            let u: Vec<f64> = state.positions.iter().zip(&rest).map(|(x, x0)| x - x0).collect();
+            let magnitude: Vec<f64> = u.chunks(3).map(|c| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()).collect();
+            let picture = Picture {
+                name: "picture",
+                title: format!("{} at t = {:.4e} s{}", data.source, state.time, outcome.title_suffix(1.0)),
+                colouring: None,
+            };
+            let mut final_scene = scene.clone();
+            final_scene.output.vtu = false;
+            files.extend(write_results(
+                &final_scene,
+                data,
+                &state.positions,
+                &u,
+                &magnitude,
+                None,
+                setup,
+                dir,
+                outcome,
+                &picture,
+            )?);
+        }
     }
     let newton_total: usize = rows.iter().map(|r| r.newton_iterations).sum();
     let max_u = state
@@ -393,6 +411,10 @@ pub fn run_dynamics(
         },
         "status": status,
         "free_dofs": setup.dofs.num_free(),
+        "solver": solver.info().name,
+        "factorizations": solver.counts().0,
+        "factorizations_reused": solver.counts().1,
+        "distributed": crate::distributed::summary(),
         "newton_iterations": newton_total,
         "max_displacement_m": max_u,
         "time_table": rows,

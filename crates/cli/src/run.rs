@@ -205,6 +205,16 @@ struct StabilityChange {
 /// The folder of a motion's checkpoints in the output folder.
 pub const CHECKPOINT_DIR: &str = "checkpoint";
 
+/// Where the checkpoints of `analysis`, one of a scene's `analyses`, go in the output
+/// folder `out_root`.
+pub fn checkpoint_dir(out_root: &Path, analyses: &[AnalysisModel], analysis: AnalysisModel) -> PathBuf {
+    if analyses.len() > 1 {
+        out_root.join(CHECKPOINT_DIR).join(format!("{analysis:?}").to_lowercase())
+    } else {
+        out_root.join(CHECKPOINT_DIR)
+    }
+}
+
 /// Runs a scene.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let total = Instant::now();
@@ -212,10 +222,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let (scene, base, origin) = load_scene(args.scene.as_deref())?;
     // Every process of `mpirun` runs this; MPI starts first, so each knows its rank before
     // it takes the output folder (rank 0's alone).
-    if let Some(code) = crate::distributed::enter(&scene, &base, &progress)? {
+    let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
+    let outputs = crate::distributed::Outputs { root: &out_root, resume: args.resume };
+    if let Some(code) = crate::distributed::enter(&scene, &base, outputs, &progress)? {
         return Ok(code);
     }
-    let out_root = args.out.clone().unwrap_or_else(|| scene.output.directory.clone());
     crate::validate::output_dir_writable(&out_root, if args.out.is_some() { "--out" } else { "[output] directory" })?;
     // Taken before any work, so a second run into the same folder fails at once.
     let set = begin_outputs(&out_root)?;
@@ -255,11 +266,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         } else {
             staging.to_path_buf()
         };
-        let checkpoint_dir = if analyses.len() > 1 {
-            out_root.join(CHECKPOINT_DIR).join(format!("{analysis:?}").to_lowercase())
-        } else {
-            out_root.join(CHECKPOINT_DIR)
-        };
+        let checkpoint_dir = checkpoint_dir(&out_root, &analyses, analysis);
         let checkpoints = crate::dynamics::Checkpoints { dir: checkpoint_dir, hash, resume: args.resume };
         let (summary, analysis_outcome) = match &scene.dynamics {
             Some(spec) => crate::dynamics::run_dynamics(&scene, spec, &model, analysis, &dir, &progress, &checkpoints)?,

@@ -9,6 +9,7 @@ pub use solver::{PetscOptions, PetscSolver};
 use crate::exchange::Exchange;
 use std::ffi::{CStr, CString};
 use std::os::raw::c_int;
+use std::sync::Arc;
 
 /// A failure PETSc or MPI reported.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -65,11 +66,13 @@ fn check(call: &'static str, code: c_int) -> Result<(), PetscError> {
 ///   all-at-once's cost.
 const DEFAULTS: [(&str, &str, usize); 2] = [("-pc_gamg_agg_nsmooths", "0", 1), ("-matptap_via", "allatonce", 3)];
 
-/// PETSc (and MPI) initialized for the life of this value, finalized when it is dropped.
+/// PETSc (and MPI) initialized for the life of this value and of every [`MpiWorld`] (and
+/// so every [`PetscSolver`]) taken from it: PETSc is finalized when the last of them is
+/// dropped, so no PETSc object outlives PETSc.
 ///
-/// Create one at the start of a distributed run, before any other PETSc object, and
-/// drop it last. PETSc reads its options from the `PETSC_OPTIONS` environment variable
-/// here; a program started by `mpirun` learns its rank here.
+/// Create one at the start of a distributed run, before any other PETSc object. PETSc
+/// reads its options from the `PETSC_OPTIONS` environment variable here; a program
+/// started by `mpirun` learns its rank here.
 #[derive(Debug)]
 pub struct PetscSession {
     world: MpiWorld,
@@ -93,7 +96,7 @@ impl PetscSession {
         }
         // SAFETY: first initialization in this process (checked above).
         check("PetscInitializeNoArguments", unsafe { ffi::PetscInitializeNoArguments() })?;
-        let world = MpiWorld::new()?;
+        let world = MpiWorld::new(Arc::new(Initialized))?;
         let session = PetscSession { world };
         for (name, value, _) in DEFAULTS.iter().filter(|(_, _, from)| session.world.size() >= *from) {
             if !session.has_option(name)? {
@@ -142,22 +145,29 @@ impl PetscSession {
     }
 }
 
-impl Drop for PetscSession {
+/// PETSc's initialization, held by every [`MpiWorld`]: the last one dropped finalizes.
+#[derive(Debug)]
+struct Initialized;
+
+impl Drop for Initialized {
     fn drop(&mut self) {
-        // SAFETY: initialized in `initialize`; objects made with the session are dropped
-        // before it (they borrow its world).
+        // SAFETY: PETSc was initialized before this value was made, and every PETSc object
+        // is owned by a holder of a world, so all were destroyed before the last holder
+        // lets go.
         unsafe {
             ffi::PetscFinalize();
         }
     }
 }
 
-/// The MPI processes of a run (PETSc's world communicator), as an [`Exchange`].
-#[derive(Debug)]
+/// The MPI processes of a run (PETSc's world communicator), as an [`Exchange`]. A clone
+/// keeps PETSc initialized while it lives.
+#[derive(Debug, Clone)]
 pub struct MpiWorld {
     comm: ffi::MPI_Comm,
     rank: usize,
     size: usize,
+    _petsc: Arc<Initialized>,
 }
 
 // SAFETY: the communicator handle is only used for collectives called by the thread
@@ -167,7 +177,7 @@ unsafe impl Sync for MpiWorld {}
 unsafe impl Send for MpiWorld {}
 
 impl MpiWorld {
-    fn new() -> Result<Self, PetscError> {
+    fn new(petsc: Arc<Initialized>) -> Result<Self, PetscError> {
         // SAFETY: PETSc is initialized, so PETSC_COMM_WORLD holds a valid communicator.
         let comm = unsafe { ffi::PETSC_COMM_WORLD };
         let (mut rank, mut size) = (0, 0);
@@ -176,7 +186,7 @@ impl MpiWorld {
             mpi_check("MPI_Comm_rank", ffi::MPI_Comm_rank(comm, &mut rank))?;
             mpi_check("MPI_Comm_size", ffi::MPI_Comm_size(comm, &mut size))?;
         }
-        Ok(MpiWorld { comm, rank: rank as usize, size: size as usize })
+        Ok(MpiWorld { comm, rank: rank as usize, size: size as usize, _petsc: petsc })
     }
 
     pub(crate) fn comm(&self) -> ffi::MPI_Comm {

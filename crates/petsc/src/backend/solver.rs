@@ -73,8 +73,7 @@ impl Drop for Objects {
 /// Indefinite tangents are found while solving (CG's `KSP_DIVERGED_INDEFINITE_MAT` or
 /// `_PC`) and reported as [`SolveError::NotPositiveDefinite`], which Newton answers with
 /// its shift.
-pub struct PetscSolver<'a> {
-    world: &'a MpiWorld,
+pub struct PetscSolver {
     options: PetscOptions,
     /// PETSc row of each free DOF.
     row_of_free: Vec<ffi::PetscInt>,
@@ -89,18 +88,21 @@ pub struct PetscSolver<'a> {
     forcing: Option<f64>,
     objects: Option<Objects>,
     name: String,
+    /// Keeps PETSc initialized while the solver's objects live: the last field, so it is
+    /// dropped after them (fields drop in declaration order).
+    world: MpiWorld,
 }
 
-impl std::fmt::Debug for PetscSolver<'_> {
+impl std::fmt::Debug for PetscSolver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("PetscSolver").field("rank", &self.world.rank()).field("rows", &self.free_of_row.len()).finish()
     }
 }
 
 // SAFETY: the PETSc objects are used only by the thread that owns the solver.
-unsafe impl Send for PetscSolver<'_> {}
+unsafe impl Send for PetscSolver {}
 
-impl<'a> PetscSolver<'a> {
+impl PetscSolver {
     /// A solver for the free DOFs of `dofs`, distributed as `partition` (one part per
     /// process of `world`), with the rest positions `rest` (all DOFs) for the rigid-body
     /// modes.
@@ -109,7 +111,7 @@ impl<'a> PetscSolver<'a> {
     /// [`SolveError::InvalidMatrix`] for a partition of another size than the world, or a
     /// system too large for PETSc's 32-bit indices.
     pub fn new(
-        world: &'a MpiWorld,
+        world: &MpiWorld,
         partition: &Partition,
         dofs: &DofMap,
         rest: &[f64],
@@ -144,7 +146,7 @@ impl<'a> PetscSolver<'a> {
             }
         }
         Ok(PetscSolver {
-            world,
+            world: world.clone(),
             options,
             row_of_free,
             free_of_row,
@@ -372,7 +374,7 @@ impl<'a> PetscSolver<'a> {
     }
 }
 
-impl SymmetricSolver for PetscSolver<'_> {
+impl SymmetricSolver for PetscSolver {
     fn analyze(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
         if a.rows() != self.row_of_free.len() {
             return Err(SolveError::InvalidMatrix {
