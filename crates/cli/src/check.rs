@@ -197,10 +197,14 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
         }
         crate::scene::SolverKind::Petsc => {
             outln!(
-                "PETSc ({}): nnz(K) = {}; run with `mpirun -n N tetfem run`: each process assembles its part of \
-                 the mesh (METIS) and holds its rows of K, KSP solves to rtol {:e}{}",
+                "PETSc ({}): nnz(K) = {}; run with `mpirun -n N tetfem run`: {}, KSP solves to rtol {:e}{}",
                 if cfg!(feature = "petsc") { "built in" } else { "not built in: rebuild with --features petsc" },
                 reduced.as_csmat().nnz(),
+                if scene.dynamics.is_some() {
+                    "each process steps the whole motion and holds its rows (METIS) of each step's matrix"
+                } else {
+                    "each process assembles its part of the mesh (METIS) and holds its rows of K"
+                },
                 scene.analysis.cg_rtol,
                 if scene.analysis.petsc_options.is_empty() {
                     " with CG and GAMG".to_string()
