@@ -141,9 +141,27 @@ pub(crate) fn spmv(a: &CsMat<f64>, x: &[f64], y: &mut [f64]) {
         for (k, yi) in ys.iter_mut().enumerate() {
             let i = c * ROWS_PER_TASK + k;
             let (lo, hi) = (indptr[i], indptr[i + 1]);
-            *yi = indices[lo..hi].iter().zip(&data[lo..hi]).fold(0.0, |s, (&j, v)| s + v * x[j]);
+            *yi = row_dot(&indices[lo..hi], &data[lo..hi], x);
         }
     });
+}
+
+/// Σ_k values[k]·x[indices[k]] in four interleaved partial sums added in a fixed order: one
+/// running sum would wait on each addition's latency (the product is not memory-bound
+/// then), four keep the pipeline full, and the bits still do not depend on the threads.
+#[inline]
+pub(crate) fn row_dot(indices: &[usize], values: &[f64], x: &[f64]) -> f64 {
+    let mut s = [0.0f64; 4];
+    let (ic, vc) = (indices.chunks_exact(4), values.chunks_exact(4));
+    let (it, vt) = (ic.remainder(), vc.remainder());
+    for (j, v) in ic.zip(vc) {
+        s[0] += v[0] * x[j[0]];
+        s[1] += v[1] * x[j[1]];
+        s[2] += v[2] * x[j[2]];
+        s[3] += v[3] * x[j[3]];
+    }
+    let tail = it.iter().zip(vt).fold(0.0, |t, (&j, v)| t + v * x[j]);
+    ((s[0] + s[1]) + (s[2] + s[3])) + tail
 }
 
 /// C = A B for CSR matrices, rows in parallel (Gustavson's algorithm): each row's sums run

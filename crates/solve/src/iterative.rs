@@ -283,13 +283,14 @@ impl Pcg {
     /// q = (A + shift·I) p, each row summed in order by one task.
     fn apply(&self, a: &CsMat<f64>, p: &[f64], q: &mut [f64]) {
         let shift = self.shift;
-        q.par_iter_mut().enumerate().for_each(|(i, qi)| {
-            let row = a.outer_view(i).expect("row in range");
-            let mut acc = shift * p[i];
-            for (j, v) in row.iter() {
-                acc += v * p[j];
+        let (indptr, indices, data) = (a.indptr(), a.indices(), a.data());
+        let indptr = indptr.raw_storage();
+        q.par_chunks_mut(512).enumerate().for_each(|(c, qs)| {
+            for (k, qi) in qs.iter_mut().enumerate() {
+                let i = c * 512 + k;
+                let (lo, hi) = (indptr[i], indptr[i + 1]);
+                *qi = shift * p[i] + crate::amg::row_dot(&indices[lo..hi], &data[lo..hi], p);
             }
-            *qi = acc;
         });
     }
 
