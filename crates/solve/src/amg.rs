@@ -10,9 +10,15 @@
 //! smoothing over D⁻¹A, the same before and after the coarse correction, so that it is a
 //! symmetric positive definite preconditioner for CG.
 //!
+//! The products of the set-up (A·T, A·P, Pᵀ(AP)) run over the aggregates' column blocks
+//! (`amg/blocks.rs`), the same sums with one bookkeeping step per block of up to six
+//! columns.
+//!
 //! Every matrix–vector product is summed row by row in a fixed order (rows in parallel),
 //! and the setup is sequential: the preconditioner, and so the CG iterates, are bitwise the
 //! same for any thread count, except for the coarse Cholesky solve (see [`Cholesky`]).
+
+mod blocks;
 
 use crate::cholesky::{Cholesky, Ordering};
 use crate::SolveError;
@@ -108,6 +114,9 @@ struct Level {
     /// The tentative prolongator (kept for refreshes), the smoothed one from the next
     /// level, and its transpose (all CSR).
     tentative: CsMat<f64>,
+    /// The next level's unknowns by aggregate: aggregate `g` holds
+    /// `coarse_ptr[g]..coarse_ptr[g + 1]` (the next near-null space's blocks).
+    coarse_ptr: Vec<usize>,
     p: CsMat<f64>,
     pt: CsMat<f64>,
 }
@@ -205,19 +214,26 @@ fn spgemm(a: &CsMat<f64>, b: &CsMat<f64>) -> CsMat<f64> {
             (lengths, cols, vals)
         })
         .collect();
-    let nnz = blocks.iter().map(|b| b.1.len()).sum();
-    let mut indptr = Vec::with_capacity(n + 1);
-    let mut indices = Vec::with_capacity(nnz);
-    let mut data = Vec::with_capacity(nnz);
+    let (indptr, indices, data) = join_rows(blocks);
+    CsMat::new((n, m), indptr, indices, data)
+}
+
+/// The rows of consecutive parallel tasks, each given as its rows' lengths, their column
+/// indices and their values, joined into one row pointer and its arrays.
+fn join_rows<T>(parts: Vec<(Vec<usize>, Vec<usize>, Vec<T>)>) -> (Vec<usize>, Vec<usize>, Vec<T>) {
+    let rows = parts.iter().map(|p| p.0.len()).sum::<usize>();
+    let nnz = parts.iter().map(|p| p.1.len()).sum();
+    let (mut indptr, mut indices, mut data) =
+        (Vec::with_capacity(rows + 1), Vec::with_capacity(nnz), Vec::with_capacity(nnz));
     indptr.push(0);
-    for (lengths, cols, vals) in blocks {
+    for (lengths, cols, vals) in parts {
         for len in lengths {
             indptr.push(indptr.last().expect("starts at 0") + len);
         }
         indices.extend(cols);
         data.extend(vals);
     }
-    CsMat::new((n, m), indptr, indices, data)
+    (indptr, indices, data)
 }
 
 /// Estimate of the largest eigenvalue of D⁻¹A (similar to the symmetric D^{-1/2}AD^{-1/2})
@@ -413,15 +429,30 @@ fn inverse_diagonal(a: &CsMat<f64>) -> Result<Vec<f64>, SolveError> {
     Ok(inv_diag)
 }
 
-fn galerkin(current: &CsMat<f64>, tentative: CsMat<f64>) -> Result<(Level, CsMat<f64>), SolveError> {
+fn galerkin(
+    current: &CsMat<f64>,
+    tentative: CsMat<f64>,
+    coarse_ptr: Vec<usize>,
+) -> Result<(Level, CsMat<f64>), SolveError> {
     let inv_diag = inverse_diagonal(current)?;
     let rho = spectral_radius(current, &inv_diag);
     let omega = 4.0 / (3.0 * rho);
-    let at = spgemm(current, &tentative);
-    let p = smoothed(&tentative, at, &inv_diag, omega);
-    let pt: CsMat<f64> = p.transpose_view().to_csr();
-    let ac = spgemm(&pt, &spgemm(current, &p));
-    Ok((Level { inv_diag, rho, tentative, p, pt }, ac))
+    let (p, pt, ac) = if coarse_ptr.windows(2).all(|w| w[1] - w[0] <= blocks::WIDTH) {
+        // The aggregates' columns as blocks (see `blocks`): the same products, faster.
+        let t = blocks::BlockColumns::from_csr(&tentative, &coarse_ptr);
+        let p = t.smoothed(t.times(current), &inv_diag, omega);
+        let ac = p.galerkin(&p.times(current));
+        let p = p.to_csr();
+        let pt: CsMat<f64> = p.transpose_view().to_csr();
+        (p, pt, ac)
+    } else {
+        let at = spgemm(current, &tentative);
+        let p = smoothed(&tentative, at, &inv_diag, omega);
+        let pt: CsMat<f64> = p.transpose_view().to_csr();
+        let ac = spgemm(&pt, &spgemm(current, &p));
+        (p, pt, ac)
+    };
+    Ok((Level { inv_diag, rho, tentative, coarse_ptr, p, pt }, ac))
 }
 
 impl Multigrid {
@@ -457,7 +488,7 @@ impl Multigrid {
             if tentative.cols() >= n {
                 break; // no coarsening left
             }
-            let (level, ac) = galerkin(current, tentative)?;
+            let (level, ac) = galerkin(current, tentative, next_nns.block_ptr.clone())?;
             nnz.push(ac.nnz());
             sizes.push(ac.rows());
             levels.push(level);
@@ -496,8 +527,9 @@ impl Multigrid {
         self.nnz[0] = a.nnz();
         for l in 0..self.levels.len() {
             let tentative = std::mem::replace(&mut self.levels[l].tentative, CsMat::zero((0, 0)));
+            let coarse_ptr = std::mem::take(&mut self.levels[l].coarse_ptr);
             let current = if l == 0 { a } else { &self.coarse_ops[l - 1] };
-            let (level, ac) = galerkin(current, tentative)?;
+            let (level, ac) = galerkin(current, tentative, coarse_ptr)?;
             self.nnz[l + 1] = ac.nnz();
             self.levels[l] = level;
             self.coarse_ops[l] = ac;
