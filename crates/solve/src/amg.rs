@@ -488,6 +488,15 @@ impl Multigrid {
             if tentative.cols() >= n {
                 break; // no coarsening left
             }
+            // A level that would coarsen to a handful of unknowns (under a tenth of the
+            // coarse size) is factored itself when even a dense factor of it would hold
+            // under a tenth of the finest operator's entries: the coarsest correction is
+            // what the cycle's convergence rests on (the 160×64×64 beam's 3,042 → 54
+            // unknowns took CG from 34 to 51 iterations), and at that size its solve
+            // costs little beside the finest level's products.
+            if 10 * tentative.cols() < options.coarse_size && 5 * n * n <= a.nnz() {
+                break;
+            }
             let (level, ac) = galerkin(current, tentative, next_nns.block_ptr.clone())?;
             nnz.push(ac.nnz());
             sizes.push(ac.rows());
