@@ -105,7 +105,9 @@ mod with_petsc {
     use anyhow::{bail, Context, Result};
     use std::sync::Mutex;
     use tetfem_assembly::Assembler;
-    use tetfem_petsc::{Exchange, PartProblem, Partition, PetscOptions, PetscSession, PetscSolver};
+    use tetfem_petsc::{
+        Exchange, MpiWorld, PartProblem, Partition, PartitionStats, PetscOptions, PetscSession, PetscSolver,
+    };
     use tetfem_solve::{FollowerLoad, PathPoint, StaticOptions, StaticSolution, SymmetricSolver};
 
     /// The session, and what the last solve's partition looked like.
@@ -143,6 +145,38 @@ mod with_petsc {
         Ok(Some(ranks))
     }
 
+    /// The session, or the error of a PETSc solve outside `tetfem run`.
+    fn session(state: &mut Option<State>) -> Result<&mut State> {
+        state.as_mut().context("solver = \"petsc\" runs through `tetfem run` (or `mpirun -n N tetfem run`)")
+    }
+
+    /// The partition of `asm`'s elements over the processes (and its statistics), a PETSc
+    /// solver for its rows, and what `summary.json` says of both (`assembly` says how the
+    /// processes assemble).
+    fn partitioned(
+        world: &MpiWorld,
+        scene: &Scene,
+        model: &Model,
+        asm: &Assembler,
+        assembly: &str,
+    ) -> Result<(Partition, PartitionStats, PetscSolver, serde_json::Value)> {
+        let start = std::time::Instant::now();
+        let partition = Partition::new(asm, world.size())?;
+        let stats = partition.stats(asm);
+        let partition_time = start.elapsed().as_secs_f64();
+        let solver =
+            PetscSolver::new(world, &partition, &model.setup.dofs, asm.rest_positions(), petsc_options(scene))?;
+        let summary = serde_json::json!({
+            "ranks": world.size(),
+            "assembly": assembly,
+            "partition_s": partition_time,
+            "nodes_per_rank": stats.nodes,
+            "petsc_options": scene.analysis.petsc_options,
+            "note": "times are rank 0's; the mesh, the model and the output are replicated on every rank",
+        });
+        Ok((partition, stats, solver, summary))
+    }
+
     /// Solves `analysis` over every process: its part of the elements, its rows of the
     /// tangent, PETSc's KSP.
     pub fn solve(
@@ -154,17 +188,15 @@ mod with_petsc {
         observe: &mut dyn FnMut(&PathPoint, &[f64]),
     ) -> Result<StaticSolution> {
         let mut state = STATE.lock().expect("no panic holds the PETSc state");
-        let Some(State { session, summary }) = state.as_mut() else {
-            bail!("solver = \"petsc\" runs through `tetfem run` (or `mpirun -n N tetfem run`)");
-        };
+        let State { session, summary } = session(&mut state)?;
         let world = session.world();
         let setup = &model.setup;
         let Elements { asm, f_dead, .. } = elements;
-        let start = std::time::Instant::now();
-        let partition = Partition::new(asm, world.size())?;
-        let stats = partition.stats(asm);
-        let partition_time = start.elapsed().as_secs_f64();
-        let mut solver = PetscSolver::new(world, &partition, &setup.dofs, asm.rest_positions(), petsc_options(scene))?;
+        let assembly = "distributed: each rank assembles its own elements and the ghosts that complete its rows";
+        let (partition, stats, mut solver, mut partitioned) = partitioned(world, scene, model, asm, assembly)?;
+        // Each process assembles its own elements and ghosts: how many of each.
+        partitioned["elements_per_rank"] = serde_json::json!(stats.elements);
+        partitioned["ghost_elements_per_rank"] = serde_json::json!(stats.ghost_elements);
         let solution = match analysis {
             AnalysisModel::Linear => {
                 let f = crate::run::linear_load(elements, setup);
@@ -179,16 +211,7 @@ mod with_petsc {
                 tetfem_solve::newton_observed(&mut part, &mut solver, &options.newton(), observe)
             }
         }?;
-        *summary = Some(serde_json::json!({
-            "ranks": world.size(),
-            "assembly": "distributed: each rank assembles its own elements and the ghosts that complete its rows",
-            "partition_s": partition_time,
-            "elements_per_rank": stats.elements,
-            "ghost_elements_per_rank": stats.ghost_elements,
-            "nodes_per_rank": stats.nodes,
-            "petsc_options": scene.analysis.petsc_options,
-            "note": "times are rank 0's; the mesh, the model and the output are replicated on every rank",
-        }));
+        *summary = Some(partitioned);
         Ok(solution)
     }
 
@@ -197,25 +220,11 @@ mod with_petsc {
     /// rows into PETSc's, whose KSP solves. The solver keeps PETSc alive while it lives.
     pub fn motion_solver(scene: &Scene, model: &Model, asm: &Assembler) -> Result<Box<dyn SymmetricSolver>> {
         let mut state = STATE.lock().expect("no panic holds the PETSc state");
-        let Some(State { session, summary }) = state.as_mut() else {
-            bail!("solver = \"petsc\" runs through `tetfem run` (or `mpirun -n N tetfem run`)");
-        };
-        let world = session.world();
-        let start = std::time::Instant::now();
-        let partition = Partition::new(asm, world.size())?;
-        let stats = partition.stats(asm);
-        let partition_time = start.elapsed().as_secs_f64();
-        let solver =
-            PetscSolver::new(world, &partition, &model.setup.dofs, asm.rest_positions(), petsc_options(scene))?;
-        *summary = Some(serde_json::json!({
-            "ranks": world.size(),
-            "assembly": "replicated: every rank steps the whole motion and assembles the whole step matrix; \
-                         each inserts its own rows, and only the linear solves are distributed",
-            "partition_s": partition_time,
-            "nodes_per_rank": stats.nodes,
-            "petsc_options": scene.analysis.petsc_options,
-            "note": "times are rank 0's; the mesh, the model and the output are replicated on every rank",
-        }));
+        let State { session, summary } = session(&mut state)?;
+        let assembly = "replicated: every rank steps the whole motion and assembles the whole step matrix; each \
+                        inserts its own rows, and only the linear solves are distributed";
+        let (_, _, solver, partitioned) = partitioned(session.world(), scene, model, asm, assembly)?;
+        *summary = Some(partitioned);
         Ok(Box::new(solver))
     }
 

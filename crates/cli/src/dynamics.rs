@@ -179,8 +179,10 @@ pub fn run_dynamics(
                     c.step
                 );
             }
-            for (_, name) in c.series.iter().filter(|_| writes) {
-                checkpoints.restore_file(dir, name)?;
+            if writes {
+                for (_, name) in &c.series {
+                    checkpoints.restore_file(dir, name)?;
+                }
             }
             progress.println(format!(
                 "{analysis:?} dynamics: resuming from the checkpoint at step {} (t = {:.6e} s)",
