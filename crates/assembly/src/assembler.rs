@@ -2,6 +2,7 @@ use crate::element::{deformation_gradient, element_force, element_stiffness, Tet
 use crate::mixed::{Formulation, NodalVolumes};
 use crate::pattern::BlockPattern;
 use crate::quadratic;
+use crate::smoothing::FaceDomains;
 use crate::AssemblyError;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -191,6 +192,8 @@ struct MixedData {
     formulation: Formulation,
     splits: Vec<VolumetricSplit>,
     nodal: Option<NodalVolumes>,
+    /// The face-smoothing domains of the shear part (4-node tets, `Mixed`).
+    faces: Option<FaceDomains>,
 }
 
 impl std::fmt::Debug for Assembler {
@@ -361,7 +364,13 @@ impl Assembler {
                 nodal.then(|| with_vertex_volumes(elements, num_vertices, rest, material_of, pattern))
             }
         };
-        self.mixed = splits.map(|splits| MixedData { formulation, splits, nodal });
+        let faces = match (&self.topology, &nodal) {
+            (Topology::Linear(pattern), Some(_)) => {
+                Some(FaceDomains::new(&self.tets, &self.rest, &self.material_of, pattern))
+            }
+            _ => None,
+        };
+        self.mixed = splits.map(|splits| MixedData { formulation, splits, nodal, faces });
         self.pattern_id = NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed);
         Ok(self)
     }
@@ -423,6 +432,7 @@ impl Assembler {
                 formulation: m.formulation,
                 splits: m.splits.clone(),
                 nodal: None,
+                faces: None,
             }),
             interior: if self.interior.is_empty() {
                 Vec::new()

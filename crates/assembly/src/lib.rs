@@ -12,6 +12,7 @@ mod postprocess;
 mod pressure;
 mod quadratic;
 mod recovery;
+mod smoothing;
 
 pub use assembler::{Assembler, ElementOrder, StiffnessMatrix};
 pub use dofs::{DofMap, ReducedMatrix};

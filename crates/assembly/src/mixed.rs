@@ -24,6 +24,9 @@
 //!   volume per material, so each material's constraint averages only over itself. The
 //!   tangent's term U''(δ̄_a)/(4 S_a) ĝ_a ĝ_aᵀ, with ĝ_a = ∂(S_a δ̄_a)/∂x, couples every
 //!   pair of vertices of a's patch: the stiffness pattern is the two-ring of the mesh.
+//!   The shear part is not Σ_e V_e Ψₛ(F_e) but its face-smoothed form (see
+//!   [`crate::smoothing`]), which softens the linear tet's shear locking in bending inside
+//!   the same pattern.
 
 use crate::element::{deformation_gradient, stiffness_from_tangent, TetRest};
 use crate::pattern::BlockPattern;
@@ -41,7 +44,8 @@ pub enum Formulation {
     Displacement,
     /// The bulk part of the energy sees a volume change averaged over a patch: no
     /// volumetric locking. 4-node tets: one volume per vertex (the averaged nodal volume
-    /// tet); 10-node tets: one per element (P2–P0, the mean-dilatation element). Every
+    /// tet), and the shear part evaluated on F averaged over each pair of tets sharing a
+    /// face; 10-node tets: one per element (P2–P0, the mean-dilatation element). Every
     /// material must have a [`VolumetricSplit`].
     Mixed,
     /// 10-node tets only: a linear pressure per element with the element's bubble
@@ -392,15 +396,21 @@ pub(crate) fn corner_mean(values: &[f64], corners: [u32; 4]) -> f64 {
     0.25 * corners.iter().fold(0.0, |s, &a| s + values[a as usize])
 }
 
-/// Force of a P1 tet under the averaged nodal volume energy: −V (Pₛ(F) + p̄ ∂δ/∂F) ∇N_b.
+/// Force of a P1 tet under the averaged nodal volume energy: −V (s Pₛ(F) + p̄ ∂δ/∂F) ∇N_b,
+/// s being the share of the tet's shear it carries on its own F (1 without face
+/// smoothing).
 pub(crate) fn nodal_element_force(
     rest: &TetRest,
     split: &VolumetricSplit,
     f: &Matrix3<f64>,
     pressure: f64,
+    shear_share: f64,
     out: &mut [f64],
 ) -> Result<(), MaterialError> {
-    let p = split.shear.first_piola(f)? + split.volumetric.volume_change_gradient(f) * pressure;
+    // A tet whose every face is smoothed carries no shear on its own F, which need not be
+    // admissible then (only the domains' F̃ and the vertex volumes are).
+    let shear = if shear_share > 0.0 { split.shear.first_piola(f)? * shear_share } else { Matrix3::zeros() };
+    let p = shear + split.volumetric.volume_change_gradient(f) * pressure;
     for (a, g) in rest.grads().iter().enumerate() {
         let fa = -rest.volume * (p * g);
         out[3 * a..3 * a + 3].copy_from_slice(fa.as_slice());
@@ -408,15 +418,18 @@ pub(crate) fn nodal_element_force(
     Ok(())
 }
 
-/// The tet's local part of the averaged nodal volume tangent, V Dᵀ (Cₛ + p̄ ∂²δ/∂F²) D.
+/// The tet's local part of the averaged nodal volume tangent, V Dᵀ (s Cₛ + p̄ ∂²δ/∂F²) D
+/// (s as in [`nodal_element_force`]).
 pub(crate) fn nodal_element_stiffness(
     rest: &TetRest,
     split: &VolumetricSplit,
     f: &Matrix3<f64>,
     pressure: f64,
+    shear_share: f64,
     out: &mut [f64],
 ) -> Result<(), MaterialError> {
-    let c = split.shear.first_piola_derivative(f)? + split.volumetric.volume_change_hessian(f) * pressure;
+    let hessian = split.volumetric.volume_change_hessian(f) * pressure;
+    let c = if shear_share > 0.0 { split.shear.first_piola_derivative(f)? * shear_share + hessian } else { hessian };
     stiffness_from_tangent(rest, &c, out);
     Ok(())
 }

@@ -43,23 +43,7 @@ impl<const N: usize> BlockPattern<N> {
         elements: &[[usize; N]],
         extra: impl Fn(usize, &mut Vec<u32>) + Sync,
     ) -> Self {
-        let mut inc_ptr = vec![0usize; num_nodes + 1];
-        for el in elements {
-            for &v in el {
-                inc_ptr[v + 1] += 1;
-            }
-        }
-        for v in 0..num_nodes {
-            inc_ptr[v + 1] += inc_ptr[v];
-        }
-        let mut fill = inc_ptr.clone();
-        let mut incidence = vec![(0u32, 0u8); inc_ptr[num_nodes]];
-        for (e, el) in elements.iter().enumerate() {
-            for (a, &v) in el.iter().enumerate() {
-                incidence[fill[v]] = (e as u32, a as u8);
-                fill[v] += 1;
-            }
-        }
+        let (inc_ptr, incidence) = incidence(num_nodes, elements);
         let adjacency: Vec<Vec<u32>> = (0..num_nodes)
             .into_par_iter()
             .map(|v| {
@@ -79,15 +63,7 @@ impl<const N: usize> BlockPattern<N> {
             node_ptr.push(node_ptr.last().unwrap() + nbrs.len());
         }
         let node_adj: Vec<u32> = adjacency.into_iter().flatten().collect();
-        let mut block_pos = vec![0u32; elements.len() * N * N];
-        block_pos.par_chunks_mut(N * N).zip(elements.par_iter()).for_each(|(pos, el)| {
-            for a in 0..N {
-                let row = &node_adj[node_ptr[el[a]]..node_ptr[el[a] + 1]];
-                for b in 0..N {
-                    pos[a * N + b] = row.binary_search(&(el[b] as u32)).expect("neighbour is in the pattern") as u32;
-                }
-            }
-        });
+        let block_pos = block_positions(&node_ptr, &node_adj, elements);
         let colouring = Colouring::greedy(elements, &inc_ptr, &incidence);
         debug_assert!(colouring.is_valid(elements), "two elements of one colour share a node");
         BlockPattern { node_ptr, node_adj, block_pos, inc_ptr, incidence, colouring }
@@ -127,24 +103,8 @@ impl<const N: usize> BlockPattern<N> {
         values: &mut [f64],
         kernel: impl Fn(usize, &mut [f64]) -> Result<(), E> + Sync,
     ) -> Result<(), (usize, E)> {
-        let m = 3 * N;
-        self.colouring.assemble(m * m, values, kernel, |e, ke, out| {
-            let el = &elements[e];
-            for a in 0..N {
-                let v = el[a];
-                let rows = 9 * self.node_ptr[v];
-                let width = 3 * (self.node_ptr[v + 1] - self.node_ptr[v]);
-                for b in 0..N {
-                    let col = rows + 3 * self.block_pos[e * N * N + a * N + b] as usize;
-                    for i in 0..3 {
-                        let src = &ke[(3 * a + i) * m + 3 * b..][..3];
-                        for k in 0..3 {
-                            // SAFETY: the entry lies in the rows of node `v`, a node of `e`.
-                            unsafe { out.add(col + i * width + k, src[k]) };
-                        }
-                    }
-                }
-            }
+        self.colouring.assemble(9 * N * N, values, false, kernel, |e, ke, out| {
+            add_element_matrix(&self.node_ptr, &elements[e], &self.block_pos[e * N * N..][..N * N], ke, out)
         })
     }
 
@@ -159,7 +119,7 @@ impl<const N: usize> BlockPattern<N> {
         out: &mut [f64],
         kernel: impl Fn(usize, &mut [f64]) -> Result<(), E> + Sync,
     ) -> Result<(), (usize, E)> {
-        self.colouring.assemble(3 * N, out, kernel, |e, fe, out| {
+        self.colouring.assemble(3 * N, out, false, kernel, |e, fe, out| {
             for (a, &v) in elements[e].iter().enumerate() {
                 for k in 0..3 {
                     // SAFETY: the entry is a component of node `v`, a node of `e`.
@@ -181,6 +141,137 @@ impl<const N: usize> BlockPattern<N> {
                 }
             }
         });
+    }
+}
+
+/// Elements incident to each node in increasing element order, as `(element, local)`,
+/// with their CSR offsets.
+fn incidence<const N: usize>(num_nodes: usize, elements: &[[usize; N]]) -> (Vec<usize>, Vec<(u32, u8)>) {
+    let mut inc_ptr = vec![0usize; num_nodes + 1];
+    for el in elements {
+        for &v in el {
+            inc_ptr[v + 1] += 1;
+        }
+    }
+    for v in 0..num_nodes {
+        inc_ptr[v + 1] += inc_ptr[v];
+    }
+    let mut fill = inc_ptr.clone();
+    let mut incidence = vec![(0u32, 0u8); inc_ptr[num_nodes]];
+    for (e, el) in elements.iter().enumerate() {
+        for (a, &v) in el.iter().enumerate() {
+            incidence[fill[v]] = (e as u32, a as u8);
+            fill[v] += 1;
+        }
+    }
+    (inc_ptr, incidence)
+}
+
+/// For each element and pair of its local nodes `a`, `b`: the position of node `b` in the
+/// adjacency row of node `a`, at `e·N² + a·N + b`.
+///
+/// # Panics
+/// If a pair is not coupled in the adjacency.
+fn block_positions<const N: usize>(node_ptr: &[usize], node_adj: &[u32], elements: &[[usize; N]]) -> Vec<u32> {
+    let mut block_pos = vec![0u32; elements.len() * N * N];
+    block_pos.par_chunks_mut(N * N).zip(elements.par_iter()).for_each(|(pos, el)| {
+        for a in 0..N {
+            let row = &node_adj[node_ptr[el[a]]..node_ptr[el[a] + 1]];
+            for b in 0..N {
+                pos[a * N + b] = row.binary_search(&(el[b] as u32)).expect("coupling is in the pattern") as u32;
+            }
+        }
+    });
+    block_pos
+}
+
+/// Adds the element matrix `ke` (`(3N)²` values, row-major) of the element with nodes `el`
+/// and positions `block_pos` (N² of them) into the CSR values of a pattern with offsets
+/// `node_ptr`.
+fn add_element_matrix<const N: usize>(
+    node_ptr: &[usize],
+    el: &[usize; N],
+    block_pos: &[u32],
+    ke: &[f64],
+    out: &Disjoint<'_>,
+) {
+    let m = 3 * N;
+    for a in 0..N {
+        let v = el[a];
+        let rows = 9 * node_ptr[v];
+        let width = 3 * (node_ptr[v + 1] - node_ptr[v]);
+        for b in 0..N {
+            let col = rows + 3 * block_pos[a * N + b] as usize;
+            for i in 0..3 {
+                let src = &ke[(3 * a + i) * m + 3 * b..][..3];
+                for k in 0..3 {
+                    // SAFETY: the entry lies in the rows of node `v`, a node of the element
+                    // being added (the caller's colouring keeps them to one thread).
+                    unsafe { out.add(col + i * width + k, src[k]) };
+                }
+            }
+        }
+    }
+}
+
+/// Elements beyond a pattern's own whose couplings the pattern already holds (the
+/// face-smoothing domains of the averaged nodal volume tet, whose node pairs lie in the
+/// two-ring the vertex volumes make): their positions in the pattern and a colouring of
+/// their own, to add their contributions after the pattern's elements.
+#[derive(Debug, Clone)]
+pub(crate) struct ExtraElements<const N: usize> {
+    /// Connectivity.
+    pub elements: Vec<[usize; N]>,
+    /// As [`BlockPattern::block_pos`], for these elements.
+    block_pos: Vec<u32>,
+    /// No two elements of a colour share a node.
+    colouring: Colouring,
+}
+
+impl<const N: usize> ExtraElements<N> {
+    /// Positions of `elements` in `pattern`.
+    ///
+    /// # Panics
+    /// If a pair of nodes of an element is not coupled in `pattern`.
+    pub fn new<const M: usize>(pattern: &BlockPattern<M>, elements: Vec<[usize; N]>) -> Self {
+        let (inc_ptr, incidence) = incidence(pattern.num_nodes(), &elements);
+        let block_pos = block_positions(&pattern.node_ptr, &pattern.node_adj, &elements);
+        let colouring = Colouring::greedy(&elements, &inc_ptr, &incidence);
+        debug_assert!(colouring.is_valid(&elements), "two elements of one colour share a node");
+        ExtraElements { elements, block_pos, colouring }
+    }
+
+    /// Adds to the CSR `values` of `pattern` the element matrices `kernel(e, out)` writes
+    /// (`(3N)²` values, row-major), colour by colour as
+    /// [`BlockPattern::assemble_matrix`]. Returns the lowest-index failing element with
+    /// its error; `values` are then zero.
+    pub fn add_matrix<E: Send, const M: usize>(
+        &self,
+        pattern: &BlockPattern<M>,
+        values: &mut [f64],
+        kernel: impl Fn(usize, &mut [f64]) -> Result<(), E> + Sync,
+    ) -> Result<(), (usize, E)> {
+        self.colouring.assemble(9 * N * N, values, true, kernel, |e, ke, out| {
+            add_element_matrix(&pattern.node_ptr, &self.elements[e], &self.block_pos[e * N * N..][..N * N], ke, out)
+        })
+    }
+
+    /// Adds to `out` (3 values per node) the element vectors `kernel(e, out)` writes (`3N`
+    /// values, node-major). Returns the lowest-index failing element with its error; `out`
+    /// is then zero.
+    pub fn add_vector<E: Send>(
+        &self,
+        out: &mut [f64],
+        kernel: impl Fn(usize, &mut [f64]) -> Result<(), E> + Sync,
+    ) -> Result<(), (usize, E)> {
+        self.colouring.assemble(3 * N, out, true, kernel, |e, fe, out| {
+            for (a, &v) in self.elements[e].iter().enumerate() {
+                for k in 0..3 {
+                    // SAFETY: the entry is a component of node `v`, a node of `e`.
+                    unsafe { out.add(3 * v + k, fe[3 * a + k]) };
+                }
+            }
+        })
     }
 }
 
@@ -294,20 +385,24 @@ impl Colouring {
         seen.iter().all(|&s| s)
     }
 
-    /// Zeroes `out`, then runs `kernel(e, scratch)` into `width` scratch values for every
-    /// element and `add(e, scratch, out)` to sum them in, colour by colour, the groups of a
-    /// colour in parallel. `add` must write only to entries that belong to nodes of `e`.
+    /// Zeroes `out` (unless it is to `accumulate` onto what it holds), then runs
+    /// `kernel(e, scratch)` into `width` scratch values for every element and `add(e,
+    /// scratch, out)` to sum them in, colour by colour, the groups of a colour in parallel.
+    /// `add` must write only to entries that belong to nodes of `e`.
     ///
     /// Every element runs, so the error reported is the lowest-index failure whatever the
-    /// schedule; `out` is zeroed again on failure.
+    /// schedule; `out` is zeroed on failure.
     fn assemble<E: Send>(
         &self,
         width: usize,
         out: &mut [f64],
+        accumulate: bool,
         kernel: impl Fn(usize, &mut [f64]) -> Result<(), E> + Sync,
         add: impl Fn(usize, &[f64], &Disjoint<'_>) + Sync,
     ) -> Result<(), (usize, E)> {
-        out.par_chunks_mut(ZERO_CHUNK).for_each(|c| c.fill(0.0));
+        if !accumulate {
+            out.par_chunks_mut(ZERO_CHUNK).for_each(|c| c.fill(0.0));
+        }
         let target = Disjoint::new(out);
         let mut first_bad: Option<(usize, E)> = None;
         for c in 0..self.num_colours() {

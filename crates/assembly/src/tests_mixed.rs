@@ -141,6 +141,91 @@ fn mixed_equals_displacement_for_affine_motions_and_passes_the_patch_test() {
     }
 }
 
+/// The face-smoothed shear of 4-node mixed tets, recomputed here by brute force from the
+/// tets alone: every face shared by two tets of one material is a domain of volume
+/// (V₁ + V₂)/4 whose F is the volume-weighted mean of the two; every other face keeps a
+/// quarter of its tet's volume on the tet's own F. So the shares add up to the mesh's
+/// volume, and with no bulk energy (λ = 0) the energy is Σ_f V_f Ψ(F̃_f) + Σ_e (b_e/4) V_e
+/// Ψ(F_e), with Ψ = μ ε:ε.
+#[test]
+fn mixed_linear_tets_smooth_the_shear_over_face_pairs() {
+    let mesh = irregular_mesh();
+    let mu = 3.0e5;
+    let shear = || -> Arc<dyn Material> { Arc::new(LinearElastic::new(Lame { mu, lambda: 0.0 })) };
+    let centroid_x = |e: usize| mesh.tets()[e].iter().map(|&v| mesh.vertices()[v].x).sum::<f64>() / 4.0;
+    let of: Vec<usize> = (0..mesh.num_tets()).map(|e| usize::from(centroid_x(e) > 0.15)).collect();
+    let asm = Assembler::with_materials(&mesh, vec![shear(), shear()], of.clone())
+        .unwrap()
+        .with_formulation(Formulation::Mixed)
+        .unwrap();
+    let domains = asm.face_domains().expect("4-node mixed tets smooth their shear");
+    let tets = mesh.tets();
+    let faces_of = |e: usize| -> Vec<[usize; 3]> {
+        (0..4)
+            .map(|i| {
+                let mut f = [tets[e][(i + 1) % 4], tets[e][(i + 2) % 4], tets[e][(i + 3) % 4]];
+                f.sort_unstable();
+                f
+            })
+            .collect()
+    };
+    // Every pair of tets of one material sharing a face, lower index first.
+    let mut pairs = Vec::new();
+    let mut kept = vec![0usize; mesh.num_tets()];
+    for e in 0..mesh.num_tets() {
+        for face in faces_of(e) {
+            match (0..mesh.num_tets()).find(|&o| o != e && faces_of(o).contains(&face)) {
+                Some(o) if of[o] == of[e] => {
+                    if e < o {
+                        pairs.push((e, o));
+                    }
+                }
+                _ => kept[e] += 1,
+            }
+        }
+    }
+    assert!(kept.contains(&0) && kept.iter().any(|&k| k > 0));
+    assert!(pairs.len() > mesh.num_tets(), "{} pairs of {} tets", pairs.len(), mesh.num_tets());
+    assert_eq!(domains.len(), pairs.len());
+    for (e, &k) in kept.iter().enumerate() {
+        assert_eq!(domains.own_share(e), 0.25 * k as f64, "tet {e}");
+    }
+    let x = deformed(&asm, 0.2);
+    let point = |v: usize| Vector3::new(x[3 * v], x[3 * v + 1], x[3 * v + 2]);
+    let rest = |v: usize| mesh.vertices()[v];
+    let f_and_volume = |e: usize| {
+        let t = tets[e];
+        let dm = Matrix3::from_columns(&[rest(t[1]) - rest(t[0]), rest(t[2]) - rest(t[0]), rest(t[3]) - rest(t[0])]);
+        let ds =
+            Matrix3::from_columns(&[point(t[1]) - point(t[0]), point(t[2]) - point(t[0]), point(t[3]) - point(t[0])]);
+        (ds * dm.try_inverse().unwrap(), dm.determinant().abs() / 6.0)
+    };
+    let psi = |f: &Matrix3<f64>| {
+        let eps = 0.5 * (f + f.transpose()) - Matrix3::identity();
+        mu * eps.component_mul(&eps).sum()
+    };
+    let mut expected = 0.0;
+    let mut volume = 0.0;
+    let mut shared = 0.0;
+    for e in 0..mesh.num_tets() {
+        let (f, v) = f_and_volume(e);
+        expected += 0.25 * kept[e] as f64 * v * psi(&f);
+        volume += v;
+        shared += 0.25 * kept[e] as f64 * v;
+    }
+    for &(a, b) in &pairs {
+        let ((fa, va), (fb, vb)) = (f_and_volume(a), f_and_volume(b));
+        expected += 0.25 * (va + vb) * psi(&((fa * va + fb * vb) / (va + vb)));
+        shared += 0.25 * (va + vb);
+    }
+    assert!((shared - volume).abs() < 1e-14 * volume, "shares {shared} of volume {volume}");
+    let energy = asm.energy(&x);
+    assert!((energy - expected).abs() < 1e-12 * expected, "energy {energy} vs {expected}");
+    // And it is not the tet-by-tet shear: smoothing changes the energy of this state.
+    let unsmoothed: f64 = (0..mesh.num_tets()).map(f_and_volume).map(|(f, v)| v * psi(&f)).sum();
+    assert!((energy - unsmoothed).abs() > 1e-3 * unsmoothed, "{energy} vs {unsmoothed}");
+}
+
 #[test]
 fn mixed_rigid_motions_give_zero_force() {
     let mesh = irregular_mesh();

@@ -143,7 +143,11 @@ pub(crate) const BYTES_PER_NONZERO: u64 = 44;
 /// its adjacency, element positions and incidence (the displacement pattern is still held
 /// while it is built); the vertex volumes (their patches and where each vertex sits in
 /// them, 16 bytes a one-ring pair; tets and slots, 96 bytes a tet; 68 bytes a vertex); and
-/// the state of each evaluation (F per tet, gradients per one-ring pair). A vertex where
+/// the state of each evaluation (F per tet, gradients per one-ring pair); and the shear's
+/// face-smoothing domains, two per tet (a tet has four faces, nearly all shared): their
+/// five nodes, 25 places in the pattern, five gradients, volume, tets and incidence, 320
+/// bytes a domain, with the sorted list of faces they are paired from (32 bytes a face,
+/// four a tet) while they are built. A vertex where
 /// materials meet has one volume per material, each with the material's part of the
 /// patch, so the two-ring of the whole mesh bounds the pattern.
 pub fn nodal_volume_estimate(system: &SystemEstimate, vertices: u64, tets: u64, c: &VertexCouplings) -> (u64, u64) {
@@ -154,7 +158,9 @@ pub fn nodal_volume_estimate(system: &SystemEstimate, vertices: u64, tets: u64, 
     let volumes = c.one_ring_pairs.saturating_mul(16).saturating_add(tets.saturating_mul(96));
     let state = c.one_ring_pairs.saturating_mul(24).saturating_add(tets.saturating_mul(80));
     let per_vertex = vertices.saturating_mul(68 + 8 + 16);
-    let extra = [matrices, lists, pattern, volumes, state, per_vertex].iter().fold(0u64, |s, &b| s.saturating_add(b));
+    let faces = tets.saturating_mul(2 * 320 + 4 * 32);
+    let extra =
+        [matrices, lists, pattern, volumes, state, per_vertex, faces].iter().fold(0u64, |s, &b| s.saturating_add(b));
     (nonzeros, system.bytes.saturating_add(extra))
 }
 

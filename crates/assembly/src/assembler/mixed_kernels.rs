@@ -88,13 +88,22 @@ impl Assembler {
         match (&self.topology, &mixed.nodal) {
             (Topology::Linear(_), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
+                let share = |e: usize| mixed.faces.as_ref().map_or(1.0, |d| d.own_share(e));
                 let shear = fixed_order_sum(self.counted, |e| {
-                    let (m, f, v) = (self.split(mixed, e).shear.as_ref(), &state.f[e], self.rest[e].volume);
+                    let (m, f, v) = (self.split(mixed, e).shear.as_ref(), &state.f[e], self.rest[e].volume * share(e));
+                    if v == 0.0 {
+                        return (0.0, 0.0);
+                    }
                     let psi = m.energy_density(f);
                     (v * psi, if with_roundoff { v * m.energy_density_roundoff(f, psi) } else { 0.0 })
                 });
+                let smoothed = mixed.faces.as_ref().map_or((0.0, 0.0), |d| {
+                    fixed_order_sum(d.len(), |f| {
+                        d.energy(f, self.split(mixed, d.first_tet(f)).shear.as_ref(), x, with_roundoff)
+                    })
+                });
                 let bulk = self.bulk_energy(mixed, volumes, &state.delta, with_roundoff);
-                (shear.0 + bulk.0, shear.1 + bulk.1)
+                (shear.0 + smoothed.0 + bulk.0, shear.1 + smoothed.1 + bulk.1)
             }
             (Topology::Quadratic { elements, .. }, Some(volumes)) => {
                 let state = self.quadratic_nodal_state(mixed, volumes, elements, x);
@@ -133,10 +142,16 @@ impl Assembler {
             (Topology::Linear(pattern), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
                 let p = self.nodal_pressures(mixed, volumes, &state).inspect_err(|_| out.fill(0.0))?;
-                pattern.assemble_vector(&self.tets, out, |e, fe| {
-                    let pe = mixed::corner_mean(&p, volumes.of_element(e));
-                    mixed::nodal_element_force(&self.rest[e], self.split(mixed, e), &state.f[e], pe, fe)
-                })
+                let share = |e: usize| mixed.faces.as_ref().map_or(1.0, |d| d.own_share(e));
+                pattern
+                    .assemble_vector(&self.tets, out, |e, fe| {
+                        let pe = mixed::corner_mean(&p, volumes.of_element(e));
+                        mixed::nodal_element_force(&self.rest[e], self.split(mixed, e), &state.f[e], pe, share(e), fe)
+                    })
+                    .and_then(|()| match &mixed.faces {
+                        Some(d) => d.add_force(|f| self.split(mixed, d.first_tet(f)).shear.as_ref(), x, out),
+                        None => Ok(()),
+                    })
             }
             (Topology::Quadratic { elements, pattern }, Some(volumes)) => {
                 let state = self.quadratic_nodal_state(mixed, volumes, elements, x);
@@ -181,12 +196,24 @@ impl Assembler {
                     Ok(c) => c,
                     Err(err) => return fail(values, err),
                 };
+                let share = |e: usize| mixed.faces.as_ref().map_or(1.0, |d| d.own_share(e));
                 pattern
                     .assemble_matrix(&self.tets, values, |e, ke| {
                         let pe = mixed::corner_mean(&p, volumes.of_element(e));
-                        mixed::nodal_element_stiffness(&self.rest[e], self.split(mixed, e), &state.f[e], pe, ke)
+                        mixed::nodal_element_stiffness(
+                            &self.rest[e],
+                            self.split(mixed, e),
+                            &state.f[e],
+                            pe,
+                            share(e),
+                            ke,
+                        )
                     })
                     .map_err(element_error)?;
+                if let Some(d) = &mixed.faces {
+                    d.add_stiffness(|f| self.split(mixed, d.first_tet(f)).shear.as_ref(), x, pattern, values)
+                        .map_err(element_error)?;
+                }
                 let gradients = volumes.gradients(|e, _| {
                     mixed::volume_gradient(&self.rest[e], &self.split(mixed, e).volumetric, &state.f[e])
                 });
@@ -302,6 +329,12 @@ impl Assembler {
             (Topology::Linear(_), None) => unreachable!("mixed 4-node tets always have vertex volumes"),
         };
         Ok(Some(per_element))
+    }
+
+    /// The face-smoothing domains of 4-node mixed tets.
+    #[cfg(test)]
+    pub(crate) fn face_domains(&self) -> Option<&crate::smoothing::FaceDomains> {
+        self.mixed.as_ref().and_then(|m| m.faces.as_ref())
     }
 
     /// The shear/bulk split of element `e`'s material under the mixed formulation.

@@ -133,8 +133,9 @@ fn cantilever_near_incompressible() {
     // `mixed` (the mean dilatation) is the more accurate from two elements on: 1.8 % at
     // m = 2, 0.2 % at m = 4 (16 % at m = 1). Asserted: m = 2 within 3 %, m = 4 within 1 %.
     assert!(mixed(2) < 0.03 && mixed(4) < 0.01, "10-node mixed: {:.3}, {:.3}", mixed(2), mixed(4));
-    // 4-node mixed tets converge monotonically (from below, locking in shear as they do at
-    // ν = 0.3) and beat the displacement formulation at every level.
+    // 4-node mixed tets converge monotonically (from below: linear tets are stiff in
+    // shear, 3 % short at m = 8 at ν = 0.3) and beat the displacement formulation at
+    // every level.
     let p1: Vec<f64> = [1, 2, 4, 8].iter().map(|&m| deflection(ElementOrder::Tet4, Formulation::Mixed, m)).collect();
     assert!(p1.windows(2).all(|w| w[1] > w[0]) && p1[3] < reference, "4-node mixed: {p1:?}");
     for m in [2, 4, 8] {
@@ -144,9 +145,10 @@ fn cantilever_near_incompressible() {
             "m = {m}"
         );
     }
-    // The target for them, 5 % at the finest level, is missed: 5.6 % short at m = 8
-    // (15 % at m = 4). Asserted: within 7 % at m = 8.
+    // The target for them: within 5 % at the finest level. Measured 4.2 % short
+    // at m = 8 (11.9 % at m = 4) with the shear smoothed over face pairs; 5.6 % (15.7 %)
+    // with each tet's own shear, the vertex volumes alone.
     let p1_error = error(ElementOrder::Tet4, Formulation::Mixed, 8);
-    assert!(p1_error < 0.07, "4-node mixed, m = 8: {p1_error:.3}");
+    assert!(p1_error < 0.05, "4-node mixed, m = 8: {p1_error:.3}");
     eprintln!("cantilever_near_incompressible: {:.2} s", start.elapsed().as_secs_f64());
 }

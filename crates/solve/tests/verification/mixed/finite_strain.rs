@@ -385,10 +385,9 @@ fn neohookean_block_compressed_30_percent() {
                             // measured 0.99959–1.00008.
                             ElementOrder::Tet10 => assert!(off_one(all) < 0.01, "element mean J {all:?}"),
                             // The vertex ratios miss the target on the bonded faces
-                            // (measured down to 0.98448 at their corners, 0.98643 along
-                            // their edges, where the exact pressure is singular, and below
-                            // 0.99 inside them too: p ≈ −70 μ there, as this coarse mesh
-                            // is too stiff, its force 2.6× the 10-node one). Off the bonded
+                            // (measured down to 0.98784 at their corners, where the exact
+                            // pressure is singular, and below 0.99 inside them too: this
+                            // coarse mesh is too stiff, its force 2.3× the 10-node one). Off the bonded
                             // faces they are within 1 %; everywhere within 2 %.
                             ElementOrder::Tet4 => {
                                 let off = v.constrained_where(inside);
@@ -615,9 +614,10 @@ fn rubber_cylinder_twisted_90_degrees() {
             ElementOrder::Tet4 => p1_mixed.push(ratio),
         }
     }
-    // 4-node mixed tets are too stiff in torsion on these coarse meshes (72 %, 26 % at 2 and
-    // 3 rings; 14 % and 6 % at 4 and 6 rings, measured once, too slow for the suite), and
-    // converge: the excess shrinks, and is below 30 % on 3 rings.
+    // 4-node mixed tets are too stiff in torsion on these coarse meshes (42 %, 15 % at 2 and
+    // 3 rings with the shear smoothed over face pairs; 72 % and 26 % with each tet's own
+    // shear, 14 % and 6 % at 4 and 6 rings then, measured once, too slow for the suite),
+    // and converge: the excess shrinks, and is below 30 % on 3 rings.
     assert!(p1_mixed[1] < p1_mixed[0] && p1_mixed[1] > 1.0, "{p1_mixed:?}");
     assert!(p1_mixed[1] < 1.3, "{p1_mixed:?}");
     eprintln!("rubber_cylinder_twisted_90_degrees: {:.2} s", start.elapsed().as_secs_f64());

@@ -349,8 +349,9 @@ fn divergence_free_manufactured_solution_linear_elements() {
     assert!(displacement.windows(2).all(|w| w[1] > w[0]), "displacement: {displacement:?}");
     assert!(*displacement.last().unwrap() > 3.0, "displacement 4-node tets do not lock: {displacement:?}");
     // Issue 11's target is 1.5× on every mesh. The averaged nodal volume tet misses it:
-    // 1.345×, 1.609×, 1.502× at n = 5, 9, 17 when this was written (1.41× at n = 25 with
-    // c = (1, 0, 0.5), measured once, too slow for the suite). We believe the cause is the
+    // 1.350×, 1.645×, 1.556× at n = 5, 9, 17 (1.345×, 1.609×, 1.502× before its shear was
+    // smoothed over face pairs, which lowers the error at ν = 0.3 more than at 0.4999;
+    // 1.41× at n = 25 with c = (1, 0, 0.5) then, measured once, too slow for the suite). We believe the cause is the
     // element, not a bug: it is an equal-order continuous pressure in disguise, not
     // inf-sup stable, and with u* held on the whole boundary each boundary vertex adds a
     // volume constraint on its few free neighbours (the max|p|/σ column shows pressures
