@@ -135,7 +135,7 @@ fn mixed_bar_in_tension_is_exact_with_one_pressure_everywhere() {
 }
 
 /// The shipped silicone finger (Yeoh, κ/μ₀ = 1000) runs mixed and converges; its tip
-/// droops 5.307 mm, against 4.439 mm with the displacement formulation, whose 4-node tets
+/// droops 5.479 mm, against 4.439 mm with the displacement formulation, whose 4-node tets
 /// lock (10-node tets, closer to converged: 6.05 mm displacement, 6.25 mm mixed; the
 /// figures of docs/scenes.md). Its pressure is finite and bounded by the weight's stresses.
 #[test]
@@ -150,7 +150,7 @@ fn silicone_finger_runs_mixed_and_droops_further_than_locked_displacement() {
         assert_eq!(x["status"]["status"], "converged", "{}", x["formulation"]);
     }
     let (tip_mixed, tip_plain) = (f(&a["probe"]["magnitude_m"]), f(&b["probe"]["magnitude_m"]));
-    assert!((tip_mixed - 5.3072e-3).abs() < 1e-3 * 5.3072e-3, "mixed tip {tip_mixed:e} m");
+    assert!((tip_mixed - 5.4789e-3).abs() < 1e-3 * 5.4789e-3, "mixed tip {tip_mixed:e} m");
     assert!((tip_plain - 4.4386e-3).abs() < 1e-3 * 4.4386e-3, "displacement tip {tip_plain:e} m");
     let result = vtu(&dir);
     let pressure = cell_array(&result, "pressure");

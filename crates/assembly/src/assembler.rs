@@ -1,8 +1,9 @@
 use crate::element::{deformation_gradient, element_force, element_stiffness, TetRest};
+use crate::mixed;
 use crate::mixed::{Formulation, NodalVolumes};
 use crate::pattern::BlockPattern;
 use crate::quadratic;
-use crate::smoothing::FaceDomains;
+use crate::smoothing::{self, FaceDomains, Faces};
 use crate::AssemblyError;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -181,9 +182,34 @@ fn with_vertex_volumes<const N: usize>(
     material_of: &[u32],
     pattern: &mut BlockPattern<N>,
 ) -> NodalVolumes {
-    let volumes = NodalVolumes::new(elements, num_vertices, rest, material_of, &pattern.inc_ptr, &pattern.incidence);
+    let incidence = (&pattern.inc_ptr[..], &pattern.incidence[..]);
+    let volumes = NodalVolumes::new(elements, num_vertices, rest, material_of, incidence, None);
     *pattern = BlockPattern::with_extra_neighbours(pattern.num_nodes(), elements, |v, out| volumes.neighbours(v, out));
     volumes
+}
+
+/// The vertex volumes and face-smoothing domains of mixed 4-node tets (with the element
+/// pattern `pattern`, which becomes the pattern widened to their couplings).
+fn with_smoothed_vertex_volumes(
+    tets: &[[usize; 4]],
+    rest: &[TetRest],
+    material_of: &[u32],
+    pattern: &mut BlockPattern<4>,
+) -> (NodalVolumes, FaceDomains) {
+    let num_nodes = pattern.num_nodes();
+    let faces = Faces::new(tets);
+    let weights = mixed::interior_weights(tets, &faces.boundary_vertices(num_nodes));
+    let incidence = (&pattern.inc_ptr[..], &pattern.incidence[..]);
+    let volumes = NodalVolumes::new(tets, num_nodes, rest, material_of, incidence, Some(weights));
+    let pairs = faces.pairs(material_of);
+    drop(faces);
+    let (opp_ptr, opp) = smoothing::opposite_vertices(tets, &pairs, num_nodes);
+    *pattern = BlockPattern::with_extra_neighbours(num_nodes, tets, |v, out| {
+        volumes.neighbours(v, out);
+        out.extend_from_slice(&opp[opp_ptr[v]..opp_ptr[v + 1]]);
+    });
+    let domains = FaceDomains::new(tets, rest, pairs, pattern);
+    (volumes, domains)
 }
 
 /// What the mixed formulation adds: each material's split and, for 4-node tets, the
@@ -349,12 +375,17 @@ impl Assembler {
         let had_nodal = self.mixed.as_ref().is_some_and(|m| m.nodal.is_some());
         let num_vertices = self.rest_positions.len() / 3;
         let (rest, material_of) = (&self.rest, &self.material_of);
+        let mut faces = None;
         let nodal = match &mut self.topology {
             Topology::Linear(pattern) => {
                 if had_nodal {
                     *pattern = BlockPattern::new(num_vertices, &self.tets);
                 }
-                nodal.then(|| with_vertex_volumes(&self.tets, num_vertices, rest, material_of, pattern))
+                nodal.then(|| {
+                    let (volumes, domains) = with_smoothed_vertex_volumes(&self.tets, rest, material_of, pattern);
+                    faces = Some(domains);
+                    volumes
+                })
             }
             Topology::Quadratic { elements, pattern } => {
                 if had_nodal {
@@ -363,12 +394,6 @@ impl Assembler {
                 let num_vertices = self.tets.iter().flatten().max().map_or(0, |&v| v + 1);
                 nodal.then(|| with_vertex_volumes(elements, num_vertices, rest, material_of, pattern))
             }
-        };
-        let faces = match (&self.topology, &nodal) {
-            (Topology::Linear(pattern), Some(_)) => {
-                Some(FaceDomains::new(&self.tets, &self.rest, &self.material_of, pattern))
-            }
-            _ => None,
         };
         self.mixed = splits.map(|splits| MixedData { formulation, splits, nodal, faces });
         self.pattern_id = NEXT_PATTERN_ID.fetch_add(1, Ordering::Relaxed);

@@ -16,17 +16,19 @@
 //! - 10-node tets, [`Formulation::ContinuousPressure`] (P2–P1, Taylor–Hood with a lumped
 //!   pressure mass): the vertex volumes below, each tet's share weighted by the vertex's
 //!   linear shape function (see the section of that name further down).
-//! - 4-node tets (the averaged nodal volume tet of Bonet and Burton): each vertex a owns a
-//!   quarter of the rest volume of its tets, S_a/4 with S_a = Σ_{e∋a} V_e, and its
-//!   volume change δ̄_a = Σ_{e∋a} V_e δ(F_e) / S_a; E = Σ_e V_e Ψₛ(F_e) + Σ_a (S_a/4) U(δ̄_a).
-//!   One volume constraint per vertex instead of one per tet (about five per vertex) is
-//!   what removes the locking. A vertex where tets of several materials meet carries one
-//!   volume per material, so each material's constraint averages only over itself. The
-//!   tangent's term U''(δ̄_a)/(4 S_a) ĝ_a ĝ_aᵀ, with ĝ_a = ∂(S_a δ̄_a)/∂x, couples every
-//!   pair of vertices of a's patch: the stiffness pattern is the two-ring of the mesh.
-//!   The shear part is not Σ_e V_e Ψₛ(F_e) but its face-smoothed form (see
-//!   [`crate::smoothing`]), which softens the linear tet's shear locking in bending inside
-//!   the same pattern.
+//! - 4-node tets (the averaged nodal volume tet of Bonet and Burton, its volumes held at
+//!   the interior vertices): each tet e shares its rest volume among its corners with
+//!   weights w_ec ([`interior_weights`]: equal among the corners inside the mesh, none to
+//!   those on its boundary, a quarter each where all four are on it); vertex a owns
+//!   m_a = Σ_{e∋a} w_ea V_e and the volume change δ̄_a = Σ_{e∋a} w_ea V_e δ(F_e) / m_a;
+//!   E = E_shear + Σ_a m_a U(δ̄_a). About one volume constraint per interior vertex instead
+//!   of one per tet (about five per vertex) is what removes the locking. A vertex where
+//!   tets of several materials meet carries one volume per material, so each material's
+//!   constraint averages only over itself. The tangent's term (U''(δ̄_a)/m_a) ĝ_a ĝ_aᵀ,
+//!   with ĝ_a = ∂(m_a δ̄_a)/∂x, couples every pair of vertices of a's patch: the stiffness
+//!   pattern is (nearly) the two-ring of the mesh. E_shear is not Σ_e V_e Ψₛ(F_e) but its
+//!   face-smoothed form (see [`crate::smoothing`]), which softens the linear tet's shear
+//!   locking in bending.
 
 use crate::element::{deformation_gradient, stiffness_from_tangent, TetRest};
 use crate::pattern::BlockPattern;
@@ -83,19 +85,45 @@ impl Formulation {
     }
 }
 
+/// How 4-node tets share their volumes among their corners' volume nodes: equally among
+/// the corners inside the mesh (`boundary[v]` false), none to those on its boundary; a
+/// tet whose corners are all on the boundary shares equally among all four.
+///
+/// Why: a vertex on the boundary sees only the few tets on its side, so its volume
+/// constraint pins the one layer of free vertices beneath it; where the boundary's motion
+/// is prescribed that over-constrains the layer (measured: the H1 error of a
+/// divergence-free field held on the whole boundary grew 1.6× from ν = 0.3 to 0.4999 with
+/// a volume node at every vertex, 1.03× with these weights). The body's total volume is
+/// still constrained, every tet's share going to some volume node.
+pub(crate) fn interior_weights(tets: &[[usize; 4]], boundary: &[bool]) -> Vec<[f64; 4]> {
+    tets.par_iter()
+        .map(|t| {
+            let inside = t.iter().filter(|&&v| !boundary[v]).count();
+            if inside == 0 {
+                [0.25; 4]
+            } else {
+                t.map(|v| if boundary[v] { 0.0 } else { 1.0 / inside as f64 })
+            }
+        })
+        .collect()
+}
+
 /// The vertex volumes of the averaged nodal volume tet: one "volume node" per (vertex,
 /// material) pair, with the tets that share it and the vertices they couple.
 #[derive(Debug, Clone)]
 pub(crate) struct NodalVolumes {
-    /// S_a = Σ_{e∋a} V_e per volume node.
-    rest_sum: Vec<f64>,
+    /// m_a = Σ_{e∋a} w_ea V_e per volume node: its share of the rest volume.
+    share: Vec<f64>,
+    /// w_ec: the fraction of tet e's volume that its corner c's volume node holds (the
+    /// four sum to 1).
+    weight: Vec<[f64; 4]>,
     /// The material of each volume node.
     material: Vec<u32>,
     /// CSR offsets of `elems`.
     elem_ptr: Vec<usize>,
     /// Tets of each volume node, increasing.
     elems: Vec<u32>,
-    /// Volume node of each corner of each tet.
+    /// Volume node of each corner of each tet (`u32::MAX` where the corner's weight is 0).
     of_element: Vec<[u32; 4]>,
     /// CSR offsets of `patch`.
     patch_ptr: Vec<usize>,
@@ -117,17 +145,20 @@ impl NodalVolumes {
     /// Volume nodes of `elements` (4- or 10-node tets whose first four nodes are the
     /// corners, numbered `0..num_vertices`; rest data `rest`, materials `material_of`),
     /// given the elements incident to each node in increasing order (CSR `inc_ptr`,
-    /// `incidence`).
+    /// `incidence`), each tet's volume shared among its corners by `weight` (a quarter
+    /// each where `None`). A vertex that no tet gives a share has no volume node.
     pub fn new<const N: usize>(
         elements: &[[usize; N]],
         num_vertices: usize,
         rest: &[TetRest],
         material_of: &[u32],
-        inc_ptr: &[usize],
-        incidence: &[(u32, u8)],
+        (inc_ptr, incidence): (&[usize], &[(u32, u8)]),
+        weight: Option<Vec<[f64; 4]>>,
     ) -> Self {
         let num_nodes = inc_ptr.len() - 1;
-        let mut rest_sum = Vec::new();
+        let weight = weight.unwrap_or_else(|| vec![[0.25; 4]; elements.len()]);
+        assert_eq!(weight.len(), elements.len(), "one set of corner weights per element");
+        let mut share = Vec::new();
         let mut material = Vec::new();
         let mut elem_ptr = vec![0];
         let mut elems = Vec::new();
@@ -135,20 +166,21 @@ impl NodalVolumes {
         let mut mats: Vec<u32> = Vec::new();
         for v in 0..num_vertices {
             let inc = &incidence[inc_ptr[v]..inc_ptr[v + 1]];
+            let shares = |&&(e, local): &&(u32, u8)| weight[e as usize][local as usize] > 0.0;
             mats.clear();
-            mats.extend(inc.iter().map(|&(e, _)| material_of[e as usize]));
+            mats.extend(inc.iter().filter(shares).map(|&(e, _)| material_of[e as usize]));
             mats.sort_unstable();
             mats.dedup();
             for &m in &mats {
                 let id = material.len() as u32;
                 let mut sum = 0.0;
-                for &(e, local) in inc.iter().filter(|(e, _)| material_of[*e as usize] == m) {
+                for &(e, local) in inc.iter().filter(shares).filter(|(e, _)| material_of[*e as usize] == m) {
                     elems.push(e);
-                    sum += rest[e as usize].volume;
+                    sum += weight[e as usize][local as usize] * rest[e as usize].volume;
                     of_element[e as usize][local as usize] = id;
                 }
                 elem_ptr.push(elems.len());
-                rest_sum.push(sum);
+                share.push(sum);
                 material.push(m);
             }
         }
@@ -196,7 +228,8 @@ impl NodalVolumes {
             }
         }
         NodalVolumes {
-            rest_sum,
+            share,
+            weight,
             material,
             elem_ptr,
             elems,
@@ -229,14 +262,28 @@ impl NodalVolumes {
         self.material[a] as usize
     }
 
-    /// S_a/4, volume node `a`'s share of the rest volume.
+    /// m_a, volume node `a`'s share of the rest volume.
     pub fn rest_share(&self, a: usize) -> f64 {
-        0.25 * self.rest_sum[a]
+        self.share[a]
     }
 
-    /// The volume nodes of the corners of tet `e`.
+    /// The volume nodes of the corners of tet `e` (all four valid unless a corner's
+    /// weight is zero).
     pub fn of_element(&self, e: usize) -> [u32; 4] {
         self.of_element[e]
+    }
+
+    /// w_ec, the fraction of tet `e`'s volume its corner `c` holds.
+    pub fn weight(&self, e: usize, c: usize) -> f64 {
+        self.weight[e][c]
+    }
+
+    /// Σ_c w_ec values[a(c)]: tet `e`'s share of a value held per volume node (its
+    /// pressure from the volume nodes' U′).
+    pub fn element_mean(&self, values: &[f64], e: usize) -> f64 {
+        (0..4)
+            .filter(|&c| self.weight[e][c] > 0.0)
+            .fold(0.0, |s, c| s + self.weight[e][c] * values[self.of_element[e][c] as usize])
     }
 
     /// The local corner (0..4) of element `e` that carries volume node `a`.
@@ -244,9 +291,9 @@ impl NodalVolumes {
         self.of_element[e].iter().position(|&b| b as usize == a).expect("volume node of the element")
     }
 
-    /// δ̄_a = Σ_{e∋a} w_ea / S_a for every volume node, from each element's weighted volume
-    /// change `weighted(e, corner)` (V_e δ_e for 4-node tets), each summed in increasing
-    /// element order.
+    /// δ̄_a = Σ_{e∋a} v_ea / m_a for every volume node, from each element's share of the
+    /// volume change `weighted(e, corner)` (w_ec V_e δ_e for 4-node tets), each summed in
+    /// increasing element order.
     pub fn averages(&self, weighted: impl Fn(usize, usize) -> f64 + Sync) -> Vec<f64> {
         (0..self.len())
             .into_par_iter()
@@ -254,7 +301,7 @@ impl NodalVolumes {
                 self.elems[self.elem_ptr[a]..self.elem_ptr[a + 1]]
                     .iter()
                     .fold(0.0, |s, &e| s + weighted(e as usize, self.corner_of(e as usize, a)))
-                    / self.rest_sum[a]
+                    / self.share[a]
             })
             .collect()
     }
@@ -264,9 +311,9 @@ impl NodalVolumes {
         self.elems[self.elem_ptr[a]] as usize
     }
 
-    /// ĝ_a = Σ_{e∋a} ∂w_ea/∂x over the patch nodes of every volume node, from each
-    /// element's share `grad_of(e, corner)` (for a 4-node tet V_e ∂δ/∂F · ∇N_b whatever
-    /// the corner: the N 3-vectors).
+    /// ĝ_a = Σ_{e∋a} ∂v_ea/∂x over the patch nodes of every volume node, from each
+    /// element's share `grad_of(e, corner)` (for a 4-node tet w_ec V_e ∂δ/∂F · ∇N_b: the N
+    /// 3-vectors).
     pub fn gradients<const N: usize>(
         &self,
         grad_of: impl Fn(usize, usize) -> [Vector3<f64>; N] + Sync,
@@ -356,7 +403,7 @@ impl NodalState {
             .into_par_iter()
             .map(|e| rest[e].volume * splits[material_of[e] as usize].volumetric.volume_change(&f[e]))
             .collect();
-        NodalState { f, delta: volumes.averages(|e, _| weighted[e]) }
+        NodalState { f, delta: volumes.averages(|e, c| volumes.weight(e, c) * weighted[e]) }
     }
 
     /// δ̄ of every volume node of 10-node tets at `x` (`positions(e)` gives element e's
@@ -372,8 +419,8 @@ impl NodalState {
             .into_par_iter()
             .map(|e| corner_volume_changes(&rest[e], &splits[material_of[e] as usize].volumetric, &positions(e)))
             .collect();
-        // averages divides by S_a, the corners' weights by S_a/4.
-        NodalState { f: Vec::new(), delta: volumes.averages(|e, c| 4.0 * weighted[e][c]) }
+        // ∫_e λ_c δ is corner c's share; its weight, ∫_e λ_c / V_e, is the uniform ¼.
+        NodalState { f: Vec::new(), delta: volumes.averages(|e, c| weighted[e][c]) }
     }
 
     /// U'(δ̄_a) per volume node, or the first volume node (lowest index) where U is
@@ -388,12 +435,6 @@ impl NodalState {
             .map(|a| splits[volumes.material(a)].volumetric.pressure(self.delta[a]).map_err(|e| (a, e)))
             .collect()
     }
-}
-
-/// The mean of the four corner pressures of a tet: its share of the volume nodes' U'.
-#[inline]
-pub(crate) fn corner_mean(values: &[f64], corners: [u32; 4]) -> f64 {
-    0.25 * corners.iter().fold(0.0, |s, &a| s + values[a as usize])
 }
 
 /// Force of a P1 tet under the averaged nodal volume energy: −V (s Pₛ(F) + p̄ ∂δ/∂F) ∇N_b,
@@ -434,9 +475,10 @@ pub(crate) fn nodal_element_stiffness(
     Ok(())
 }
 
-/// V_e ∂δ/∂F(F_e) ∇N_b for the four corners: a tet's share of its volume nodes' ĝ.
-pub(crate) fn volume_gradient(rest: &TetRest, u: &VolumetricEnergy, f: &Matrix3<f64>) -> [Vector3<f64>; 4] {
-    let gd = u.volume_change_gradient(f) * rest.volume;
+/// w V_e ∂δ/∂F(F_e) ∇N_b for the four nodes b: the share of ĝ of the volume node holding
+/// the fraction w of the tet.
+pub(crate) fn volume_gradient(rest: &TetRest, u: &VolumetricEnergy, f: &Matrix3<f64>, w: f64) -> [Vector3<f64>; 4] {
+    let gd = u.volume_change_gradient(f) * (w * rest.volume);
     rest.grads().map(|g| gd * g)
 }
 

@@ -16,8 +16,10 @@
 //! with gradients g̃_k = Σ_t (V_t/(V₁ + V₂)) ∇N_{t,k}: the energy stays exact, the force is
 //! −∂E/∂x and the tangent its Hessian. A linear field has one F everywhere, so the patch
 //! test still passes. The volumetric part keeps its vertex volumes, which are what removes
-//! the volumetric locking; the two together are the selective smoothed tet (face-smoothed
-//! shear, node-smoothed volume).
+//! the volumetric locking; the two together are a selective smoothed tet (face-smoothed
+//! shear, node-smoothed volume). The stiffness pattern must hold each pair's two opposite
+//! vertices ([`opposite_vertices`]): the vertex volumes' patches hold them only where a
+//! face vertex has a volume, which boundary vertices mostly do not.
 
 use crate::element::TetRest;
 use crate::pattern::{BlockPattern, ExtraElements};
@@ -44,17 +46,13 @@ pub(crate) struct FaceDomains {
     own: Vec<f64>,
 }
 
-impl FaceDomains {
-    /// The domains of `tets` (rest data `rest`, materials `material_of`), placed in
-    /// `pattern`, which must couple every two nodes of two face-sharing tets (the vertex
-    /// volumes' two-ring does). Faces are paired in increasing order of their tets, so
-    /// the domains and their sums are fixed by the mesh.
-    pub fn new<const M: usize>(
-        tets: &[[usize; 4]],
-        rest: &[TetRest],
-        material_of: &[u32],
-        pattern: &BlockPattern<M>,
-    ) -> Self {
+/// The faces of a 4-node mesh, sorted by their vertices: each with its tet and the tet's
+/// local vertex opposite it. A face inside the mesh appears twice, a boundary face once.
+pub(crate) struct Faces(Vec<([usize; 3], u32, u8)>);
+
+impl Faces {
+    /// The four faces of every tet of `tets`.
+    pub fn new(tets: &[[usize; 4]]) -> Self {
         let mut faces: Vec<([usize; 3], u32, u8)> = tets
             .par_iter()
             .enumerate()
@@ -67,26 +65,92 @@ impl FaceDomains {
             })
             .collect();
         faces.par_sort_unstable();
-        let mut pairs: Vec<([u32; 2], [u8; 2])> = Vec::new();
+        Faces(faces)
+    }
+
+    /// The runs of equal faces, as index ranges into the sorted list.
+    fn runs(&self) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        let f = &self.0;
         let mut i = 0;
-        while i < faces.len() {
-            let (f, e1, l1) = faces[i];
-            match faces.get(i + 1) {
-                Some(&(g, e2, l2)) if g == f => {
-                    if material_of[e1 as usize] == material_of[e2 as usize] {
-                        pairs.push(([e1, e2], [l1, l2]));
-                    }
-                    // A face shared by more than two tets (a mesh the validator rejects)
-                    // pairs its first two; the rest keep their own shear.
-                    i += 2;
-                    while i < faces.len() && faces[i].0 == f {
-                        i += 1;
-                    }
+        std::iter::from_fn(move || {
+            (i < f.len()).then(|| {
+                let start = i;
+                while i < f.len() && f[i].0 == f[start].0 {
+                    i += 1;
                 }
-                _ => i += 1,
+                start..i
+            })
+        })
+    }
+
+    /// Whether each of `num_nodes` nodes is a vertex of a boundary face (a face of one tet
+    /// only).
+    pub fn boundary_vertices(&self, num_nodes: usize) -> Vec<bool> {
+        let mut boundary = vec![false; num_nodes];
+        for run in self.runs().filter(|r| r.len() == 1) {
+            for &v in &self.0[run.start].0 {
+                boundary[v] = true;
             }
         }
+        boundary
+    }
+
+    /// The pairs of tets of one material that share a face, each as its two tets (lower
+    /// index first) and their local vertices opposite the face, in increasing order. A
+    /// face shared by more than two tets (a mesh the validator rejects) pairs its first
+    /// two.
+    pub fn pairs(&self, material_of: &[u32]) -> Vec<([u32; 2], [u8; 2])> {
+        let mut pairs: Vec<([u32; 2], [u8; 2])> = self
+            .runs()
+            .filter(|r| r.len() >= 2)
+            .map(|r| (self.0[r.start], self.0[r.start + 1]))
+            .filter(|((_, e1, _), (_, e2, _))| material_of[*e1 as usize] == material_of[*e2 as usize])
+            .map(|((_, e1, l1), (_, e2, l2))| ([e1, e2], [l1, l2]))
+            .collect();
         pairs.par_sort_unstable();
+        pairs
+    }
+}
+
+/// The couplings face pairs add beyond their tets' own: each pair's two opposite vertices,
+/// as neighbour lists per node (CSR offsets, neighbours).
+pub(crate) fn opposite_vertices(
+    tets: &[[usize; 4]],
+    pairs: &[([u32; 2], [u8; 2])],
+    num_nodes: usize,
+) -> (Vec<usize>, Vec<u32>) {
+    let ends =
+        |&([e1, e2], [l1, l2]): &([u32; 2], [u8; 2])| (tets[e1 as usize][l1 as usize], tets[e2 as usize][l2 as usize]);
+    let mut ptr = vec![0usize; num_nodes + 1];
+    for (a, b) in pairs.iter().map(ends) {
+        ptr[a + 1] += 1;
+        ptr[b + 1] += 1;
+    }
+    for v in 0..num_nodes {
+        ptr[v + 1] += ptr[v];
+    }
+    let mut fill = ptr.clone();
+    let mut adj = vec![0u32; ptr[num_nodes]];
+    for (a, b) in pairs.iter().map(ends) {
+        adj[fill[a]] = b as u32;
+        fill[a] += 1;
+        adj[fill[b]] = a as u32;
+        fill[b] += 1;
+    }
+    (ptr, adj)
+}
+
+impl FaceDomains {
+    /// The domains of the face `pairs` of `tets` (rest data `rest`), placed in `pattern`,
+    /// which must couple every two nodes of two face-sharing tets (their own couplings
+    /// and [`opposite_vertices`]). The domains and their sums are in the pairs' order,
+    /// fixed by the mesh.
+    pub fn new<const M: usize>(
+        tets: &[[usize; 4]],
+        rest: &[TetRest],
+        pairs: Vec<([u32; 2], [u8; 2])>,
+        pattern: &BlockPattern<M>,
+    ) -> Self {
         let mut own = vec![1.0; tets.len()];
         for (t, _) in &pairs {
             own[t[0] as usize] -= 0.25;

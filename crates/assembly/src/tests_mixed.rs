@@ -226,6 +226,67 @@ fn mixed_linear_tets_smooth_the_shear_over_face_pairs() {
     assert!((energy - unsmoothed).abs() > 1e-3 * unsmoothed, "{energy} vs {unsmoothed}");
 }
 
+/// The vertex volumes of 4-node mixed tets, recomputed here by brute force: each tet's
+/// volume goes in equal parts to its corners inside the mesh (to all four where none is),
+/// each such vertex holds the weighted mean volume change of its tets, and with no shear
+/// (μ = 0) the energy is Σ_a m_a λ/2 δ̄_a² with m_a the vertex's share of the volume.
+#[test]
+fn mixed_linear_tets_hold_volumes_at_interior_vertices() {
+    let mesh = box_mesh([5, 4, 4], 0.1, BoxSplit::Conforming).unwrap();
+    let lambda = 2.0e6;
+    let asm = Assembler::new(&mesh, Arc::new(LinearElastic::new(Lame { mu: 0.0, lambda })))
+        .with_formulation(Formulation::Mixed)
+        .unwrap();
+    let mut boundary = vec![false; mesh.num_vertices()];
+    for face in mesh.boundary_faces() {
+        for v in face {
+            boundary[v] = true;
+        }
+    }
+    let x = deformed(&asm, 0.05);
+    let (mut share, mut change) = (vec![0.0; mesh.num_vertices()], vec![0.0; mesh.num_vertices()]);
+    let mut all_on_boundary = 0;
+    for (e, t) in mesh.tets().iter().enumerate() {
+        let inside: Vec<usize> = t.iter().copied().filter(|&v| !boundary[v]).collect();
+        let holders = if inside.is_empty() {
+            all_on_boundary += 1;
+            t.to_vec()
+        } else {
+            inside
+        };
+        let rest = |v: usize| mesh.vertices()[v];
+        let point = |v: usize| Vector3::new(x[3 * v], x[3 * v + 1], x[3 * v + 2]);
+        let dm = Matrix3::from_columns(&[rest(t[1]) - rest(t[0]), rest(t[2]) - rest(t[0]), rest(t[3]) - rest(t[0])]);
+        let ds =
+            Matrix3::from_columns(&[point(t[1]) - point(t[0]), point(t[2]) - point(t[0]), point(t[3]) - point(t[0])]);
+        let volume = mesh.tet_volume(e);
+        let delta = (ds * dm.try_inverse().unwrap()).trace() - 3.0;
+        for &v in &holders {
+            share[v] += volume / holders.len() as f64;
+            change[v] += volume / holders.len() as f64 * delta;
+        }
+    }
+    // The box's edges have tets with all four corners on the boundary; those keep a
+    // volume on boundary vertices.
+    assert!(all_on_boundary > 0);
+    let total: f64 = (0..mesh.num_tets()).map(|e| mesh.tet_volume(e)).sum();
+    assert!((share.iter().sum::<f64>() - total).abs() < 1e-14 * total);
+    let interior_held = (0..mesh.num_vertices()).filter(|&v| !boundary[v]).all(|v| share[v] > 0.0);
+    let boundary_free = (0..mesh.num_vertices()).filter(|&v| boundary[v] && share[v] == 0.0).count();
+    assert!(interior_held && boundary_free > 0, "{boundary_free} boundary vertices without a volume");
+    let expected: f64 = share
+        .iter()
+        .zip(&change)
+        .filter(|(m, _)| **m > 0.0)
+        .map(|(m, c)| {
+            let mean = c / m;
+            m * 0.5 * lambda * mean * mean
+        })
+        .sum();
+    let energy = asm.energy(&x);
+    assert!((energy - expected).abs() < 1e-12 * expected, "energy {energy} vs {expected}");
+}
+
 #[test]
 fn mixed_rigid_motions_give_zero_force() {
     let mesh = irregular_mesh();

@@ -65,7 +65,7 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                  each vertex's patch)"
             }
             (_, true) => "mixed (P2–P0: one mean volume change and pressure per element)",
-            (_, false) => "mixed (averaged nodal volume tets: one volume per vertex and material, shear smoothed over face pairs, two-ring pattern)",
+            (_, false) => "mixed (averaged nodal volume tets: one volume per interior vertex and material, shear smoothed over face pairs, two-ring pattern)",
         }
     );
     for (i, m) in setup.materials.iter().enumerate() {

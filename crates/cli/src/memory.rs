@@ -147,9 +147,10 @@ pub(crate) const BYTES_PER_NONZERO: u64 = 44;
 /// face-smoothing domains, two per tet (a tet has four faces, nearly all shared): their
 /// five nodes, 25 places in the pattern, five gradients, volume, tets and incidence, 320
 /// bytes a domain, with the sorted list of faces they are paired from (32 bytes a face,
-/// four a tet) while they are built. A vertex where
-/// materials meet has one volume per material, each with the material's part of the
-/// patch, so the two-ring of the whole mesh bounds the pattern.
+/// four a tet) while they are built. A vertex where materials meet has one volume per
+/// material, each with the material's part of the patch, and most boundary vertices hold
+/// none, so the two-ring of the whole mesh bounds the pattern (measured 12–14 % above it
+/// on the test's box and TetGen bracket).
 pub fn nodal_volume_estimate(system: &SystemEstimate, vertices: u64, tets: u64, c: &VertexCouplings) -> (u64, u64) {
     let nonzeros = c.two_ring_pairs.saturating_mul(9);
     let matrices = nonzeros.saturating_sub(system.matrix_nonzeros).saturating_mul(BYTES_PER_NONZERO);
@@ -273,8 +274,10 @@ mod tests {
         assert_eq!(b.bytes - a.bytes, 96 + 3 * 125 + 27 * BYTES_PER_NONZERO);
     }
 
-    /// The mixed estimate's nonzeros are those of the assembler's mixed pattern, on a box
-    /// and on a TetGen mesh, and cost several times the displacement estimate.
+    /// The mixed estimate's nonzeros bound those of the assembler's mixed pattern, on a box
+    /// and on a TetGen mesh, closely (the two-ring of every vertex, where the pattern has
+    /// that of the vertices that hold a volume: the boundary ones mostly do not), and cost
+    /// several times the displacement estimate.
     #[test]
     fn the_mixed_estimate_counts_the_assemblers_pattern() {
         use std::sync::Arc;
@@ -293,7 +296,11 @@ mod tests {
                 tetfem_material::NeoHookean::new(tetfem_material::Lame::from_youngs_poisson(1e6, 0.49).unwrap());
             let asm = Assembler::new(mesh, Arc::new(rubber)).with_formulation(Formulation::Mixed).unwrap();
             let assembled = asm.new_stiffness().as_csmat().nnz() as u64;
-            assert_eq!(nonzeros, assembled, "{v} vertices");
+            eprintln!("{v} vertices: estimate {nonzeros}, pattern {assembled}");
+            assert!(
+                nonzeros >= assembled && nonzeros < assembled + assembled / 4,
+                "{v} vertices: {nonzeros} vs {assembled}"
+            );
             assert!(nonzeros > 3 * system.matrix_nonzeros, "{nonzeros} vs {}", system.matrix_nonzeros);
             assert!(bytes > 3 * system.bytes, "{bytes} vs {}", system.bytes);
         }

@@ -49,20 +49,19 @@ impl Assembler {
         })
     }
 
-    /// U''(δ̄_a) · `scale` / (S_a/4) per volume node: the rank-one terms' coefficients.
+    /// U''(δ̄_a) / m_a per volume node: the rank-one terms' coefficients.
     fn rank_one_coefficients(
         &self,
         mixed: &MixedData,
         volumes: &NodalVolumes,
         delta: &[f64],
-        scale: f64,
     ) -> Result<Vec<f64>, AssemblyError> {
         (0..volumes.len())
             .into_par_iter()
             .map(|a| {
                 let u = &mixed.splits[volumes.material(a)].volumetric;
                 u.stiffness(delta[a])
-                    .map(|k| k * scale / volumes.rest_share(a))
+                    .map(|k| k / volumes.rest_share(a))
                     .map_err(|err| element_error((volumes.first_element(a), err)))
             })
             .collect()
@@ -145,7 +144,7 @@ impl Assembler {
                 let share = |e: usize| mixed.faces.as_ref().map_or(1.0, |d| d.own_share(e));
                 pattern
                     .assemble_vector(&self.tets, out, |e, fe| {
-                        let pe = mixed::corner_mean(&p, volumes.of_element(e));
+                        let pe = volumes.element_mean(&p, e);
                         mixed::nodal_element_force(&self.rest[e], self.split(mixed, e), &state.f[e], pe, share(e), fe)
                     })
                     .and_then(|()| match &mixed.faces {
@@ -191,15 +190,14 @@ impl Assembler {
                     Ok(p) => p,
                     Err(err) => return fail(values, err),
                 };
-                // The 4-node tets' ĝ omit the corner weight ¼ of each tet's share.
-                let coefficient = match self.rank_one_coefficients(mixed, volumes, &state.delta, 1.0 / 16.0) {
+                let coefficient = match self.rank_one_coefficients(mixed, volumes, &state.delta) {
                     Ok(c) => c,
                     Err(err) => return fail(values, err),
                 };
                 let share = |e: usize| mixed.faces.as_ref().map_or(1.0, |d| d.own_share(e));
                 pattern
                     .assemble_matrix(&self.tets, values, |e, ke| {
-                        let pe = mixed::corner_mean(&p, volumes.of_element(e));
+                        let pe = volumes.element_mean(&p, e);
                         mixed::nodal_element_stiffness(
                             &self.rest[e],
                             self.split(mixed, e),
@@ -214,8 +212,9 @@ impl Assembler {
                     d.add_stiffness(|f| self.split(mixed, d.first_tet(f)).shear.as_ref(), x, pattern, values)
                         .map_err(element_error)?;
                 }
-                let gradients = volumes.gradients(|e, _| {
-                    mixed::volume_gradient(&self.rest[e], &self.split(mixed, e).volumetric, &state.f[e])
+                let gradients = volumes.gradients(|e, c| {
+                    let w = volumes.weight(e, c);
+                    mixed::volume_gradient(&self.rest[e], &self.split(mixed, e).volumetric, &state.f[e], w)
                 });
                 volumes.add_rank_one(pattern, &coefficient, &gradients, values);
                 Ok(())
@@ -226,7 +225,7 @@ impl Assembler {
                     Ok(p) => p,
                     Err(err) => return fail(values, err),
                 };
-                let coefficient = match self.rank_one_coefficients(mixed, volumes, &state.delta, 1.0) {
+                let coefficient = match self.rank_one_coefficients(mixed, volumes, &state.delta) {
                     Ok(c) => c,
                     Err(err) => return fail(values, err),
                 };
@@ -302,10 +301,7 @@ impl Assembler {
                     .collect();
                 (0..self.tets.len())
                     .into_par_iter()
-                    .map(|e| {
-                        let corners = volumes.of_element(e);
-                        (mixed::corner_mean(&p, corners), mixed::corner_mean(&u, corners))
-                    })
+                    .map(|e| (volumes.element_mean(&p, e), volumes.element_mean(&u, e)))
                     .collect()
             }
             (Topology::Quadratic { elements, .. }, _) => (0..self.tets.len())

@@ -145,9 +145,10 @@ fn cantilever_near_incompressible() {
             "m = {m}"
         );
     }
-    // The target for them: within 5 % at the finest level. Measured 4.2 % short
-    // at m = 8 (11.9 % at m = 4) with the shear smoothed over face pairs; 5.6 % (15.7 %)
-    // with each tet's own shear, the vertex volumes alone.
+    // The target for them: within 5 % at the finest level. Measured 3.4 % short
+    // at m = 8 (10.4 % at m = 4); 5.6 % (15.7 %) with each tet's own shear and a volume at
+    // every vertex, 4.2 % (11.9 %) with the shear smoothed but the boundary vertices
+    // still holding volumes.
     let p1_error = error(ElementOrder::Tet4, Formulation::Mixed, 8);
     assert!(p1_error < 0.05, "4-node mixed, m = 8: {p1_error:.3}");
     eprintln!("cantilever_near_incompressible: {:.2} s", start.elapsed().as_secs_f64());

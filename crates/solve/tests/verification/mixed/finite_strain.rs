@@ -68,7 +68,8 @@ fn fourteen_point_rule() -> Vec<([f64; 4], f64)> {
 #[derive(Debug)]
 struct VolumeRatios {
     /// What the formulation constrains, with where: the patch volume ratio
-    /// Σ_{e∋a} v_e / Σ_{e∋a} V_e of each vertex a (4-node tets, at the vertex), the mean
+    /// Σ_{e∋a} w_ea v_e / Σ_{e∋a} w_ea V_e of each vertex a that holds a share w_ea of its
+    /// tets (4-node tets, at the vertex), the mean
     /// of det F over the quadrature points of each element (10-node tets under the mean
     /// dilatation, at its centroid), or the P1 projection θ of det F with the bubble
     /// (10-node mixed tets, at each corner: the extremes of a linear field).
@@ -101,17 +102,47 @@ fn volume_ratios(mesh: &TetMesh, asm: &Assembler, x: &[f64], pressure: impl Fn(f
     };
     let (constrained, quadrature, corner_j, own): (Vec<_>, Vec<f64>, Vec<f64>, Vec<f64>) = match asm.order() {
         ElementOrder::Tet4 => {
+            // Each tet's volume goes to its corners inside the mesh in equal parts (to all
+            // four where none is inside); a vertex that gets no share constrains nothing.
+            let mut boundary = vec![false; mesh.num_vertices()];
+            for face in mesh.boundary_faces() {
+                for v in face {
+                    boundary[v] = true;
+                }
+            }
+            let weights: Vec<[f64; 4]> = mesh
+                .tets()
+                .iter()
+                .map(|t| {
+                    let inside = t.iter().filter(|&&v| !boundary[v]).count();
+                    t.map(|v| match inside {
+                        0 => 0.25,
+                        k if !boundary[v] => 1.0 / k as f64,
+                        _ => 0.0,
+                    })
+                })
+                .collect();
             let j: Vec<f64> = (0..mesh.num_tets()).map(|e| f_at(e, &[0.25; 4]).determinant()).collect();
             let (mut deformed, mut rest) = (vec![0.0; mesh.num_vertices()], vec![0.0; mesh.num_vertices()]);
             for (e, tet) in mesh.tets().iter().enumerate() {
-                for &v in tet {
-                    deformed[v] += mesh.tet_volume(e) * j[e];
-                    rest[v] += mesh.tet_volume(e);
+                for (c, &v) in tet.iter().enumerate() {
+                    deformed[v] += weights[e][c] * mesh.tet_volume(e) * j[e];
+                    rest[v] += weights[e][c] * mesh.tet_volume(e);
                 }
             }
-            let vertex_j: Vec<f64> = deformed.iter().zip(&rest).map(|(d, r)| d / r).collect();
-            let own = mesh.tets().iter().map(|t| t.iter().map(|&v| pressure(vertex_j[v])).sum::<f64>() / 4.0).collect();
-            (mesh.vertices().iter().copied().zip(vertex_j).collect(), j, Vec::new(), own)
+            let vertex_j: Vec<f64> =
+                deformed.iter().zip(&rest).map(|(d, r)| if *r > 0.0 { d / r } else { 1.0 }).collect();
+            let own = mesh
+                .tets()
+                .iter()
+                .zip(&weights)
+                .map(|(t, w)| (0..4).filter(|&c| w[c] > 0.0).map(|c| w[c] * pressure(vertex_j[t[c]])).sum::<f64>())
+                .collect();
+            let constrained = (0..mesh.num_vertices())
+                .filter(|&v| rest[v] > 0.0)
+                .map(|v| (mesh.vertices()[v], vertex_j[v]))
+                .collect();
+            (constrained, j, Vec::new(), own)
         }
         ElementOrder::Tet10 if asm.formulation() == Formulation::LinearPressure => {
             // J̄ = 1 + θ with θ = M⁻¹ ∫ λ (J − 1) the L2 projection onto P1, J of the
@@ -384,15 +415,14 @@ fn neohookean_block_compressed_30_percent() {
                             // The element means stay within 1 % (the target):
                             // measured 0.99959–1.00008.
                             ElementOrder::Tet10 => assert!(off_one(all) < 0.01, "element mean J {all:?}"),
-                            // The vertex ratios miss the target on the bonded faces
-                            // (measured down to 0.98784 at their corners, where the exact
-                            // pressure is singular, and below 0.99 inside them too: this
-                            // coarse mesh is too stiff, its force 2.3× the 10-node one). Off the bonded
-                            // faces they are within 1 %; everywhere within 2 %.
+                            // The vertex ratios meet it too (measured 0.99494–1.00071;
+                            // 0.98448 at the bonded faces' corners when the vertices on the
+                            // boundary held volumes of their own), and within 0.3 % off the
+                            // bonded faces (measured 0.99794).
                             ElementOrder::Tet4 => {
                                 let off = v.constrained_where(inside);
-                                assert!(off_one(off) < 0.01, "vertex J off the bonded faces {off:?}");
-                                assert!(off_one(all) < 0.02, "vertex J {all:?}");
+                                assert!(off_one(off) < 0.003, "vertex J off the bonded faces {off:?}");
+                                assert!(off_one(all) < 0.01, "vertex J {all:?}");
                             }
                         }
                         // det F pointwise is what neither formulation constrains: the
@@ -614,11 +644,11 @@ fn rubber_cylinder_twisted_90_degrees() {
             ElementOrder::Tet4 => p1_mixed.push(ratio),
         }
     }
-    // 4-node mixed tets are too stiff in torsion on these coarse meshes (42 %, 15 % at 2 and
-    // 3 rings with the shear smoothed over face pairs; 72 % and 26 % with each tet's own
-    // shear, 14 % and 6 % at 4 and 6 rings then, measured once, too slow for the suite),
-    // and converge: the excess shrinks, and is below 30 % on 3 rings.
+    // 4-node mixed tets are too stiff in torsion on these coarse meshes (37 %, 15 % at 2 and
+    // 3 rings; 72 % and 26 % with each tet's own shear and a volume at every vertex, 14 %
+    // and 6 % at 4 and 6 rings then, measured once, too slow for the suite), and converge:
+    // the excess shrinks, and is below 20 % on 3 rings.
     assert!(p1_mixed[1] < p1_mixed[0] && p1_mixed[1] > 1.0, "{p1_mixed:?}");
-    assert!(p1_mixed[1] < 1.3, "{p1_mixed:?}");
+    assert!(p1_mixed[1] < 1.2, "{p1_mixed:?}");
     eprintln!("rubber_cylinder_twisted_90_degrees: {:.2} s", start.elapsed().as_secs_f64());
 }

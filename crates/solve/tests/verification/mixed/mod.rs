@@ -348,18 +348,13 @@ fn divergence_free_manufactured_solution_linear_elements() {
     // issue measured about 5× at the finest level, 3× leaves room below that.
     assert!(displacement.windows(2).all(|w| w[1] > w[0]), "displacement: {displacement:?}");
     assert!(*displacement.last().unwrap() > 3.0, "displacement 4-node tets do not lock: {displacement:?}");
-    // Issue 11's target is 1.5× on every mesh. The averaged nodal volume tet misses it:
-    // 1.350×, 1.645×, 1.556× at n = 5, 9, 17 (1.345×, 1.609×, 1.502× before its shear was
-    // smoothed over face pairs, which lowers the error at ν = 0.3 more than at 0.4999;
-    // 1.41× at n = 25 with c = (1, 0, 0.5) then, measured once, too slow for the suite). We believe the cause is the
-    // element, not a bug: it is an equal-order continuous pressure in disguise, not
-    // inf-sup stable, and with u* held on the whole boundary each boundary vertex adds a
-    // volume constraint on its few free neighbours (the max|p|/σ column shows pressures
-    // about ten times the stress scale where the exact one is zero; they stay bounded as
-    // ν → 0.5). Asserted instead: at most 1.7× (6 % above the worst measured, far below the
-    // displacement formulation's 3–5×), and the excess shrinking from n = 9 to 17.
-    assert!(mixed.iter().all(|&r| r <= 1.7), "mixed 4-node tets lock: {mixed:?}");
-    assert!(mixed[2] < mixed[1], "the mixed excess grows with refinement: {mixed:?}");
+    // Issue 11's target: 1.5× on every mesh. Measured 1.000×, 1.037×, 1.047× at n = 5, 9,
+    // 17, the largest pressure (exactly zero) at most 0.9 of the stress scale. With a
+    // volume at every vertex, boundary ones included, it was 1.345×, 1.609×, 1.502× and
+    // the pressures up to 8 times the stress scale: each boundary vertex's volume pinned
+    // the free vertices beneath it to the prescribed ones. Asserted: the target, and
+    // within 1.1×.
+    assert!(mixed.iter().all(|&r| r <= 1.1), "mixed 4-node tets lock: {mixed:?}");
     let (l2_rate, h1_rate) = last_rates(study(&studies, "clamped", 0.4999, Formulation::Mixed));
     // P1 rates 2 and 1, thresholds 0.9× as in manufactured.rs.
     assert!(l2_rate >= 1.8, "L2 rate {l2_rate}");
