@@ -149,7 +149,7 @@ pub(crate) const BYTES_PER_NONZERO: u64 = 44;
 /// bytes a domain, with the sorted list of faces they are paired from (32 bytes a face,
 /// four a tet) while they are built. A vertex where materials meet has one volume per
 /// material, each with the material's part of the patch, and most boundary vertices hold
-/// none, so the two-ring of the whole mesh bounds the pattern (measured 12–14 % above it
+/// none, so the two-ring of the whole mesh bounds the pattern (measured 14 % above it
 /// on the test's box and TetGen bracket).
 pub fn nodal_volume_estimate(system: &SystemEstimate, vertices: u64, tets: u64, c: &VertexCouplings) -> (u64, u64) {
     let nonzeros = c.two_ring_pairs.saturating_mul(9);
