@@ -134,32 +134,6 @@ fn mixed_bar_in_tension_is_exact_with_one_pressure_everywhere() {
     }
 }
 
-/// The shipped silicone finger (Yeoh, κ/μ₀ = 1000) runs mixed and converges; its tip
-/// droops 5.479 mm, against 4.439 mm with the displacement formulation, whose 4-node tets
-/// lock (10-node tets, closer to converged: 6.05 mm displacement, 6.25 mm mixed; the
-/// figures of docs/scenes.md). Its pressure is finite and bounded by the weight's stresses.
-#[test]
-fn silicone_finger_runs_mixed_and_droops_further_than_locked_displacement() {
-    let (dir, mixed) = run_edited("silicone_finger.toml", "mixed", |t| t);
-    let (_, plain) = run_edited("silicone_finger.toml", "displacement", |t| {
-        t.replace("formulation = \"mixed\"", "formulation = \"displacement\"")
-    });
-    let (a, b) = (analysis(&mixed, "nonlinear"), analysis(&plain, "nonlinear"));
-    assert_eq!((&a["formulation"], &b["formulation"]), (&"mixed".into(), &"displacement".into()));
-    for x in [a, b] {
-        assert_eq!(x["status"]["status"], "converged", "{}", x["formulation"]);
-    }
-    let (tip_mixed, tip_plain) = (f(&a["probe"]["magnitude_m"]), f(&b["probe"]["magnitude_m"]));
-    assert!((tip_mixed - 5.4789e-3).abs() < 1e-3 * 5.4789e-3, "mixed tip {tip_mixed:e} m");
-    assert!((tip_plain - 4.4386e-3).abs() < 1e-3 * 4.4386e-3, "displacement tip {tip_plain:e} m");
-    let result = vtu(&dir);
-    let pressure = cell_array(&result, "pressure");
-    assert_eq!(pressure.len(), 16 * 6 * 6 * 5);
-    // ρ g L²/(2 · 1.5 cm) ≈ 6 kPa of bending stress at the base; the pressures stay of that order.
-    assert!(pressure.iter().all(|p| p.is_finite() && p.abs() < 3e4), "{:?}", &a["pressure_range_pa"]);
-    assert!(pressure.iter().any(|&p| p > 1e3) && pressure.iter().any(|&p| p < -1e3));
-}
-
 #[test]
 fn total_force_spread_by_area_equals_the_traction() {
     let (d1, _) = run_scene("verify/bar_traction.toml");

@@ -1,6 +1,6 @@
 //! End-to-end tests of the `tetfem` binary, linked into one test binary of tetfem-cli: the
 //! reference beam of `tetfem beam` (`end_to_end`), scenes (`scenes`), meshing and mesh
-//! formats (`meshing`), what tetfem guarantees about its outputs (`outputs`), the pictures and plots a run draws (`pictures`), recovered stresses and probes (`probes`), the refusal
+//! formats (`meshing`), what tetfem guarantees about its outputs (`outputs`), the pictures and plots a run draws (`pictures`), recovered stresses and probes (`probes`), the rubber scenes (`rubber`), the refusal
 //! of bad scene values and flags (`validation`), inputs that must be refused or read in
 //! full (`inputs`), and, built with `--features petsc`, the distributed solve (`petsc`).
 
@@ -17,6 +17,7 @@ mod outputs;
 mod petsc;
 mod pictures;
 mod probes;
+mod rubber;
 mod scale_invariance;
 mod scenes;
 mod slivers;
