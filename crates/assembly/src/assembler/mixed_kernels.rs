@@ -262,9 +262,9 @@ impl Assembler {
     /// Per element, the pressure p = U'(δ̄) that the bulk part of the mixed formulation
     /// carries (in Pa; the mean Cauchy stress of that part, positive in tension) and the
     /// bulk energy density the element holds (J/m³ of rest volume); `None` for the
-    /// displacement formulation. For 4-node tets both are the means over the tet's
-    /// corners' vertex volumes, so the densities times the rest volumes sum to the bulk
-    /// energy.
+    /// displacement formulation. For 4-node tets both are the means over the vertex
+    /// volumes that hold the tet's volume (its interior corners), weighted by their shares
+    /// of it, so the densities times the rest volumes sum to the bulk energy.
     ///
     /// # Errors
     /// [`AssemblyError::Inverted`] where an averaged volume is inadmissible.
