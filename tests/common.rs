@@ -49,3 +49,14 @@ pub fn energy_table(path: &Path) -> std::collections::HashMap<String, Vec<f64>> 
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     header.iter().enumerate().map(|(i, h)| (h.clone(), rows.iter().map(|r| r[i]).collect())).collect()
 }
+
+/// Waits, polling every millisecond, until a running motion (`child`) has written its
+/// first checkpoint `state`; fails if the run ends first or a minute passes.
+pub fn wait_for_checkpoint(child: &mut std::process::Child, state: &Path) {
+    let start = std::time::Instant::now();
+    while !state.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before its first checkpoint");
+        assert!(start.elapsed().as_secs() < 60, "no checkpoint after a minute");
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+}

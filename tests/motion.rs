@@ -221,12 +221,7 @@ fn a_killed_motion_resumes_from_its_checkpoint_bit_for_bit() {
         .spawn()
         .unwrap();
     let state = dir.join("res/checkpoint/state.bin");
-    let start = std::time::Instant::now();
-    while !state.exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before its first checkpoint");
-        assert!(start.elapsed().as_secs() < 60, "no checkpoint after a minute");
-        std::thread::sleep(std::time::Duration::from_millis(1));
-    }
+    crate::common::wait_for_checkpoint(&mut child, &state);
     child.kill().unwrap();
     let status = child.wait().unwrap();
     assert!(!status.success(), "the run finished before it was killed");

@@ -295,12 +295,7 @@ fn a_killed_motion_over_two_processes_resumes_bit_for_bit() {
     };
     let mut child = mpirun(&[]).spawn().unwrap();
     let state = killed.join("checkpoint/state.bin");
-    let start = std::time::Instant::now();
-    while !state.exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before its first checkpoint");
-        assert!(start.elapsed().as_secs() < 60, "no checkpoint after a minute");
-        std::thread::sleep(std::time::Duration::from_millis(1));
-    }
+    crate::common::wait_for_checkpoint(&mut child, &state);
     // The processes die at once (as on a lost node); mpirun then ends.
     let pid = child.id();
     let children = std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap();

@@ -222,6 +222,14 @@ struct MixedData {
     faces: Option<FaceDomains>,
 }
 
+impl MixedData {
+    /// The share of 4-node tet `e`'s volume whose shear it carries on its own F: all of
+    /// it without face smoothing (10-node tets), its unpaired faces' quarters with.
+    fn shear_share(&self, e: usize) -> f64 {
+        self.faces.as_ref().map_or(1.0, |d| d.own_share(e))
+    }
+}
+
 impl std::fmt::Debug for Assembler {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Assembler")

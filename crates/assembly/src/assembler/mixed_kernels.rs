@@ -87,9 +87,9 @@ impl Assembler {
         match (&self.topology, &mixed.nodal) {
             (Topology::Linear(_), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
-                let share = |e: usize| mixed.faces.as_ref().map_or(1.0, |d| d.own_share(e));
                 let shear = fixed_order_sum(self.counted, |e| {
-                    let (m, f, v) = (self.split(mixed, e).shear.as_ref(), &state.f[e], self.rest[e].volume * share(e));
+                    let (m, f, v) =
+                        (self.split(mixed, e).shear.as_ref(), &state.f[e], self.rest[e].volume * mixed.shear_share(e));
                     if v == 0.0 {
                         return (0.0, 0.0);
                     }
@@ -141,11 +141,17 @@ impl Assembler {
             (Topology::Linear(pattern), Some(volumes)) => {
                 let state = self.nodal_state(mixed, volumes, x);
                 let p = self.nodal_pressures(mixed, volumes, &state).inspect_err(|_| out.fill(0.0))?;
-                let share = |e: usize| mixed.faces.as_ref().map_or(1.0, |d| d.own_share(e));
                 pattern
                     .assemble_vector(&self.tets, out, |e, fe| {
                         let pe = volumes.element_mean(&p, e);
-                        mixed::nodal_element_force(&self.rest[e], self.split(mixed, e), &state.f[e], pe, share(e), fe)
+                        mixed::nodal_element_force(
+                            &self.rest[e],
+                            self.split(mixed, e),
+                            &state.f[e],
+                            pe,
+                            mixed.shear_share(e),
+                            fe,
+                        )
                     })
                     .and_then(|()| match &mixed.faces {
                         Some(d) => d.add_force(|f| self.split(mixed, d.first_tet(f)).shear.as_ref(), x, out),
@@ -194,7 +200,6 @@ impl Assembler {
                     Ok(c) => c,
                     Err(err) => return fail(values, err),
                 };
-                let share = |e: usize| mixed.faces.as_ref().map_or(1.0, |d| d.own_share(e));
                 pattern
                     .assemble_matrix(&self.tets, values, |e, ke| {
                         let pe = volumes.element_mean(&p, e);
@@ -203,7 +208,7 @@ impl Assembler {
                             self.split(mixed, e),
                             &state.f[e],
                             pe,
-                            share(e),
+                            mixed.shear_share(e),
                             ke,
                         )
                     })
