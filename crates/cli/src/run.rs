@@ -920,49 +920,83 @@ pub fn write_results(
     let positions: Vec<Vector3<f64>> =
         positions.chunks(3).take(mesh.num_vertices()).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
     let magnitude = &magnitude[..mesh.num_vertices()];
-    let mut files = Vec::new();
-    if let Some(fields) = fields {
-        let f = name("result", "vtu");
-        let vtu = crate::vtk::result_vtu(mesh, setup.quadratic.as_ref(), u, &fields, &setup.material_of);
-        // Inline base64: a third of the size of ASCII, bit-exact, read by ParaView and meshio.
-        tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_vtu_with(w, &vtu, tetfem_io::VtuEncoding::Binary))?;
-        files.push(f);
-    }
     let faces = mesh.boundary_faces();
-    if out.surface_stl {
-        let f = name("surface", "stl");
-        if out.ascii_stl {
-            tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_stl_ascii(w, &positions, &faces, "tetfem"))?;
-        } else {
-            tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_stl_binary(w, &positions, &faces))?;
+    // The course STL (every tet's four faces as text: the largest file by far, 227 MB on
+    // the 80×32×32 beam) is written on a thread of its own while the other files are
+    // written here; the list of names keeps its fixed order.
+    let course_name = out.course_stl.then(|| name("deformed", "stl"));
+    std::thread::scope(|scope| -> Result<Vec<String>> {
+        let course = course_name.as_ref().map(|f| {
+            let (path, positions) = (dir.join(f), &positions);
+            scope.spawn(move || {
+                tetfem_io::write_atomic(path, |w| tetfem_io::write_course_stl(w, mesh.tets(), positions))
+            })
+        });
+        let others = (|| -> Result<(Vec<String>, Vec<String>)> {
+            let mut files = Vec::new();
+            if let Some(fields) = fields {
+                let f = name("result", "vtu");
+                let vtu = crate::vtk::result_vtu(mesh, setup.quadratic.as_ref(), u, &fields, &setup.material_of);
+                // Inline base64: a third of the size of ASCII, bit-exact, read by ParaView and meshio.
+                tetfem_io::write_atomic(dir.join(&f), |w| {
+                    tetfem_io::write_vtu_with(w, &vtu, tetfem_io::VtuEncoding::Binary)
+                })?;
+                files.push(f);
+            }
+            if out.surface_stl {
+                let f = name("surface", "stl");
+                if out.ascii_stl {
+                    tetfem_io::write_atomic(dir.join(&f), |w| {
+                        tetfem_io::write_stl_ascii(w, &positions, &faces, "tetfem")
+                    })?;
+                } else {
+                    tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_stl_binary(w, &positions, &faces))?;
+                }
+                files.push(f);
+            }
+            let mut later = Vec::new();
+            if out.tetgen {
+                let f = name("deformed", "node");
+                tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_tetgen_node(w, &positions))?;
+                later.push(f);
+                tetfem_io::write_atomic(dir.join("mesh.ele"), |w| tetfem_io::write_tetgen_ele(w, mesh.tets()))?;
+                later.push("mesh.ele".into());
+            }
+            if out.picture {
+                let colouring =
+                    picture.colouring.clone().unwrap_or_else(|| crate::picture::Colouring::displacement(magnitude));
+                let f = name(picture.name, "svg");
+                let view = tetfem_io::SvgView {
+                    title: picture.title.clone(),
+                    quantity: colouring.quantity(),
+                    ..Default::default()
+                };
+                tetfem_io::write_atomic(dir.join(&f), |w| {
+                    tetfem_io::write_svg_surface(w, &positions, &faces, &colouring.values, &view)
+                })?;
+                later.push(f);
+                let f = name(picture.name, "png");
+                let (rest, title) = (mesh.vertices(), &picture.title);
+                crate::picture::write_png(
+                    &dir.join(&f),
+                    &positions,
+                    rest,
+                    &faces,
+                    &colouring,
+                    title,
+                    out.picture_views,
+                )?;
+                later.push(f);
+            }
+            Ok((files, later))
+        })();
+        let course = course.map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
+        let (mut files, later) = others?;
+        if let (Some(result), Some(f)) = (course, course_name) {
+            result?;
+            files.push(f);
         }
-        files.push(f);
-    }
-    if out.course_stl {
-        let f = name("deformed", "stl");
-        tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_course_stl(w, mesh.tets(), &positions))?;
-        files.push(f);
-    }
-    if out.tetgen {
-        let f = name("deformed", "node");
-        tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_tetgen_node(w, &positions))?;
-        files.push(f);
-        tetfem_io::write_atomic(dir.join("mesh.ele"), |w| tetfem_io::write_tetgen_ele(w, mesh.tets()))?;
-        files.push("mesh.ele".into());
-    }
-    if out.picture {
-        let colouring = picture.colouring.clone().unwrap_or_else(|| crate::picture::Colouring::displacement(magnitude));
-        let f = name(picture.name, "svg");
-        let view =
-            tetfem_io::SvgView { title: picture.title.clone(), quantity: colouring.quantity(), ..Default::default() };
-        tetfem_io::write_atomic(dir.join(&f), |w| {
-            tetfem_io::write_svg_surface(w, &positions, &faces, &colouring.values, &view)
-        })?;
-        files.push(f);
-        let f = name(picture.name, "png");
-        let (rest, title) = (mesh.vertices(), &picture.title);
-        crate::picture::write_png(&dir.join(&f), &positions, rest, &faces, &colouring, title, out.picture_views)?;
-        files.push(f);
-    }
-    Ok(files)
+        files.extend(later);
+        Ok(files)
+    })
 }

@@ -10,21 +10,22 @@
 //! smoothing over D⁻¹A, the same before and after the coarse correction, so that it is a
 //! symmetric positive definite preconditioner for CG.
 //!
-//! The products of the set-up (A·T, A·P, Pᵀ(AP)) run over the aggregates' column blocks
-//! (`amg/blocks.rs`), the same sums with one bookkeeping step per block of up to six
-//! columns.
+//! Every operator and transfer is stored in dense blocks (`amg/bsr.rs`): 3×3 per node on
+//! the finest level, 6×6 per aggregate below, so products read one index per block, and
+//! the set-up's products (A·T, A·P, Pᵀ(AP)) do one bookkeeping step per block pair.
 //!
-//! Every matrix–vector product is summed row by row in a fixed order (rows in parallel),
-//! and the setup is sequential: the preconditioner, and so the CG iterates, are bitwise the
+//! Every product, of the set-up and of the cycle, is summed row by row in a fixed order
+//! (rows in parallel), and the aggregation is sequential: the preconditioner, and so the CG iterates, are bitwise the
 //! same for any thread count, except for the coarse Cholesky solve (see [`Cholesky`]).
 
-mod blocks;
+mod bsr;
 
 use crate::cholesky::{Cholesky, Ordering};
 use crate::SolveError;
+use bsr::{Bsr, Layout};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
-use sprs::{CsMat, TriMat};
+use sprs::CsMat;
 
 /// The near-null space of an operator, the vectors it maps to (almost) zero, that coarse
 /// levels must represent exactly: for elasticity the rigid-body modes.
@@ -104,41 +105,59 @@ impl Default for MultigridOptions {
     }
 }
 
-/// One level above the coarsest: its smoother and its transfer to the next.
+/// Most modes of a near-null space, and so unknowns of a coarse block.
+const MODES: usize = 6;
+/// Most unknowns of a finest-level block (a node).
+const NODE: usize = 3;
+
+/// One level above the coarsest, its unknowns in blocks of B: its operator, smoother and
+/// transfers to the next level (whose unknowns come in blocks of [`MODES`]).
 #[derive(Debug, Clone)]
-struct Level {
-    /// 1 / diag(A) of this level.
+struct Level<const B: usize> {
+    /// The operator, padded.
+    a: Bsr<B, B>,
+    /// Real unknowns per block.
+    widths: Vec<u8>,
+    /// 1 / diag(A), zero at the padding.
     inv_diag: Vec<f64>,
     /// Estimate of ρ(D⁻¹A).
     rho: f64,
-    /// The tentative prolongator (kept for refreshes), the smoothed one from the next
-    /// level, and its transpose (all CSR).
-    tentative: CsMat<f64>,
-    /// The next level's unknowns by aggregate: aggregate `g` holds
-    /// `coarse_ptr[g]..coarse_ptr[g + 1]` (the next near-null space's blocks).
-    coarse_ptr: Vec<usize>,
-    p: CsMat<f64>,
-    pt: CsMat<f64>,
+    /// The tentative prolongator (kept for refreshes), the smoothed one and its transpose.
+    tentative: Bsr<B, MODES>,
+    p: Bsr<B, MODES>,
+    pt: Bsr<MODES, B>,
+}
+
+/// The coarsest level's Cholesky factor and how its real unknowns sit in the padded
+/// vectors of the level above (`None`: the matrix itself, not padded).
+#[derive(Debug)]
+struct Coarsest {
+    chol: Cholesky,
+    layout: Option<Layout<MODES>>,
+    /// nnz of the matrix factored, to tell a changed pattern.
+    nnz: usize,
 }
 
 /// A smoothed-aggregation hierarchy for one matrix, applied as a V-cycle.
+///
+/// It keeps its own block copy of the finest operator (a third of the scalar CSR's
+/// bytes), which its smoother and [`multiply`](Self::multiply) use.
 #[derive(Debug)]
 pub struct Multigrid {
-    levels: Vec<Level>,
-    /// The operators of levels 1, 2, …, the last one the coarsest.
-    coarse_ops: Vec<CsMat<f64>>,
-    coarse: Option<Cholesky>,
-    /// nnz of the coarsest operator when it was analyzed.
-    coarse_nnz: usize,
+    /// The finest level, when the matrix is too large to be the coarsest itself, with the
+    /// layout of the matrix's unknowns in its padded vectors.
+    finest: Option<(Level<NODE>, Layout<NODE>)>,
+    /// The levels between the finest and the coarsest.
+    coarse_levels: Vec<Level<MODES>>,
+    coarsest: Coarsest,
     degree: usize,
-    /// nnz of every level's operator, the finest first.
+    /// nnz of every level's operator (real unknowns), the finest first.
     nnz: Vec<usize>,
-    /// Unknowns of every level, the finest first.
+    /// Real unknowns of every level, the finest first.
     sizes: Vec<usize>,
 }
 
-/// Rows per parallel task of [`spmv`] (and the fewest of [`spgemm`]): enough work to
-/// amortize a task.
+/// Rows per parallel task of [`spmv`]: enough work to amortize a task.
 const ROWS_PER_TASK: usize = 512;
 
 /// y = A x for CSR `a`, rows in parallel, each row summed in its stored order (so the bits
@@ -173,74 +192,12 @@ pub(crate) fn row_dot(indices: &[usize], values: &[f64], x: &[f64]) -> f64 {
     ((s[0] + s[1]) + (s[2] + s[3])) + tail
 }
 
-/// C = A B for CSR matrices, rows in parallel (Gustavson's algorithm): each row's sums run
-/// in the order of A's row, so the product is the same for any thread count. Each task
-/// fills one contiguous block of rows of the result with a dense accumulator of B's
-/// width; the blocks are concatenated.
-fn spgemm(a: &CsMat<f64>, b: &CsMat<f64>) -> CsMat<f64> {
-    let (n, m) = (a.rows(), b.cols());
-    let (a_ptr, a_idx, a_val) = (a.indptr(), a.indices(), a.data());
-    let (b_ptr, b_idx, b_val) = (b.indptr(), b.indices(), b.data());
-    let (a_ptr, b_ptr) = (a_ptr.raw_storage(), b_ptr.raw_storage());
-    // A few blocks per thread, each with its own dense accumulator (B's width).
-    let chunk = (n / (4 * rayon::current_num_threads().max(1))).max(ROWS_PER_TASK);
-    let starts: Vec<usize> = (0..n).step_by(chunk).collect();
-    let blocks: Vec<(Vec<usize>, Vec<usize>, Vec<f64>)> = starts
-        .par_iter()
-        .map(|&start| {
-            let (mut acc, mut seen) = (vec![0.0f64; m], vec![false; m]);
-            let end = (start + chunk).min(n);
-            let (mut lengths, mut cols, mut vals) = (Vec::with_capacity(end - start), Vec::new(), Vec::new());
-            for i in start..end {
-                let first = cols.len();
-                for p in a_ptr[i]..a_ptr[i + 1] {
-                    let (k, av) = (a_idx[p], a_val[p]);
-                    for q in b_ptr[k]..b_ptr[k + 1] {
-                        let j = b_idx[q];
-                        if !seen[j] {
-                            seen[j] = true;
-                            cols.push(j);
-                        }
-                        acc[j] += av * b_val[q];
-                    }
-                }
-                cols[first..].sort_unstable();
-                vals.extend(cols[first..].iter().map(|&j| {
-                    seen[j] = false;
-                    std::mem::take(&mut acc[j])
-                }));
-                lengths.push(cols.len() - first);
-            }
-            (lengths, cols, vals)
-        })
-        .collect();
-    let (indptr, indices, data) = join_rows(blocks);
-    CsMat::new((n, m), indptr, indices, data)
-}
-
-/// The rows of consecutive parallel tasks, each given as its rows' lengths, their column
-/// indices and their values, joined into one row pointer and its arrays.
-fn join_rows<T>(parts: Vec<(Vec<usize>, Vec<usize>, Vec<T>)>) -> (Vec<usize>, Vec<usize>, Vec<T>) {
-    let rows = parts.iter().map(|p| p.0.len()).sum::<usize>();
-    let nnz = parts.iter().map(|p| p.1.len()).sum();
-    let (mut indptr, mut indices, mut data) =
-        (Vec::with_capacity(rows + 1), Vec::with_capacity(nnz), Vec::with_capacity(nnz));
-    indptr.push(0);
-    for (lengths, cols, vals) in parts {
-        for len in lengths {
-            indptr.push(indptr.last().expect("starts at 0") + len);
-        }
-        indices.extend(cols);
-        data.extend(vals);
-    }
-    (indptr, indices, data)
-}
-
 /// Estimate of the largest eigenvalue of D⁻¹A (similar to the symmetric D^{-1/2}AD^{-1/2})
 /// by power iteration from a fixed start, so the estimate is reproducible.
-fn spectral_radius(a: &CsMat<f64>, inv_diag: &[f64]) -> f64 {
-    let n = a.rows();
-    let mut x: Vec<f64> = (0..n).map(|i| 1.0 + ((i * 7919) % 13) as f64 / 13.0).collect();
+fn spectral_radius<const B: usize>(a: &Bsr<B, B>, inv_diag: &[f64]) -> f64 {
+    let n = inv_diag.len();
+    let mut x: Vec<f64> =
+        (0..n).map(|i| if inv_diag[i] == 0.0 { 0.0 } else { 1.0 + ((i * 7919) % 13) as f64 / 13.0 }).collect();
     let mut y = vec![0.0; n];
     let mut rho = 0.0;
     for _ in 0..20 {
@@ -249,7 +206,7 @@ fn spectral_radius(a: &CsMat<f64>, inv_diag: &[f64]) -> f64 {
             break;
         }
         x.iter_mut().for_each(|v| *v /= norm);
-        spmv(a, &x, &mut y);
+        a.spmv(&x, &mut y);
         y.iter_mut().zip(inv_diag).for_each(|(v, d)| *v *= d);
         rho = y.iter().map(|v| v * v).sum::<f64>().sqrt();
         std::mem::swap(&mut x, &mut y);
@@ -257,52 +214,48 @@ fn spectral_radius(a: &CsMat<f64>, inv_diag: &[f64]) -> f64 {
     rho
 }
 
-/// The blocks of a level: strength graph, aggregation, tentative prolongator and the
-/// next level's near-null space.
-fn tentative(a: &CsMat<f64>, nns: &NearNullSpace, strength: f64) -> Result<(CsMat<f64>, NearNullSpace), SolveError> {
-    let n = a.rows();
-    let nb = nns.block_ptr.len().saturating_sub(1);
-    let mut block_of = vec![0usize; n];
-    for b in 0..nb {
-        for i in nns.block_ptr[b]..nns.block_ptr[b + 1] {
-            block_of[i] = b;
+/// 1 / diag(A) (zero at the padding), or the first real unknown (counted from
+/// `real_offset` of each block, see [`Layout`]) whose diagonal entry is not positive.
+fn inverse_diagonal<const B: usize>(a: &Bsr<B, B>, widths: &[u8]) -> Result<Vec<f64>, SolveError> {
+    let mut inv_diag = vec![0.0; B * widths.len()];
+    let mut real = 0;
+    for (b, &w) in widths.iter().enumerate() {
+        let block = a.diagonal_block(b);
+        for s in 0..w as usize {
+            let d = block.map_or(0.0, |v| v[s][s]);
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(SolveError::NotPositiveDefinite { unknown: real });
+            }
+            inv_diag[B * b + s] = 1.0 / d;
+            real += 1;
         }
     }
-    // Squared Frobenius norms of the blocks A_bc, row block by row block.
-    let mut acc = vec![0.0f64; nb];
-    let mut touched = Vec::new();
-    let mut neighbours: Vec<Vec<(usize, f64)>> = Vec::with_capacity(nb);
-    let mut self_norm = vec![0.0f64; nb];
-    for b in 0..nb {
-        for i in nns.block_ptr[b]..nns.block_ptr[b + 1] {
-            let row = a.outer_view(i).expect("row in range");
-            for (j, v) in row.iter() {
-                let c = block_of[j];
-                if acc[c] == 0.0 {
-                    touched.push(c);
-                }
-                acc[c] += v * v;
-            }
-        }
-        let mut list = Vec::with_capacity(touched.len());
-        touched.sort_unstable();
-        for &c in &touched {
-            if c == b {
-                self_norm[b] = acc[c].sqrt();
-            } else {
-                list.push((c, acc[c].sqrt()));
-            }
-            acc[c] = 0.0;
-        }
-        touched.clear();
-        neighbours.push(list);
-    }
+    Ok(inv_diag)
+}
+
+/// A level's aggregates and tentative prolongator: strength graph (Frobenius norms of
+/// the operator's blocks), aggregation of blocks, and per aggregate the QR factorization
+/// of the near-null space on it, whose Q is the prolongator's block column and whose R
+/// the next level's near-null space. `modes`: `count` values per padded unknown. Returns
+/// the prolongator, the next level's real widths and its padded modes.
+fn tentative<const B: usize>(
+    a: &Bsr<B, B>,
+    widths: &[u8],
+    modes: &[f64],
+    count: usize,
+    strength: f64,
+) -> (Bsr<B, MODES>, Vec<u8>, Vec<f64>) {
+    let nb = widths.len();
+    let frobenius = |v: &[[f64; B]; B]| v.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+    let self_norm: Vec<f64> = (0..nb).map(|b| a.diagonal_block(b).map_or(0.0, frobenius)).collect();
     let strong: Vec<Vec<usize>> = (0..nb)
         .map(|b| {
-            neighbours[b]
-                .iter()
-                .filter(|&&(c, s)| s > 0.0 && s >= strength * (self_norm[b] * self_norm[c]).sqrt())
-                .map(|&(c, _)| c)
+            a.row(b)
+                .filter(|&(c, v)| {
+                    let s = frobenius(v);
+                    c != b && s > 0.0 && s >= strength * (self_norm[b] * self_norm[c]).sqrt()
+                })
+                .map(|(c, _)| c)
                 .collect()
         })
         .collect();
@@ -310,14 +263,14 @@ fn tentative(a: &CsMat<f64>, nns: &NearNullSpace, strength: f64) -> Result<(CsMa
     // aggregate, then what is left forms its own.
     const NONE: usize = usize::MAX;
     let mut agg = vec![NONE; nb];
-    let mut count = 0;
+    let mut aggregates = 0;
     for b in 0..nb {
         if agg[b] == NONE && strong[b].iter().all(|&c| agg[c] == NONE) {
-            agg[b] = count;
+            agg[b] = aggregates;
             for &c in &strong[b] {
-                agg[c] = count;
+                agg[c] = aggregates;
             }
-            count += 1;
+            aggregates += 1;
         }
     }
     let joined: Vec<usize> = (0..nb)
@@ -332,160 +285,123 @@ fn tentative(a: &CsMat<f64>, nns: &NearNullSpace, strength: f64) -> Result<(CsMa
     agg = joined;
     for b in 0..nb {
         if agg[b] == NONE {
-            agg[b] = count;
+            agg[b] = aggregates;
             for &c in &strong[b] {
                 if agg[c] == NONE {
-                    agg[c] = count;
+                    agg[c] = aggregates;
                 }
             }
-            count += 1;
+            aggregates += 1;
         }
     }
-    let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); aggregates];
     for (b, &g) in agg.iter().enumerate() {
         members[g].push(b);
     }
-    // Per aggregate, B_g = Q R: Q's columns are the tentative prolongator's, R the coarse
-    // near-null space.
-    let k = nns.count;
-    let mut coarse_ptr = vec![0usize];
-    let mut coarse_modes = Vec::new();
-    let mut rows_t = Vec::new();
-    let mut cols_t = Vec::new();
-    let mut vals_t = Vec::new();
-    for blocks in &members {
-        let dofs: Vec<usize> = blocks.iter().flat_map(|&b| nns.block_ptr[b]..nns.block_ptr[b + 1]).collect();
-        let m = dofs.len();
-        let bg = DMatrix::from_fn(m, k, |r, c| nns.modes[dofs[r] * k + c]);
+    // Per aggregate, B_g = Q R over its real unknowns: Q's columns are the tentative
+    // prolongator's, R the coarse near-null space.
+    let mut values = vec![[[0.0; MODES]; B]; nb];
+    let mut next_widths = Vec::with_capacity(aggregates);
+    let mut next_modes = vec![0.0; MODES * count * aggregates];
+    for (g, blocks) in members.iter().enumerate() {
+        let unknowns: Vec<(usize, usize)> =
+            blocks.iter().flat_map(|&b| (0..widths[b] as usize).map(move |s| (b, s))).collect();
+        let bg = DMatrix::from_fn(unknowns.len(), count, |r, c| {
+            let (b, s) = unknowns[r];
+            modes[(B * b + s) * count + c]
+        });
         let qr = bg.qr();
         let (q, r) = (qr.q(), qr.r());
         let cols = q.ncols();
-        let start = *coarse_ptr.last().unwrap();
-        for (local, &dof) in dofs.iter().enumerate() {
+        for (local, &(b, s)) in unknowns.iter().enumerate() {
             for c in 0..cols {
-                let v = q[(local, c)];
-                if v != 0.0 {
-                    rows_t.push(dof);
-                    cols_t.push(start + c);
-                    vals_t.push(v);
-                }
+                values[b][s][c] = q[(local, c)];
             }
         }
         for c in 0..cols {
-            for mode in 0..k {
-                coarse_modes.push(r[(c, mode)]);
+            for mode in 0..count {
+                next_modes[(MODES * g + c) * count + mode] = r[(c, mode)];
             }
         }
-        coarse_ptr.push(start + cols);
+        next_widths.push(cols as u8);
     }
-    let nc = *coarse_ptr.last().unwrap();
-    let p = TriMat::from_triplets((n, nc), rows_t, cols_t, vals_t).to_csr();
-    // The coarse unknowns of one aggregate form its block on the next level.
-    Ok((p, NearNullSpace { block_ptr: coarse_ptr, modes: coarse_modes, count: k }))
-}
-
-/// One level's smoother data and transfers from its tentative prolongator, and the next
-/// level's operator: P = (I − ω D⁻¹A) T with ω = 4 / (3ρ(D⁻¹A)), which damps T's
-/// high-energy components, and Pᵀ A P.
-/// P = T − ω D⁻¹ (A T), in place in A T's arrays: T's pattern lies within A T's (A has
-/// its diagonal), so each row merges T's entries into A T's.
-fn smoothed(tentative: &CsMat<f64>, at: CsMat<f64>, inv_diag: &[f64], omega: f64) -> CsMat<f64> {
-    let shape = at.shape();
-    let (indptr, indices, mut data) = at.into_raw_storage();
-    let (t_ptr, t_idx, t_val) = (tentative.indptr(), tentative.indices(), tentative.data());
-    let t_ptr = t_ptr.raw_storage();
-    let mut rows: Vec<&mut [f64]> = Vec::with_capacity(shape.0);
-    let mut rest: &mut [f64] = &mut data;
-    for i in 0..shape.0 {
-        let (head, tail) = rest.split_at_mut(indptr[i + 1] - indptr[i]);
-        rows.push(head);
-        rest = tail;
-    }
-    rows.into_par_iter().enumerate().for_each(|(i, row)| {
-        let s = -omega * inv_diag[i];
-        row.iter_mut().for_each(|v| *v *= s);
-        let cols = &indices[indptr[i]..indptr[i + 1]];
-        let mut at_k = 0;
-        for q in t_ptr[i]..t_ptr[i + 1] {
-            while cols[at_k] < t_idx[q] {
-                at_k += 1;
-            }
-            row[at_k] += t_val[q];
-        }
-    });
-    CsMat::new(shape, indptr, indices, data)
-}
-
-/// 1 / diag(A), or the first unknown whose diagonal entry is not positive.
-fn inverse_diagonal(a: &CsMat<f64>) -> Result<Vec<f64>, SolveError> {
-    let mut inv_diag = vec![0.0; a.rows()];
-    for (i, row) in a.outer_iterator().enumerate() {
-        let d = row.get(i).copied().unwrap_or(0.0);
-        if !(d > 0.0 && d.is_finite()) {
-            return Err(SolveError::NotPositiveDefinite { unknown: i });
-        }
-        inv_diag[i] = 1.0 / d;
-    }
-    Ok(inv_diag)
-}
-
-fn galerkin(
-    current: &CsMat<f64>,
-    tentative: CsMat<f64>,
-    coarse_ptr: Vec<usize>,
-) -> Result<(Level, CsMat<f64>), SolveError> {
-    let inv_diag = inverse_diagonal(current)?;
-    let rho = spectral_radius(current, &inv_diag);
-    let omega = 4.0 / (3.0 * rho);
-    let (p, pt, ac) = if coarse_ptr.windows(2).all(|w| w[1] - w[0] <= blocks::WIDTH) {
-        // The aggregates' columns as blocks (see `blocks`): the same products, faster.
-        let t = blocks::BlockColumns::from_csr(&tentative, &coarse_ptr);
-        let p = t.smoothed(t.times(current), &inv_diag, omega);
-        let ac = p.galerkin(&p.times(current));
-        let p = p.to_csr();
-        let pt: CsMat<f64> = p.transpose_view().to_csr();
-        (p, pt, ac)
-    } else {
-        let at = spgemm(current, &tentative);
-        let p = smoothed(&tentative, at, &inv_diag, omega);
-        let pt: CsMat<f64> = p.transpose_view().to_csr();
-        let ac = spgemm(&pt, &spgemm(current, &p));
-        (p, pt, ac)
+    let t = Bsr {
+        row_ptr: (0..=nb).collect(),
+        cols: agg.iter().map(|&g| g as u32).collect(),
+        values,
+        block_cols: aggregates,
     };
-    Ok((Level { inv_diag, rho, tentative, coarse_ptr, p, pt }, ac))
+    (t, next_widths, next_modes)
+}
+
+/// A level's smoother and transfers from its operator and tentative prolongator, and the
+/// next level's operator: P = (I − ω D⁻¹A) T with ω = 4 / (3ρ(D⁻¹A)), which damps T's
+/// high-energy components, and Pᵀ A P.
+fn galerkin<const B: usize>(
+    a: Bsr<B, B>,
+    widths: Vec<u8>,
+    tentative: Bsr<B, MODES>,
+) -> Result<(Level<B>, Bsr<MODES, MODES>), SolveError> {
+    let inv_diag = inverse_diagonal(&a, &widths)?;
+    let rho = spectral_radius(&a, &inv_diag);
+    let omega = 4.0 / (3.0 * rho);
+    let p = tentative.smoothed(Bsr::times(&a, &tentative), &inv_diag, omega);
+    let pt = p.transpose();
+    let ac = Bsr::times(&pt, &Bsr::times(&a, &p));
+    Ok((Level { a, widths, inv_diag, rho, tentative, p, pt }, ac))
 }
 
 impl Multigrid {
     /// The hierarchy for `a` (square CSR, symmetric positive definite, both triangles)
-    /// with near-null space `nns` (of `a`'s unknowns).
+    /// with near-null space `nns` (of `a`'s unknowns; blocks of at most three unknowns,
+    /// at most six modes).
     ///
     /// # Errors
-    /// [`SolveError::InvalidMatrix`] if the sizes differ or a diagonal entry is not
-    /// positive; the coarse Cholesky's errors.
+    /// [`SolveError::InvalidMatrix`] if the sizes differ, a block has more than three
+    /// unknowns or there are more than six modes; [`SolveError::NotPositiveDefinite`] if
+    /// a diagonal entry is not positive; the coarse Cholesky's errors.
     pub fn new(a: &CsMat<f64>, nns: &NearNullSpace, options: &MultigridOptions) -> Result<Self, SolveError> {
+        let invalid = |reason: String| SolveError::InvalidMatrix { reason: format!("multigrid: {reason}") };
         if a.rows() != a.cols() || a.rows() != nns.len() || nns.modes.len() != nns.len() * nns.count {
-            return Err(SolveError::InvalidMatrix {
-                reason: format!(
-                    "multigrid: a {}×{} matrix for a near-null space of {} unknowns",
-                    a.rows(),
-                    a.cols(),
-                    nns.len()
-                ),
-            });
+            return Err(invalid(format!(
+                "a {}×{} matrix for a near-null space of {} unknowns",
+                a.rows(),
+                a.cols(),
+                nns.len()
+            )));
         }
-        let mut levels = Vec::new();
-        let mut coarse_ops: Vec<CsMat<f64>> = Vec::new();
+        if nns.count > MODES || nns.count == 0 {
+            return Err(invalid(format!("{} near-null modes (1 to {MODES} are supported)", nns.count)));
+        }
+        let layout = Layout::<NODE>::new(&nns.block_ptr)
+            .ok_or_else(|| invalid(format!("a near-null block of more than {NODE} unknowns or none")))?;
         let mut nnz = vec![a.nnz()];
         let mut sizes = vec![a.rows()];
-        let mut nns = nns.clone();
+        let degree = options.smoother_degree.max(1);
+        if a.rows() <= options.coarse_size || options.max_levels < 2 {
+            let coarsest = Coarsest::factor(a, None)?;
+            return Ok(Multigrid { finest: None, coarse_levels: Vec::new(), coarsest, degree, nnz, sizes });
+        }
+        let a0 = Bsr::from_csr(a, &layout);
+        let (t0, mut widths, mut modes) =
+            tentative(&a0, &layout.widths, &layout.to_padded_modes(&nns.modes, nns.count), nns.count, options.strength);
+        let coarse_real: usize = widths.iter().map(|&w| w as usize).sum();
+        if coarse_real >= a.rows() {
+            let coarsest = Coarsest::factor(a, None)?;
+            return Ok(Multigrid { finest: None, coarse_levels: Vec::new(), coarsest, degree, nnz, sizes });
+        }
+        let (level0, mut current) = galerkin(a0, layout.widths.clone(), t0)?;
+        nnz.push(current.real_nnz(&widths, &widths));
+        sizes.push(coarse_real);
+        let mut coarse_levels = Vec::new();
         loop {
-            let current = coarse_ops.last().unwrap_or(a);
-            let n = current.rows();
-            if n <= options.coarse_size || levels.len() + 1 >= options.max_levels {
+            let n = *sizes.last().expect("the finest");
+            if n <= options.coarse_size || coarse_levels.len() + 2 >= options.max_levels {
                 break;
             }
-            let (tentative, next_nns) = tentative(current, &nns, options.strength)?;
-            if tentative.cols() >= n {
+            let (t, next_widths, next_modes) = tentative(&current, &widths, &modes, nns.count, options.strength);
+            let next_real: usize = next_widths.iter().map(|&w| w as usize).sum();
+            if next_real >= n {
                 break; // no coarsening left
             }
             // A level that would coarsen to a handful of unknowns (under a tenth of the
@@ -494,29 +410,19 @@ impl Multigrid {
             // what the cycle's convergence rests on (the 160×64×64 beam's 3,042 → 54
             // unknowns took CG from 34 to 51 iterations), and at that size its solve
             // costs little beside the finest level's products.
-            if 10 * tentative.cols() < options.coarse_size && 5 * n * n <= a.nnz() {
+            if 10 * next_real < options.coarse_size && 5 * n * n <= a.nnz() {
                 break;
             }
-            let (level, ac) = galerkin(current, tentative, next_nns.block_ptr.clone())?;
-            nnz.push(ac.nnz());
-            sizes.push(ac.rows());
-            levels.push(level);
-            coarse_ops.push(ac);
-            nns = next_nns;
+            let (level, next) = galerkin(current, widths, t)?;
+            coarse_levels.push(level);
+            current = next;
+            widths = next_widths;
+            modes = next_modes;
+            nnz.push(current.real_nnz(&widths, &widths));
+            sizes.push(next_real);
         }
-        let coarsest = coarse_ops.last().unwrap_or(a);
-        let mut chol = Cholesky::analyze(coarsest, Ordering::Auto)?;
-        chol.factor(coarsest)?;
-        let coarse_nnz = coarsest.nnz();
-        Ok(Multigrid {
-            levels,
-            coarse_ops,
-            coarse: Some(chol),
-            coarse_nnz,
-            degree: options.smoother_degree.max(1),
-            nnz,
-            sizes,
-        })
+        let coarsest = Coarsest::factor(&current.to_real_csr(&widths), Some(Layout::from_widths(widths)))?;
+        Ok(Multigrid { finest: Some((level0, layout)), coarse_levels, coarsest, degree, nnz, sizes })
     }
 
     /// The hierarchy for new values of the matrix it was built for (same pattern, as a
@@ -528,55 +434,58 @@ impl Multigrid {
     /// # Errors
     /// As [`new`](Self::new).
     pub fn refresh(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
-        if a.rows() != self.sizes[0] {
-            return Err(SolveError::InvalidMatrix {
-                reason: format!("multigrid: a {}-unknown matrix for a hierarchy of {}", a.rows(), self.sizes[0]),
-            });
-        }
+        self.check_size(a)?;
         self.nnz[0] = a.nnz();
-        for l in 0..self.levels.len() {
-            let tentative = std::mem::replace(&mut self.levels[l].tentative, CsMat::zero((0, 0)));
-            let coarse_ptr = std::mem::take(&mut self.levels[l].coarse_ptr);
-            let current = if l == 0 { a } else { &self.coarse_ops[l - 1] };
-            let (level, ac) = galerkin(current, tentative, coarse_ptr)?;
-            self.nnz[l + 1] = ac.nnz();
-            self.levels[l] = level;
-            self.coarse_ops[l] = ac;
+        let Some((level0, layout)) = &mut self.finest else {
+            return self.coarsest.refactor(a);
+        };
+        let tentative = std::mem::replace(&mut level0.tentative, empty());
+        let (level, mut current) = galerkin(Bsr::from_csr(a, layout), layout.widths.clone(), tentative)?;
+        *level0 = level;
+        for l in 0..self.coarse_levels.len() {
+            let old = &mut self.coarse_levels[l];
+            let (tentative, widths) = (std::mem::replace(&mut old.tentative, empty()), std::mem::take(&mut old.widths));
+            let (level, next) = galerkin(current, widths, tentative)?;
+            self.coarse_levels[l] = level;
+            current = next;
         }
-        let coarsest = self.coarse_ops.last().unwrap_or(a);
-        // Cancellation can drop an entry of a Galerkin product; a new pattern is analyzed.
-        let same_pattern =
-            self.coarse.as_ref().is_some_and(|c| c.dim() == coarsest.rows()) && self.coarse_nnz == coarsest.nnz();
-        if !same_pattern {
-            self.coarse = Some(Cholesky::analyze(coarsest, Ordering::Auto)?);
-        }
-        self.coarse_nnz = coarsest.nnz();
-        self.coarse.as_mut().expect("analyzed").factor(coarsest)
+        let layout = self.coarsest.layout.as_ref().expect("a padded coarsest level");
+        let widths = layout.widths.clone();
+        self.nnz[self.sizes.len() - 1] = current.real_nnz(&widths, &widths);
+        self.coarsest.refactor(&current.to_real_csr(&widths))
     }
 
-    /// The finest level's smoother for new values `a` of its matrix (same pattern): its
-    /// diagonal and spectral bound; the coarse levels, made from the matrix the hierarchy
-    /// was built or refreshed for, are kept (they still precondition a nearby matrix).
+    /// The finest level's operator and smoother for new values `a` of its matrix (same
+    /// pattern): its block copy, diagonal and spectral bound; the coarse levels, made from
+    /// the matrix the hierarchy was built or refreshed for, are kept (they still
+    /// precondition a nearby matrix).
     ///
     /// # Errors
     /// [`SolveError::InvalidMatrix`] for another size; [`SolveError::NotPositiveDefinite`]
     /// for a diagonal entry that is not positive.
     pub fn refresh_finest(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
-        if a.rows() != self.sizes[0] {
+        self.check_size(a)?;
+        let Some((level, layout)) = &mut self.finest else { return Ok(()) };
+        let a0 = Bsr::from_csr(a, layout);
+        let inv_diag = inverse_diagonal(&a0, &layout.widths)?;
+        level.rho = spectral_radius(&a0, &inv_diag);
+        level.inv_diag = inv_diag;
+        level.a = a0;
+        Ok(())
+    }
+
+    fn check_size(&self, a: &CsMat<f64>) -> Result<(), SolveError> {
+        if a.rows() != self.sizes[0] || a.cols() != self.sizes[0] {
             return Err(SolveError::InvalidMatrix {
                 reason: format!("multigrid: a {}-unknown matrix for a hierarchy of {}", a.rows(), self.sizes[0]),
             });
         }
-        let Some(level) = self.levels.first_mut() else { return Ok(()) };
-        let inv_diag = inverse_diagonal(a)?;
-        level.rho = spectral_radius(a, &inv_diag);
-        level.inv_diag = inv_diag;
         Ok(())
     }
 
     /// Number of levels, the coarsest (factored) one included.
     pub fn num_levels(&self) -> usize {
-        self.levels.len() + 1
+        self.sizes.len()
     }
 
     /// Unknowns per level, the finest first.
@@ -589,48 +498,89 @@ impl Multigrid {
         self.nnz.iter().sum::<usize>() as f64 / self.nnz[0].max(1) as f64
     }
 
-    /// Stored values of the coarse operators and transfers (8 bytes each).
+    /// Stored values of the hierarchy (8 bytes each): its copy of the finest operator, the
+    /// coarse operators, transfers and smoother diagonals (padding included), and the
+    /// coarse factor.
     pub fn stored_values(&self) -> usize {
-        self.coarse_ops.iter().map(CsMat::nnz).sum::<usize>()
-            + self.levels.iter().map(|l| 2 * l.p.nnz() + l.tentative.nnz() + l.inv_diag.len()).sum::<usize>()
-            + self.coarse.as_ref().map_or(0, Cholesky::factor_len)
-    }
-
-    /// z = M⁻¹ r: one V-cycle from zero for the finest operator `a` (the one given to
-    /// [`new`](Self::new)).
-    pub fn apply(&self, a: &CsMat<f64>, r: &[f64], z: &mut [f64]) {
-        self.cycle(0, a, r, z);
-    }
-
-    fn cycle(&self, l: usize, a: &CsMat<f64>, b: &[f64], x: &mut [f64]) {
-        if l == self.levels.len() {
-            x.copy_from_slice(b);
-            if let Some(chol) = &self.coarse {
-                chol.solve_in_place(x);
-            }
-            return;
+        fn level<const B: usize>(l: &Level<B>) -> usize {
+            l.a.stored_values() + 2 * l.p.stored_values() + l.tentative.stored_values() + l.inv_diag.len()
         }
-        let level = &self.levels[l];
+        self.finest.as_ref().map_or(0, |(l, _)| level(l))
+            + self.coarse_levels.iter().map(level).sum::<usize>()
+            + self.coarsest.chol.factor_len()
+    }
+
+    /// y = A x with the hierarchy's copy of the finest operator, or `false` (y untouched)
+    /// when the hierarchy is a single factored level and keeps none.
+    pub fn multiply(&self, x: &[f64], y: &mut [f64]) -> bool {
+        let Some((level, layout)) = &self.finest else { return false };
+        if layout.full {
+            level.a.spmv(x, y);
+        } else {
+            let mut yp = vec![0.0; level.inv_diag.len()];
+            level.a.spmv(&layout.to_padded(x), &mut yp);
+            layout.to_real(&yp, y);
+        }
+        true
+    }
+
+    /// z = M⁻¹ r: one V-cycle from zero for the matrix the hierarchy was built (or last
+    /// refreshed) for.
+    pub fn apply(&self, r: &[f64], z: &mut [f64]) {
+        let Some((level, layout)) = &self.finest else {
+            z.copy_from_slice(r);
+            self.coarsest.chol.solve_in_place(z);
+            return;
+        };
+        if layout.full {
+            self.cycle(level, r, z, |b, x| self.coarse_cycle(0, b, x));
+        } else {
+            let mut zp = vec![0.0; level.inv_diag.len()];
+            self.cycle(level, &layout.to_padded(r), &mut zp, |b, x| self.coarse_cycle(0, b, x));
+            layout.to_real(&zp, z);
+        }
+    }
+
+    /// The cycle from coarse level `l` (padded vectors).
+    fn coarse_cycle(&self, l: usize, b: &[f64], x: &mut [f64]) {
+        match self.coarse_levels.get(l) {
+            Some(level) => self.cycle(level, b, x, |bc, xc| self.coarse_cycle(l + 1, bc, xc)),
+            None => {
+                let layout = self.coarsest.layout.as_ref().expect("a padded coarsest level");
+                let mut real = vec![0.0; layout.real_len()];
+                layout.to_real(b, &mut real);
+                self.coarsest.chol.solve_in_place(&mut real);
+                x.fill(0.0);
+                for (g, (&o, &w)) in layout.offsets.iter().zip(&layout.widths).enumerate() {
+                    x[MODES * g..MODES * g + w as usize].copy_from_slice(&real[o..o + w as usize]);
+                }
+            }
+        }
+    }
+
+    /// One V-cycle on `level` from x = 0: smoothing, the coarse correction by `next` on
+    /// the restricted residual, the same smoothing again.
+    fn cycle<const B: usize>(&self, level: &Level<B>, b: &[f64], x: &mut [f64], next: impl Fn(&[f64], &mut [f64])) {
         let n = b.len();
         x.fill(0.0);
-        self.smooth(level, a, b, x, true);
+        self.smooth(level, b, x, true);
         let mut r = vec![0.0; n];
-        spmv(a, x, &mut r);
+        level.a.spmv(x, &mut r);
         r.par_iter_mut().zip(b.par_iter()).for_each(|(r, b)| *r = b - *r);
-        let nc = level.p.cols();
+        let nc = MODES * level.p.block_cols;
         let mut bc = vec![0.0; nc];
-        spmv(&level.pt, &r, &mut bc);
+        level.pt.spmv(&r, &mut bc);
         let mut xc = vec![0.0; nc];
-        self.cycle(l + 1, &self.coarse_ops[l], &bc, &mut xc);
-        spmv(&level.p, &xc, &mut r);
+        next(&bc, &mut xc);
+        level.p.spmv(&xc, &mut r);
         x.par_iter_mut().zip(r.par_iter()).for_each(|(x, c)| *x += c);
-        self.smooth(level, a, b, x, false);
+        self.smooth(level, b, x, false);
     }
 
     /// Chebyshev iteration of the given degree on D⁻¹A x = D⁻¹b over [ρ/30, 1.1ρ] (the
     /// upper part of the spectrum, which the coarse levels do not reach), from `x`
     /// (`x_is_zero` when it is known to be 0).
-    fn smooth(&self, level: &Level, a: &CsMat<f64>, b: &[f64], x: &mut [f64], x_is_zero: bool) {
+    fn smooth<const B: usize>(&self, level: &Level<B>, b: &[f64], x: &mut [f64], x_is_zero: bool) {
         let upper = 1.1 * level.rho;
         let lower = upper / 30.0;
         let theta = 0.5 * (upper + lower);
@@ -641,7 +591,7 @@ impl Multigrid {
         let mut ax = vec![0.0; n];
         // From x = 0 (pre-smoothing) the residual is b itself.
         if !x_is_zero {
-            spmv(a, x, &mut ax);
+            level.a.spmv(x, &mut ax);
         }
         let mut r: Vec<f64> = (0..n).map(|i| level.inv_diag[i] * (b[i] - ax[i])).collect();
         let mut d: Vec<f64> = r.iter().map(|v| v / theta).collect();
@@ -650,12 +600,36 @@ impl Multigrid {
             if k + 1 == self.degree {
                 break;
             }
-            spmv(a, &d, &mut ax);
+            level.a.spmv(&d, &mut ax);
             r.par_iter_mut().zip(ax.par_iter().zip(level.inv_diag.par_iter())).for_each(|(r, (ad, s))| *r -= s * ad);
             let rho_new = 1.0 / (2.0 * sigma - rho_k);
             let (c1, c2) = (rho_new * rho_k, 2.0 * rho_new / delta);
             d.par_iter_mut().zip(r.par_iter()).for_each(|(d, r)| *d = c1 * *d + c2 * r);
             rho_k = rho_new;
         }
+    }
+}
+
+/// A placeholder while a level's tentative prolongator is moved out for a refresh.
+fn empty<const R: usize, const C: usize>() -> Bsr<R, C> {
+    Bsr { row_ptr: vec![0], cols: Vec::new(), values: Vec::new(), block_cols: 0 }
+}
+
+impl Coarsest {
+    /// The factor of `a` (real unknowns), laid out in padded vectors as `layout` says.
+    fn factor(a: &CsMat<f64>, layout: Option<Layout<MODES>>) -> Result<Self, SolveError> {
+        let mut chol = Cholesky::analyze(a, Ordering::Auto)?;
+        chol.factor(a)?;
+        Ok(Coarsest { chol, layout, nnz: a.nnz() })
+    }
+
+    /// Refactors for new values `a`, on the old symbolic analysis when the pattern held
+    /// (cancellation can drop an entry of a Galerkin product: a new pattern is analyzed).
+    fn refactor(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
+        if self.chol.dim() != a.rows() || self.nnz != a.nnz() {
+            self.chol = Cholesky::analyze(a, Ordering::Auto)?;
+        }
+        self.nnz = a.nnz();
+        self.chol.factor(a)
     }
 }

@@ -89,10 +89,11 @@ enum Setup {
         factor: LowerFactor,
         ic_shift: f64,
     },
-    /// The hierarchy, and the shifted matrix it was built for when the shift is not 0.
+    /// The hierarchy (with its own copy of the matrix, shifted), and whether it was built
+    /// for a shifted matrix.
     Multigrid {
         hierarchy: std::sync::Arc<Multigrid>,
-        shifted: Option<CsMat<f64>>,
+        shifted: bool,
     },
 }
 
@@ -226,7 +227,7 @@ impl Pcg {
                     None => Multigrid::new(matrix, near_null, &self.options.multigrid)?,
                 };
                 let hierarchy = std::sync::Arc::new(hierarchy);
-                Setup::Multigrid { hierarchy, shifted }
+                Setup::Multigrid { hierarchy, shifted: shifted.is_some() }
             }
             Preconditioner::IncompleteCholesky => {
                 let scale: Vec<f64> = diag.iter().map(|d| 1.0 / d.sqrt()).collect();
@@ -245,11 +246,11 @@ impl Pcg {
         Ok(())
     }
 
-    /// z = M⁻¹ r (`a`: the matrix of the solve, for multigrid's finest level).
-    fn precondition(&self, a: &CsMat<f64>, r: &[f64], z: &mut [f64]) {
+    /// z = M⁻¹ r.
+    fn precondition(&self, r: &[f64], z: &mut [f64]) {
         match &self.setup {
             Setup::None => z.copy_from_slice(r),
-            Setup::Multigrid { hierarchy, shifted } => hierarchy.apply(shifted.as_ref().unwrap_or(a), r, z),
+            Setup::Multigrid { hierarchy, .. } => hierarchy.apply(r, z),
             Setup::Jacobi(inv) => z.par_iter_mut().zip(r.par_iter().zip(inv)).for_each(|(z, (r, d))| *z = r * d),
             Setup::Ic { scale, factor, .. } => {
                 for i in 0..self.n {
@@ -280,8 +281,14 @@ impl Pcg {
         }
     }
 
-    /// q = (A + shift·I) p, each row summed in order by one task.
+    /// q = (A + shift·I) p, each row summed in order by one task: with multigrid, by the
+    /// hierarchy's block copy of A + shift·I (a third of the bytes to read).
     fn apply(&self, a: &CsMat<f64>, p: &[f64], q: &mut [f64]) {
+        if let Setup::Multigrid { hierarchy, .. } = &self.setup {
+            if hierarchy.multiply(p, q) {
+                return;
+            }
+        }
         let shift = self.shift;
         let (indptr, indices, data) = (a.indptr(), a.indices(), a.data());
         let indptr = indptr.raw_storage();
@@ -301,7 +308,7 @@ impl Pcg {
     /// # Errors
     /// [`SolveError::NotPositiveDefinite`] for a non-positive diagonal entry.
     pub fn refresh_finest(&mut self, a: &CsMat<f64>) -> Result<bool, SolveError> {
-        let Setup::Multigrid { hierarchy, shifted: None } = &mut self.setup else { return Ok(false) };
+        let Setup::Multigrid { hierarchy, shifted: false } = &mut self.setup else { return Ok(false) };
         let Some(h) = std::sync::Arc::get_mut(hierarchy) else { return Ok(false) };
         if self.shift != 0.0 || a.rows() != self.n {
             return Ok(false);
@@ -346,7 +353,7 @@ impl Pcg {
             r[i] = b[i] - r[i];
         }
         let mut z = vec![0.0; n];
-        self.precondition(a, &r, &mut z);
+        self.precondition(&r, &mut z);
         let mut p = z.clone();
         let mut q = vec![0.0; n];
         let mut rz = dot(&r, &z);
@@ -368,7 +375,7 @@ impl Pcg {
             if r_norm <= target {
                 break;
             }
-            self.precondition(a, &r, &mut z);
+            self.precondition(&r, &mut z);
             let rz_new = dot(&r, &z);
             let beta = rz_new / rz;
             rz = rz_new;

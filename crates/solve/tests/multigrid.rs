@@ -48,8 +48,8 @@ fn v_cycle_is_symmetric_and_positive() {
     let x: Vec<f64> = (0..n).map(|i| ((i * 37) % 17) as f64 - 8.0).collect();
     let y: Vec<f64> = (0..n).map(|i| ((i * 11) % 13) as f64 - 6.0).collect();
     let (mut mx, mut my) = (vec![0.0; n], vec![0.0; n]);
-    mg.apply(&a, &x, &mut mx);
-    mg.apply(&a, &y, &mut my);
+    mg.apply(&x, &mut mx);
+    mg.apply(&y, &mut my);
     let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
     let (xy, yx) = (dot(&mx, &y), dot(&x, &my));
     assert!((xy - yx).abs() <= 1e-10 * xy.abs().max(yx.abs()), "{xy} vs {yx}");
@@ -174,8 +174,8 @@ fn refreshed_hierarchy_equals_a_new_one() {
     let n = b.rows();
     let r: Vec<f64> = (0..n).map(|i| ((i * 13) % 19) as f64 - 9.0).collect();
     let (mut z1, mut z2) = (vec![0.0; n], vec![0.0; n]);
-    refreshed.apply(&b, &r, &mut z1);
-    fresh.apply(&b, &r, &mut z2);
+    refreshed.apply(&r, &mut z1);
+    fresh.apply(&r, &mut z2);
     let scale = z2.iter().map(|v| v.abs()).fold(0.0, f64::max);
     let diff = z1.iter().zip(&z2).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(diff <= 1e-12 * scale, "refreshed and new cycles differ by {diff:e} of {scale:e}");
