@@ -114,18 +114,29 @@ const NODE: usize = 3;
 /// transfers to the next level (whose unknowns come in blocks of [`MODES`]).
 #[derive(Debug, Clone)]
 struct Level<const B: usize> {
-    /// The operator, padded.
-    a: Bsr<B, B>,
+    /// The operator, padded, symmetrized and rounded to f32 (the cycle's; see
+    /// [`Bsr::symmetric_f32`]).
+    a: Bsr<B, B, f32>,
     /// Real unknowns per block.
     widths: Vec<u8>,
     /// 1 / diag(A), zero at the padding.
     inv_diag: Vec<f64>,
     /// Estimate of ρ(D⁻¹A).
     rho: f64,
-    /// The tentative prolongator (kept for refreshes), the smoothed one and its transpose.
+    /// The tentative prolongator (kept for refreshes), and the smoothed one and its
+    /// transpose in f32.
     tentative: Bsr<B, MODES>,
-    p: Bsr<B, MODES>,
-    pt: Bsr<MODES, B>,
+    p: Bsr<B, MODES, f32>,
+    pt: Bsr<MODES, B, f32>,
+}
+
+/// The finest level: the matrix's block copy in f64 (CG's products), the level, and the
+/// layout of the matrix's unknowns in padded vectors.
+#[derive(Debug)]
+struct Finest {
+    a: Bsr<NODE, NODE>,
+    level: Level<NODE>,
+    layout: Layout<NODE>,
 }
 
 /// The coarsest level's Cholesky factor and how its real unknowns sit in the padded
@@ -140,13 +151,13 @@ struct Coarsest {
 
 /// A smoothed-aggregation hierarchy for one matrix, applied as a V-cycle.
 ///
-/// It keeps its own block copy of the finest operator (a third of the scalar CSR's
-/// bytes), which its smoother and [`multiply`](Self::multiply) use.
+/// It keeps its own block copies of the finest operator: in f64 (half the scalar CSR's
+/// bytes) for [`multiply`](Self::multiply), in f32 for its smoother.
 #[derive(Debug)]
 pub struct Multigrid {
     /// The finest level, when the matrix is too large to be the coarsest itself, with the
     /// layout of the matrix's unknowns in its padded vectors.
-    finest: Option<(Level<NODE>, Layout<NODE>)>,
+    finest: Option<Finest>,
     /// The levels between the finest and the coarsest.
     coarse_levels: Vec<Level<MODES>>,
     coarsest: Coarsest,
@@ -338,17 +349,18 @@ fn tentative<const B: usize>(
 /// next level's operator: P = (I − ω D⁻¹A) T with ω = 4 / (3ρ(D⁻¹A)), which damps T's
 /// high-energy components, and Pᵀ A P.
 fn galerkin<const B: usize>(
-    a: Bsr<B, B>,
+    a: &Bsr<B, B>,
     widths: Vec<u8>,
     tentative: Bsr<B, MODES>,
 ) -> Result<(Level<B>, Bsr<MODES, MODES>), SolveError> {
-    let inv_diag = inverse_diagonal(&a, &widths)?;
-    let rho = spectral_radius(&a, &inv_diag);
+    let inv_diag = inverse_diagonal(a, &widths)?;
+    let rho = spectral_radius(a, &inv_diag);
     let omega = 4.0 / (3.0 * rho);
-    let p = tentative.smoothed(Bsr::times(&a, &tentative), &inv_diag, omega);
+    let p = tentative.smoothed(Bsr::times(a, &tentative), &inv_diag, omega);
     let pt = p.transpose();
-    let ac = Bsr::times(&pt, &Bsr::times(&a, &p));
-    Ok((Level { a, widths, inv_diag, rho, tentative, p, pt }, ac))
+    let ac = Bsr::times(&pt, &Bsr::times(a, &p));
+    let level = Level { a: a.symmetric_f32(), widths, inv_diag, rho, tentative, p: p.to_f32(), pt: pt.to_f32() };
+    Ok((level, ac))
 }
 
 impl Multigrid {
@@ -390,7 +402,7 @@ impl Multigrid {
             let coarsest = Coarsest::factor(a, None)?;
             return Ok(Multigrid { finest: None, coarse_levels: Vec::new(), coarsest, degree, nnz, sizes });
         }
-        let (level0, mut current) = galerkin(a0, layout.widths.clone(), t0)?;
+        let (level0, mut current) = galerkin(&a0, layout.widths.clone(), t0)?;
         nnz.push(current.real_nnz(&widths, &widths));
         sizes.push(coarse_real);
         let mut coarse_levels = Vec::new();
@@ -413,7 +425,7 @@ impl Multigrid {
             if 10 * next_real < options.coarse_size && 5 * n * n <= a.nnz() {
                 break;
             }
-            let (level, next) = galerkin(current, widths, t)?;
+            let (level, next) = galerkin(&current, widths, t)?;
             coarse_levels.push(level);
             current = next;
             widths = next_widths;
@@ -422,7 +434,8 @@ impl Multigrid {
             sizes.push(next_real);
         }
         let coarsest = Coarsest::factor(&current.to_real_csr(&widths), Some(Layout::from_widths(widths)))?;
-        Ok(Multigrid { finest: Some((level0, layout)), coarse_levels, coarsest, degree, nnz, sizes })
+        let finest = Finest { a: a0, level: level0, layout };
+        Ok(Multigrid { finest: Some(finest), coarse_levels, coarsest, degree, nnz, sizes })
     }
 
     /// The hierarchy for new values of the matrix it was built for (same pattern, as a
@@ -436,16 +449,17 @@ impl Multigrid {
     pub fn refresh(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
         self.check_size(a)?;
         self.nnz[0] = a.nnz();
-        let Some((level0, layout)) = &mut self.finest else {
+        let Some(finest) = &mut self.finest else {
             return self.coarsest.refactor(a);
         };
-        let tentative = std::mem::replace(&mut level0.tentative, empty());
-        let (level, mut current) = galerkin(Bsr::from_csr(a, layout), layout.widths.clone(), tentative)?;
-        *level0 = level;
+        let tentative = std::mem::replace(&mut finest.level.tentative, empty());
+        finest.a = Bsr::from_csr(a, &finest.layout);
+        let (level, mut current) = galerkin(&finest.a, finest.layout.widths.clone(), tentative)?;
+        finest.level = level;
         for l in 0..self.coarse_levels.len() {
             let old = &mut self.coarse_levels[l];
             let (tentative, widths) = (std::mem::replace(&mut old.tentative, empty()), std::mem::take(&mut old.widths));
-            let (level, next) = galerkin(current, widths, tentative)?;
+            let (level, next) = galerkin(&current, widths, tentative)?;
             self.coarse_levels[l] = level;
             current = next;
         }
@@ -465,12 +479,14 @@ impl Multigrid {
     /// for a diagonal entry that is not positive.
     pub fn refresh_finest(&mut self, a: &CsMat<f64>) -> Result<(), SolveError> {
         self.check_size(a)?;
-        let Some((level, layout)) = &mut self.finest else { return Ok(()) };
-        let a0 = Bsr::from_csr(a, layout);
-        let inv_diag = inverse_diagonal(&a0, &layout.widths)?;
+        let Some(finest) = &mut self.finest else { return Ok(()) };
+        let a0 = Bsr::from_csr(a, &finest.layout);
+        let inv_diag = inverse_diagonal(&a0, &finest.layout.widths)?;
+        let level = &mut finest.level;
         level.rho = spectral_radius(&a0, &inv_diag);
         level.inv_diag = inv_diag;
-        level.a = a0;
+        level.a = a0.symmetric_f32();
+        finest.a = a0;
         Ok(())
     }
 
@@ -498,27 +514,27 @@ impl Multigrid {
         self.nnz.iter().sum::<usize>() as f64 / self.nnz[0].max(1) as f64
     }
 
-    /// Stored values of the hierarchy (8 bytes each): its copy of the finest operator, the
-    /// coarse operators, transfers and smoother diagonals (padding included), and the
-    /// coarse factor.
+    /// The hierarchy's memory in 8-byte words: its copies of the finest operator, the
+    /// coarse operators, transfers and smoother diagonals (padding and indices included),
+    /// and the coarse factor's values.
     pub fn stored_values(&self) -> usize {
         fn level<const B: usize>(l: &Level<B>) -> usize {
-            l.a.stored_values() + 2 * l.p.stored_values() + l.tentative.stored_values() + l.inv_diag.len()
+            l.a.bytes() + l.p.bytes() + l.pt.bytes() + l.tentative.bytes() + 8 * l.inv_diag.len()
         }
-        self.finest.as_ref().map_or(0, |(l, _)| level(l))
-            + self.coarse_levels.iter().map(level).sum::<usize>()
-            + self.coarsest.chol.factor_len()
+        let bytes = self.finest.as_ref().map_or(0, |f| f.a.bytes() + level(&f.level))
+            + self.coarse_levels.iter().map(level).sum::<usize>();
+        bytes / 8 + self.coarsest.chol.factor_len()
     }
 
     /// y = A x with the hierarchy's copy of the finest operator, or `false` (y untouched)
     /// when the hierarchy is a single factored level and keeps none.
     pub fn multiply(&self, x: &[f64], y: &mut [f64]) -> bool {
-        let Some((level, layout)) = &self.finest else { return false };
+        let Some(Finest { a, layout, .. }) = &self.finest else { return false };
         if layout.full {
-            level.a.spmv(x, y);
+            a.spmv(x, y);
         } else {
-            let mut yp = vec![0.0; level.inv_diag.len()];
-            level.a.spmv(&layout.to_padded(x), &mut yp);
+            let mut yp = vec![0.0; NODE * layout.widths.len()];
+            a.spmv(&layout.to_padded(x), &mut yp);
             layout.to_real(&yp, y);
         }
         true
@@ -527,7 +543,7 @@ impl Multigrid {
     /// z = M⁻¹ r: one V-cycle from zero for the matrix the hierarchy was built (or last
     /// refreshed) for.
     pub fn apply(&self, r: &[f64], z: &mut [f64]) {
-        let Some((level, layout)) = &self.finest else {
+        let Some(Finest { level, layout, .. }) = &self.finest else {
             z.copy_from_slice(r);
             self.coarsest.chol.solve_in_place(z);
             return;

@@ -24,31 +24,49 @@ use sprs::CsMat;
 /// Block rows per parallel task of a product, at the fewest.
 const ROWS_PER_TASK: usize = 128;
 
+/// The scalars a block matrix stores: f64 for the set-up, f32 for the cycle's operators
+/// (a preconditioner needs no more digits, and the products read half the bytes);
+/// products are summed in f64 either way.
+pub(super) trait Value: Copy + Default + Send + Sync + Into<f64> {}
+impl Value for f64 {}
+impl Value for f32 {}
+
 /// A sparse matrix of dense R×C blocks, block rows in CSR order, columns sorted.
 #[derive(Debug, Clone)]
-pub(super) struct Bsr<const R: usize, const C: usize> {
+pub(super) struct Bsr<const R: usize, const C: usize, T = f64> {
     /// Block row `i`'s blocks are `row_ptr[i]..row_ptr[i + 1]`.
     pub row_ptr: Vec<usize>,
     /// Each stored block's block column.
     pub cols: Vec<u32>,
     /// Each stored block, row-major.
-    pub values: Vec<[[f64; C]; R]>,
+    pub values: Vec<[[T; C]; R]>,
     /// Number of block columns.
     pub block_cols: usize,
+}
+
+/// Whether the CPU runs AVX2, for the products' wide path (detected once).
+fn wide_vectors() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static WIDE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        *WIDE.get_or_init(|| std::is_x86_feature_detected!("avx2"))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
 }
 
 /// One task's block rows of a product: each row's length, its blocks' columns and values.
 type RowsPart<const R: usize, const C: usize> = (Vec<usize>, Vec<u32>, Vec<[[f64; C]; R]>);
 
-impl<const R: usize, const C: usize> Bsr<R, C> {
+impl<const R: usize, const C: usize, T: Value> Bsr<R, C, T> {
     /// Number of block rows.
     pub fn block_rows(&self) -> usize {
         self.row_ptr.len() - 1
     }
 
-    /// Stored values (R·C per block, zeros of the padding included).
-    pub fn stored_values(&self) -> usize {
-        self.values.len() * R * C
+    /// Bytes stored: values (zeros of the padding included) and indices.
+    pub fn bytes(&self) -> usize {
+        self.values.len() * R * C * std::mem::size_of::<T>() + 4 * self.cols.len() + 8 * self.row_ptr.len()
     }
 
     /// Entries in real rows and columns (`row_widths`, `col_widths`: the real unknowns of
@@ -69,27 +87,89 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
     /// parallel, each summed over its blocks in stored order with one partial sum per
     /// block entry (R·C independent chains keep the pipeline full), added in a fixed order.
     pub fn spmv(&self, x: &[f64], y: &mut [f64]) {
+        let wide = wide_vectors();
         y.par_chunks_mut(R * 512).enumerate().for_each(|(chunk, ys)| {
-            for (k, yb) in ys.chunks_exact_mut(R).enumerate() {
-                let i = chunk * 512 + k;
-                let mut acc = [[0.0f64; C]; R];
-                for p in self.row_ptr[i]..self.row_ptr[i + 1] {
-                    let j = self.cols[p] as usize * C;
-                    let xs = &x[j..j + C];
-                    let v = &self.values[p];
-                    for r in 0..R {
-                        for c in 0..C {
-                            acc[r][c] += v[r][c] * xs[c];
-                        }
-                    }
+            if wide {
+                // SAFETY: the CPU has AVX2 (`wide_vectors`).
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    self.rows_avx2(chunk * 512, x, ys)
                 }
-                for r in 0..R {
-                    yb[r] = acc[r].iter().sum();
-                }
+            } else {
+                self.rows(chunk * 512, x, ys);
             }
         });
     }
 
+    /// The same rows compiled for AVX2: the same operations in the same order (no fused
+    /// multiply–add), so the same bits, four lanes wide.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn rows_avx2(&self, first: usize, x: &[f64], ys: &mut [f64]) {
+        self.rows(first, x, ys);
+    }
+
+    /// y's block rows from `first` on, into `ys`.
+    #[inline(always)]
+    fn rows(&self, first: usize, x: &[f64], ys: &mut [f64]) {
+        for (k, yb) in ys.chunks_exact_mut(R).enumerate() {
+            let i = first + k;
+            let mut acc = [[0.0f64; C]; R];
+            for p in self.row_ptr[i]..self.row_ptr[i + 1] {
+                let j = self.cols[p] as usize * C;
+                let xs = &x[j..j + C];
+                let v = &self.values[p];
+                for r in 0..R {
+                    for c in 0..C {
+                        acc[r][c] += v[r][c].into() * xs[c];
+                    }
+                }
+            }
+            for r in 0..R {
+                yb[r] = acc[r].iter().sum();
+            }
+        }
+    }
+
+    /// The blocks of block row `i` as (block column, block).
+    pub fn row(&self, i: usize) -> impl Iterator<Item = (usize, &[[T; C]; R])> {
+        let range = self.row_ptr[i]..self.row_ptr[i + 1];
+        self.cols[range.clone()].iter().map(|&j| j as usize).zip(&self.values[range])
+    }
+
+    /// The diagonal block of block row `i` (square matrices), if stored.
+    pub fn diagonal_block(&self, i: usize) -> Option<&[[T; C]; R]> {
+        self.row(i).find(|&(j, _)| j == i).map(|(_, v)| v)
+    }
+
+    /// The same matrix in f32, each value rounded.
+    pub fn to_f32(&self) -> Bsr<R, C, f32> {
+        let values = self.values.iter().map(|v| v.map(|row| row.map(|x| x.into() as f32))).collect();
+        Bsr { row_ptr: self.row_ptr.clone(), cols: self.cols.clone(), values, block_cols: self.block_cols }
+    }
+}
+
+impl<const B: usize> Bsr<B, B> {
+    /// The f32 matrix of (A + Aᵀ)/2, exactly symmetric (the sum commutes), so that a cycle
+    /// smoothing with it is a symmetric operator; Galerkin products and assembled
+    /// stiffnesses are symmetric to roundoff only. A matrix whose pattern is not
+    /// symmetric is rounded as it is.
+    pub fn symmetric_f32(&self) -> Bsr<B, B, f32> {
+        let t = self.transpose();
+        if t.row_ptr != self.row_ptr || t.cols != self.cols {
+            return self.to_f32();
+        }
+        let values = self
+            .values
+            .iter()
+            .zip(&t.values)
+            .map(|(v, w)| std::array::from_fn(|r| std::array::from_fn(|c| (0.5 * (v[r][c] + w[r][c])) as f32)))
+            .collect();
+        Bsr { row_ptr: t.row_ptr, cols: t.cols, values, block_cols: self.block_cols }
+    }
+}
+
+impl<const R: usize, const C: usize> Bsr<R, C> {
     /// The transpose, each block row's blocks in increasing order of the original's block
     /// rows.
     pub fn transpose(&self) -> Bsr<C, R> {
@@ -121,17 +201,6 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
         Bsr { row_ptr, cols, values, block_cols: self.block_rows() }
     }
 
-    /// The blocks of block row `i` as (block column, block).
-    pub fn row(&self, i: usize) -> impl Iterator<Item = (usize, &[[f64; C]; R])> {
-        let range = self.row_ptr[i]..self.row_ptr[i + 1];
-        self.cols[range.clone()].iter().map(|&j| j as usize).zip(&self.values[range])
-    }
-
-    /// The diagonal block of block row `i` (square matrices), if stored.
-    pub fn diagonal_block(&self, i: usize) -> Option<&[[f64; C]; R]> {
-        self.row(i).find(|&(j, _)| j == i).map(|(_, v)| v)
-    }
-
     /// The product A·B (Gustavson's algorithm over blocks), block rows in parallel, each
     /// summed in the order of A's row and, within it, of B's rows.
     pub fn times<const K: usize>(a: &Bsr<R, K>, b: &Bsr<K, C>) -> Bsr<R, C> {
@@ -143,36 +212,12 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
             .par_iter()
             .map(|&start| {
                 let end = (start + chunk).min(n);
-                let mut acc = vec![[[0.0f64; C]; R]; m];
-                let mut seen = vec![false; m];
-                let (mut lengths, mut cols, mut values) = (Vec::with_capacity(end - start), Vec::new(), Vec::new());
-                for i in start..end {
-                    let first = cols.len();
-                    for (k, av) in a.row(i) {
-                        for (j, bv) in b.row(k) {
-                            if !seen[j] {
-                                seen[j] = true;
-                                cols.push(j as u32);
-                            }
-                            let sum = &mut acc[j];
-                            for r in 0..R {
-                                for q in 0..K {
-                                    let x = av[r][q];
-                                    for c in 0..C {
-                                        sum[r][c] += x * bv[q][c];
-                                    }
-                                }
-                            }
-                        }
-                    }
-                    cols[first..].sort_unstable();
-                    values.extend(cols[first..].iter().map(|&j| {
-                        seen[j as usize] = false;
-                        std::mem::replace(&mut acc[j as usize], [[0.0; C]; R])
-                    }));
-                    lengths.push(cols.len() - first);
+                if wide_vectors() {
+                    // SAFETY: the CPU has AVX2 (`wide_vectors`).
+                    #[cfg(target_arch = "x86_64")]
+                    return unsafe { Self::times_rows_avx2(a, b, start..end) };
                 }
-                (lengths, cols, values)
+                Self::times_rows(a, b, start..end)
             })
             .collect();
         let rows: usize = parts.iter().map(|p| p.0.len()).sum();
@@ -188,6 +233,54 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
             values.extend(v);
         }
         Bsr { row_ptr, cols, values, block_cols: m }
+    }
+
+    /// [`times`](Self::times)'s rows compiled for AVX2: the same operations in the same
+    /// order (no fused multiply–add), so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn times_rows_avx2<const K: usize>(
+        a: &Bsr<R, K>,
+        b: &Bsr<K, C>,
+        rows: std::ops::Range<usize>,
+    ) -> RowsPart<R, C> {
+        Self::times_rows(a, b, rows)
+    }
+
+    /// Block rows `rows` of A·B, with a dense accumulator of B's block width.
+    #[inline(always)]
+    fn times_rows<const K: usize>(a: &Bsr<R, K>, b: &Bsr<K, C>, rows: std::ops::Range<usize>) -> RowsPart<R, C> {
+        let m = b.block_cols;
+        let mut acc = vec![[[0.0f64; C]; R]; m];
+        let mut seen = vec![false; m];
+        let (mut lengths, mut cols, mut values) = (Vec::with_capacity(rows.len()), Vec::new(), Vec::new());
+        for i in rows {
+            let first = cols.len();
+            for (k, av) in a.row(i) {
+                for (j, bv) in b.row(k) {
+                    if !seen[j] {
+                        seen[j] = true;
+                        cols.push(j as u32);
+                    }
+                    let sum = &mut acc[j];
+                    for r in 0..R {
+                        for q in 0..K {
+                            let x = av[r][q];
+                            for c in 0..C {
+                                sum[r][c] += x * bv[q][c];
+                            }
+                        }
+                    }
+                }
+            }
+            cols[first..].sort_unstable();
+            values.extend(cols[first..].iter().map(|&j| {
+                seen[j as usize] = false;
+                std::mem::replace(&mut acc[j as usize], [[0.0; C]; R])
+            }));
+            lengths.push(cols.len() - first);
+        }
+        (lengths, cols, values)
     }
 
     /// P = T − ω D⁻¹ (A T) from `at` = A T (self = T), in place in A T's arrays: T's
@@ -446,6 +539,32 @@ mod tests {
         let want = &k_pad * DMatrix::from_column_slice(NODE * nb, 1, &layout.to_padded(&x));
         close(&DMatrix::from_column_slice(NODE * nb, 1, &y_pad), &want, "block product A x");
 
+        // The cycle's f32 copy is exactly symmetric, and within f32 rounding of K.
+        let sym = a0.symmetric_f32();
+        let d32 = DMatrix::from_fn(NODE * nb, NODE * nb, |i, j| {
+            let (bi, bj) = (i / NODE, j / NODE);
+            sym.row(bi).find(|&(c, _)| c == bj).map_or(0.0, |(_, v)| f64::from(v[i % NODE][j % NODE]))
+        });
+        assert_eq!(d32, d32.transpose(), "the f32 copy is symmetric");
+        assert!((&d32 - &k_pad).amax() <= 1e-7 * k_pad.amax());
+        // The wide (AVX2) and portable products give the same bits, in f64 and f32.
+        let xp = layout.to_padded(&x);
+        let (mut portable, mut portable32) = (vec![0.0; NODE * nb], vec![0.0; NODE * nb]);
+        a0.rows(0, &xp, &mut portable);
+        sym.rows(0, &xp, &mut portable32);
+        assert_eq!(portable, y_pad, "the parallel product is the rows' product");
+        #[cfg(target_arch = "x86_64")]
+        if wide_vectors() {
+            let (mut wide, mut wide32) = (vec![0.0; NODE * nb], vec![0.0; NODE * nb]);
+            // SAFETY: the CPU has AVX2.
+            unsafe {
+                a0.rows_avx2(0, &xp, &mut wide);
+                sym.rows_avx2(0, &xp, &mut wide32);
+            }
+            assert_eq!(wide, portable);
+            assert_eq!(wide32, portable32);
+        }
+
         let modes = layout.to_padded_modes(&nns.modes, 6);
         let (t0, w1, m1) = tentative(&a0, &layout.widths, &modes, 6, 0.0);
         let a1 = check_level(&a0, &layout.widths, &t0, &modes, &m1, &w1);
@@ -496,6 +615,14 @@ mod tests {
         close(&dense(&p), &want_p, "P");
         let pt = p.transpose();
         close(&dense(&pt), &want_p.transpose(), "Pᵀ");
+        #[cfg(target_arch = "x86_64")]
+        if wide_vectors() {
+            let rows = 0..a.block_rows();
+            // SAFETY: the CPU has AVX2.
+            let wide = unsafe { Bsr::times_rows_avx2(a, &p, rows.clone()) };
+            let portable = Bsr::times_rows(a, &p, rows);
+            assert!(wide.1 == portable.1 && wide.2 == portable.2, "wide and portable A·P differ");
+        }
         let ac = Bsr::times(&pt, &Bsr::times(a, &p));
         close(&dense(&ac), &(want_p.transpose() * &ad * &want_p), "PᵀAP");
         ac
