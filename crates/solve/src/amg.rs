@@ -205,7 +205,7 @@ pub(crate) fn row_dot(indices: &[usize], values: &[f64], x: &[f64]) -> f64 {
 
 /// Estimate of the largest eigenvalue of D⁻¹A (similar to the symmetric D^{-1/2}AD^{-1/2})
 /// by power iteration from a fixed start, so the estimate is reproducible.
-fn spectral_radius<const B: usize>(a: &Bsr<B, B>, inv_diag: &[f64]) -> f64 {
+fn spectral_radius<const B: usize, T: bsr::Value>(a: &Bsr<B, B, T>, inv_diag: &[f64]) -> f64 {
     let n = inv_diag.len();
     let mut x: Vec<f64> =
         (0..n).map(|i| if inv_diag[i] == 0.0 { 0.0 } else { 1.0 + ((i * 7919) % 13) as f64 / 13.0 }).collect();
@@ -354,12 +354,13 @@ fn galerkin<const B: usize>(
     tentative: Bsr<B, MODES>,
 ) -> Result<(Level<B>, Bsr<MODES, MODES>), SolveError> {
     let inv_diag = inverse_diagonal(a, &widths)?;
-    let rho = spectral_radius(a, &inv_diag);
+    let cycle_a = a.symmetric_f32();
+    let rho = spectral_radius(&cycle_a, &inv_diag);
     let omega = 4.0 / (3.0 * rho);
     let p = tentative.smoothed(Bsr::times(a, &tentative), &inv_diag, omega);
     let pt = p.transpose();
     let ac = Bsr::times(&pt, &Bsr::times(a, &p));
-    let level = Level { a: a.symmetric_f32(), widths, inv_diag, rho, tentative, p: p.to_f32(), pt: pt.to_f32() };
+    let level = Level { a: cycle_a, widths, inv_diag, rho, tentative, p: p.to_f32(), pt: pt.to_f32() };
     Ok((level, ac))
 }
 
@@ -483,9 +484,9 @@ impl Multigrid {
         let a0 = Bsr::from_csr(a, &finest.layout);
         let inv_diag = inverse_diagonal(&a0, &finest.layout.widths)?;
         let level = &mut finest.level;
-        level.rho = spectral_radius(&a0, &inv_diag);
-        level.inv_diag = inv_diag;
         level.a = a0.symmetric_f32();
+        level.rho = spectral_radius(&level.a, &inv_diag);
+        level.inv_diag = inv_diag;
         finest.a = a0;
         Ok(())
     }

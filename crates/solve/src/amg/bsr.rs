@@ -155,17 +155,36 @@ impl<const B: usize> Bsr<B, B> {
     /// stiffnesses are symmetric to roundoff only. A matrix whose pattern is not
     /// symmetric is rounded as it is.
     pub fn symmetric_f32(&self) -> Bsr<B, B, f32> {
-        let t = self.transpose();
-        if t.row_ptr != self.row_ptr || t.cols != self.cols {
-            return self.to_f32();
-        }
-        let values = self
-            .values
-            .iter()
-            .zip(&t.values)
-            .map(|(v, w)| std::array::from_fn(|r| std::array::from_fn(|c| (0.5 * (v[r][c] + w[r][c])) as f32)))
+        // Each block (i, j) meets its mirror (j, i), found by bisection in row j's sorted
+        // columns; block rows in parallel.
+        let n = self.block_rows();
+        let chunk = (n / (4 * rayon::current_num_threads().max(1))).max(ROWS_PER_TASK);
+        let starts: Vec<usize> = (0..n).step_by(chunk).collect();
+        let parts: Option<Vec<Vec<[[f32; B]; B]>>> = starts
+            .par_iter()
+            .map(|&start| {
+                let rows = start..(start + chunk).min(n);
+                let mut out = Vec::with_capacity(self.row_ptr[rows.end] - self.row_ptr[rows.start]);
+                for i in rows {
+                    for (j, v) in self.row(i) {
+                        let mirror = &self.cols[self.row_ptr[j]..self.row_ptr[j + 1]];
+                        let q = self.row_ptr[j] + mirror.binary_search(&(i as u32)).ok()?;
+                        let w = &self.values[q];
+                        out.push(std::array::from_fn(|r| std::array::from_fn(|c| (0.5 * (v[r][c] + w[c][r])) as f32)));
+                    }
+                }
+                Some(out)
+            })
             .collect();
-        Bsr { row_ptr: t.row_ptr, cols: t.cols, values, block_cols: self.block_cols }
+        match parts {
+            Some(parts) => Bsr {
+                row_ptr: self.row_ptr.clone(),
+                cols: self.cols.clone(),
+                values: parts.into_iter().flatten().collect(),
+                block_cols: self.block_cols,
+            },
+            None => self.to_f32(),
+        }
     }
 }
 
@@ -342,12 +361,18 @@ impl<const B: usize> Bsr<B, B> {
                     values[slot_of[c]][s][j - layout.offsets[c]] = v;
                 }
             }
-            // Sort this block row by column, keeping each block with its column.
+            for p in first..cols.len() {
+                slot_of[cols[p] as usize] = usize::MAX;
+            }
+            // A node's rows list its neighbours in order, so the blocks mostly come sorted.
+            if cols[first..].is_sorted() {
+                row_ptr.push(cols.len());
+                continue;
+            }
             let mut order: Vec<usize> = (first..cols.len()).collect();
             order.sort_unstable_by_key(|&p| cols[p]);
             let sorted: Vec<(u32, [[f64; B]; B])> = order.iter().map(|&p| (cols[p], values[p])).collect();
             for (k, (c, v)) in sorted.into_iter().enumerate() {
-                slot_of[c as usize] = usize::MAX;
                 cols[first + k] = c;
                 values[first + k] = v;
             }
