@@ -266,22 +266,30 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
         Self::times_rows(a, b, rows)
     }
 
-    /// Block rows `rows` of A·B, with a dense accumulator of B's block width.
+    /// Block rows `rows` of A·B. Each row's sums gather in a compact list of its own
+    /// blocks (a few dozen, in L1), found through a map of B's block columns to list
+    /// positions (4 bytes a column): a dense accumulator of B's width outgrows the L2
+    /// cache at a million unknowns.
     #[inline(always)]
     fn times_rows<const K: usize>(a: &Bsr<R, K>, b: &Bsr<K, C>, rows: std::ops::Range<usize>) -> RowsPart<R, C> {
-        let m = b.block_cols;
-        let mut acc = vec![[[0.0f64; C]; R]; m];
-        let mut seen = vec![false; m];
+        let mut slot = vec![u32::MAX; b.block_cols];
+        let mut row_sums: Vec<[[f64; C]; R]> = Vec::new();
         let (mut lengths, mut cols, mut values) = (Vec::with_capacity(rows.len()), Vec::new(), Vec::new());
         for i in rows {
             let first = cols.len();
+            row_sums.clear();
             for (k, av) in a.row(i) {
                 for (j, bv) in b.row(k) {
-                    if !seen[j] {
-                        seen[j] = true;
-                        cols.push(j as u32);
-                    }
-                    let sum = &mut acc[j];
+                    let at = match slot[j] {
+                        u32::MAX => {
+                            slot[j] = row_sums.len() as u32;
+                            cols.push(j as u32);
+                            row_sums.push([[0.0; C]; R]);
+                            row_sums.len() - 1
+                        }
+                        at => at as usize,
+                    };
+                    let sum = &mut row_sums[at];
                     for r in 0..R {
                         for q in 0..K {
                             let x = av[r][q];
@@ -294,8 +302,8 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
             }
             cols[first..].sort_unstable();
             values.extend(cols[first..].iter().map(|&j| {
-                seen[j as usize] = false;
-                std::mem::replace(&mut acc[j as usize], [[0.0; C]; R])
+                let at = std::mem::replace(&mut slot[j as usize], u32::MAX);
+                row_sums[at as usize]
             }));
             lengths.push(cols.len() - first);
         }
