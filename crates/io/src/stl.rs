@@ -1,5 +1,6 @@
 use crate::text::{finite, first_word, quoted, DataLines, Exact};
 use crate::IoError;
+use rayon::prelude::*;
 use std::io::{self, Write};
 use std::path::Path;
 use tetfem_mesh::{Vector3, VertexWelder};
@@ -316,36 +317,66 @@ pub fn write_course_stl<W: Write + ?Sized>(
 ) -> io::Result<()> {
     check_corners(positions, tets.iter().map(|t| &t[..]), false)?;
     // Every vertex appears in a dozen facets or more: its line is formatted once (the
-    // float formatting is what the writing costs), and the file assembled from the lines
-    // in blocks of tets.
+    // float formatting is what the writing costs), in parallel.
+    const VERTICES_PER_TASK: usize = 8192;
+    let parts: Vec<(String, Vec<usize>)> = positions
+        .par_chunks(VERTICES_PER_TASK)
+        .map(|chunk| {
+            use std::fmt::Write as _;
+            let (mut text, mut ends) = (String::new(), Vec::with_capacity(chunk.len()));
+            for p in chunk {
+                writeln!(text, "vertex {:.6} {:.6} {:.6}", p.x, p.y, p.z).expect("writing to a String");
+                ends.push(text.len());
+            }
+            (text, ends)
+        })
+        .collect();
     let mut lines: Vec<usize> = Vec::with_capacity(positions.len() + 1);
-    let mut text = String::new();
-    for p in positions {
-        lines.push(text.len());
-        use std::fmt::Write as _;
-        writeln!(text, "vertex {:.6} {:.6} {:.6}", p.x, p.y, p.z).expect("writing to a String");
+    lines.push(0);
+    let mut text = Vec::with_capacity(parts.iter().map(|p| p.0.len()).sum());
+    for (part, ends) in parts {
+        let base = text.len();
+        text.extend_from_slice(part.as_bytes());
+        lines.extend(ends.iter().map(|e| base + e));
     }
-    lines.push(text.len());
-    let line = |i: usize| -> io::Result<&[u8]> {
-        corner(positions, i)?;
-        Ok(&text.as_bytes()[lines[i]..lines[i + 1]])
+    let line = |i: usize| &text[lines[i]..lines[i + 1]];
+    // The file from blocks of tets, built in parallel by a helper thread a few at a time
+    // while this one writes the blocks before them, in order.
+    const TETS_PER_BLOCK: usize = 4096;
+    const BLOCKS_PER_ROUND: usize = 8;
+    let build = |chunk: &[[usize; 4]]| {
+        let mut block = Vec::with_capacity(chunk.len() * 4 * 160);
+        for &[a, b, c, d] in chunk {
+            let v = [a, b, d, c];
+            for facet in [[0, 1, 2], [1, 3, 2], [1, 0, 3], [0, 2, 3]] {
+                block.extend_from_slice(b"facet normal 0 0 0\nouter loop\n");
+                for local in facet {
+                    block.extend_from_slice(line(v[local]));
+                }
+                block.extend_from_slice(b"endloop\nendfacet\n");
+            }
+        }
+        block
     };
     writeln!(w, "solid tet_mesh")?;
-    let mut block = Vec::with_capacity(1 << 16);
-    for &[a, b, c, d] in tets {
-        let v = [a, b, d, c];
-        for facet in [[0, 1, 2], [1, 3, 2], [1, 0, 3], [0, 2, 3]] {
-            block.extend_from_slice(b"facet normal 0 0 0\nouter loop\n");
-            for local in facet {
-                block.extend_from_slice(line(v[local])?);
+    std::thread::scope(|scope| -> io::Result<()> {
+        let (blocks, received) = std::sync::mpsc::sync_channel::<Vec<u8>>(BLOCKS_PER_ROUND);
+        scope.spawn(move || {
+            for round in tets.chunks(TETS_PER_BLOCK * BLOCKS_PER_ROUND) {
+                let built: Vec<Vec<u8>> = round.par_chunks(TETS_PER_BLOCK).map(build).collect();
+                for block in built {
+                    // The writer stopped (an error): nothing more to build.
+                    if blocks.send(block).is_err() {
+                        return;
+                    }
+                }
             }
-            block.extend_from_slice(b"endloop\nendfacet\n");
-        }
-        if block.len() >= 1 << 16 {
+        });
+        // A failed write returns here, dropping the receiver, which stops the builder.
+        for block in received {
             w.write_all(&block)?;
-            block.clear();
         }
-    }
-    w.write_all(&block)?;
+        Ok(())
+    })?;
     writeln!(w, "endsolid")
 }

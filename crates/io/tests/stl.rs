@@ -56,6 +56,54 @@ fn course_facets_are_the_tets_faces_and_read_back() {
     assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
 }
 
+/// A mesh of many blocks of tets (the writer builds them in parallel) comes out as the
+/// facets written one by one, in element order; a writer that fails part-way returns its
+/// error instead of hanging on the blocks still being built.
+#[test]
+fn course_stl_of_many_blocks_is_in_element_order() {
+    let mesh = box_mesh([22, 21, 21], 0.05, BoxSplit::Conforming).unwrap();
+    assert!(mesh.num_tets() > 8 * 4096, "{} tets", mesh.num_tets());
+    let mut out = Vec::new();
+    write_course_stl(&mut out, mesh.tets(), mesh.vertices()).unwrap();
+    let vertex = |i: usize| {
+        let p = mesh.vertices()[i];
+        format!("vertex {:.6} {:.6} {:.6}\n", p.x, p.y, p.z)
+    };
+    let mut expected = String::from("solid tet_mesh\n");
+    for &[a, b, c, d] in mesh.tets() {
+        let v = [a, b, d, c];
+        for facet in [[0, 1, 2], [1, 3, 2], [1, 0, 3], [0, 2, 3]] {
+            expected += "facet normal 0 0 0\nouter loop\n";
+            for i in facet {
+                expected += &vertex(v[i]);
+            }
+            expected += "endloop\nendfacet\n";
+        }
+    }
+    expected += "endsolid\n";
+    assert!(out == expected.as_bytes(), "{} bytes written, {} expected", out.len(), expected.len());
+
+    /// Accepts `room` bytes, then fails.
+    struct Full {
+        room: usize,
+    }
+    impl std::io::Write for Full {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            if self.room == 0 {
+                return Err(std::io::Error::other("disk full"));
+            }
+            let n = buf.len().min(self.room);
+            self.room -= n;
+            Ok(n)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let err = write_course_stl(&mut Full { room: 3_000_000 }, mesh.tets(), mesh.vertices()).unwrap_err();
+    assert_eq!(err.to_string(), "disk full");
+}
+
 fn surface() -> (Vec<Vector3<f64>>, Vec<[usize; 3]>) {
     let mesh = box_mesh([3, 3, 2], 0.25, BoxSplit::Conforming).unwrap();
     let shift = Vector3::new(-1.5, 2.0, -0.0);

@@ -1,8 +1,13 @@
 use crate::TetMesh;
+use rayon::prelude::*;
 
 /// The four faces of a positively oriented tet `[a, b, c, d]`, each ordered so that its
 /// right-hand normal points out of the tet.
 pub(crate) const OUTWARD_FACES: [[usize; 3]; 4] = [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]];
+
+/// A face in its bucket: the two larger vertices of its sorted key, and the face as its
+/// tet orders it.
+type FaceEntry = ([usize; 2], [usize; 3]);
 
 /// How the triangles of a mesh are shared between its tets.
 #[derive(Debug, Clone, PartialEq)]
@@ -22,35 +27,77 @@ pub struct FaceUsage {
 impl TetMesh {
     /// Classifies every triangle of the mesh by how many tets use it.
     pub fn face_usage(&self) -> FaceUsage {
-        // Sorting (key, oriented face) pairs keeps this deterministic and hash-free.
-        let mut faces: Vec<([usize; 3], [usize; 3])> = Vec::with_capacity(4 * self.num_tets());
+        // Faces bucketed by their smallest vertex (a counting sort), each bucket sorted by
+        // the other two and the oriented face: the order of one sort of all (key, face)
+        // pairs, deterministic and hash-free, in linear time and with buckets in parallel
+        // (one sort of 12 M faces took 1.6 s at 1.9 M unknowns).
+        let n = self.num_vertices();
+        let mut start = vec![0usize; n + 1];
+        for tet in self.tets() {
+            for local in OUTWARD_FACES {
+                start[local.iter().map(|&i| tet[i]).min().expect("three corners") + 1] += 1;
+            }
+        }
+        for v in 0..n {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![([0usize; 2], [0usize; 3]); 4 * self.num_tets()];
         for tet in self.tets() {
             for local in OUTWARD_FACES {
                 let face = local.map(|i| tet[i]);
                 let mut key = face;
                 key.sort_unstable();
-                faces.push((key, face));
+                entries[fill[key[0]]] = ([key[1], key[2]], face);
+                fill[key[0]] += 1;
             }
         }
-        faces.sort_unstable();
-        let mut usage = FaceUsage { boundary: Vec::new(), interior: 0, nonmanifold: 0, inconsistent: 0 };
-        let mut i = 0;
-        while i < faces.len() {
-            let mut j = i + 1;
-            while j < faces.len() && faces[j].0 == faces[i].0 {
-                j += 1;
-            }
-            match j - i {
-                1 => usage.boundary.push(faces[i].1),
-                2 => {
-                    usage.interior += 1;
-                    if same_orientation(faces[i].1, faces[i + 1].1) {
-                        usage.inconsistent += 1;
+        // Fixed ranges of vertices, so the parts do not depend on the thread count.
+        const VERTICES_PER_TASK: usize = 4096;
+        let mut parts: Vec<(&mut [FaceEntry], &[usize])> = Vec::new();
+        let mut rest: &mut [FaceEntry] = &mut entries;
+        for first in (0..n).step_by(VERTICES_PER_TASK) {
+            let last = (first + VERTICES_PER_TASK).min(n);
+            let (head, tail) = rest.split_at_mut(start[last] - start[first]);
+            parts.push((head, &start[first..=last]));
+            rest = tail;
+        }
+        let parts: Vec<FaceUsage> = parts
+            .into_par_iter()
+            .map(|(faces, bounds)| {
+                let mut usage = FaceUsage { boundary: Vec::new(), interior: 0, nonmanifold: 0, inconsistent: 0 };
+                let offset = bounds[0];
+                for w in bounds.windows(2) {
+                    let bucket = &mut faces[w[0] - offset..w[1] - offset];
+                    bucket.sort_unstable();
+                    let mut i = 0;
+                    while i < bucket.len() {
+                        let mut j = i + 1;
+                        while j < bucket.len() && bucket[j].0 == bucket[i].0 {
+                            j += 1;
+                        }
+                        match j - i {
+                            1 => usage.boundary.push(bucket[i].1),
+                            2 => {
+                                usage.interior += 1;
+                                if same_orientation(bucket[i].1, bucket[i + 1].1) {
+                                    usage.inconsistent += 1;
+                                }
+                            }
+                            _ => usage.nonmanifold += 1,
+                        }
+                        i = j;
                     }
                 }
-                _ => usage.nonmanifold += 1,
-            }
-            i = j;
+                usage
+            })
+            .collect();
+        let mut usage = FaceUsage { boundary: Vec::new(), interior: 0, nonmanifold: 0, inconsistent: 0 };
+        for part in parts {
+            usage.boundary.extend(part.boundary);
+            usage.interior += part.interior;
+            usage.nonmanifold += part.nonmanifold;
+            usage.inconsistent += part.inconsistent;
         }
         usage
     }
@@ -70,6 +117,37 @@ fn same_orientation(a: [usize; 3], b: [usize; 3]) -> bool {
 mod tests {
     use super::*;
     use nalgebra::Vector3;
+
+    /// The bucketed classification is the one of a single sort of all (key, face) pairs,
+    /// in the same order, on a box with tets of every orientation of its split.
+    #[test]
+    fn bucketed_faces_match_one_sort_of_all_faces() {
+        let mesh = crate::box_mesh([9, 5, 4], 0.1, crate::BoxSplit::Conforming).unwrap();
+        let mut faces: Vec<([usize; 3], [usize; 3])> = Vec::new();
+        for tet in mesh.tets() {
+            for local in OUTWARD_FACES {
+                let face = local.map(|i| tet[i]);
+                let mut key = face;
+                key.sort_unstable();
+                faces.push((key, face));
+            }
+        }
+        faces.sort_unstable();
+        let (mut boundary, mut interior) = (Vec::new(), 0);
+        for (i, f) in faces.iter().enumerate() {
+            let shared = (i > 0 && faces[i - 1].0 == f.0) || (i + 1 < faces.len() && faces[i + 1].0 == f.0);
+            if !shared {
+                boundary.push(f.1);
+            } else if i + 1 < faces.len() && faces[i + 1].0 == f.0 {
+                interior += 1;
+            }
+        }
+        let usage = mesh.face_usage();
+        assert_eq!(usage.boundary, boundary);
+        assert_eq!((usage.interior, usage.nonmanifold, usage.inconsistent), (interior, 0, 0));
+        // Two triangles per boundary square of the 8 × 4 × 3 cells.
+        assert_eq!(boundary.len(), 2 * 2 * (8 * 4 + 8 * 3 + 4 * 3));
+    }
 
     #[test]
     fn single_tet_faces_point_outward() {
