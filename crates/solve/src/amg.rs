@@ -204,22 +204,29 @@ pub(crate) fn row_dot(indices: &[usize], values: &[f64], x: &[f64]) -> f64 {
 }
 
 /// Estimate of the largest eigenvalue of D⁻¹A (similar to the symmetric D^{-1/2}AD^{-1/2})
-/// by power iteration from a fixed start, so the estimate is reproducible.
+/// by power iteration from a fixed start, so the estimate is reproducible; the vector
+/// steps run in parallel, norms summed over fixed chunks.
 fn spectral_radius<const B: usize, T: bsr::Value>(a: &Bsr<B, B, T>, inv_diag: &[f64]) -> f64 {
+    const CHUNK: usize = 4096;
+    let norm = |v: &[f64]| {
+        let parts: Vec<f64> = v.par_chunks(CHUNK).map(|c| c.iter().map(|x| x * x).sum::<f64>()).collect();
+        parts.iter().sum::<f64>().sqrt()
+    };
     let n = inv_diag.len();
     let mut x: Vec<f64> =
         (0..n).map(|i| if inv_diag[i] == 0.0 { 0.0 } else { 1.0 + ((i * 7919) % 13) as f64 / 13.0 }).collect();
     let mut y = vec![0.0; n];
+    let mut scale = norm(&x);
     let mut rho = 0.0;
     for _ in 0..20 {
-        let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if norm == 0.0 {
+        if scale == 0.0 {
             break;
         }
-        x.iter_mut().for_each(|v| *v /= norm);
+        // y = D⁻¹A (x / |x|), the division folded into the diagonal scaling.
         a.spmv(&x, &mut y);
-        y.iter_mut().zip(inv_diag).for_each(|(v, d)| *v *= d);
-        rho = y.iter().map(|v| v * v).sum::<f64>().sqrt();
+        y.par_iter_mut().zip(inv_diag.par_iter()).for_each(|(v, d)| *v *= d / scale);
+        rho = norm(&y);
+        scale = rho;
         std::mem::swap(&mut x, &mut y);
     }
     rho

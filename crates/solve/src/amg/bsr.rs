@@ -44,6 +44,23 @@ pub(super) struct Bsr<const R: usize, const C: usize, T = f64> {
     pub block_cols: usize,
 }
 
+/// The block rows of consecutive parallel tasks joined into one matrix's arrays.
+fn join<const R: usize, const C: usize>(parts: Vec<RowsPart<R, C>>) -> (Vec<usize>, Vec<u32>, Vec<[[f64; C]; R]>) {
+    let rows: usize = parts.iter().map(|p| p.0.len()).sum();
+    let blocks: usize = parts.iter().map(|p| p.1.len()).sum();
+    let (mut row_ptr, mut cols, mut values) =
+        (Vec::with_capacity(rows + 1), Vec::with_capacity(blocks), Vec::with_capacity(blocks));
+    row_ptr.push(0);
+    for (lengths, c, v) in parts {
+        for len in lengths {
+            row_ptr.push(row_ptr.last().expect("starts at 0") + len);
+        }
+        cols.extend(c);
+        values.extend(v);
+    }
+    (row_ptr, cols, values)
+}
+
 /// Whether the CPU runs AVX2, for the products' wide path (detected once).
 fn wide_vectors() -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -155,36 +172,30 @@ impl<const B: usize> Bsr<B, B> {
     /// stiffnesses are symmetric to roundoff only. A matrix whose pattern is not
     /// symmetric is rounded as it is.
     pub fn symmetric_f32(&self) -> Bsr<B, B, f32> {
-        // Each block (i, j) meets its mirror (j, i), found by bisection in row j's sorted
-        // columns; block rows in parallel.
+        // Each block (i, j)'s mirror (j, i): rows visited in order fill each row j's
+        // columns in order, as a transpose would (no values moved).
         let n = self.block_rows();
-        let chunk = (n / (4 * rayon::current_num_threads().max(1))).max(ROWS_PER_TASK);
-        let starts: Vec<usize> = (0..n).step_by(chunk).collect();
-        let parts: Option<Vec<Vec<[[f32; B]; B]>>> = starts
-            .par_iter()
-            .map(|&start| {
-                let rows = start..(start + chunk).min(n);
-                let mut out = Vec::with_capacity(self.row_ptr[rows.end] - self.row_ptr[rows.start]);
-                for i in rows {
-                    for (j, v) in self.row(i) {
-                        let mirror = &self.cols[self.row_ptr[j]..self.row_ptr[j + 1]];
-                        let q = self.row_ptr[j] + mirror.binary_search(&(i as u32)).ok()?;
-                        let w = &self.values[q];
-                        out.push(std::array::from_fn(|r| std::array::from_fn(|c| (0.5 * (v[r][c] + w[c][r])) as f32)));
-                    }
+        let mut next = self.row_ptr[..n].to_vec();
+        let mut mirror = vec![0usize; self.cols.len()];
+        for i in 0..n {
+            for p in self.row_ptr[i]..self.row_ptr[i + 1] {
+                let j = self.cols[p] as usize;
+                let q = next[j];
+                if q >= self.row_ptr[j + 1] || self.cols[q] as usize != i {
+                    return self.to_f32(); // not a symmetric pattern
                 }
-                Some(out)
+                mirror[p] = q;
+                next[j] += 1;
+            }
+        }
+        let values = (0..self.values.len())
+            .into_par_iter()
+            .map(|p| {
+                let (v, w) = (&self.values[p], &self.values[mirror[p]]);
+                std::array::from_fn(|r| std::array::from_fn(|c| (0.5 * (v[r][c] + w[c][r])) as f32))
             })
             .collect();
-        match parts {
-            Some(parts) => Bsr {
-                row_ptr: self.row_ptr.clone(),
-                cols: self.cols.clone(),
-                values: parts.into_iter().flatten().collect(),
-                block_cols: self.block_cols,
-            },
-            None => self.to_f32(),
-        }
+        Bsr { row_ptr: self.row_ptr.clone(), cols: self.cols.clone(), values, block_cols: self.block_cols }
     }
 }
 
@@ -239,18 +250,7 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
                 Self::times_rows(a, b, start..end)
             })
             .collect();
-        let rows: usize = parts.iter().map(|p| p.0.len()).sum();
-        let blocks: usize = parts.iter().map(|p| p.1.len()).sum();
-        let (mut row_ptr, mut cols, mut values) =
-            (Vec::with_capacity(rows + 1), Vec::with_capacity(blocks), Vec::with_capacity(blocks));
-        row_ptr.push(0);
-        for (lengths, c, v) in parts {
-            for len in lengths {
-                row_ptr.push(row_ptr.last().expect("starts at 0") + len);
-            }
-            cols.extend(c);
-            values.extend(v);
-        }
+        let (row_ptr, cols, values) = join(parts);
         Bsr { row_ptr, cols, values, block_cols: m }
     }
 
@@ -351,41 +351,48 @@ impl<const B: usize> Bsr<B, B> {
     pub fn from_csr(a: &CsMat<f64>, layout: &Layout<B>) -> Self {
         let nb = layout.widths.len();
         let block_of = layout.block_of();
-        let (mut row_ptr, mut cols, mut values) = (Vec::with_capacity(nb + 1), Vec::new(), Vec::new());
-        row_ptr.push(0);
-        let mut slot_of = vec![usize::MAX; nb];
-        for b in 0..nb {
-            let first = cols.len();
-            let start = layout.offsets[b];
-            for s in 0..layout.widths[b] as usize {
-                let row = a.outer_view(start + s).expect("row in range");
-                for (j, &v) in row.iter() {
-                    let c = block_of[j];
-                    if slot_of[c] == usize::MAX {
-                        slot_of[c] = cols.len();
-                        cols.push(c as u32);
-                        values.push([[0.0; B]; B]);
+        let chunk = (nb / (4 * rayon::current_num_threads().max(1))).max(ROWS_PER_TASK);
+        let starts: Vec<usize> = (0..nb).step_by(chunk).collect();
+        let parts: Vec<RowsPart<B, B>> = starts
+            .par_iter()
+            .map(|&start| {
+                let mut slot_of = vec![u32::MAX; nb];
+                let (mut lengths, mut cols, mut values) = (Vec::new(), Vec::new(), Vec::new());
+                for b in start..(start + chunk).min(nb) {
+                    let first = cols.len();
+                    let offset = layout.offsets[b];
+                    for s in 0..layout.widths[b] as usize {
+                        let row = a.outer_view(offset + s).expect("row in range");
+                        for (j, &v) in row.iter() {
+                            let c = block_of[j];
+                            if slot_of[c] == u32::MAX {
+                                slot_of[c] = (cols.len() - first) as u32;
+                                cols.push(c as u32);
+                                values.push([[0.0; B]; B]);
+                            }
+                            values[first + slot_of[c] as usize][s][j - layout.offsets[c]] = v;
+                        }
                     }
-                    values[slot_of[c]][s][j - layout.offsets[c]] = v;
+                    for &c in &cols[first..] {
+                        slot_of[c as usize] = u32::MAX;
+                    }
+                    // A node's rows list its neighbours in order, so the blocks mostly
+                    // come sorted.
+                    if !cols[first..].is_sorted() {
+                        let mut row: Vec<(u32, [[f64; B]; B])> =
+                            cols[first..].iter().copied().zip(values[first..].iter().copied()).collect();
+                        row.sort_unstable_by_key(|&(c, _)| c);
+                        for (k, (c, v)) in row.into_iter().enumerate() {
+                            cols[first + k] = c;
+                            values[first + k] = v;
+                        }
+                    }
+                    lengths.push(cols.len() - first);
                 }
-            }
-            for p in first..cols.len() {
-                slot_of[cols[p] as usize] = usize::MAX;
-            }
-            // A node's rows list its neighbours in order, so the blocks mostly come sorted.
-            if cols[first..].is_sorted() {
-                row_ptr.push(cols.len());
-                continue;
-            }
-            let mut order: Vec<usize> = (first..cols.len()).collect();
-            order.sort_unstable_by_key(|&p| cols[p]);
-            let sorted: Vec<(u32, [[f64; B]; B])> = order.iter().map(|&p| (cols[p], values[p])).collect();
-            for (k, (c, v)) in sorted.into_iter().enumerate() {
-                cols[first + k] = c;
-                values[first + k] = v;
-            }
-            row_ptr.push(cols.len());
-        }
+                (lengths, cols, values)
+            })
+            .collect();
+        let (row_ptr, cols, values) = join(parts);
         Bsr { row_ptr, cols, values, block_cols: nb }
     }
 
