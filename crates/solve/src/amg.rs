@@ -354,19 +354,24 @@ fn tentative<const B: usize>(
 
 /// A level's smoother and transfers from its operator and tentative prolongator, and the
 /// next level's operator: P = (I − ω D⁻¹A) T with ω = 4 / (3ρ(D⁻¹A)), which damps T's
-/// high-energy components, and Pᵀ A P.
+/// high-energy components, and Pᵀ A P (`exactly_symmetric`: A is, bit for bit).
 fn galerkin<const B: usize>(
     a: &Bsr<B, B>,
     widths: Vec<u8>,
     tentative: Bsr<B, MODES>,
+    exactly_symmetric: bool,
 ) -> Result<(Level<B>, Bsr<MODES, MODES>), SolveError> {
     let inv_diag = inverse_diagonal(a, &widths)?;
-    let cycle_a = a.symmetric_f32();
+    // A coarse operator is exactly symmetric already (mirrored); an assembled one is
+    // symmetrized.
+    let cycle_a = if exactly_symmetric { a.to_f32() } else { a.symmetric_f32() };
     let rho = spectral_radius(&cycle_a, &inv_diag);
     let omega = 4.0 / (3.0 * rho);
     let p = tentative.smoothed(Bsr::times(a, &tentative), &inv_diag, omega);
     let pt = p.transpose();
-    let ac = Bsr::times(&pt, &Bsr::times(a, &p));
+    // PᵀAP is symmetric: its upper half, mirrored (exactly symmetric, so that its f32
+    // copy rounds both halves alike).
+    let ac = Bsr::times_upper(&pt, &Bsr::times(a, &p)).mirrored_upper();
     let level = Level { a: cycle_a, widths, inv_diag, rho, tentative, p: p.to_f32(), pt: pt.to_f32() };
     Ok((level, ac))
 }
@@ -410,7 +415,7 @@ impl Multigrid {
             let coarsest = Coarsest::factor(a, None)?;
             return Ok(Multigrid { finest: None, coarse_levels: Vec::new(), coarsest, degree, nnz, sizes });
         }
-        let (level0, mut current) = galerkin(&a0, layout.widths.clone(), t0)?;
+        let (level0, mut current) = galerkin(&a0, layout.widths.clone(), t0, false)?;
         nnz.push(current.real_nnz(&widths, &widths));
         sizes.push(coarse_real);
         let mut coarse_levels = Vec::new();
@@ -433,7 +438,7 @@ impl Multigrid {
             if 10 * next_real < options.coarse_size && 5 * n * n <= a.nnz() {
                 break;
             }
-            let (level, next) = galerkin(&current, widths, t)?;
+            let (level, next) = galerkin(&current, widths, t, true)?;
             coarse_levels.push(level);
             current = next;
             widths = next_widths;
@@ -462,12 +467,12 @@ impl Multigrid {
         };
         let tentative = std::mem::replace(&mut finest.level.tentative, empty());
         finest.a = Bsr::from_csr(a, &finest.layout);
-        let (level, mut current) = galerkin(&finest.a, finest.layout.widths.clone(), tentative)?;
+        let (level, mut current) = galerkin(&finest.a, finest.layout.widths.clone(), tentative, false)?;
         finest.level = level;
         for l in 0..self.coarse_levels.len() {
             let old = &mut self.coarse_levels[l];
             let (tentative, widths) = (std::mem::replace(&mut old.tentative, empty()), std::mem::take(&mut old.widths));
-            let (level, next) = galerkin(&current, widths, tentative)?;
+            let (level, next) = galerkin(&current, widths, tentative, true)?;
             self.coarse_levels[l] = level;
             current = next;
         }

@@ -167,6 +167,53 @@ impl<const R: usize, const C: usize, T: Value> Bsr<R, C, T> {
 }
 
 impl<const B: usize> Bsr<B, B> {
+    /// The symmetric matrix whose blocks on and above the diagonal are `self`'s: each
+    /// block below is its mirror's transpose, and each diagonal block is made symmetric
+    /// ((D + Dᵀ)/2), so the whole is exactly symmetric.
+    pub fn mirrored_upper(&self) -> Bsr<B, B> {
+        let n = self.block_rows();
+        let mut lower = vec![0usize; n];
+        for i in 0..n {
+            for &j in &self.cols[self.row_ptr[i]..self.row_ptr[i + 1]] {
+                if j as usize > i {
+                    lower[j as usize] += 1;
+                }
+            }
+        }
+        let mut row_ptr = Vec::with_capacity(n + 1);
+        row_ptr.push(0);
+        for i in 0..n {
+            row_ptr.push(row_ptr[i] + lower[i] + self.row_ptr[i + 1] - self.row_ptr[i]);
+        }
+        let total = row_ptr[n];
+        let (mut cols, mut values) = (vec![0u32; total], vec![[[0.0; B]; B]; total]);
+        // Row i's mirrored blocks come first (columns below i, in increasing order as the
+        // rows are visited in order), then its own blocks.
+        let mut next: Vec<usize> = row_ptr[..n].to_vec();
+        for i in 0..n {
+            let own = row_ptr[i + 1] - (self.row_ptr[i + 1] - self.row_ptr[i]);
+            for (k, (j, v)) in self.row(i).enumerate() {
+                let mut v = *v;
+                if j == i {
+                    for r in 0..B {
+                        for c in 0..r {
+                            let m = 0.5 * (v[r][c] + v[c][r]);
+                            v[r][c] = m;
+                            v[c][r] = m;
+                        }
+                    }
+                } else {
+                    cols[next[j]] = i as u32;
+                    values[next[j]] = std::array::from_fn(|r| std::array::from_fn(|c| v[c][r]));
+                    next[j] += 1;
+                }
+                cols[own + k] = j as u32;
+                values[own + k] = v;
+            }
+        }
+        Bsr { row_ptr, cols, values, block_cols: self.block_cols }
+    }
+
     /// The f32 matrix of (A + Aᵀ)/2, exactly symmetric (the sum commutes), so that a cycle
     /// smoothing with it is a symmetric operator; Galerkin products and assembled
     /// stiffnesses are symmetric to roundoff only. A matrix whose pattern is not
@@ -234,6 +281,16 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
     /// The product A·B (Gustavson's algorithm over blocks), block rows in parallel, each
     /// summed in the order of A's row and, within it, of B's rows.
     pub fn times<const K: usize>(a: &Bsr<R, K>, b: &Bsr<K, C>) -> Bsr<R, C> {
+        Self::product(a, b, false)
+    }
+
+    /// The product's blocks on and above the block diagonal (columns ≥ rows), for a
+    /// product known to be symmetric (PᵀAP): half the sums.
+    pub fn times_upper<const K: usize>(a: &Bsr<R, K>, b: &Bsr<K, C>) -> Bsr<R, C> {
+        Self::product(a, b, true)
+    }
+
+    fn product<const K: usize>(a: &Bsr<R, K>, b: &Bsr<K, C>, upper: bool) -> Bsr<R, C> {
         let n = a.block_rows();
         let m = b.block_cols;
         let chunk = (n / (4 * rayon::current_num_threads().max(1))).max(ROWS_PER_TASK);
@@ -245,9 +302,9 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
                 if wide_vectors() {
                     // SAFETY: the CPU has AVX2 (`wide_vectors`).
                     #[cfg(target_arch = "x86_64")]
-                    return unsafe { Self::times_rows_avx2(a, b, start..end) };
+                    return unsafe { Self::times_rows_avx2(a, b, start..end, upper) };
                 }
-                Self::times_rows(a, b, start..end)
+                Self::times_rows(a, b, start..end, upper)
             })
             .collect();
         let (row_ptr, cols, values) = join(parts);
@@ -262,8 +319,9 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
         a: &Bsr<R, K>,
         b: &Bsr<K, C>,
         rows: std::ops::Range<usize>,
+        upper: bool,
     ) -> RowsPart<R, C> {
-        Self::times_rows(a, b, rows)
+        Self::times_rows(a, b, rows, upper)
     }
 
     /// Block rows `rows` of A·B. Each row's sums gather in a compact list of its own
@@ -271,7 +329,12 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
     /// positions (4 bytes a column): a dense accumulator of B's width outgrows the L2
     /// cache at a million unknowns.
     #[inline(always)]
-    fn times_rows<const K: usize>(a: &Bsr<R, K>, b: &Bsr<K, C>, rows: std::ops::Range<usize>) -> RowsPart<R, C> {
+    fn times_rows<const K: usize>(
+        a: &Bsr<R, K>,
+        b: &Bsr<K, C>,
+        rows: std::ops::Range<usize>,
+        upper: bool,
+    ) -> RowsPart<R, C> {
         let mut slot = vec![u32::MAX; b.block_cols];
         let mut row_sums: Vec<[[f64; C]; R]> = Vec::new();
         let (mut lengths, mut cols, mut values) = (Vec::with_capacity(rows.len()), Vec::new(), Vec::new());
@@ -280,6 +343,9 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
             row_sums.clear();
             for (k, av) in a.row(i) {
                 for (j, bv) in b.row(k) {
+                    if upper && j < i {
+                        continue;
+                    }
                     let at = match slot[j] {
                         u32::MAX => {
                             slot[j] = row_sums.len() as u32;
@@ -659,11 +725,16 @@ mod tests {
         if wide_vectors() {
             let rows = 0..a.block_rows();
             // SAFETY: the CPU has AVX2.
-            let wide = unsafe { Bsr::times_rows_avx2(a, &p, rows.clone()) };
-            let portable = Bsr::times_rows(a, &p, rows);
+            let wide = unsafe { Bsr::times_rows_avx2(a, &p, rows.clone(), false) };
+            let portable = Bsr::times_rows(a, &p, rows, false);
             assert!(wide.1 == portable.1 && wide.2 == portable.2, "wide and portable A·P differ");
         }
         let ac = Bsr::times(&pt, &Bsr::times(a, &p));
+        // The upper half mirrored: the same matrix, exactly symmetric.
+        let mirrored = Bsr::times_upper(&pt, &Bsr::times(a, &p)).mirrored_upper();
+        assert_eq!(dense(&mirrored), dense(&mirrored).transpose());
+        assert_eq!((&mirrored.row_ptr, &mirrored.cols), (&ac.row_ptr, &ac.cols));
+        close(&dense(&mirrored), &dense(&ac), "PᵀAP mirrored from its upper half");
         close(&dense(&ac), &(want_p.transpose() * &ad * &want_p), "PᵀAP");
         ac
     }
