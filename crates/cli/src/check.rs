@@ -17,8 +17,9 @@ use std::time::Instant;
 const DIRECT_ESTIMATE_MAX_DOFS: usize = 1_000_000;
 
 /// A multigrid run's peak memory per entry of the free-DOF stiffness, measured on the
-/// course beam at 80×32×32 (1.26 GB for nnz(K) = 9.14 M).
-const MULTIGRID_BYTES_PER_ENTRY: f64 = 138.0;
+/// course beam at 80×32×32 (0.91 GB for nnz(K) = 9.14 M; 91 bytes an entry at 120×48×48
+/// and 160×64×64).
+const MULTIGRID_BYTES_PER_ENTRY: f64 = 100.0;
 
 /// Arguments of `tetfem check`.
 #[derive(Debug, Args)]
@@ -167,9 +168,8 @@ pub fn check(args: &CheckArgs) -> Result<ExitCode> {
                  `solver = \"direct\"` prints it)"
             );
         }
-        // The whole multigrid run's peak per entry of K, as measured: the course beam at
-        // 80×32×32 (nnz(K) = 9.14 M) peaked at 1.26 GB, 138 bytes an entry (K, its free-DOF
-        // copy, the hierarchy, the mesh and the vectors).
+        // The whole multigrid run's peak per entry of K, as measured (K, its free-DOF copy,
+        // the hierarchy with its block copies of K, the mesh and the vectors).
         outln!(
             "multigrid: conjugate gradients with smoothed-aggregation multigrid (rtol {:e}): nnz(K) = {nnz_k}, about \
              {:.2} GB at the run's peak (operator complexity reported after the run)",

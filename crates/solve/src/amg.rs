@@ -370,8 +370,14 @@ fn galerkin<const B: usize>(
     let p = tentative.smoothed(Bsr::times(a, &tentative), &inv_diag, omega);
     let pt = p.transpose();
     // PᵀAP is symmetric: its upper half, mirrored (exactly symmetric, so that its f32
-    // copy rounds both halves alike).
-    let ac = Bsr::times_upper(&pt, &Bsr::times(a, &p)).mirrored_upper();
+    // copy rounds both halves alike). A·P, the largest matrix of the set-up, is dropped
+    // before the mirroring.
+    let upper = {
+        let ap = Bsr::times(a, &p);
+        Bsr::times_upper(&pt, &ap)
+    };
+    let ac = upper.mirrored_upper();
+    drop(upper);
     let level = Level { a: cycle_a, widths, inv_diag, rho, tentative, p: p.to_f32(), pt: pt.to_f32() };
     Ok((level, ac))
 }
