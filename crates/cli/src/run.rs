@@ -922,14 +922,26 @@ pub fn write_results(
     let magnitude = &magnitude[..mesh.num_vertices()];
     let faces = mesh.boundary_faces();
     // The course STL (every tet's four faces as text: the largest file by far, 227 MB on
-    // the 80×32×32 beam) is written on a thread of its own while the other files are
-    // written here; the list of names keeps its fixed order.
+    // the 80×32×32 beam) and the picture (a rasterized, supersampled surface) are written
+    // on threads of their own while the other files are written here; the list of names
+    // keeps its fixed order.
     let course_name = out.course_stl.then(|| name("deformed", "stl"));
+    let colouring = out
+        .picture
+        .then(|| picture.colouring.clone().unwrap_or_else(|| crate::picture::Colouring::displacement(magnitude)));
+    let png_name = out.picture.then(|| name(picture.name, "png"));
     std::thread::scope(|scope| -> Result<Vec<String>> {
         let course = course_name.as_ref().map(|f| {
             let (path, positions) = (dir.join(f), &positions);
             scope.spawn(move || {
                 tetfem_io::write_atomic(path, |w| tetfem_io::write_course_stl(w, mesh.tets(), positions))
+            })
+        });
+        let png = png_name.as_ref().zip(colouring.as_ref()).map(|(f, colouring)| {
+            let (path, positions, faces) = (dir.join(f), &positions, &faces);
+            scope.spawn(move || {
+                let (rest, title) = (mesh.vertices(), &picture.title);
+                crate::picture::write_png(&path, positions, rest, faces, colouring, title, out.picture_views)
             })
         });
         let others = (|| -> Result<(Vec<String>, Vec<String>)> {
@@ -962,9 +974,7 @@ pub fn write_results(
                 tetfem_io::write_atomic(dir.join("mesh.ele"), |w| tetfem_io::write_tetgen_ele(w, mesh.tets()))?;
                 later.push("mesh.ele".into());
             }
-            if out.picture {
-                let colouring =
-                    picture.colouring.clone().unwrap_or_else(|| crate::picture::Colouring::displacement(magnitude));
+            if let Some(colouring) = &colouring {
                 let f = name(picture.name, "svg");
                 let view = tetfem_io::SvgView {
                     title: picture.title.clone(),
@@ -975,28 +985,21 @@ pub fn write_results(
                     tetfem_io::write_svg_surface(w, &positions, &faces, &colouring.values, &view)
                 })?;
                 later.push(f);
-                let f = name(picture.name, "png");
-                let (rest, title) = (mesh.vertices(), &picture.title);
-                crate::picture::write_png(
-                    &dir.join(&f),
-                    &positions,
-                    rest,
-                    &faces,
-                    &colouring,
-                    title,
-                    out.picture_views,
-                )?;
-                later.push(f);
             }
             Ok((files, later))
         })();
-        let course = course.map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)));
+        let course = course.map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
+        let png = png.map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
         let (mut files, later) = others?;
         if let (Some(result), Some(f)) = (course, course_name) {
             result?;
             files.push(f);
         }
         files.extend(later);
+        if let (Some(result), Some(f)) = (png, png_name) {
+            result?;
+            files.push(f);
+        }
         Ok(files)
     })
 }
