@@ -25,6 +25,15 @@ fn material(nonlinear: bool) -> Arc<dyn Material> {
     }
 }
 
+/// These tests run one at a time: the three-thread Newton's two runs, compared bit for
+/// bit, differed in their last bits about once in 25 runs of this file while the other
+/// tests ran beside them (never in 50 runs alone); what the other tests' concurrent use
+/// of the shared thread pool changes has not been found.
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 fn assemblers(nonlinear: bool) -> Vec<(&'static str, Assembler)> {
     let mesh = bar();
     let nodes = QuadraticNodes::new(&mesh);
@@ -62,6 +71,7 @@ fn deformed(asm: &Assembler) -> Vec<f64> {
 
 #[test]
 fn the_partition_covers_every_element_and_node_once_and_is_the_same_each_time() {
+    let _one_at_a_time = one_at_a_time();
     let asm = Assembler::new(&bar(), material(false));
     let partition = Partition::new(&asm, 3).unwrap();
     assert_eq!(partition, Partition::new(&asm, 3).unwrap());
@@ -89,6 +99,7 @@ fn the_partition_covers_every_element_and_node_once_and_is_the_same_each_time() 
 
 #[test]
 fn each_part_holds_its_nodes_forces_and_stiffness_rows_of_the_whole_mesh() {
+    let _one_at_a_time = one_at_a_time();
     for nonlinear in [false, true] {
         for (name, asm) in assemblers(nonlinear) {
             let x = deformed(&asm);
@@ -129,6 +140,7 @@ fn each_part_holds_its_nodes_forces_and_stiffness_rows_of_the_whole_mesh() {
 
 #[test]
 fn a_formulation_that_averages_volumes_over_patches_is_refused_with_the_reason() {
+    let _one_at_a_time = one_at_a_time();
     let mesh = bar();
     let asm = Assembler::new(&mesh, material(false)).with_formulation(Formulation::Mixed).unwrap();
     let err = asm.part(&[0, 1], 2).unwrap_err().to_string();
@@ -250,6 +262,7 @@ fn distributed_newton(asm: &Assembler, dofs: &DofMap, f: &[f64], parts: usize) -
 
 #[test]
 fn newton_over_three_parts_matches_the_serial_solve_and_repeats_bit_for_bit() {
+    let _one_at_a_time = one_at_a_time();
     for (name, asm) in assemblers(true) {
         let (dofs, f) = loads(&asm, 300.0);
         let serial = {
@@ -279,6 +292,7 @@ fn newton_over_three_parts_matches_the_serial_solve_and_repeats_bit_for_bit() {
 
 #[test]
 fn one_process_is_the_serial_linear_solve() {
+    let _one_at_a_time = one_at_a_time();
     let (_, asm) = assemblers(false).remove(1);
     let (dofs, f) = loads(&asm, 300.0);
     let partition = Partition::new(&asm, 1).unwrap();
