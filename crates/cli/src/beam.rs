@@ -5,7 +5,7 @@
 
 use crate::console::errln;
 use crate::report::{argmax, magnitudes, peak_memory_bytes, Progress};
-use crate::run::Picture;
+use crate::results::Picture;
 use crate::scene::{
     AnalysisModel, AnalysisSpec, BoxRegionSpec, BoxSpec, Component, FixSpec, LengthUnit, LoadSpec, MaterialModel,
     MaterialSpec, MeshSpec, OneOrMany, OutputSpec, Scene, SelectionSpec, SolverKind, SplitSpec,
@@ -389,7 +389,7 @@ pub fn run(args: &BeamArgs) -> Result<ExitCode> {
     let u = solution.displacement(elements.asm.rest_positions());
     let magnitude = magnitudes(&u);
     let (max_v, max_u) = argmax(&magnitude);
-    let files = crate::run::write_results(
+    let files = crate::results::write_results(
         &scene,
         &model.data,
         &solution.positions,

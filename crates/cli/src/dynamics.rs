@@ -8,7 +8,8 @@ mod loads;
 pub use checkpoint::{scene_hash, Checkpoints};
 
 use crate::report::Progress;
-use crate::run::{elements, write_results, Elements, Model, Outcome, Picture};
+use crate::results::{write_results, Picture};
+use crate::run::{elements, Elements, Model, Outcome};
 use crate::scene::{AnalysisModel, DynamicsSpec, InitialVelocity, MassKind, Scene};
 use anyhow::{Context, Result};
 use checkpoint::Checkpoint;

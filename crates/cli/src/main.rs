@@ -15,6 +15,7 @@ mod picture;
 mod plot;
 mod probe;
 mod report;
+mod results;
 mod run;
 mod scene;
 #[cfg(test)]
