@@ -452,7 +452,8 @@ impl Multigrid {
             nnz.push(current.real_nnz(&widths, &widths));
             sizes.push(next_real);
         }
-        let coarsest = Coarsest::factor(&current.to_real_csr(&widths), Some(Layout::from_widths(widths)))?;
+        let coarse_layout = Layout::from_widths(widths);
+        let coarsest = Coarsest::factor(&current.to_real_csr(&coarse_layout), Some(coarse_layout))?;
         let finest = Finest { a: a0, level: level0, layout };
         Ok(Multigrid { finest: Some(finest), coarse_levels, coarsest, degree, nnz, sizes })
     }
@@ -483,9 +484,9 @@ impl Multigrid {
             current = next;
         }
         let layout = self.coarsest.layout.as_ref().expect("a padded coarsest level");
-        let widths = layout.widths.clone();
-        self.nnz[self.sizes.len() - 1] = current.real_nnz(&widths, &widths);
-        self.coarsest.refactor(&current.to_real_csr(&widths))
+        self.nnz[self.sizes.len() - 1] = current.real_nnz(&layout.widths, &layout.widths);
+        let coarsest = current.to_real_csr(layout);
+        self.coarsest.refactor(&coarsest)
     }
 
     /// The finest level's operator and smoother for new values `a` of its matrix (same
@@ -585,10 +586,7 @@ impl Multigrid {
                 let mut real = vec![0.0; layout.real_len()];
                 layout.to_real(b, &mut real);
                 self.coarsest.chol.solve_in_place(&mut real);
-                x.fill(0.0);
-                for (g, (&o, &w)) in layout.offsets.iter().zip(&layout.widths).enumerate() {
-                    x[MODES * g..MODES * g + w as usize].copy_from_slice(&real[o..o + w as usize]);
-                }
+                x.copy_from_slice(&layout.to_padded(&real));
             }
         }
     }

@@ -282,7 +282,7 @@ impl Pcg {
     }
 
     /// q = (A + shift·I) p, each row summed in order by one task: with multigrid, by the
-    /// hierarchy's block copy of A + shift·I (a third of the bytes to read).
+    /// hierarchy's block copy of A + shift·I (about half the bytes to read).
     fn apply(&self, a: &CsMat<f64>, p: &[f64], q: &mut [f64]) {
         if let Setup::Multigrid { hierarchy, .. } = &self.setup {
             if hierarchy.multiply(p, q) {

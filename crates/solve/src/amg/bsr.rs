@@ -462,15 +462,10 @@ impl<const B: usize> Bsr<B, B> {
         Bsr { row_ptr, cols, values, block_cols: nb }
     }
 
-    /// The scalar CSR matrix of the real unknowns (`widths` per block), for the coarse
-    /// Cholesky.
-    pub fn to_real_csr(&self, widths: &[u8]) -> CsMat<f64> {
-        let mut offsets = Vec::with_capacity(widths.len() + 1);
-        offsets.push(0usize);
-        for &w in widths {
-            offsets.push(offsets.last().expect("starts at 0") + w as usize);
-        }
-        let n = *offsets.last().expect("starts at 0");
+    /// The scalar CSR matrix of the real unknowns (laid out as `layout` says), for the
+    /// coarse Cholesky.
+    pub fn to_real_csr(&self, layout: &Layout<B>) -> CsMat<f64> {
+        let (widths, offsets, n) = (&layout.widths, &layout.offsets, layout.real_len());
         let (mut indptr, mut indices, mut data) = (vec![0usize], Vec::new(), Vec::new());
         for i in 0..self.block_rows() {
             for r in 0..widths[i] as usize {
@@ -679,7 +674,7 @@ mod tests {
         assert!(t1.block_cols < t1.block_rows() && t1.block_cols > 1, "{} aggregates", t1.block_cols);
         let a2 = check_level(&a1, &w1, &t1, &m1, &m2, &w2);
         // The coarsest real CSR: the padded operator with the padding's rows and columns removed.
-        let real = a2.to_real_csr(&w2);
+        let real = a2.to_real_csr(&Layout::from_widths(w2.clone()));
         let keep: Vec<usize> = (0..w2.len()).flat_map(|g| (0..w2[g] as usize).map(move |c| MODES * g + c)).collect();
         let d2 = dense(&a2);
         let want = DMatrix::from_fn(keep.len(), keep.len(), |i, j| d2[(keep[i], keep[j])]);
