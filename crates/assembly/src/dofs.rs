@@ -129,40 +129,74 @@ pub struct ReducedMatrix {
 }
 
 impl ReducedMatrix {
-    /// The pattern of `full` restricted to the free DOFs of `dofs`, values filled in.
+    /// The pattern of `full` restricted to the free DOFs of `dofs`, values filled in, with
+    /// the map that [`refill`](Self::refill) gathers through.
     ///
     /// # Panics
     /// If `full` does not have `dofs.num_dofs()` rows.
     #[track_caller]
     pub fn new(full: &StiffnessMatrix, dofs: &DofMap) -> Self {
+        Self::build(full, dofs, true)
+    }
+
+    /// As [`new`](Self::new) for a matrix that is reduced once: no refill map is kept,
+    /// which would cost as much memory as the matrix's column indices.
+    ///
+    /// # Panics
+    /// If `full` does not have `dofs.num_dofs()` rows.
+    #[track_caller]
+    pub fn once(full: &StiffnessMatrix, dofs: &DofMap) -> Self {
+        Self::build(full, dofs, false)
+    }
+
+    #[track_caller]
+    fn build(full: &StiffnessMatrix, dofs: &DofMap, keep_map: bool) -> Self {
+        /// Free rows per parallel task.
+        const ROWS: usize = 2048;
         let k = full.as_csmat();
         assert_eq!(k.rows(), dofs.num_dofs());
-        // Counted first so that the arrays are allocated once, at their size: they are the
-        // largest allocations of a linear solve before the factor's.
-        let count = dofs
-            .free_dofs()
-            .iter()
-            .map(|&d| {
-                let range = k.indptr().outer_inds_sz(d);
-                k.indices()[range].iter().filter(|&&c| dofs.free_index(c).is_some()).count()
-            })
-            .sum();
-        let mut indptr = Vec::with_capacity(dofs.num_free() + 1);
-        let mut indices = Vec::with_capacity(count);
-        let mut source = Vec::with_capacity(count);
+        let (ptr, cols, values) = (k.proper_indptr(), k.indices(), k.data());
+        let free = dofs.free_dofs();
+        let kept = |d: usize| cols[ptr[d]..ptr[d + 1]].iter().filter(|&&c| dofs.free_index(c).is_some()).count();
+        // Counted first so that the arrays are allocated once, at their size (they are
+        // the largest allocations of a linear solve before the factor's), and each task
+        // fills its own rows' range of them.
+        let counts: Vec<usize> = free.par_iter().map(|&d| kept(d)).collect();
+        let mut indptr = Vec::with_capacity(free.len() + 1);
         indptr.push(0);
-        for &d in dofs.free_dofs() {
-            let start = k.indptr().index(d);
-            let end = k.indptr().index(d + 1);
-            for (pos, &c) in k.indices()[start..end].iter().enumerate() {
-                if let Some(rc) = dofs.free_index(c) {
-                    indices.push(rc);
-                    source.push(start + pos);
+        for c in &counts {
+            indptr.push(indptr[indptr.len() - 1] + c);
+        }
+        let nnz = indptr[free.len()];
+        let mut indices = vec![0usize; nnz];
+        let mut data = vec![0.0; nnz];
+        let mut source = if keep_map { vec![0usize; nnz] } else { Vec::new() };
+        let mut tasks = Vec::with_capacity(free.len().div_ceil(ROWS));
+        let (mut rest_i, mut rest_d, mut rest_s) = (&mut indices[..], &mut data[..], &mut source[..]);
+        for first in (0..free.len()).step_by(ROWS) {
+            let last = (first + ROWS).min(free.len());
+            let len = indptr[last] - indptr[first];
+            let (i, ri) = std::mem::take(&mut rest_i).split_at_mut(len);
+            let (d, rd) = std::mem::take(&mut rest_d).split_at_mut(len);
+            let (s, rs) = std::mem::take(&mut rest_s).split_at_mut(if keep_map { len } else { 0 });
+            (rest_i, rest_d, rest_s) = (ri, rd, rs);
+            tasks.push((first..last, i, d, s));
+        }
+        tasks.into_par_iter().for_each(|(rows, i, d, s)| {
+            let mut at = 0;
+            for &row in &free[rows] {
+                for p in ptr[row]..ptr[row + 1] {
+                    if let Some(rc) = dofs.free_index(cols[p]) {
+                        i[at] = rc;
+                        d[at] = values[p];
+                        if keep_map {
+                            s[at] = p;
+                        }
+                        at += 1;
+                    }
                 }
             }
-            indptr.push(indices.len());
-        }
-        let data = source.iter().map(|&s| k.data()[s]).collect();
+        });
         let n = dofs.num_free();
         let matrix = CsMat::new((n, n), indptr, indices, data);
         ReducedMatrix { matrix, source, full_nnz: k.nnz() }
@@ -171,11 +205,16 @@ impl ReducedMatrix {
     /// Copies the free–free values of `full` (same pattern as at construction).
     ///
     /// # Panics
-    /// If `full` has a different number of stored entries than at construction.
+    /// If `full` has a different number of stored entries than at construction, or the
+    /// matrix was made by [`once`](Self::once).
     #[track_caller]
     pub fn refill(&mut self, full: &StiffnessMatrix) {
         let src = full.as_csmat().data();
         assert_eq!(src.len(), self.full_nnz, "stiffness pattern changed");
+        assert!(
+            self.source.len() == self.matrix.nnz(),
+            "a reduced matrix made by ReducedMatrix::once has no refill map"
+        );
         let source = &self.source;
         self.matrix.data_mut().par_iter_mut().zip(source.par_iter()).for_each(|(d, &s)| *d = src[s]);
     }

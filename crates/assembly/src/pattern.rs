@@ -73,21 +73,40 @@ impl<const N: usize> BlockPattern<N> {
         self.node_ptr.len() - 1
     }
 
-    /// CSR structure of the 3×3-block DOF matrix: `(indptr, indices)`.
+    /// CSR structure of the 3×3-block DOF matrix: `(indptr, indices)`; nodes in parallel.
     pub fn dof_structure(&self) -> (Vec<usize>, Vec<usize>) {
+        /// Nodes per parallel task.
+        const NODES: usize = 1024;
         let n = self.num_nodes();
         let mut indptr = Vec::with_capacity(3 * n + 1);
-        let mut indices = Vec::with_capacity(9 * self.node_adj.len());
         indptr.push(0);
         for v in 0..n {
-            let row = &self.node_adj[self.node_ptr[v]..self.node_ptr[v + 1]];
+            let len = 3 * (self.node_ptr[v + 1] - self.node_ptr[v]);
             for _ in 0..3 {
-                for &w in row {
-                    indices.extend([3 * w as usize, 3 * w as usize + 1, 3 * w as usize + 2]);
-                }
-                indptr.push(indices.len());
+                indptr.push(indptr[indptr.len() - 1] + len);
             }
         }
+        let mut indices = vec![0usize; 9 * self.node_adj.len()];
+        let mut tasks = Vec::with_capacity(n.div_ceil(NODES));
+        let mut rest = &mut indices[..];
+        for first in (0..n).step_by(NODES) {
+            let last = (first + NODES).min(n);
+            let (mine, tail) = std::mem::take(&mut rest).split_at_mut(9 * (self.node_ptr[last] - self.node_ptr[first]));
+            rest = tail;
+            tasks.push((first..last, mine));
+        }
+        tasks.into_par_iter().for_each(|(nodes, out)| {
+            let mut at = 0;
+            for v in nodes {
+                let row = &self.node_adj[self.node_ptr[v]..self.node_ptr[v + 1]];
+                for _ in 0..3 {
+                    for &w in row {
+                        out[at..at + 3].copy_from_slice(&[3 * w as usize, 3 * w as usize + 1, 3 * w as usize + 2]);
+                        at += 3;
+                    }
+                }
+            }
+        });
         (indptr, indices)
     }
 

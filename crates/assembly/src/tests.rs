@@ -225,6 +225,42 @@ fn reduced_matrix_removes_fixed_rows_and_columns() {
 }
 
 #[test]
+fn reduced_matrix_over_many_row_ranges_is_the_restriction_with_or_without_refill_map() {
+    // 5,184 DOFs, some of them fixed: the reduction's parallel row ranges (2,048 free
+    // rows each) meet inside the matrix, and both ways of building it agree entry for
+    // entry with the full matrix's free–free entries.
+    let mesh = box_mesh([12, 12, 12], 0.1, BoxSplit::Conforming).unwrap();
+    let (_, material) = materials().remove(1); // Neo-Hookean: K changes with x
+    let asm = Assembler::new(&mesh, material);
+    let x = deformed(&asm, 0.2);
+    let mut k = asm.new_stiffness();
+    asm.stiffness(&x, &mut k).unwrap();
+    let fixed: Vec<(usize, f64)> = (0..asm.num_dofs()).filter(|d| d % 7 == 3 || *d < 30).map(|d| (d, 0.0)).collect();
+    let dofs = DofMap::new(asm.num_dofs(), fixed).unwrap();
+    assert!(dofs.num_free() > 2 * 2048);
+    let full = k.as_csmat();
+    let expected: usize = dofs
+        .free_dofs()
+        .iter()
+        .map(|&d| full.outer_view(d).unwrap().iter().filter(|&(c, _)| !dofs.is_fixed(c)).count())
+        .sum();
+    let mut mapped = ReducedMatrix::new(&k, &dofs);
+    let once = ReducedMatrix::once(&k, &dofs);
+    for r in [mapped.as_csmat(), once.as_csmat()] {
+        assert_eq!((r.rows(), r.cols(), r.nnz()), (dofs.num_free(), dofs.num_free(), expected));
+        for (v, (i, j)) in r.iter() {
+            assert_eq!(Some(v), full.get(dofs.free_dofs()[i], dofs.free_dofs()[j]));
+        }
+    }
+    assert_eq!(mapped.as_csmat(), once.as_csmat());
+    // A refill through the map gives the new values.
+    asm.stiffness(&deformed(&asm, 0.4), &mut k).unwrap();
+    mapped.refill(&k);
+    assert_eq!(mapped.as_csmat(), ReducedMatrix::once(&k, &dofs).as_csmat());
+    assert_ne!(mapped.as_csmat(), once.as_csmat());
+}
+
+#[test]
 fn linear_force_is_minus_k_times_displacement() {
     // For the linear model f(x) = −K (x − X) exactly: what linear statics relies on.
     let mesh = irregular_mesh();

@@ -265,8 +265,9 @@ fn tentative<const B: usize>(
 ) -> (Bsr<B, MODES>, Vec<u8>, Vec<f64>) {
     let nb = widths.len();
     let frobenius = |v: &[[f64; B]; B]| v.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
-    let self_norm: Vec<f64> = (0..nb).map(|b| a.diagonal_block(b).map_or(0.0, frobenius)).collect();
+    let self_norm: Vec<f64> = (0..nb).into_par_iter().map(|b| a.diagonal_block(b).map_or(0.0, frobenius)).collect();
     let strong: Vec<Vec<usize>> = (0..nb)
+        .into_par_iter()
         .map(|b| {
             a.row(b)
                 .filter(|&(c, v)| {

@@ -125,13 +125,14 @@ impl<'p, 's> Driver<'p, 's> {
         self.problem.tangent(x, t, k_full)?;
         match &mut self.k_red {
             Some(k) => k.refill(k_full),
-            None => self.k_red = Some(ReducedMatrix::new(k_full, self.problem.dofs())),
+            None if self.keep_full => self.k_red = Some(ReducedMatrix::new(k_full, self.problem.dofs())),
+            None => self.k_red = Some(ReducedMatrix::once(k_full, self.problem.dofs())),
         }
         if !self.keep_full {
             self.k_full = None;
         }
         let k = self.k_red.as_ref().expect("assembled above").as_csmat();
-        let mut s = [k.diag_iter().map(|v| v.map_or(0.0, |v| v.abs())).sum::<f64>()];
+        let mut s = [crate::iterative::diagonal(k).iter().map(|v| v.abs()).sum::<f64>()];
         let rows = k.rows() as f64;
         self.problem.sum_across_parts(&mut s);
         self.mean_diag = s[0] / rows;

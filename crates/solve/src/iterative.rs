@@ -115,6 +115,19 @@ fn lower_len(a: &CsMat<f64>) -> usize {
     a.outer_iterator().enumerate().map(|(i, row)| row.indices().iter().filter(|&&j| j <= i).count()).sum()
 }
 
+/// The diagonal of a CSR matrix with sorted columns (0 where an entry is not stored),
+/// rows in parallel.
+pub(crate) fn diagonal(a: &CsMat<f64>) -> Vec<f64> {
+    let (ptr, cols, values) = (a.proper_indptr(), a.indices(), a.data());
+    (0..a.rows())
+        .into_par_iter()
+        .map(|i| {
+            let row = ptr[i]..ptr[i + 1];
+            cols[row.clone()].binary_search(&i).map_or(0.0, |k| values[row.start + k])
+        })
+        .collect()
+}
+
 impl Pcg {
     /// A solver for square CSR matrices of `a`'s size.
     ///
@@ -188,10 +201,8 @@ impl Pcg {
                 reason: format!("a {}×{} matrix for a solver of size {}", a.rows(), a.cols(), self.n),
             });
         }
-        let mut diag = vec![0.0; self.n];
-        for (i, row) in a.outer_iterator().enumerate() {
-            diag[i] = row.get(i).copied().unwrap_or(0.0) + shift;
-        }
+        let mut diag = diagonal(a);
+        diag.iter_mut().for_each(|d| *d += shift);
         if let Some(unknown) = diag.iter().position(|&d| !(d > 0.0 && d.is_finite())) {
             return Err(SolveError::NotPositiveDefinite { unknown });
         }
