@@ -44,25 +44,7 @@ impl<const N: usize> BlockPattern<N> {
         extra: impl Fn(usize, &mut Vec<u32>) + Sync,
     ) -> Self {
         let (inc_ptr, incidence) = incidence(num_nodes, elements);
-        let adjacency: Vec<Vec<u32>> = (0..num_nodes)
-            .into_par_iter()
-            .map(|v| {
-                let mut nbrs: Vec<u32> = vec![v as u32];
-                for &(e, _) in &incidence[inc_ptr[v]..inc_ptr[v + 1]] {
-                    nbrs.extend(elements[e as usize].iter().map(|&w| w as u32));
-                }
-                extra(v, &mut nbrs);
-                nbrs.sort_unstable();
-                nbrs.dedup();
-                nbrs
-            })
-            .collect();
-        let mut node_ptr = Vec::with_capacity(num_nodes + 1);
-        node_ptr.push(0);
-        for nbrs in &adjacency {
-            node_ptr.push(node_ptr.last().unwrap() + nbrs.len());
-        }
-        let node_adj: Vec<u32> = adjacency.into_iter().flatten().collect();
+        let (node_ptr, node_adj) = adjacency(num_nodes, elements, &inc_ptr, &incidence, extra);
         let block_pos = block_positions(&node_ptr, &node_adj, elements);
         let colouring = Colouring::greedy(elements, &inc_ptr, &incidence);
         debug_assert!(colouring.is_valid(elements), "two elements of one colour share a node");
@@ -184,6 +166,48 @@ fn incidence<const N: usize>(num_nodes: usize, elements: &[[usize; N]]) -> (Vec<
         }
     }
     (inc_ptr, incidence)
+}
+
+/// Each node's neighbours (itself, the nodes of its elements, and those `extra` adds),
+/// sorted, as CSR `(node_ptr, node_adj)`; nodes in parallel tasks, each listing its
+/// nodes' neighbours in one buffer (no allocation per node).
+fn adjacency<const N: usize>(
+    num_nodes: usize,
+    elements: &[[usize; N]],
+    inc_ptr: &[usize],
+    incidence: &[(u32, u8)],
+    extra: impl Fn(usize, &mut Vec<u32>) + Sync,
+) -> (Vec<usize>, Vec<u32>) {
+    /// Nodes per parallel task.
+    const NODES: usize = 1024;
+    let parts: Vec<(Vec<usize>, Vec<u32>)> = (0..num_nodes.div_ceil(NODES))
+        .into_par_iter()
+        .map(|task| {
+            let nodes = task * NODES..((task + 1) * NODES).min(num_nodes);
+            let (mut lengths, mut adj) = (Vec::with_capacity(nodes.len()), Vec::new());
+            let mut nbrs: Vec<u32> = Vec::new();
+            for v in nodes {
+                nbrs.clear();
+                nbrs.push(v as u32);
+                for &(e, _) in &incidence[inc_ptr[v]..inc_ptr[v + 1]] {
+                    nbrs.extend(elements[e as usize].iter().map(|&w| w as u32));
+                }
+                extra(v, &mut nbrs);
+                nbrs.sort_unstable();
+                nbrs.dedup();
+                lengths.push(nbrs.len());
+                adj.extend_from_slice(&nbrs);
+            }
+            (lengths, adj)
+        })
+        .collect();
+    let mut node_ptr = Vec::with_capacity(num_nodes + 1);
+    node_ptr.push(0);
+    for len in parts.iter().flat_map(|(lengths, _)| lengths) {
+        node_ptr.push(node_ptr[node_ptr.len() - 1] + len);
+    }
+    let node_adj = parts.into_iter().flat_map(|(_, adj)| adj).collect();
+    (node_ptr, node_adj)
 }
 
 /// For each element and pair of its local nodes `a`, `b`: the position of node `b` in the

@@ -434,8 +434,8 @@ fn sliver_warning(data: &MeshData) -> Option<String> {
     let mesh = &data.mesh;
     let mut count = 0usize;
     let mut worst = (0, f64::INFINITY);
-    for t in 0..mesh.num_tets() {
-        let angle = mesh.dihedral_angles(t).iter().copied().fold(f64::INFINITY, f64::min).to_degrees();
+    for (t, angle) in mesh.min_dihedral_angles().into_iter().enumerate() {
+        let angle = angle.to_degrees();
         if angle < SLIVER_DIHEDRAL_DEG {
             count += 1;
             if angle < worst.1 {

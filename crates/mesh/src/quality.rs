@@ -1,5 +1,6 @@
 use crate::TetMesh;
 use nalgebra::Vector3;
+use rayon::prelude::*;
 
 /// The six edges of a tet as local vertex pairs `(i, j)`, each followed by the two
 /// vertices `(k, l)` off that edge, in the order of [`TetMesh::dihedral_angles`].
@@ -78,6 +79,15 @@ impl TetMesh {
         let area = areas.iter().sum::<f64>() / 2.0;
         // r = 3V / A = 6V / (2A), so R / (3r) = 2 A R / (3 · 6V).
         2.0 * area * centre.norm() / (3.0 * six_v)
+    }
+
+    /// The smallest of each tet's six [dihedral angles](Self::dihedral_angles), in
+    /// radians; tets in parallel.
+    pub fn min_dihedral_angles(&self) -> Vec<f64> {
+        (0..self.num_tets())
+            .into_par_iter()
+            .map(|t| self.dihedral_angles(t).iter().copied().fold(f64::INFINITY, f64::min))
+            .collect()
     }
 
     /// Dihedral angle, aspect ratio and volume extremes over all tets.
@@ -222,10 +232,13 @@ mod tests {
             assert!((q.min_volume - h * h * h / 6.0).abs() < 1e-16);
             assert_eq!(q.min_volume_tet, 0);
             assert!((q.max_volume - h * h * h / 3.0).abs() < 1e-16);
+            let smallest = mesh.min_dihedral_angles();
+            assert_eq!(smallest.len(), mesh.num_tets());
             for (t, a) in (0..mesh.num_tets()).map(|t| (t, mesh.dihedral_angles(t))) {
                 let want = if t % 5 == 2 { REGULAR_DEG } else { CORNER_DEG };
-                let lo = a.iter().copied().fold(f64::INFINITY, f64::min).to_degrees();
-                assert!((lo - want).abs() < 1e-12, "{split:?} tet {t}: {lo}");
+                let lo = a.iter().copied().fold(f64::INFINITY, f64::min);
+                assert!((lo.to_degrees() - want).abs() < 1e-12, "{split:?} tet {t}: {}", lo.to_degrees());
+                assert_eq!(smallest[t], lo);
             }
         }
     }

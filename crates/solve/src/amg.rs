@@ -52,21 +52,25 @@ impl NearNullSpace {
             }
         }
         let mut block_ptr = vec![0];
-        let mut modes = Vec::with_capacity(6 * free.len());
-        for (i, &d) in free.iter().enumerate() {
-            if i > 0 && free[i - 1] / 3 != d / 3 {
+        for i in 1..free.len() {
+            if free[i - 1] / 3 != free[i] / 3 {
                 block_ptr.push(i);
             }
-            let v = d / 3;
-            let [x, y, z] = [0, 1, 2].map(|c| positions[3 * v + c] - centre[c]);
-            // Translations e_c and rotations ω × p about x, y, z.
-            let row = match d % 3 {
-                0 => [1.0, 0.0, 0.0, 0.0, z, -y],
-                1 => [0.0, 1.0, 0.0, -z, 0.0, x],
-                _ => [0.0, 0.0, 1.0, y, -x, 0.0],
-            };
-            modes.extend_from_slice(&row);
         }
+        let rows: Vec<[f64; 6]> = free
+            .par_iter()
+            .map(|&d| {
+                let v = d / 3;
+                let [x, y, z] = [0, 1, 2].map(|c| positions[3 * v + c] - centre[c]);
+                // Translations e_c and rotations ω × p about x, y, z.
+                match d % 3 {
+                    0 => [1.0, 0.0, 0.0, 0.0, z, -y],
+                    1 => [0.0, 1.0, 0.0, -z, 0.0, x],
+                    _ => [0.0, 0.0, 1.0, y, -x, 0.0],
+                }
+            })
+            .collect();
+        let modes = rows.into_flattened();
         if !free.is_empty() {
             block_ptr.push(free.len());
         }

@@ -161,7 +161,7 @@ impl<const R: usize, const C: usize, T: Value> Bsr<R, C, T> {
 
     /// The same matrix in f32, each value rounded.
     pub fn to_f32(&self) -> Bsr<R, C, f32> {
-        let values = self.values.iter().map(|v| v.map(|row| row.map(|x| x.into() as f32))).collect();
+        let values = self.values.par_iter().map(|v| v.map(|row| row.map(|x| x.into() as f32))).collect();
         Bsr { row_ptr: self.row_ptr.clone(), cols: self.cols.clone(), values, block_cols: self.block_cols }
     }
 }
@@ -171,6 +171,10 @@ impl<const B: usize> Bsr<B, B> {
     /// block below is its mirror's transpose, and each diagonal block is made symmetric
     /// ((D + Dᵀ)/2), so the whole is exactly symmetric.
     pub fn mirrored_upper(&self) -> Bsr<B, B> {
+        /// Marks a source position whose block is mirrored (transposed) into place, and
+        /// one of a diagonal block, made symmetric.
+        const MIRRORED: usize = 1 << (usize::BITS - 1);
+        const DIAGONAL: usize = 1 << (usize::BITS - 2);
         let n = self.block_rows();
         let mut lower = vec![0usize; n];
         for i in 0..n {
@@ -185,32 +189,40 @@ impl<const B: usize> Bsr<B, B> {
         for i in 0..n {
             row_ptr.push(row_ptr[i] + lower[i] + self.row_ptr[i + 1] - self.row_ptr[i]);
         }
+        // Where each block comes from, found in one pass over the indices (row i's
+        // mirrored blocks come first, columns below i in increasing order as the rows are
+        // visited in order, then its own blocks); the blocks then move in parallel.
         let total = row_ptr[n];
-        let (mut cols, mut values) = (vec![0u32; total], vec![[[0.0; B]; B]; total]);
-        // Row i's mirrored blocks come first (columns below i, in increasing order as the
-        // rows are visited in order), then its own blocks.
+        let (mut cols, mut source) = (vec![0u32; total], vec![0usize; total]);
         let mut next: Vec<usize> = row_ptr[..n].to_vec();
         for i in 0..n {
             let own = row_ptr[i + 1] - (self.row_ptr[i + 1] - self.row_ptr[i]);
-            for (k, (j, v)) in self.row(i).enumerate() {
-                let mut v = *v;
-                if j == i {
-                    for r in 0..B {
-                        for c in 0..r {
-                            let m = 0.5 * (v[r][c] + v[c][r]);
-                            v[r][c] = m;
-                            v[c][r] = m;
-                        }
-                    }
-                } else {
+            for p in self.row_ptr[i]..self.row_ptr[i + 1] {
+                let j = self.cols[p] as usize;
+                if j != i {
                     cols[next[j]] = i as u32;
-                    values[next[j]] = std::array::from_fn(|r| std::array::from_fn(|c| v[c][r]));
+                    source[next[j]] = p | MIRRORED;
                     next[j] += 1;
                 }
-                cols[own + k] = j as u32;
-                values[own + k] = v;
+                cols[own + p - self.row_ptr[i]] = j as u32;
+                source[own + p - self.row_ptr[i]] = if j == i { p | DIAGONAL } else { p };
             }
         }
+        let values = source
+            .par_iter()
+            .map(|&p| {
+                let v = &self.values[p & !(MIRRORED | DIAGONAL)];
+                if p & MIRRORED != 0 {
+                    std::array::from_fn(|r| std::array::from_fn(|c| v[c][r]))
+                } else if p & DIAGONAL != 0 {
+                    std::array::from_fn(|r| {
+                        std::array::from_fn(|c| if r == c { v[r][c] } else { 0.5 * (v[r][c] + v[c][r]) })
+                    })
+                } else {
+                    *v
+                }
+            })
+            .collect();
         Bsr { row_ptr, cols, values, block_cols: self.block_cols }
     }
 
@@ -258,23 +270,25 @@ impl<const R: usize, const C: usize> Bsr<R, C> {
         for j in 0..n {
             row_ptr[j + 1] += row_ptr[j];
         }
+        // Where each block comes from, found in one pass over the indices; the blocks
+        // then move in parallel.
         let mut fill = row_ptr.clone();
-        let mut cols = vec![0u32; self.cols.len()];
-        let mut values = vec![[[0.0; R]; C]; self.cols.len()];
+        let (mut cols, mut source) = (vec![0u32; self.cols.len()], vec![0usize; self.cols.len()]);
         for i in 0..self.block_rows() {
             for p in self.row_ptr[i]..self.row_ptr[i + 1] {
                 let j = self.cols[p] as usize;
-                let at = fill[j];
+                cols[fill[j]] = i as u32;
+                source[fill[j]] = p;
                 fill[j] += 1;
-                cols[at] = i as u32;
-                let v = &self.values[p];
-                for r in 0..R {
-                    for c in 0..C {
-                        values[at][c][r] = v[r][c];
-                    }
-                }
             }
         }
+        let values = source
+            .par_iter()
+            .map(|&p| {
+                let v = &self.values[p];
+                std::array::from_fn(|c| std::array::from_fn(|r| v[r][c]))
+            })
+            .collect();
         Bsr { row_ptr, cols, values, block_cols: self.block_rows() }
     }
 
