@@ -3,7 +3,9 @@
 //!
 //! Setup, level by level: the strength of connection between nodes (Frobenius norms of
 //! the stiffness's node blocks, so the three components of a node stay together),
-//! aggregation of nodes, a tentative prolongator that reproduces the near-null space (the
+//! aggregation of nodes (on the finest level a root, its neighbours, and the nodes up to
+//! two rings out that no other root claims first, about 35 nodes of a tet mesh; one ring
+//! on the coarse levels; see [`MultigridOptions::finest_rings`]), a tentative prolongator that reproduces the near-null space (the
 //! six rigid-body modes) exactly on every aggregate (per-aggregate QR), one damped Jacobi
 //! step to smooth it, and the Galerkin coarse operator PᵀAP; below a few thousand unknowns
 //! the coarsest operator is factored by Cholesky. The cycle is a V-cycle with Chebyshev
@@ -15,7 +17,8 @@
 //! the set-up's products (A·T, A·P, Pᵀ(AP)) do one bookkeeping step per block pair.
 //!
 //! Every product, of the set-up and of the cycle, is summed row by row in a fixed order
-//! (rows in parallel), and the aggregation is sequential: the preconditioner, and so the CG iterates, are bitwise the
+//! (rows in parallel), and the aggregation's choices are sequential: the preconditioner,
+//! and so the CG iterates, are bitwise the
 //! same for any thread count, except for the coarse Cholesky solve (see [`Cholesky`]).
 
 mod bsr;
@@ -101,11 +104,15 @@ pub struct MultigridOptions {
     pub max_levels: usize,
     /// Degree of the Chebyshev smoother (products with A per smoothing).
     pub smoother_degree: usize,
+    /// The finest level's aggregates: a root node, its first ring of neighbours, and the
+    /// nodes up to this many rings out that no other root is nearer (see the crate
+    /// docs). Coarse levels aggregate by one ring.
+    pub finest_rings: usize,
 }
 
 impl Default for MultigridOptions {
     fn default() -> Self {
-        MultigridOptions { strength: 0.0, coarse_size: 3000, max_levels: 12, smoother_degree: 2 }
+        MultigridOptions { strength: 0.0, coarse_size: 3000, max_levels: 12, smoother_degree: 2, finest_rings: 2 }
     }
 }
 
@@ -259,13 +266,15 @@ fn inverse_diagonal<const B: usize>(a: &Bsr<B, B>, widths: &[u8]) -> Result<Vec<
 /// the operator's blocks), aggregation of blocks, and per aggregate the QR factorization
 /// of the near-null space on it, whose Q is the prolongator's block column and whose R
 /// the next level's near-null space. `modes`: `count` values per padded unknown. Returns
-/// the prolongator, the next level's real widths and its padded modes.
+/// the prolongator, the next level's real widths and its padded modes. `rings`: see
+/// [`aggregate`].
 fn tentative<const B: usize>(
     a: &Bsr<B, B>,
     widths: &[u8],
     modes: &[f64],
     count: usize,
     strength: f64,
+    rings: usize,
 ) -> (Bsr<B, MODES>, Vec<u8>, Vec<f64>) {
     let nb = widths.len();
     let frobenius = |v: &[[f64; B]; B]| v.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
@@ -282,41 +291,7 @@ fn tentative<const B: usize>(
                 .collect()
         })
         .collect();
-    // Aggregation: whole neighbourhoods first, then stragglers join a neighbouring
-    // aggregate, then what is left forms its own.
-    const NONE: usize = usize::MAX;
-    let mut agg = vec![NONE; nb];
-    let mut aggregates = 0;
-    for b in 0..nb {
-        if agg[b] == NONE && strong[b].iter().all(|&c| agg[c] == NONE) {
-            agg[b] = aggregates;
-            for &c in &strong[b] {
-                agg[c] = aggregates;
-            }
-            aggregates += 1;
-        }
-    }
-    let joined: Vec<usize> = (0..nb)
-        .map(|b| {
-            if agg[b] != NONE {
-                agg[b]
-            } else {
-                strong[b].iter().map(|&c| agg[c]).find(|&g| g != NONE).unwrap_or(NONE)
-            }
-        })
-        .collect();
-    agg = joined;
-    for b in 0..nb {
-        if agg[b] == NONE {
-            agg[b] = aggregates;
-            for &c in &strong[b] {
-                if agg[c] == NONE {
-                    agg[c] = aggregates;
-                }
-            }
-            aggregates += 1;
-        }
-    }
+    let (agg, aggregates) = aggregate(&strong, rings);
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); aggregates];
     for (b, &g) in agg.iter().enumerate() {
         members[g].push(b);
@@ -355,6 +330,69 @@ fn tentative<const B: usize>(
         block_cols: aggregates,
     };
     (t, next_widths, next_modes)
+}
+
+/// Aggregates of the blocks of a strength graph (`strong[b]`: b's strong neighbours, a
+/// symmetric relation) and their number: a root whose neighbourhood up to `rings` rings
+/// out is still free takes itself and its first ring; then, `rings` times over, each
+/// block left joins the aggregate of a neighbour that has one (the first in `strong[b]`'s
+/// order, as it stood before the pass), so every aggregate stays connected; what is left
+/// then forms aggregates of its own with its free neighbours.
+///
+/// One ring makes aggregates of a block and its neighbours, about 15 nodes of a tet
+/// mesh; two rings space the roots farther apart and grow each aggregate by the blocks
+/// between them, about 35 nodes.
+fn aggregate(strong: &[Vec<usize>], rings: usize) -> (Vec<usize>, usize) {
+    const NONE: usize = usize::MAX;
+    let nb = strong.len();
+    let mut agg = vec![NONE; nb];
+    let mut aggregates = 0;
+    let free_within = |agg: &[usize], b: usize| {
+        let mut ring: Vec<usize> = vec![b];
+        for _ in 0..rings {
+            let mut next = Vec::new();
+            for &c in &ring {
+                for &d in &strong[c] {
+                    if agg[d] != NONE {
+                        return false;
+                    }
+                    next.push(d);
+                }
+            }
+            ring = next;
+        }
+        true
+    };
+    for b in 0..nb {
+        if agg[b] == NONE && free_within(&agg, b) {
+            agg[b] = aggregates;
+            for &c in &strong[b] {
+                agg[c] = aggregates;
+            }
+            aggregates += 1;
+        }
+    }
+    for _ in 0..rings {
+        agg = (0..nb)
+            .into_par_iter()
+            .map(|b| match agg[b] {
+                NONE => strong[b].iter().map(|&c| agg[c]).find(|&g| g != NONE).unwrap_or(NONE),
+                g => g,
+            })
+            .collect();
+    }
+    for b in 0..nb {
+        if agg[b] == NONE {
+            agg[b] = aggregates;
+            for &c in &strong[b] {
+                if agg[c] == NONE {
+                    agg[c] = aggregates;
+                }
+            }
+            aggregates += 1;
+        }
+    }
+    (agg, aggregates)
 }
 
 /// A level's smoother and transfers from its operator and tentative prolongator, and the
@@ -419,8 +457,14 @@ impl Multigrid {
             return Ok(Multigrid { finest: None, coarse_levels: Vec::new(), coarsest, degree, nnz, sizes });
         }
         let a0 = Bsr::from_csr(a, &layout);
-        let (t0, mut widths, mut modes) =
-            tentative(&a0, &layout.widths, &layout.to_padded_modes(&nns.modes, nns.count), nns.count, options.strength);
+        let (t0, mut widths, mut modes) = tentative(
+            &a0,
+            &layout.widths,
+            &layout.to_padded_modes(&nns.modes, nns.count),
+            nns.count,
+            options.strength,
+            options.finest_rings.max(1),
+        );
         let coarse_real: usize = widths.iter().map(|&w| w as usize).sum();
         if coarse_real >= a.rows() {
             let coarsest = Coarsest::factor(a, None)?;
@@ -435,7 +479,7 @@ impl Multigrid {
             if n <= options.coarse_size || coarse_levels.len() + 2 >= options.max_levels {
                 break;
             }
-            let (t, next_widths, next_modes) = tentative(&current, &widths, &modes, nns.count, options.strength);
+            let (t, next_widths, next_modes) = tentative(&current, &widths, &modes, nns.count, options.strength, 1);
             let next_real: usize = next_widths.iter().map(|&w| w as usize).sum();
             if next_real >= n {
                 break; // no coarsening left
@@ -669,5 +713,70 @@ impl Coarsest {
         }
         self.nnz = a.nnz();
         self.chol.factor(a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::aggregate;
+
+    /// The 4-neighbour graph of an n × n grid of blocks.
+    fn grid(n: usize) -> Vec<Vec<usize>> {
+        (0..n * n)
+            .map(|b| {
+                let (x, y) = (b % n, b / n);
+                let mut out = Vec::new();
+                if y > 0 {
+                    out.push(b - n);
+                }
+                if x > 0 {
+                    out.push(b - 1);
+                }
+                if x + 1 < n {
+                    out.push(b + 1);
+                }
+                if y + 1 < n {
+                    out.push(b + n);
+                }
+                out
+            })
+            .collect()
+    }
+
+    #[test]
+    fn aggregates_cover_every_block_and_stay_connected() {
+        // On a path the choices can be followed by hand: one ring takes roots 0, 3, 6 with
+        // their neighbours; two rings take roots 0, 4, 8, and the blocks between join
+        // the aggregate of their lower neighbour.
+        let path = |n: usize| -> Vec<Vec<usize>> {
+            (0..n).map(|b| [b.checked_sub(1), (b + 1 < n).then_some(b + 1)].into_iter().flatten().collect()).collect()
+        };
+        assert_eq!(aggregate(&path(9), 1), (vec![0, 0, 1, 1, 1, 2, 2, 2, 2], 3));
+        assert_eq!(aggregate(&path(11), 2), (vec![0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2], 3));
+        let g = grid(20);
+        for rings in [1, 2] {
+            let (agg, count) = aggregate(&g, rings);
+            assert!(agg.iter().all(|&a| a < count), "rings {rings}: every block in an aggregate");
+            for a in 0..count {
+                // Connected: a search from one member within the aggregate reaches all.
+                let members: Vec<usize> = (0..agg.len()).filter(|&b| agg[b] == a).collect();
+                let mut seen = vec![members[0]];
+                let mut next = 0;
+                while next < seen.len() {
+                    let b = seen[next];
+                    next += 1;
+                    for &c in &g[b] {
+                        if agg[c] == a && !seen.contains(&c) {
+                            seen.push(c);
+                        }
+                    }
+                }
+                assert_eq!(seen.len(), members.len(), "rings {rings}: aggregate {a} is connected");
+            }
+        }
+        // Two rings make larger aggregates: 70 against 55 on this grid (on the node graph
+        // of the 80×32×32 beam's tets, 5,662 against 2,332).
+        let (one, two) = (aggregate(&g, 1).1, aggregate(&g, 2).1);
+        assert_eq!((one, two), (70, 55));
     }
 }

@@ -681,10 +681,10 @@ mod tests {
         }
 
         let modes = layout.to_padded_modes(&nns.modes, 6);
-        let (t0, w1, m1) = tentative(&a0, &layout.widths, &modes, 6, 0.0);
+        let (t0, w1, m1) = tentative(&a0, &layout.widths, &modes, 6, 0.0, 2);
         let a1 = check_level(&a0, &layout.widths, &t0, &modes, &m1, &w1);
         // A strength threshold, so that the few aggregates of this small box coarsen into several.
-        let (t1, w2, m2) = tentative(&a1, &w1, &m1, 6, 0.1);
+        let (t1, w2, m2) = tentative(&a1, &w1, &m1, 6, 0.1, 1);
         assert!(t1.block_cols < t1.block_rows() && t1.block_cols > 1, "{} aggregates", t1.block_cols);
         let a2 = check_level(&a1, &w1, &t1, &m1, &m2, &w2);
         // The coarsest real CSR: the padded operator with the padding's rows and columns removed.
