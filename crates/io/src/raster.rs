@@ -273,7 +273,16 @@ pub fn viridis(t: f64) -> [u8; 3] {
     let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) } * 8.0;
     let i = (t.floor() as usize).min(7);
     let s = t - i as f64;
-    [0, 1, 2].map(|c| (STOPS[i][c] as f64 * (1.0 - s) + STOPS[i + 1][c] as f64 * s).round() as u8)
+    [0, 1, 2].map(|c| channel(STOPS[i][c] as f64 * (1.0 - s) + STOPS[i + 1][c] as f64 * s))
+}
+
+/// Rounds a colour channel value in [0, 255] to the nearest integer, halves away from
+/// zero, as `f64::round` does (which is a library call on baseline x86-64).
+#[inline]
+fn channel(x: f64) -> u8 {
+    let t = x as u32;
+    // x − t is exact (t ≤ x < t + 1): the fraction, compared with one half.
+    (if x - t as f64 >= 0.5 { t + 1 } else { t }).min(255) as u8
 }
 
 /// Colour of a value that is not finite.

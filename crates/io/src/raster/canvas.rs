@@ -1,8 +1,10 @@
 //! The drawing surface behind [`draw_surface`](super::draw_surface): triangles filled
 //! through a depth buffer, lines, at [`SUPERSAMPLE`] times the picture's resolution.
 
-use super::{viridis, Camera, RgbImage, NO_VALUE};
+use super::{channel, viridis, Camera, RgbImage, NO_VALUE};
 use nalgebra::Vector3;
+use rayon::prelude::*;
+use std::ops::Range;
 
 /// Samples per pixel along each axis; their mean is the pixel's colour, which smooths the
 /// triangles' edges without an anti-aliasing rule of their own.
@@ -12,6 +14,11 @@ pub(super) const SUPERSAMPLE: u32 = 2;
 /// make the edge part of the rest shape's outline: the edges of a box, not those of its
 /// flat faces' triangulation.
 const FEATURE_ANGLE_COS: f64 = 0.94; // about 20°
+
+/// Rows of the supersampled buffer per parallel band. Each band draws every triangle and
+/// line clipped to its rows, in the same order, so each sample sees the same writes in
+/// the same order as one pass over the whole buffer would make: the same picture.
+const BAND_ROWS: usize = 64;
 
 /// A supersampled colour and depth buffer.
 pub(super) struct Canvas {
@@ -44,18 +51,7 @@ impl Canvas {
         edge: [u8; 3],
     ) {
         let (w, h) = self.size();
-        let screen: Vec<[f64; 3]> = rest.iter().map(|p| camera.project(p)).collect();
-        let mut depth = vec![f64::INFINITY; w * h];
-        for f in faces {
-            let tri = f.map(|v| screen[v]);
-            cover(w, h, tri, |i, b| {
-                let z = b[0] * tri[0][2] + b[1] * tri[1][2] + b[2] * tri[2][2];
-                if z < depth[i] {
-                    depth[i] = z;
-                    self.colour[i] = fill;
-                }
-            });
-        }
+        let screen: Vec<[f64; 3]> = rest.par_iter().map(|p| camera.project(p)).collect();
         let (lo, hi) = screen
             .iter()
             .filter(|s| s[2].is_finite())
@@ -64,13 +60,29 @@ impl Canvas {
         // buffer's sampling; one behind it lies deeper by the part's thickness.
         let tolerance = 0.02 * (hi - lo).max(0.0) + f64::MIN_POSITIVE;
         let radius = 0.6 * SUPERSAMPLE as f64;
-        for [a, b] in outline(rest, faces, &camera.forward) {
-            line(w, h, screen[a], screen[b], radius, |i, z| {
-                if z <= depth[i] + tolerance {
-                    self.colour[i] = edge;
-                }
-            });
-        }
+        let edges = outline(rest, faces, &camera.forward);
+        self.colour.par_chunks_mut(BAND_ROWS * w).enumerate().for_each(|(band, colour)| {
+            let rows = band * BAND_ROWS..(band * BAND_ROWS + colour.len() / w).min(h);
+            let first = rows.start * w;
+            let mut depth = vec![f64::INFINITY; colour.len()];
+            for f in faces {
+                let tri = f.map(|v| screen[v]);
+                cover(w, h, rows.clone(), tri, |i, b| {
+                    let z = b[0] * tri[0][2] + b[1] * tri[1][2] + b[2] * tri[2][2];
+                    if z < depth[i - first] {
+                        depth[i - first] = z;
+                        colour[i - first] = fill;
+                    }
+                });
+            }
+            for &[a, b] in &edges {
+                line(w, h, rows.clone(), screen[a], screen[b], radius, |i, z| {
+                    if z <= depth[i - first] + tolerance {
+                        colour[i - first] = edge;
+                    }
+                });
+            }
+        });
     }
 
     /// Fills `faces` at `positions` through the depth buffer, coloured by `values` on
@@ -86,55 +98,68 @@ impl Canvas {
         ambient: f64,
     ) {
         let (w, h) = self.size();
-        let screen: Vec<[f64; 3]> = positions.iter().map(|p| camera.project(p)).collect();
+        let screen: Vec<[f64; 3]> = positions.par_iter().map(|p| camera.project(p)).collect();
         // From above and a little to the right of the viewer: faces towards the camera are
         // lit, the top brighter than the sides, and no side in view falls into the ambient.
         let light = (-camera.forward + 0.5 * camera.up + 0.25 * camera.right).normalize();
         let (lo, span) = (range.0, range.1 - range.0);
-        for f in faces {
-            let [a, b, c] = f.map(|v| positions[v]);
-            let Some(mut n) = (b - a).cross(&(c - a)).try_normalize(0.0) else { continue };
-            if n.dot(&camera.forward) > 0.0 {
-                n = -n;
-            }
-            let shade = ambient + (1.0 - ambient) * n.dot(&light).max(0.0);
-            let tri = f.map(|v| screen[v]);
-            let vals = f.map(|v| values[v]);
-            cover(w, h, tri, |i, bary| {
-                let z = bary[0] * tri[0][2] + bary[1] * tri[1][2] + bary[2] * tri[2][2];
-                if z < self.depth[i] {
-                    self.depth[i] = z;
-                    let v = bary[0] * vals[0] + bary[1] * vals[1] + bary[2] * vals[2];
-                    self.colour[i] = if v.is_finite() {
-                        viridis((v - lo) / span).map(|c| (c as f64 * shade).round() as u8)
-                    } else {
-                        NO_VALUE
-                    };
+        // Each face's shade, or none for a face without area.
+        let shades: Vec<Option<f64>> = faces
+            .par_iter()
+            .map(|f| {
+                let [a, b, c] = f.map(|v| positions[v]);
+                let mut n = (b - a).cross(&(c - a)).try_normalize(0.0)?;
+                if n.dot(&camera.forward) > 0.0 {
+                    n = -n;
                 }
-            });
-        }
+                Some(ambient + (1.0 - ambient) * n.dot(&light).max(0.0))
+            })
+            .collect();
+        let (colours, depths) = (self.colour.par_chunks_mut(BAND_ROWS * w), self.depth.par_chunks_mut(BAND_ROWS * w));
+        colours.zip(depths).enumerate().for_each(|(band, (colour, depth))| {
+            let rows = band * BAND_ROWS..(band * BAND_ROWS + colour.len() / w).min(h);
+            let first = rows.start * w;
+            for (f, shade) in faces.iter().zip(&shades) {
+                let Some(shade) = *shade else { continue };
+                let tri = f.map(|v| screen[v]);
+                let vals = f.map(|v| values[v]);
+                cover(w, h, rows.clone(), tri, |i, bary| {
+                    let z = bary[0] * tri[0][2] + bary[1] * tri[1][2] + bary[2] * tri[2][2];
+                    if z < depth[i - first] {
+                        depth[i - first] = z;
+                        let v = bary[0] * vals[0] + bary[1] * vals[1] + bary[2] * vals[2];
+                        colour[i - first] = if v.is_finite() {
+                            viridis((v - lo) / span).map(|c| channel(c as f64 * shade))
+                        } else {
+                            NO_VALUE
+                        };
+                    }
+                });
+            }
+        });
     }
 
-    /// The picture: each pixel the mean of its samples.
+    /// The picture: each pixel the mean of its samples; rows in parallel.
     pub(super) fn finish(self) -> RgbImage {
         let (w, _) = self.size();
         let s = SUPERSAMPLE as usize;
         let mut image = RgbImage::new(self.width, self.height, [255; 3]);
-        for y in 0..self.height {
-            for x in 0..self.width {
+        let row_bytes = 3 * self.width as usize;
+        image.pixels_mut().par_chunks_mut(row_bytes).enumerate().for_each(|(y, row)| {
+            for (x, pixel) in row.chunks_exact_mut(3).enumerate() {
                 let mut sum = [0u32; 3];
                 for dy in 0..s {
                     for dx in 0..s {
-                        let c = self.colour[(y as usize * s + dy) * w + x as usize * s + dx];
+                        let c = self.colour[(y * s + dy) * w + x * s + dx];
                         for k in 0..3 {
                             sum[k] += c[k] as u32;
                         }
                     }
                 }
                 let n = (s * s) as u32;
-                image.set_pixel(x, y, sum.map(|v| ((v + n / 2) / n) as u8));
+                pixel.copy_from_slice(&sum.map(|v| ((v + n / 2) / n) as u8));
             }
-        }
+        });
         image
     }
 }
@@ -169,11 +194,17 @@ fn outline(positions: &[Vector3<f64>], faces: &[[usize; 3]], forward: &Vector3<f
     out
 }
 
-/// Calls `visit(pixel, barycentric)` for every pixel of a `w` × `h` buffer whose centre
-/// lies in `tri` (x, y in pixels; the third coordinate is ignored). A centre on an edge
+/// Calls `visit(pixel, barycentric)` for every pixel of a `w` × `h` buffer, in the rows
+/// `rows`, whose centre lies in `tri` (x, y in pixels; the third coordinate is ignored). A centre on an edge
 /// shared by two triangles belongs to exactly one of them, so no pixel is drawn twice and
 /// none is missed along a seam. Triangles with a non-finite corner or no area draw nothing.
-pub(super) fn cover(w: usize, h: usize, tri: [[f64; 3]; 3], mut visit: impl FnMut(usize, [f64; 3])) {
+pub(super) fn cover(
+    w: usize,
+    h: usize,
+    rows: Range<usize>,
+    tri: [[f64; 3]; 3],
+    mut visit: impl FnMut(usize, [f64; 3]),
+) {
     if tri.iter().any(|p| !(p[0].is_finite() && p[1].is_finite())) {
         return;
     }
@@ -206,7 +237,7 @@ pub(super) fn cover(w: usize, h: usize, tri: [[f64; 3]; 3], mut visit: impl FnMu
         (first <= last).then_some(first as usize..=last as usize)
     };
     let (Some(xs), Some(ys)) = (range(0, w), range(1, h)) else { return };
-    for y in ys {
+    for y in (*ys.start()).max(rows.start)..(*ys.end() + 1).min(rows.end) {
         let py = y as f64 + 0.5;
         for x in xs.clone() {
             let px = x as f64 + 0.5;
@@ -222,9 +253,18 @@ pub(super) fn cover(w: usize, h: usize, tri: [[f64; 3]; 3], mut visit: impl FnMu
     }
 }
 
-/// Calls `visit(pixel, depth)` for the pixels within `radius` (a square) of the segment
-/// from `a` to `b` (x, y in pixels, depth interpolated), some more than once.
-fn line(w: usize, h: usize, a: [f64; 3], b: [f64; 3], radius: f64, mut visit: impl FnMut(usize, f64)) {
+/// Calls `visit(pixel, depth)` for the pixels in the rows `rows` within `radius` (a
+/// square) of the segment from `a` to `b` (x, y in pixels, depth interpolated), some more
+/// than once.
+fn line(
+    w: usize,
+    h: usize,
+    rows: Range<usize>,
+    a: [f64; 3],
+    b: [f64; 3],
+    radius: f64,
+    mut visit: impl FnMut(usize, f64),
+) {
     if a.iter().chain(&b).any(|c| !c.is_finite()) {
         return;
     }
@@ -237,6 +277,7 @@ fn line(w: usize, h: usize, a: [f64; 3], b: [f64; 3], radius: f64, mut visit: im
         let bound = |v: f64, n: usize| (v.floor() as isize).clamp(-1, n as isize);
         let (x_lo, x_hi) = (bound(x - radius, w).max(0), bound(x + radius, w).min(w as isize - 1));
         let (y_lo, y_hi) = (bound(y - radius, h).max(0), bound(y + radius, h).min(h as isize - 1));
+        let (y_lo, y_hi) = (y_lo.max(rows.start as isize), y_hi.min(rows.end as isize - 1));
         for py in y_lo..=y_hi {
             for px in x_lo..=x_hi {
                 if (py as f64 + 0.5 - y).abs() <= radius && (px as f64 + 0.5 - x).abs() <= radius {

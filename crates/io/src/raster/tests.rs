@@ -22,7 +22,7 @@ fn tet() -> (Vec<Vector3<f64>>, Vec<[usize; 3]>) {
 #[test]
 fn a_triangle_covers_the_pixels_whose_centres_it_holds() {
     let mut hit = vec![0; 64];
-    cover(8, 8, [[0.0, 0.0, 0.0], [0.0, 4.0, 0.0], [4.0, 4.0, 0.0]], |i, b| {
+    cover(8, 8, 0..8, [[0.0, 0.0, 0.0], [0.0, 4.0, 0.0], [4.0, 4.0, 0.0]], |i, b| {
         hit[i] += 1;
         assert!(b.iter().all(|&w| (0.0..=1.0).contains(&w)) && (b.iter().sum::<f64>() - 1.0).abs() < 1e-12);
     });
@@ -32,15 +32,52 @@ fn a_triangle_covers_the_pixels_whose_centres_it_holds() {
     assert!(below.iter().all(|p| inside.contains(p)), "{inside:?}");
     assert!(inside.iter().all(|&(x, y)| x <= y && y < 4), "{inside:?}");
     let mut mirror = vec![0; 64];
-    cover(8, 8, [[0.0, 0.0, 0.0], [4.0, 4.0, 0.0], [4.0, 0.0, 0.0]], |i, _| mirror[i] += 1);
+    cover(8, 8, 0..8, [[0.0, 0.0, 0.0], [4.0, 4.0, 0.0], [4.0, 0.0, 0.0]], |i, _| mirror[i] += 1);
     // Together the two tile the square exactly once.
     for i in 0..64 {
         let in_square = i % 8 < 4 && i / 8 < 4;
         assert_eq!(hit[i] + mirror[i], usize::from(in_square), "pixel {i}");
     }
     // Degenerate and non-finite triangles draw nothing.
-    cover(8, 8, [[0.0, 0.0, 0.0], [2.0, 2.0, 0.0], [4.0, 4.0, 0.0]], |_, _| panic!("no area"));
-    cover(8, 8, [[0.0, 0.0, 0.0], [f64::NAN, 2.0, 0.0], [4.0, 0.0, 0.0]], |_, _| panic!("NaN"));
+    cover(8, 8, 0..8, [[0.0, 0.0, 0.0], [2.0, 2.0, 0.0], [4.0, 4.0, 0.0]], |_, _| panic!("no area"));
+    cover(8, 8, 0..8, [[0.0, 0.0, 0.0], [f64::NAN, 2.0, 0.0], [4.0, 0.0, 0.0]], |_, _| panic!("NaN"));
+}
+
+/// A triangle drawn band by band (as the canvas draws, rows in parallel) visits the same
+/// pixels with the same weights as drawn over the whole buffer at once.
+#[test]
+fn a_triangle_drawn_in_bands_covers_what_it_covers_whole() {
+    let tri = [[0.3, 0.7, 0.0], [13.2, 5.1, 0.0], [4.4, 15.9, 0.0]];
+    let mut whole = Vec::new();
+    cover(16, 16, 0..16, tri, |i, b| whole.push((i, b)));
+    let mut banded = Vec::new();
+    for rows in [0..3, 3..4, 4..11, 11..16] {
+        cover(16, 16, rows.clone(), tri, |i, b| {
+            assert!(rows.contains(&(i / 16)), "pixel {i} outside rows {rows:?}");
+            banded.push((i, b));
+        });
+    }
+    assert!(whole.len() > 50);
+    assert_eq!(banded, whole);
+    // Rows past the buffer or none at all draw nothing.
+    cover(16, 16, 16..20, tri, |_, _| panic!("no rows"));
+    cover(16, 16, 5..5, tri, |_, _| panic!("no rows"));
+}
+
+/// The channel rounding is `f64::round`'s on every value a channel takes, the halves and
+/// their neighbours included.
+#[test]
+fn channel_rounding_is_round_half_away_from_zero() {
+    for k in 0..=2550 {
+        let x = k as f64 / 10.0;
+        for v in [x, x.next_up(), x.next_down().max(0.0), x + 0.5, (x + 0.5).next_down()] {
+            if v <= 255.0 {
+                assert_eq!(super::channel(v), v.round() as u8, "{v}");
+            }
+        }
+    }
+    assert_eq!(super::channel(0.499_999_999_999_999_94), 0);
+    assert_eq!(super::channel(f64::NAN), f64::NAN.round() as u8);
 }
 
 /// Two squares facing the camera, one behind the other and larger, drawn in both orders:
