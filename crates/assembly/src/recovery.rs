@@ -128,6 +128,50 @@ fn tensor(c: &[f64; COMPONENTS]) -> Matrix3<f64> {
     Matrix3::new(c[0], c[3], c[5], c[3], c[1], c[4], c[5], c[4], c[2])
 }
 
+/// A patch's least-squares solve over a fixed number of terms (nalgebra's eigensolver
+/// needs the size as a type).
+macro_rules! patch_solve {
+    ($name:ident, $m:expr) => {
+        /// The least-squares coefficients of the first terms, as many as the macro's size
+        /// (the rest zero), or `None` where the normal matrix is too ill-conditioned: its
+        /// eigenvalue range, with the unused terms' (an identity block, eigenvalue 1) as if
+        /// they were fitted too, spans more than 1 / [`MIN_CONDITION`].
+        fn $name(
+            samples: &[(Vector3<f64>, [f64; COMPONENTS])],
+            center: Vector3<f64>,
+            scale: f64,
+            degree: usize,
+        ) -> Option<SMatrix<f64, MAX_TERMS, COMPONENTS>> {
+            let mut normal = SMatrix::<f64, $m, $m>::zeros();
+            let mut rhs = SMatrix::<f64, $m, COMPONENTS>::zeros();
+            for (x, s) in samples {
+                let p = basis(&((x - center) / scale), degree);
+                for i in 0..$m {
+                    for j in 0..$m {
+                        normal[(i, j)] += p[i] * p[j];
+                    }
+                    for c in 0..COMPONENTS {
+                        rhs[(i, c)] += p[i] * s[c];
+                    }
+                }
+            }
+            let eigen = SymmetricEigen::new(normal);
+            let unused = if $m < MAX_TERMS { (1.0, 1.0) } else { (f64::INFINITY, 0.0f64) };
+            let (lo, hi) = eigen.eigenvalues.iter().fold(unused, |(lo, hi), &v| (lo.min(v), hi.max(v)));
+            if lo.is_nan() || lo <= MIN_CONDITION * hi {
+                return None;
+            }
+            let solved = normal.cholesky()?.solve(&rhs);
+            let mut coefficients = SMatrix::<f64, MAX_TERMS, COMPONENTS>::zeros();
+            coefficients.fixed_view_mut::<$m, COMPONENTS>(0, 0).copy_from(&solved);
+            Some(coefficients)
+        }
+    };
+}
+
+patch_solve!(solve_linear, 4);
+patch_solve!(solve_quadratic, MAX_TERMS);
+
 /// One patch's least-squares polynomial.
 #[derive(Debug, Clone)]
 struct Fit {
@@ -149,29 +193,10 @@ impl Fit {
         if scale <= 0.0 || !scale.is_finite() {
             return None;
         }
-        let mut normal = SMatrix::<f64, MAX_TERMS, MAX_TERMS>::zeros();
-        let mut rhs = SMatrix::<f64, MAX_TERMS, COMPONENTS>::zeros();
-        for (x, s) in samples {
-            let p = basis(&((x - center) / scale), degree);
-            for i in 0..m {
-                for j in 0..m {
-                    normal[(i, j)] += p[i] * p[j];
-                }
-                for c in 0..COMPONENTS {
-                    rhs[(i, c)] += p[i] * s[c];
-                }
-            }
-        }
-        // Unused terms (a linear fit) get an identity block, so the solve stays square.
-        for i in m..MAX_TERMS {
-            normal[(i, i)] = 1.0;
-        }
-        let eigen = SymmetricEigen::new(normal);
-        let (lo, hi) = eigen.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-        if lo.is_nan() || lo <= MIN_CONDITION * hi {
-            return None;
-        }
-        let coefficients = normal.cholesky()?.solve(&rhs);
+        let coefficients = match m {
+            4 => solve_linear(samples, center, scale, degree)?,
+            _ => solve_quadratic(samples, center, scale, degree)?,
+        };
         Some(Fit { center, scale, degree, coefficients })
     }
 
@@ -260,31 +285,38 @@ pub fn recover_stresses(asm: &Assembler, mesh: &TetMesh, positions: &[f64]) -> R
     // A vertex's patch: its elements, or for a vertex on the boundary the elements of
     // every vertex of its one-ring, so the fit has samples on all sides of the interior
     // next to it instead of being extrapolated from one interior patch.
-    let patch_samples = |v: usize| -> Vec<(Vector3<f64>, [f64; COMPONENTS])> {
+    // Filled into buffers each task keeps (no allocation per vertex).
+    type Scratch = (Vec<u32>, Vec<(Vector3<f64>, [f64; COMPONENTS])>);
+    let patch_samples = |v: usize, (elems, patch): &mut Scratch| {
         let own = &velems[vptr[v]..vptr[v + 1]];
-        let mut elems: Vec<u32> = if boundary[v] {
-            own.iter()
-                .flat_map(|&e| asm.element_nodes(e as usize)[..4].iter().copied())
-                .flat_map(|w| velems[vptr[w]..vptr[w + 1]].iter().copied())
-                .collect()
+        elems.clear();
+        if boundary[v] {
+            elems.extend(
+                own.iter()
+                    .flat_map(|&e| asm.element_nodes(e as usize)[..4].iter().copied())
+                    .flat_map(|w| velems[vptr[w]..vptr[w + 1]].iter().copied()),
+            );
         } else {
-            own.to_vec()
-        };
+            elems.extend_from_slice(own);
+        }
         elems.sort_unstable();
         elems.dedup();
-        elems
-            .iter()
-            .flat_map(|&e| samples[e as usize * per_element..(e as usize + 1) * per_element].iter().copied())
-            .collect()
+        patch.clear();
+        patch.extend(
+            elems
+                .iter()
+                .flat_map(|&e| samples[e as usize * per_element..(e as usize + 1) * per_element].iter().copied()),
+        );
     };
     // Each vertex's fit, and whether it had to drop to a linear one (or to none).
     let fits: Vec<(Option<Fit>, bool)> = (0..num_vertices)
         .into_par_iter()
-        .map(|v| {
-            let samples = patch_samples(v);
-            match Fit::new(rest_of(v), &samples, degree) {
+        .map_init(Scratch::default, |scratch, v| {
+            patch_samples(v, scratch);
+            let samples = &scratch.1;
+            match Fit::new(rest_of(v), samples, degree) {
                 Some(fit) => (Some(fit), false),
-                None if degree > 1 => (Fit::new(rest_of(v), &samples, 1), true),
+                None if degree > 1 => (Fit::new(rest_of(v), samples, 1), true),
                 None => (None, true),
             }
         })

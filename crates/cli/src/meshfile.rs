@@ -63,6 +63,7 @@ fn tagged(tm: tetfem_io::TaggedMesh, source: String) -> MeshData {
         notes: tm.skipped,
         ten_node_tets: tm.ten_node_tets,
         first_element_number: None,
+        boundary: Default::default(),
     }
 }
 
@@ -152,6 +153,7 @@ pub fn mesh_stl(path: &Path, how: &SurfaceMeshing) -> Result<(MeshData, MeshingR
         notes: Vec::new(),
         ten_node_tets: None,
         first_element_number: None,
+        boundary: Default::default(),
     };
     Ok((data, report))
 }
@@ -201,6 +203,7 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 notes: Vec::new(),
                 ten_node_tets: None,
                 first_element_number: Some(tg.first_element),
+                boundary: Default::default(),
             }
         }
         Format::Voxel => {
@@ -221,6 +224,7 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 notes: Vec::new(),
                 ten_node_tets: None,
                 first_element_number: None,
+                boundary: Default::default(),
             }
         }
         Format::Medit => tagged(tetfem_io::read_medit(path)?, source),
@@ -262,6 +266,7 @@ pub fn read_mesh(path: &Path, format: Format) -> Result<MeshData> {
                 notes,
                 ten_node_tets: None,
                 first_element_number: None,
+                boundary: Default::default(),
             }
         }
         Format::Stl => bail!("{}: an STL file is a surface; say how to mesh it (voxels or TetGen)", path.display()),
@@ -524,5 +529,6 @@ pub fn refine(data: &MeshData) -> Result<MeshData> {
         notes: data.notes.clone(),
         ten_node_tets: None,
         first_element_number: None,
+        boundary: Default::default(),
     })
 }

@@ -38,6 +38,17 @@ pub struct MeshData {
     /// The number a mesh file that numbers its elements gives its first one (TetGen's
     /// `.ele`: 0 or 1), so that messages can name an element as the file does.
     pub first_element_number: Option<usize>,
+    /// The mesh's boundary faces, found once when first asked for (see
+    /// [`boundary_faces`](Self::boundary_faces)).
+    pub boundary: std::sync::OnceLock<Vec<[usize; 3]>>,
+}
+
+impl MeshData {
+    /// The mesh's boundary faces, oriented outward ([`TetMesh::boundary_faces`]), found
+    /// the first time: the surface files, the picture and the summary share them.
+    pub fn boundary_faces(&self) -> &[[usize; 3]] {
+        self.boundary.get_or_init(|| self.mesh.boundary_faces())
+    }
 }
 
 /// Stiffness nonzeros of 10-node tets under the continuous pressure, per nonzero of the
@@ -73,6 +84,7 @@ pub fn build_mesh(scene: &Scene, base: &Path) -> Result<MeshData> {
             notes: Vec::new(),
             ten_node_tets: None,
             first_element_number: None,
+            boundary: Default::default(),
         }
     } else if let Some(stl) = &spec.stl {
         let how = match (spec.voxel_size, spec.voxels, &spec.tetgen) {

@@ -47,7 +47,7 @@ pub fn write_results(
     let positions: Vec<Vector3<f64>> =
         positions.chunks(3).take(mesh.num_vertices()).map(|p| Vector3::new(p[0], p[1], p[2])).collect();
     let magnitude = &magnitude[..mesh.num_vertices()];
-    let faces = mesh.boundary_faces();
+    let faces = data.boundary_faces();
     // The course STL (every tet's four faces as text: the largest file by far, 227 MB on
     // the 80×32×32 beam) and the picture (a rasterized, supersampled surface) are written
     // on threads of their own while the other files are written here; the list of names
@@ -65,7 +65,7 @@ pub fn write_results(
             })
         });
         let png = png_name.as_ref().zip(colouring.as_ref()).map(|(f, colouring)| {
-            let (path, positions, faces) = (dir.join(f), &positions, &faces);
+            let (path, positions) = (dir.join(f), &positions);
             scope.spawn(move || {
                 let (rest, title) = (mesh.vertices(), &picture.title);
                 crate::picture::write_png(&path, positions, rest, faces, colouring, title, out.picture_views)
@@ -86,10 +86,10 @@ pub fn write_results(
                 let f = name("surface", "stl");
                 if out.ascii_stl {
                     tetfem_io::write_atomic(dir.join(&f), |w| {
-                        tetfem_io::write_stl_ascii(w, &positions, &faces, "tetfem")
+                        tetfem_io::write_stl_ascii(w, &positions, faces, "tetfem")
                     })?;
                 } else {
-                    tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_stl_binary(w, &positions, &faces))?;
+                    tetfem_io::write_atomic(dir.join(&f), |w| tetfem_io::write_stl_binary(w, &positions, faces))?;
                 }
                 files.push(f);
             }
@@ -109,7 +109,7 @@ pub fn write_results(
                     ..Default::default()
                 };
                 tetfem_io::write_atomic(dir.join(&f), |w| {
-                    tetfem_io::write_svg_surface(w, &positions, &faces, &colouring.values, &view)
+                    tetfem_io::write_svg_surface(w, &positions, faces, &colouring.values, &view)
                 })?;
                 later.push(f);
             }

@@ -285,7 +285,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             "source": data.source,
             "vertices": data.mesh.num_vertices(),
             "tets": data.mesh.num_tets(),
-            "boundary_faces": data.mesh.boundary_faces().len(),
+            "boundary_faces": data.boundary_faces().len(),
             "volume_m3": data.mesh.total_volume(),
             "reoriented_tets": data.report.reoriented,
             "unreferenced_vertices": data.report.unreferenced.len(),

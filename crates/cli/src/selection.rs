@@ -178,7 +178,7 @@ impl<'a> Selections<'a> {
                 d => {
                     // Combined by index into the boundary's face list, which keeps each
                     // face's outward orientation.
-                    let boundary = self.data.mesh.boundary_faces();
+                    let boundary = self.data.boundary_faces();
                     let key = |f: &[usize; 3]| {
                         let mut k = *f;
                         k.sort_unstable();

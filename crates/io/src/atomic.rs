@@ -181,7 +181,8 @@ fn write_temporary(
 ) -> std::io::Result<NamedTempFile> {
     let mut tmp = new_temporary(path)?;
     {
-        let mut writer = BufWriter::new(tmp.as_file_mut());
+        // Large writes: the kernel's cost per call, not per byte, is what 8 KiB ones pay.
+        let mut writer = BufWriter::with_capacity(1 << 20, tmp.as_file_mut());
         f(&mut writer)?;
         writer.flush()?;
     }

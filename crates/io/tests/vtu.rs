@@ -477,3 +477,41 @@ fn deep_nesting_and_truncation_are_errors() {
         assert!(err.to_string().starts_with("m.vtu line "), "{err}");
     }
 }
+
+/// Binary arrays longer than one parallel encoding chunk (24,576 values) of every width
+/// (f64 points, i64 connectivity and offsets, u8 types, i32 cell data, with lengths that
+/// are not multiples of 3) read back bit for bit, and each base64 line is the encoding of
+/// the whole byte stream at once (count, then values), as VTK reads it.
+#[test]
+fn long_binary_arrays_are_one_base64_stream() {
+    use base64::Engine;
+    let mesh = box_mesh([31, 30, 29], 0.01, BoxSplit::Conforming).unwrap();
+    let mut vtu = VtuMesh::from_tet_mesh(&mesh);
+    let nt = vtu.tets.len();
+    assert!(3 * vtu.points.len() > 2 * 24_576 && nt > 24_576, "{nt} tets");
+    vtu.cell_data.push(VtuArray::int32("material", 1, (0..nt as i32).map(|t| t % 7 - 3)));
+    vtu.point_data.push(VtuArray::float64("root", 1, (0..vtu.points.len()).map(|i| (i as f64).sqrt()).collect()));
+    // Lengths that leave 1 and 2 values past the chunks.
+    vtu.field_data.push(VtuArray::float64("long", 1, (0..49_153).map(|i| 1.0 / (i as f64 + 0.5)).collect()));
+    vtu.field_data.push(VtuArray::int32("longer", 1, (0..49_154).map(|i| i * 7 - 100_000)));
+    let mut out = Vec::new();
+    write_vtu_with(&mut out, &vtu, VtuEncoding::Binary).unwrap();
+    let text = String::from_utf8(out).unwrap();
+    let back = parse(&text).unwrap();
+    assert_eq!(back, vtu);
+    assert_eq!(bits(&back), bits(&vtu));
+    // The points' line against one encoding of count and values.
+    let mut bytes = ((24 * vtu.points.len()) as u64).to_le_bytes().to_vec();
+    for p in &vtu.points {
+        for c in p {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    let reference = base64::engine::general_purpose::STANDARD.encode(&bytes);
+    assert!(text.lines().any(|l| l.trim() == reference), "the points' base64 line");
+    // The types (one byte each) likewise.
+    let mut types = (nt as u64).to_le_bytes().to_vec();
+    types.extend(std::iter::repeat_n(10u8, nt));
+    let reference = base64::engine::general_purpose::STANDARD.encode(&types);
+    assert!(text.lines().any(|l| l.trim() == reference), "the types' base64 line");
+}

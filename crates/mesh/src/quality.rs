@@ -104,23 +104,28 @@ impl TetMesh {
             max_volume: f64::NEG_INFINITY,
         };
         let mut aspect_sum = 0.0;
+        // Each tet's measures in parallel, then summed and compared in tet order.
+        let measures: Vec<(f64, f64, f64, f64)> = (0..self.num_tets())
+            .into_par_iter()
+            .map(|t| {
+                let angles = self.dihedral_angles(t);
+                let lo = angles.iter().copied().fold(f64::INFINITY, f64::min).to_degrees();
+                let hi = angles.iter().copied().fold(f64::NEG_INFINITY, f64::max).to_degrees();
+                (lo, hi, self.aspect_ratio(t), self.tet_volume(t))
+            })
+            .collect();
         // Strict comparisons keep the first (lowest-index) tet of an exact tie.
-        for t in 0..self.num_tets() {
-            let angles = self.dihedral_angles(t);
-            let lo = angles.iter().copied().fold(f64::INFINITY, f64::min).to_degrees();
-            let hi = angles.iter().copied().fold(f64::NEG_INFINITY, f64::max).to_degrees();
+        for (t, &(lo, hi, aspect, volume)) in measures.iter().enumerate() {
             if lo < stats.min_dihedral_deg {
                 stats.min_dihedral_deg = lo;
                 stats.worst_dihedral_tet = t;
             }
             stats.max_dihedral_deg = stats.max_dihedral_deg.max(hi);
-            let aspect = self.aspect_ratio(t);
             aspect_sum += aspect;
             if aspect > stats.max_aspect_ratio {
                 stats.max_aspect_ratio = aspect;
                 stats.worst_aspect_tet = t;
             }
-            let volume = self.tet_volume(t);
             if volume < stats.min_volume {
                 stats.min_volume = volume;
                 stats.min_volume_tet = t;

@@ -3,6 +3,7 @@
 use super::{VtuArray, VtuEncoding, VtuKind, VtuMesh, VTK_QUADRATIC_TETRA, VTK_TETRA};
 use crate::text::Exact;
 use base64::Engine;
+use rayon::prelude::*;
 use std::io::{self, Write};
 
 /// Writes `mesh` as a VTK XML UnstructuredGrid file (`.vtu`, format version 1.0) with
@@ -118,7 +119,7 @@ fn write_values<W: Write + ?Sized>(
     indent: &str,
     count: usize,
     per_line: usize,
-    value: impl Fn(usize) -> Value,
+    value: impl Fn(usize) -> Value + Sync,
 ) -> io::Result<()> {
     match encoding {
         VtuEncoding::Ascii => {
@@ -132,19 +133,48 @@ fn write_values<W: Write + ?Sized>(
         }
         VtuEncoding::Binary => {
             // VTK reads the byte count and the data as one base64 stream when uncompressed.
-            let mut bytes = vec![0; 8];
-            for i in 0..count {
-                match value(i) {
-                    Value::F64(v) => bytes.extend_from_slice(&v.to_le_bytes()),
-                    Value::I32(v) => bytes.extend_from_slice(&v.to_le_bytes()),
-                    Value::I64(v) => bytes.extend_from_slice(&v.to_le_bytes()),
-                    Value::U8(v) => bytes.push(v),
+            // Base64 maps each 3 bytes to 4 characters, so the stream of chunks of a
+            // multiple of 3 bytes is the concatenation of the chunks' streams: they are
+            // encoded in parallel.
+            const VALUES_PER_CHUNK: usize = 3 * 8192;
+            let width = match count {
+                0 => 0,
+                _ => match value(0) {
+                    Value::F64(_) | Value::I64(_) => 8,
+                    Value::I32(_) => 4,
+                    Value::U8(_) => 1,
+                },
+            };
+            let mut header = ((width * count) as u64).to_le_bytes().to_vec();
+            let bytes_of = |range: std::ops::Range<usize>, bytes: &mut Vec<u8>| {
+                for i in range {
+                    match value(i) {
+                        Value::F64(v) => bytes.extend_from_slice(&v.to_le_bytes()),
+                        Value::I32(v) => bytes.extend_from_slice(&v.to_le_bytes()),
+                        Value::I64(v) => bytes.extend_from_slice(&v.to_le_bytes()),
+                        Value::U8(v) => bytes.push(v),
+                    }
                 }
-            }
-            let len = (bytes.len() - 8) as u64;
-            bytes[..8].copy_from_slice(&len.to_le_bytes());
+            };
+            // The 8-byte count (every value of an array has its type's width) and the
+            // first values, up to a multiple of 3 bytes, go first.
+            let lead = (0..3).find(|&k| (8 + k * width) % 3 == 0).unwrap_or(0).min(count);
+            bytes_of(0..lead, &mut header);
+            let chunks: Vec<String> = (lead..count)
+                .step_by(VALUES_PER_CHUNK)
+                .collect::<Vec<_>>()
+                .into_par_iter()
+                .map(|start| {
+                    let mut bytes = Vec::with_capacity(width * VALUES_PER_CHUNK);
+                    bytes_of(start..(start + VALUES_PER_CHUNK).min(count), &mut bytes);
+                    base64::engine::general_purpose::STANDARD.encode(&bytes)
+                })
+                .collect();
             write!(w, "{indent}  ")?;
-            w.write_all(base64::engine::general_purpose::STANDARD.encode(&bytes).as_bytes())?;
+            w.write_all(base64::engine::general_purpose::STANDARD.encode(&header).as_bytes())?;
+            for c in &chunks {
+                w.write_all(c.as_bytes())?;
+            }
             w.write_all(b"\n")?;
         }
     }
