@@ -285,22 +285,35 @@ pub fn recover_stresses(asm: &Assembler, mesh: &TetMesh, positions: &[f64]) -> R
     // A vertex's patch: its elements, or for a vertex on the boundary the elements of
     // every vertex of its one-ring, so the fit has samples on all sides of the interior
     // next to it instead of being extrapolated from one interior patch.
-    // Filled into buffers each task keeps (no allocation per vertex).
-    type Scratch = (Vec<u32>, Vec<(Vector3<f64>, [f64; COMPONENTS])>);
-    let patch_samples = |v: usize, (elems, patch): &mut Scratch| {
+    // Filled into buffers each task keeps (no allocation per vertex): a boundary
+    // vertex's elements are found once each by a stamp per element, then sorted (the
+    // patch's samples in element order, as the fit's sums need).
+    struct Scratch {
+        stamp: Vec<u32>,
+        elems: Vec<u32>,
+        patch: Vec<(Vector3<f64>, [f64; COMPONENTS])>,
+    }
+    let num_elements = asm.num_elements();
+    let scratch = || Scratch { stamp: vec![u32::MAX; num_elements], elems: Vec::new(), patch: Vec::new() };
+    let patch_samples = |v: usize, Scratch { stamp, elems, patch }: &mut Scratch| {
         let own = &velems[vptr[v]..vptr[v + 1]];
-        elems.clear();
-        if boundary[v] {
-            elems.extend(
-                own.iter()
-                    .flat_map(|&e| asm.element_nodes(e as usize)[..4].iter().copied())
-                    .flat_map(|w| velems[vptr[w]..vptr[w + 1]].iter().copied()),
-            );
+        let elems: &[u32] = if boundary[v] {
+            elems.clear();
+            for &e in own {
+                for &w in &asm.element_nodes(e as usize)[..4] {
+                    for &f in &velems[vptr[w]..vptr[w + 1]] {
+                        if std::mem::replace(&mut stamp[f as usize], v as u32) != v as u32 {
+                            elems.push(f);
+                        }
+                    }
+                }
+            }
+            elems.sort_unstable();
+            elems
         } else {
-            elems.extend_from_slice(own);
-        }
-        elems.sort_unstable();
-        elems.dedup();
+            // The vertex's own elements, increasing (see `incidence`).
+            own
+        };
         patch.clear();
         patch.extend(
             elems
@@ -308,12 +321,14 @@ pub fn recover_stresses(asm: &Assembler, mesh: &TetMesh, positions: &[f64]) -> R
                 .flat_map(|&e| samples[e as usize * per_element..(e as usize + 1) * per_element].iter().copied()),
         );
     };
-    // Each vertex's fit, and whether it had to drop to a linear one (or to none).
+    // Each vertex's fit, and whether it had to drop to a linear one (or to none). Tasks
+    // of 4,096 vertices at the least, each with its own buffers.
     let fits: Vec<(Option<Fit>, bool)> = (0..num_vertices)
         .into_par_iter()
-        .map_init(Scratch::default, |scratch, v| {
+        .with_min_len(4096)
+        .map_init(scratch, |scratch, v| {
             patch_samples(v, scratch);
-            let samples = &scratch.1;
+            let samples = &scratch.patch;
             match Fit::new(rest_of(v), samples, degree) {
                 Some(fit) => (Some(fit), false),
                 None if degree > 1 => (Fit::new(rest_of(v), samples, 1), true),

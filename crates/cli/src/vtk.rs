@@ -1,6 +1,7 @@
 //! The fields of a result, laid out for `result.vtu`.
 
 use nalgebra::{Matrix3, SymmetricEigen};
+use rayon::prelude::*;
 use tetfem_assembly::{ElementStress, RecoveredStress};
 use tetfem_io::{VtuArray, VtuKind, VtuMesh};
 use tetfem_mesh::{QuadraticNodes, TetMesh};
@@ -35,7 +36,7 @@ pub fn invariants(s: &Matrix3<f64>) -> (f64, [f64; 3]) {
 /// A stress per node as the point arrays `{name}` (9 components, row by row),
 /// `von_mises_{suffix}` and `principal_stress_{suffix}`.
 fn stress_point_arrays(name: &str, suffix: &str, stresses: &[Matrix3<f64>]) -> Vec<VtuArray> {
-    let measures: Vec<(f64, [f64; 3])> = stresses.iter().map(invariants).collect();
+    let measures: Vec<(f64, [f64; 3])> = stresses.par_iter().map(invariants).collect();
     vec![
         array(name, 9, stresses.iter().flat_map(|s| s.transpose().as_slice().to_vec()).collect()),
         array(&format!("von_mises_{suffix}"), 1, measures.iter().map(|m| m.0).collect()),
