@@ -17,9 +17,9 @@ use std::time::Instant;
 const DIRECT_ESTIMATE_MAX_DOFS: usize = 1_000_000;
 
 /// A multigrid run's peak memory per entry of the free-DOF stiffness, measured on the
-/// course beam at 80×32×32 (0.91 GB for nnz(K) = 9.14 M; 91 bytes an entry at 120×48×48
-/// and 160×64×64).
-const MULTIGRID_BYTES_PER_ENTRY: f64 = 100.0;
+/// course beam (`bench/multigrid.sh`): 0.68 GB for nnz(K) = 9.14 M at 80×32×32 (74 bytes
+/// an entry), 71 and 68 bytes at 120×48×48 and 160×64×64.
+const MULTIGRID_BYTES_PER_ENTRY: f64 = 80.0;
 
 /// Arguments of `tetfem check`.
 #[derive(Debug, Args)]
