@@ -5,7 +5,8 @@
 //! the stiffness's node blocks, so the three components of a node stay together),
 //! aggregation of nodes (on the finest level a root, its neighbours, and the nodes up to
 //! two rings out that no other root claims first, about 35 nodes of a tet mesh; one ring
-//! on the coarse levels; see [`MultigridOptions::finest_rings`]), a tentative prolongator that reproduces the near-null space (the
+//! on the coarse levels; see [`MultigridOptions::finest_rings`]), a tentative
+//! prolongator that reproduces the near-null space (the
 //! six rigid-body modes) exactly on every aggregate (per-aggregate QR), one damped Jacobi
 //! step to smooth it, and the Galerkin coarse operator PᵀAP; below a few thousand unknowns
 //! the coarsest operator is factored by Cholesky. The cycle is a V-cycle with Chebyshev
@@ -104,9 +105,11 @@ pub struct MultigridOptions {
     pub max_levels: usize,
     /// Degree of the Chebyshev smoother (products with A per smoothing).
     pub smoother_degree: usize,
-    /// The finest level's aggregates: a root node, its first ring of neighbours, and the
-    /// nodes up to this many rings out that no other root is nearer (see the crate
-    /// docs). Coarse levels aggregate by one ring.
+    /// How far the finest level's aggregates reach, in rings of the strength graph: a
+    /// root whose neighbourhood this many rings out is still free takes its neighbours,
+    /// and the nodes left join a neighbouring aggregate this many times over. 2 (the
+    /// default) makes aggregates of about 35 nodes of a tet mesh and a coarse level
+    /// under half the size one ring makes; coarse levels aggregate by one ring.
     pub finest_rings: usize,
 }
 
