@@ -476,6 +476,13 @@ fn approximate_minimum_degree(
 
 /// METIS nested dissection of the graph of a symmetric pattern, as faer's
 /// (forward, inverse) permutation arrays.
+///
+/// The whole graph of unknowns goes to METIS, which merges the unknowns of equal rows (a
+/// node's DOFs) itself. Handing it the node graph instead, each node weighted by its free
+/// DOFs, was measured on the 80×32×32 course beam (242,688 DOFs): the analysis took
+/// 1.19–1.29 s instead of 1.80–2.05 s, but the factor held 205.8 M entries instead of
+/// 183.6 M (peak 1.94 GB instead of 1.76 GB) and factored no faster; at 40×16×16, 9.73 M
+/// instead of 9.05 M (10.55 M unweighted).
 fn nested_dissection(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<(Vec<usize>, Vec<usize>), SolveError> {
     let too_big = || SolveError::Ordering { reason: format!("{n} unknowns exceed METIS's 32-bit indices") };
     // METIS wants the adjacency without self loops.
