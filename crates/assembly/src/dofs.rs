@@ -1,5 +1,6 @@
 //! Dirichlet conditions: which DOFs are free, and the reduced (free–free) matrix.
 
+use crate::pattern::split_at_starts;
 use crate::{AssemblyError, StiffnessMatrix};
 use rayon::prelude::*;
 use sprs::CsMat;
@@ -171,17 +172,18 @@ impl ReducedMatrix {
         let mut indices = vec![0usize; nnz];
         let mut data = vec![0.0; nnz];
         let mut source = if keep_map { vec![0usize; nnz] } else { Vec::new() };
-        let mut tasks = Vec::with_capacity(free.len().div_ceil(ROWS));
-        let (mut rest_i, mut rest_d, mut rest_s) = (&mut indices[..], &mut data[..], &mut source[..]);
-        for first in (0..free.len()).step_by(ROWS) {
-            let last = (first + ROWS).min(free.len());
-            let len = indptr[last] - indptr[first];
-            let (i, ri) = std::mem::take(&mut rest_i).split_at_mut(len);
-            let (d, rd) = std::mem::take(&mut rest_d).split_at_mut(len);
-            let (s, rs) = std::mem::take(&mut rest_s).split_at_mut(if keep_map { len } else { 0 });
-            (rest_i, rest_d, rest_s) = (ri, rd, rs);
-            tasks.push((first..last, i, d, s));
-        }
+        // Each task's rows and its ranges of the three arrays.
+        let firsts: Vec<usize> = (0..free.len()).step_by(ROWS).collect();
+        let starts: Vec<usize> = firsts.iter().map(|&f| indptr[f]).collect();
+        let tasks = firsts
+            .iter()
+            .map(|&f| f..(f + ROWS).min(free.len()))
+            .zip(split_at_starts(&mut indices, &starts))
+            .zip(split_at_starts(&mut data, &starts))
+            // Without a map, `source` is empty and every task's part of it too.
+            .zip(split_at_starts(&mut source, &starts))
+            .map(|(((rows, i), d), s)| (rows, i, d, s))
+            .collect::<Vec<_>>();
         tasks.into_par_iter().for_each(|(rows, i, d, s)| {
             let mut at = 0;
             for &row in &free[rows] {

@@ -69,14 +69,10 @@ impl<const N: usize> BlockPattern<N> {
             }
         }
         let mut indices = vec![0usize; 9 * self.node_adj.len()];
-        let mut tasks = Vec::with_capacity(n.div_ceil(NODES));
-        let mut rest = &mut indices[..];
-        for first in (0..n).step_by(NODES) {
-            let last = (first + NODES).min(n);
-            let (mine, tail) = std::mem::take(&mut rest).split_at_mut(9 * (self.node_ptr[last] - self.node_ptr[first]));
-            rest = tail;
-            tasks.push((first..last, mine));
-        }
+        let firsts: Vec<usize> = (0..n).step_by(NODES).collect();
+        let starts: Vec<usize> = firsts.iter().map(|&f| 9 * self.node_ptr[f]).collect();
+        let tasks: Vec<_> =
+            firsts.iter().map(|&f| f..(f + NODES).min(n)).zip(split_at_starts(&mut indices, &starts)).collect();
         tasks.into_par_iter().for_each(|(nodes, out)| {
             let mut at = 0;
             for v in nodes {
@@ -166,6 +162,23 @@ fn incidence<const N: usize>(num_nodes: usize, elements: &[[usize; N]]) -> (Vec<
         }
     }
     (inc_ptr, incidence)
+}
+
+/// `values` split into consecutive parts beginning at `starts` (increasing, the first 0),
+/// the last part running to the end, and parts past the end empty: each parallel task's
+/// range of an array it fills.
+pub(crate) fn split_at_starts<'a, T>(mut values: &'a mut [T], starts: &[usize]) -> Vec<&'a mut [T]> {
+    let mut parts = Vec::with_capacity(starts.len());
+    let mut at = values.len();
+    // From the last part back, so each split is at an offset into what is left.
+    for &start in starts.iter().rev() {
+        let (head, tail) = std::mem::take(&mut values).split_at_mut(start.min(at));
+        parts.push(tail);
+        values = head;
+        at = start.min(at);
+    }
+    parts.reverse();
+    parts
 }
 
 /// Each node's neighbours (itself, the nodes of its elements, and those `extra` adds),
